@@ -1,0 +1,12 @@
+//! encircle: a deterministic, config-driven reproduction harness for
+//! "Multi-robot Target Encirclement Control with Collision Avoidance via Deep
+//! Reinforcement Learning".
+//!
+//! Every computation that feeds an output file is bit-reproducible: f64 physics
+//! and f32 networks in loops we own, every transcendental function through
+//! [`math`] (the `libm` crate), and one ChaCha8 stream per purpose ([`rng`]).
+
+pub mod math;
+pub mod nn;
+pub mod rl;
+pub mod rng;

@@ -1,0 +1,1 @@
+//! Dense networks, Adam and soft target updates (f32, own kernels).

@@ -1,0 +1,1 @@
+//! DDPG: replay buffer, exploration noise, agent.

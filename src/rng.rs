@@ -1,0 +1,120 @@
+//! Named random streams derived from the spec's one `seed`.
+//!
+//! Every consumer of randomness gets its own `ChaCha8Rng`: the key is the
+//! 64-bit spec seed (little-endian in the first 8 bytes of the 32-byte ChaCha
+//! key, the rest zero) and the ChaCha *stream* number is
+//! `(purpose << 32) | index`, so streams never overlap and adding a consumer
+//! never shifts the draws of another. Purposes:
+//!
+//! | purpose | index | used for |
+//! |---|---|---|
+//! | `Env` | 0 | arena layout, initial positions, random target motion in training |
+//! | `LearnerInit` | learner | network initialisation of learner `index` |
+//! | `LearnerNoise` | learner | exploration noise of learner `index` |
+//! | `LearnerSampling` | learner | replay minibatch sampling of learner `index` |
+//! | `Eval` | episode | evaluation episode layouts (independent of training) |
+//! | `Baseline` | 0 | baseline controller episodes |
+//!
+//! Learner indices are robot indices `0..n`; the Sim III target learner is `n`.
+//! Samplers below use only integer draws, `libm` and fixed formulas, so the
+//! values are the same on every machine.
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+
+pub type Stream = ChaCha8Rng;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Purpose {
+    Env = 1,
+    LearnerInit = 2,
+    LearnerNoise = 3,
+    LearnerSampling = 4,
+    Eval = 5,
+    Baseline = 6,
+}
+
+/// The stream for `purpose` and `index` under `seed`.
+pub fn stream(seed: u64, purpose: Purpose, index: u32) -> Stream {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    let mut rng = ChaCha8Rng::from_seed(key);
+    rng.set_stream(((purpose as u64) << 32) | index as u64);
+    rng
+}
+
+/// Uniform in `[0, 1)` with 53 random bits.
+pub fn uniform01(rng: &mut Stream) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Uniform in `[lo, hi)`.
+pub fn uniform(rng: &mut Stream, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * uniform01(rng)
+}
+
+/// Uniform integer in `0..n` (Lemire's multiply-shift; bias below 2^-32 for
+/// the sizes used here).
+pub fn below(rng: &mut Stream, n: usize) -> usize {
+    ((rng.next_u64() >> 32) * n as u64 >> 32) as usize
+}
+
+/// Standard normal by Box-Muller (one value per call; simple and fixed).
+pub fn normal(rng: &mut Stream) -> f64 {
+    let u1 = 1.0 - uniform01(rng); // (0, 1]: ln is finite
+    let u2 = uniform01(rng);
+    (-2.0 * crate::math::ln(u1)).sqrt() * crate::math::cos(crate::math::TAU * u2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streams_differ_by_purpose_and_index_and_repeat_by_seed() {
+        let a = stream(7, Purpose::Env, 0).next_u64();
+        assert_eq!(a, stream(7, Purpose::Env, 0).next_u64());
+        assert_ne!(a, stream(7, Purpose::Env, 1).next_u64());
+        assert_ne!(a, stream(7, Purpose::Eval, 0).next_u64());
+        assert_ne!(a, stream(8, Purpose::Env, 0).next_u64());
+    }
+
+    #[test]
+    fn known_first_draw_pins_the_derivation() {
+        // Pins the documented key/stream layout: changing it changes every result.
+        let mut r = stream(0, Purpose::Env, 0);
+        let v = r.next_u64();
+        let mut key = [0u8; 32];
+        key[..8].copy_from_slice(&0u64.to_le_bytes());
+        let mut manual = ChaCha8Rng::from_seed(key);
+        manual.set_stream(1u64 << 32);
+        assert_eq!(v, manual.next_u64());
+    }
+
+    #[test]
+    fn normal_has_unit_moments() {
+        let mut r = stream(1, Purpose::Env, 0);
+        let n = 200_000;
+        let (mut s, mut s2) = (0.0, 0.0);
+        for _ in 0..n {
+            let x = normal(&mut r);
+            s += x;
+            s2 += x * x;
+        }
+        let mean = s / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.02, "var {var}");
+    }
+
+    #[test]
+    fn below_stays_in_range() {
+        let mut r = stream(3, Purpose::Env, 0);
+        for n in [1usize, 2, 7, 100_000] {
+            for _ in 0..1000 {
+                assert!(below(&mut r, n) < n);
+            }
+        }
+    }
+}
