@@ -1,0 +1,102 @@
+//! Adam (Kingma & Ba 2015) with per-parameter f32 state.
+//!
+//! Update for step `t = 1, 2, ...` (PyTorch's formulation):
+//! `m = b1 m + (1-b1) g`, `v = b2 v + (1-b2) g^2`,
+//! `p -= (lr / (1 - b1^t)) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
+//! `b1^t` and `b2^t` are kept as running f64 products (no `powf`).
+
+use serde::{Deserialize, Serialize};
+
+/// Adam hyperparameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdamConfig {
+    /// Learning rate (default 1e-3).
+    pub lr: f32,
+    /// First-moment decay (default 0.9).
+    pub beta1: f32,
+    /// Second-moment decay (default 0.999).
+    pub beta2: f32,
+    /// Denominator offset (default 1e-8).
+    pub eps: f32,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+    }
+}
+
+/// Adam optimiser state for one flat parameter vector.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Adam {
+    pub config: AdamConfig,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    t: u64,
+    b1_pow: f64,
+    b2_pow: f64,
+}
+
+impl Adam {
+    pub fn new(n_params: usize, config: AdamConfig) -> Self {
+        Adam { config, m: vec![0.0; n_params], v: vec![0.0; n_params], t: 0, b1_pow: 1.0, b2_pow: 1.0 }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.t
+    }
+
+    /// One step on `params` with gradient `grads` (same length).
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert_eq!(params.len(), self.m.len());
+        assert_eq!(grads.len(), self.m.len());
+        let c = self.config;
+        self.t += 1;
+        self.b1_pow *= c.beta1 as f64;
+        self.b2_pow *= c.beta2 as f64;
+        let step = (c.lr as f64 / (1.0 - self.b1_pow)) as f32;
+        let inv_sqrt_bc2 = (1.0 / (1.0 - self.b2_pow).sqrt()) as f32;
+        let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
+        let (nb1, nb2) = (1.0 - b1, 1.0 - b2);
+        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
+            let mi = b1 * *m + nb1 * g;
+            let vi = b2 * *v + nb2 * (g * g);
+            *m = mi;
+            *v = vi;
+            *p -= step * mi / (vi.sqrt() * inv_sqrt_bc2 + eps);
+        }
+    }
+
+    /// Moment vectors and step count (for checkpoints).
+    pub fn state(&self) -> (&[f32], &[f32], u64) {
+        (&self.m, &self.v, self.t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_step_moves_by_lr_against_gradient_sign() {
+        let mut a = Adam::new(3, AdamConfig::default());
+        let mut p = vec![1.0f32, 1.0, 1.0];
+        a.step(&mut p, &[0.5, -2.0, 0.0]);
+        assert!((p[0] - (1.0 - 1e-3)).abs() < 1e-6);
+        assert!((p[1] - (1.0 + 1e-3)).abs() < 1e-6);
+        assert_eq!(p[2], 1.0);
+    }
+
+    #[test]
+    fn minimises_a_quadratic() {
+        let mut a = Adam::new(2, AdamConfig { lr: 0.05, ..Default::default() });
+        let mut p = vec![3.0f32, -2.0];
+        for _ in 0..2000 {
+            let g = [2.0 * (p[0] - 1.0), 2.0 * (p[1] + 0.5)];
+            a.step(&mut p, &g);
+        }
+        assert!((p[0] - 1.0).abs() < 1e-2 && (p[1] + 0.5).abs() < 1e-2, "{p:?}");
+    }
+}

@@ -1,0 +1,389 @@
+//! Dense layers and multilayer perceptrons with separate parameter, gradient
+//! and forward-cache storage.
+//!
+//! Layout: all parameters of an [`Mlp`] live in one flat `Vec<f32>`; layer
+//! `l` (inputs `n_in = sizes[l]`, outputs `n_out = sizes[l+1]`) stores its
+//! weight matrix `W` row-major as `W[k][j]` (`k` = input, `j` = output, so
+//! `y = x W + b`) followed by its bias `b[j]`. Gradients ([`MlpGrads`]) use the
+//! identical layout, so Adam, soft updates, checksums and files are plain
+//! loops over one slice. Batches are row-major `batch x features`.
+//!
+//! Hidden layers use ReLU; the output activation is chosen per network
+//! (Tanh for actors, Identity for critics).
+
+use crate::nn::kernels::{Strided, gemm};
+use crate::rng::{self, Stream};
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+
+/// Element-wise activation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Activation {
+    Identity,
+    Relu,
+    Tanh,
+}
+
+impl Activation {
+    /// Applies the activation in place.
+    pub fn apply(self, v: &mut [f32]) {
+        match self {
+            Activation::Identity => {}
+            Activation::Relu => {
+                for x in v.iter_mut() {
+                    *x = if *x > 0.0 { *x } else { 0.0 };
+                }
+            }
+            Activation::Tanh => {
+                for x in v.iter_mut() {
+                    *x = crate::math::tanhf(*x);
+                }
+            }
+        }
+    }
+
+    /// `d[i] *= f'(z_i)` expressed through the activation's output `y = f(z)`.
+    pub fn backprop(self, y: &[f32], d: &mut [f32]) {
+        match self {
+            Activation::Identity => {}
+            Activation::Relu => {
+                for (di, &yi) in d.iter_mut().zip(y) {
+                    *di = if yi > 0.0 { *di } else { 0.0 };
+                }
+            }
+            Activation::Tanh => {
+                for (di, &yi) in d.iter_mut().zip(y) {
+                    *di *= 1.0 - yi * yi;
+                }
+            }
+        }
+    }
+}
+
+/// Borrowed view of one dense layer's parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct Dense<'a> {
+    pub n_in: usize,
+    pub n_out: usize,
+    /// `n_in x n_out`, row-major (`w[k * n_out + j]`).
+    pub w: &'a [f32],
+    /// `n_out`.
+    pub b: &'a [f32],
+}
+
+impl Dense<'_> {
+    /// `y = x W + b` for `batch` rows (`x`: `batch x n_in`, `y`: `batch x n_out`).
+    /// Each `y[r][j]` starts at `b[j]` and adds `x[r][k] * W[k][j]` for `k`
+    /// ascending.
+    pub fn forward(&self, x: &[f32], batch: usize, y: &mut [f32]) {
+        gemm(
+            batch,
+            self.n_out,
+            self.n_in,
+            Strided { data: x, rs: self.n_in, ts: 1 },
+            self.w,
+            0,
+            self.n_out,
+            Some(self.b),
+            y,
+            self.n_out,
+        );
+    }
+
+    /// Parameter gradients for upstream gradient `dz` (`batch x n_out`) and
+    /// layer input `x`: `dW[k][j] = sum_r x[r][k] dz[r][j]`, `db[j] = sum_r
+    /// dz[r][j]` (r ascending). Overwrites `dw` and `db`.
+    pub fn backward_params(&self, x: &[f32], dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
+        let (n_in, n_out) = (self.n_in, self.n_out);
+        gemm(n_in, n_out, batch, Strided { data: x, rs: 1, ts: n_in }, dz, 0, n_out, None, dw, n_out);
+        let db = &mut db[..n_out];
+        db.fill(0.0);
+        for r in 0..batch {
+            let row = &dz[r * n_out..(r + 1) * n_out];
+            for (d, &g) in db.iter_mut().zip(row) {
+                *d += g;
+            }
+        }
+    }
+
+    /// Input gradient restricted to input columns `cols`:
+    /// `dx[r][k - cols.start] = sum_j dz[r][j] W[k][j]` (j ascending).
+    /// `wt` is scratch of at least `n_in * n_out` (receives `W` transposed).
+    pub fn backward_input(&self, dz: &[f32], batch: usize, cols: Range<usize>, wt: &mut [f32], dx: &mut [f32]) {
+        let (n_in, n_out) = (self.n_in, self.n_out);
+        assert!(cols.end <= n_in && cols.start <= cols.end);
+        let wt = &mut wt[..n_in * n_out];
+        for k in cols.clone() {
+            let wrow = &self.w[k * n_out..(k + 1) * n_out];
+            for (j, &v) in wrow.iter().enumerate() {
+                wt[j * n_in + k] = v;
+            }
+        }
+        let width = cols.end - cols.start;
+        gemm(
+            batch,
+            width,
+            n_out,
+            Strided { data: dz, rs: n_out, ts: 1 },
+            wt,
+            cols.start,
+            n_in,
+            None,
+            dx,
+            width,
+        );
+    }
+}
+
+/// A multilayer perceptron: dense layers, ReLU between them, `out_act` at
+/// the end.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    sizes: Vec<usize>,
+    out_act: Activation,
+    params: Vec<f32>,
+    /// Start of layer `l`'s weights in `params`.
+    offsets: Vec<usize>,
+}
+
+fn layout(sizes: &[usize]) -> (Vec<usize>, usize) {
+    assert!(sizes.len() >= 2, "an Mlp needs at least input and output sizes");
+    assert!(sizes.iter().all(|&s| s > 0), "layer sizes must be positive");
+    let mut offsets = Vec::with_capacity(sizes.len() - 1);
+    let mut n = 0;
+    for l in 0..sizes.len() - 1 {
+        offsets.push(n);
+        n += sizes[l] * sizes[l + 1] + sizes[l + 1];
+    }
+    (offsets, n)
+}
+
+impl Mlp {
+    /// All-zero parameters.
+    pub fn zeros(sizes: &[usize], out_act: Activation) -> Self {
+        let (offsets, n) = layout(sizes);
+        Mlp { sizes: sizes.to_vec(), out_act, params: vec![0.0; n], offsets }
+    }
+
+    /// DDPG initialisation (Lillicrap et al. 2016, sec. 7): every weight and
+    /// bias of hidden layer `l` is uniform in `[-1/sqrt(fan_in), 1/sqrt(fan_in))`
+    /// with `fan_in = sizes[l]`; the final layer's weights and biases are
+    /// uniform in `[-3e-3, 3e-3)`. Draws are `rng::uniform` (f64, rounded to
+    /// f32) taken layer by layer, weights row-major then biases.
+    pub fn new(sizes: &[usize], out_act: Activation, rng: &mut Stream) -> Self {
+        let mut m = Self::zeros(sizes, out_act);
+        let nl = m.n_layers();
+        for l in 0..nl {
+            let bound = if l + 1 == nl { 3e-3 } else { 1.0 / (sizes[l] as f64).sqrt() };
+            let start = m.offsets[l];
+            let len = sizes[l] * sizes[l + 1] + sizes[l + 1];
+            for p in &mut m.params[start..start + len] {
+                *p = rng::uniform(rng, -bound, bound) as f32;
+            }
+        }
+        m
+    }
+
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+    pub fn out_act(&self) -> Activation {
+        self.out_act
+    }
+    pub fn n_layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+    pub fn in_dim(&self) -> usize {
+        self.sizes[0]
+    }
+    pub fn out_dim(&self) -> usize {
+        *self.sizes.last().unwrap()
+    }
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+    /// Widest layer (for scratch sizing).
+    pub fn max_width(&self) -> usize {
+        *self.sizes.iter().max().unwrap()
+    }
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+    pub fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    /// Offset of layer `l`'s weights in the flat parameter vector (biases
+    /// follow at `+ n_in * n_out`).
+    pub fn layer_offset(&self, l: usize) -> usize {
+        self.offsets[l]
+    }
+
+    /// View of layer `l`.
+    pub fn layer(&self, l: usize) -> Dense<'_> {
+        let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+        let o = self.offsets[l];
+        Dense {
+            n_in,
+            n_out,
+            w: &self.params[o..o + n_in * n_out],
+            b: &self.params[o + n_in * n_out..o + n_in * n_out + n_out],
+        }
+    }
+
+    fn activation(&self, l: usize) -> Activation {
+        if l + 1 == self.n_layers() { self.out_act } else { Activation::Relu }
+    }
+
+    /// Forward pass of `batch` rows of `x` (`batch x in_dim`). Stores the input
+    /// and every layer's output in `cache` and returns the output
+    /// (`batch x out_dim`).
+    pub fn forward<'c>(&self, x: &[f32], batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
+        let nl = self.n_layers();
+        cache.prepare(&self.sizes, batch);
+        let n0 = self.sizes[0] * batch;
+        cache.acts[0][..n0].copy_from_slice(&x[..n0]);
+        for l in 0..nl {
+            let (lo, hi) = cache.acts.split_at_mut(l + 1);
+            let xin = &lo[l][..self.sizes[l] * batch];
+            let y = &mut hi[0][..self.sizes[l + 1] * batch];
+            self.layer(l).forward(xin, batch, y);
+            self.activation(l).apply(y);
+        }
+        &cache.acts[nl][..self.out_dim() * batch]
+    }
+
+    /// Backward pass for the batch last run through `forward` with `cache`.
+    /// `dy` is dLoss/dOutput (`batch x out_dim`). Overwrites `grads` with
+    /// dLoss/dParams; if `dx` is given it receives dLoss/dInput
+    /// (`batch x in_dim`).
+    pub fn backward(&self, cache: &MlpCache, dy: &[f32], grads: &mut MlpGrads, dx: Option<&mut [f32]>) {
+        let cols = 0..self.in_dim();
+        self.backward_impl(cache, dy, grads, true, dx.map(|d| (cols, d)));
+    }
+
+    /// Only the input gradient for input columns `cols`
+    /// (`dx`: `batch x cols.len()`); parameter gradients in `scratch` are left
+    /// untouched (only its scratch buffers are used).
+    pub fn backward_input(&self, cache: &MlpCache, dy: &[f32], scratch: &mut MlpGrads, cols: Range<usize>, dx: &mut [f32]) {
+        self.backward_impl(cache, dy, scratch, false, Some((cols, dx)));
+    }
+
+    fn backward_impl(
+        &self,
+        cache: &MlpCache,
+        dy: &[f32],
+        grads: &mut MlpGrads,
+        param_grads: bool,
+        mut dx: Option<(Range<usize>, &mut [f32])>,
+    ) {
+        let batch = cache.batch;
+        let nl = self.n_layers();
+        assert_eq!(cache.sizes, self.sizes, "cache belongs to another network shape");
+        assert_eq!(grads.g.len(), self.params.len(), "grads belong to another network shape");
+        grads.prepare(self.max_width() * batch, self.max_width() * self.max_width());
+        let MlpGrads { g, cur, next, wt } = grads;
+        let out = self.out_dim();
+        cur[..batch * out].copy_from_slice(&dy[..batch * out]);
+        self.out_act.backprop(&cache.acts[nl][..batch * out], &mut cur[..batch * out]);
+        for l in (0..nl).rev() {
+            let layer = self.layer(l);
+            let (n_in, n_out) = (layer.n_in, layer.n_out);
+            let dz = &cur[..batch * n_out];
+            if param_grads {
+                let o = self.offsets[l];
+                let (dw, db) = g[o..o + n_in * n_out + n_out].split_at_mut(n_in * n_out);
+                layer.backward_params(&cache.acts[l][..batch * n_in], dz, batch, dw, db);
+            }
+            if l > 0 {
+                layer.backward_input(dz, batch, 0..n_in, wt, &mut next[..batch * n_in]);
+                self.activation(l - 1).backprop(&cache.acts[l][..batch * n_in], &mut next[..batch * n_in]);
+                std::mem::swap(cur, next);
+            } else if let Some((cols, d)) = dx.take() {
+                let w = cols.end - cols.start;
+                layer.backward_input(dz, batch, cols, wt, &mut d[..batch * w]);
+            }
+        }
+    }
+
+    /// θ' ← τθ + (1−τ)θ' element-wise (`self` is the target).
+    pub fn soft_update_from(&mut self, online: &Mlp, tau: f32) {
+        soft_update(&mut self.params, &online.params, tau);
+    }
+}
+
+/// θ' ← τθ + (1−τ)θ' element-wise, computed as `tau * o + (1 - tau) * t`.
+pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
+    assert_eq!(target.len(), online.len());
+    let keep = 1.0 - tau;
+    for (t, &o) in target.iter_mut().zip(online) {
+        *t = tau * o + keep * *t;
+    }
+}
+
+/// Forward activations of one network for one batch (input copy and each
+/// layer's output). Grows on demand, never shrinks.
+#[derive(Clone, Debug, Default)]
+pub struct MlpCache {
+    sizes: Vec<usize>,
+    batch: usize,
+    acts: Vec<Vec<f32>>,
+}
+
+impl MlpCache {
+    /// A cache preallocated for `net` and up to `batch` rows.
+    pub fn new(net: &Mlp, batch: usize) -> Self {
+        let mut c = MlpCache::default();
+        c.prepare(net.sizes(), batch);
+        c
+    }
+
+    fn prepare(&mut self, sizes: &[usize], batch: usize) {
+        if self.sizes != sizes {
+            self.sizes = sizes.to_vec();
+            self.acts.resize(sizes.len(), Vec::new());
+        }
+        for (a, &s) in self.acts.iter_mut().zip(sizes) {
+            if a.len() < s * batch {
+                a.resize(s * batch, 0.0);
+            }
+        }
+        self.batch = batch;
+    }
+
+    /// Rows in the last forward pass.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+
+    /// Output of the last forward pass.
+    pub fn output(&self) -> &[f32] {
+        &self.acts[self.acts.len() - 1][..self.sizes[self.sizes.len() - 1] * self.batch]
+    }
+}
+
+/// Parameter gradients (same layout as [`Mlp::params`]) plus backward scratch.
+#[derive(Clone, Debug)]
+pub struct MlpGrads {
+    /// dLoss/dParams, flat, in the parameter layout.
+    pub g: Vec<f32>,
+    cur: Vec<f32>,
+    next: Vec<f32>,
+    wt: Vec<f32>,
+}
+
+impl MlpGrads {
+    pub fn new(net: &Mlp, batch: usize) -> Self {
+        let w = net.max_width();
+        MlpGrads { g: vec![0.0; net.n_params()], cur: vec![0.0; w * batch], next: vec![0.0; w * batch], wt: vec![0.0; w * w] }
+    }
+
+    fn prepare(&mut self, act: usize, wt: usize) {
+        if self.cur.len() < act {
+            self.cur.resize(act, 0.0);
+            self.next.resize(act, 0.0);
+        }
+        if self.wt.len() < wt {
+            self.wt.resize(wt, 0.0);
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! Finite-difference gradient checks against an f64 reference network.
+
+use super::*;
+use crate::rng::{self, Purpose};
+
+/// f64 forward of `net` with parameters `p` (same layout) on `x`.
+fn ref_forward(net: &Mlp, p: &[f64], x: &[f64], batch: usize) -> Vec<f64> {
+    let sizes = net.sizes();
+    let nl = sizes.len() - 1;
+    let mut cur = x.to_vec();
+    for l in 0..nl {
+        let (ni, no) = (sizes[l], sizes[l + 1]);
+        let o = net.layer_offset(l);
+        let mut y = vec![0.0; batch * no];
+        for r in 0..batch {
+            for j in 0..no {
+                let mut s = p[o + ni * no + j];
+                for k in 0..ni {
+                    s += cur[r * ni + k] * p[o + k * no + j];
+                }
+                y[r * no + j] = if l + 1 < nl {
+                    s.max(0.0)
+                } else {
+                    match net.out_act() {
+                        Activation::Identity => s,
+                        Activation::Tanh => libm::tanh(s),
+                        Activation::Relu => s.max(0.0),
+                    }
+                };
+            }
+        }
+        cur = y;
+    }
+    cur
+}
+
+fn ref_loss(net: &Mlp, p: &[f64], x: &[f64], batch: usize, c: &[f64]) -> f64 {
+    ref_forward(net, p, x, batch).iter().zip(c).map(|(y, c)| y * c).sum()
+}
+
+struct Case {
+    net: Mlp,
+    x: Vec<f32>,
+    c: Vec<f32>,
+    batch: usize,
+}
+
+fn case(sizes: &[usize], act: Activation, batch: usize, seed: u64) -> Case {
+    let mut r = rng::stream(seed, Purpose::LearnerInit, 99);
+    let mut net = Mlp::new(sizes, act, &mut r);
+    // Larger final layer than DDPG's 3e-3 so gradients are well above noise.
+    let nl = net.n_layers();
+    let o = net.layer_offset(nl - 1);
+    for v in &mut net.params_mut()[o..] {
+        *v = rng::uniform(&mut r, -0.5, 0.5) as f32;
+    }
+    let x = (0..batch * sizes[0]).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect();
+    let c = (0..batch * net.out_dim()).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect();
+    Case { net, x, c, batch }
+}
+
+fn close(a: f64, n: f64, scale: f64) -> bool {
+    (a - n).abs() <= 2e-3 * n.abs() + 1e-4 * scale
+}
+
+/// Checks parameter gradients and input gradients against central
+/// differences of the f64 reference.
+fn check(case: &Case) {
+    let Case { net, x, c, batch } = case;
+    let batch = *batch;
+    let mut cache = MlpCache::new(net, batch);
+    let mut grads = MlpGrads::new(net, batch);
+    let y = net.forward(x, batch, &mut cache).to_vec();
+    let p64: Vec<f64> = net.params().iter().map(|&v| v as f64).collect();
+    let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
+    let c64: Vec<f64> = c.iter().map(|&v| v as f64).collect();
+    // forward agrees with the reference
+    let yr = ref_forward(net, &p64, &x64, batch);
+    for (a, b) in y.iter().zip(&yr) {
+        assert!((*a as f64 - b).abs() < 1e-4, "forward {a} vs {b}");
+    }
+    let mut dx = vec![0.0f32; x.len()];
+    net.backward(&cache, c, &mut grads, Some(&mut dx));
+    let h = 1e-6;
+    let gscale = grads.g.iter().fold(0.0f64, |m, &g| m.max((g as f64).abs()));
+    for i in 0..p64.len() {
+        let mut pp = p64.clone();
+        pp[i] += h;
+        let lp = ref_loss(net, &pp, &x64, batch, &c64);
+        pp[i] -= 2.0 * h;
+        let lm = ref_loss(net, &pp, &x64, batch, &c64);
+        let num = (lp - lm) / (2.0 * h);
+        assert!(close(grads.g[i] as f64, num, gscale), "param {i}: analytic {} numeric {num}", grads.g[i]);
+    }
+    let xscale = dx.iter().fold(0.0f64, |m, &g| m.max((g as f64).abs()));
+    for i in 0..x64.len() {
+        let mut xx = x64.clone();
+        xx[i] += h;
+        let lp = ref_loss(net, &p64, &xx, batch, &c64);
+        xx[i] -= 2.0 * h;
+        let lm = ref_loss(net, &p64, &xx, batch, &c64);
+        let num = (lp - lm) / (2.0 * h);
+        assert!(close(dx[i] as f64, num, xscale), "input {i}: analytic {} numeric {num}", dx[i]);
+    }
+    // backward_input on a column range matches the full input gradient, and
+    // leaves parameter gradients alone.
+    let nin = net.in_dim();
+    let cols = nin / 2..nin;
+    let w = cols.len();
+    let mut dxs = vec![0.0f32; batch * w];
+    let before = grads.g.clone();
+    net.backward_input(&cache, c, &mut grads, cols.clone(), &mut dxs);
+    assert_eq!(before, grads.g);
+    for r in 0..batch {
+        for (q, k) in cols.clone().enumerate() {
+            assert_eq!(dxs[r * w + q].to_bits(), dx[r * nin + k].to_bits());
+        }
+    }
+}
+
+#[test]
+fn dense_layer_gradients() {
+    check(&case(&[5, 7], Activation::Identity, 3, 1));
+}
+
+#[test]
+fn relu_gradients() {
+    check(&case(&[4, 9, 3], Activation::Identity, 5, 2));
+}
+
+#[test]
+fn tanh_gradients() {
+    check(&case(&[4, 6, 3], Activation::Tanh, 5, 3));
+}
+
+#[test]
+fn critic_mlp_gradients_and_dq_da() {
+    // critic input = [obs 6, own action 2, others 4] -> Q; dQ/da = columns 6..8
+    let cs = case(&[12, 64, 64, 64, 1], Activation::Identity, 6, 4);
+    check(&cs);
+    let mut cache = MlpCache::new(&cs.net, cs.batch);
+    let mut grads = MlpGrads::new(&cs.net, cs.batch);
+    cs.net.forward(&cs.x, cs.batch, &mut cache);
+    let ones = vec![1.0f32; cs.batch];
+    let mut dqda = vec![0.0f32; cs.batch * 2];
+    cs.net.backward_input(&cache, &ones, &mut grads, 6..8, &mut dqda);
+    let p64: Vec<f64> = cs.net.params().iter().map(|&v| v as f64).collect();
+    let x64: Vec<f64> = cs.x.iter().map(|&v| v as f64).collect();
+    let h = 1e-6;
+    for r in 0..cs.batch {
+        for a in 0..2 {
+            let mut xx = x64.clone();
+            xx[r * 12 + 6 + a] += h;
+            let qp = ref_forward(&cs.net, &p64, &xx, cs.batch)[r];
+            xx[r * 12 + 6 + a] -= 2.0 * h;
+            let qm = ref_forward(&cs.net, &p64, &xx, cs.batch)[r];
+            let num = (qp - qm) / (2.0 * h);
+            assert!(close(dqda[r * 2 + a] as f64, num, 1.0), "dQ/da {} vs {num}", dqda[r * 2 + a]);
+        }
+    }
+}
+
+#[test]
+fn actor_mlp_gradients() {
+    check(&case(&[7, 16, 16, 2], Activation::Tanh, 4, 5));
+}
+
+#[test]
+fn soft_update_formula() {
+    let mut t = vec![1.0f32, 2.0];
+    soft_update(&mut t, &[3.0, -2.0], 0.25);
+    assert_eq!(t, vec![0.25 * 3.0 + 0.75 * 1.0, 0.25 * -2.0 + 0.75 * 2.0]);
+}
+
+#[test]
+fn init_is_within_documented_bounds_and_seeded() {
+    let mut r = rng::stream(0, Purpose::LearnerInit, 0);
+    let net = Mlp::new(&[16, 64, 2], Activation::Tanh, &mut r);
+    let mut r2 = rng::stream(0, Purpose::LearnerInit, 0);
+    assert_eq!(net, Mlp::new(&[16, 64, 2], Activation::Tanh, &mut r2));
+    let o1 = net.layer_offset(1);
+    assert!(net.params()[..o1].iter().all(|v| v.abs() <= 0.25));
+    assert!(net.params()[..o1].iter().any(|v| v.abs() > 0.2));
+    assert!(net.params()[o1..].iter().all(|v| v.abs() <= 3e-3));
+}
