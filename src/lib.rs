@@ -10,3 +10,6 @@ pub mod math;
 pub mod nn;
 pub mod rl;
 pub mod rng;
+pub mod spec;
+pub mod sim;
+pub mod formation;

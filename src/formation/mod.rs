@@ -1,0 +1,8 @@
+//! The encirclement formation in the target's polar frame (Section 3.1,
+//! eqs. 1-3) and the local observations built from it.
+
+mod observation;
+mod polar;
+
+pub use observation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, ObsScale};
+pub use polar::{angular_velocity, measure, phase_error, polar, spacings, FormationState, RobotPolar};

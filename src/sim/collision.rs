@@ -1,0 +1,156 @@
+//! The collision model.
+//!
+//! Two separate things, as in the paper: (1) *contacts* are counted and
+//! punished against safe radii (eq. 16 and the collision_counter), see
+//! [`safe_overlap`]; (2) a *physical response* keeps discs from
+//! interpenetrating: after each integration sub-step, overlapping pairs are
+//! pushed apart along the line of centres (in proportion to inverse mass;
+//! obstacles and infinite-mass targets do not move) and the approaching part
+//! of their relative normal velocity is removed (a perfectly inelastic
+//! contact, no friction). Walls clamp positions and zero the outward velocity
+//! component. Passes run in a fixed order: robot-robot and robot-target pairs,
+//! then obstacles, then walls, repeated; the last pass handles only obstacles
+//! and walls so no body ends a sub-step inside either. Sub-steps are short
+//! enough that no body moves more than half the smallest radius per sub-step,
+//! so nothing tunnels.
+
+use super::{Body, Obstacle};
+use crate::math::Vec2;
+
+/// How far two safe discs overlap: `D_i + D_k - |p_i - p_k|`; positive (or
+/// zero) means a contact in the sense of eq. 16.
+pub fn safe_overlap(pos_a: Vec2, safe_a: f64, pos_b: Vec2, safe_b: f64) -> f64 {
+    safe_a + safe_b - (pos_a - pos_b).norm()
+}
+
+/// Unit normal from `a` to `b`; a fixed direction when the centres coincide.
+fn normal(a: Vec2, b: Vec2) -> (Vec2, f64) {
+    let d = b - a;
+    let n = d.norm();
+    if n > 0.0 { (d / n, n) } else { (Vec2::new(1.0, 0.0), 0.0) }
+}
+
+fn separate_pair(a: &mut Body, b: &mut Body) {
+    let (n, dist) = normal(a.pos, b.pos);
+    let overlap = a.radius + b.radius - dist;
+    if overlap <= 0.0 {
+        return;
+    }
+    let (wa, wb) = inverse_mass_shares(a.mass, b.mass);
+    if wa == 0.0 && wb == 0.0 {
+        return;
+    }
+    a.pos -= n * (overlap * wa);
+    b.pos += n * (overlap * wb);
+    let vn = (b.vel - a.vel).dot(n);
+    if vn < 0.0 {
+        a.vel += n * (vn * wa);
+        b.vel -= n * (vn * wb);
+    }
+}
+
+/// Shares of a correction taken by each body, from inverse masses.
+fn inverse_mass_shares(ma: f64, mb: f64) -> (f64, f64) {
+    let ia = if ma.is_finite() { 1.0 / ma } else { 0.0 };
+    let ib = if mb.is_finite() { 1.0 / mb } else { 0.0 };
+    let s = ia + ib;
+    if s == 0.0 { (0.0, 0.0) } else { (ia / s, ib / s) }
+}
+
+fn push_out_of_obstacle(b: &mut Body, o: &Obstacle) {
+    if !b.mass.is_finite() {
+        return;
+    }
+    let (n, dist) = normal(o.pos, b.pos);
+    let overlap = o.radius + b.radius - dist;
+    if overlap > 0.0 {
+        b.pos += n * overlap;
+        let vn = b.vel.dot(n);
+        if vn < 0.0 {
+            b.vel -= n * vn;
+        }
+    }
+}
+
+fn keep_in_arena(b: &mut Body, half: f64) {
+    if !b.mass.is_finite() {
+        return;
+    }
+    let lim = half - b.radius;
+    if b.pos.x < -lim {
+        b.pos.x = -lim;
+        b.vel.x = b.vel.x.max(0.0);
+    } else if b.pos.x > lim {
+        b.pos.x = lim;
+        b.vel.x = b.vel.x.min(0.0);
+    }
+    if b.pos.y < -lim {
+        b.pos.y = -lim;
+        b.vel.y = b.vel.y.max(0.0);
+    } else if b.pos.y > lim {
+        b.pos.y = lim;
+        b.vel.y = b.vel.y.min(0.0);
+    }
+}
+
+/// Resolves every overlap among `bodies` (robots, then the target) and
+/// against `obstacles` and the walls of the arena `[-half, half]^2`.
+pub fn resolve_contacts(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) {
+    const PASSES: usize = 4;
+    for _ in 0..PASSES {
+        for i in 0..bodies.len() {
+            let (head, tail) = bodies.split_at_mut(i + 1);
+            let a = &mut head[i];
+            for b in tail.iter_mut() {
+                separate_pair(a, b);
+            }
+        }
+        obstacles_and_walls(bodies, obstacles, half);
+    }
+    obstacles_and_walls(bodies, obstacles, half);
+}
+
+fn obstacles_and_walls(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) {
+    for b in bodies.iter_mut() {
+        for o in obstacles {
+            push_out_of_obstacle(b, o);
+        }
+        keep_in_arena(b, half);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body(x: f64, vx: f64) -> Body {
+        Body { pos: Vec2::new(x, 0.0), vel: Vec2::new(vx, 0.0), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+    }
+
+    #[test]
+    fn overlapping_equal_masses_split_the_correction_and_stop_approaching() {
+        let mut bs = [body(0.0, 1.0), body(0.08, -1.0)];
+        resolve_contacts(&mut bs, &[], 10.0);
+        let d = (bs[1].pos - bs[0].pos).norm();
+        assert!((d - 0.1).abs() < 1e-12, "distance {d}");
+        assert!((bs[0].pos.x + 0.01).abs() < 1e-12);
+        assert!(bs[0].vel.x.abs() < 1e-12 && bs[1].vel.x.abs() < 1e-12);
+    }
+
+    #[test]
+    fn infinite_mass_does_not_move() {
+        let mut t = body(0.0, 0.0);
+        t.mass = f64::INFINITY;
+        let mut bs = [body(0.05, -0.5), t];
+        resolve_contacts(&mut bs, &[], 10.0);
+        assert_eq!(bs[1].pos, Vec2::ZERO);
+        assert!((bs[0].pos.x - 0.1).abs() < 1e-12);
+        assert!(bs[0].vel.x >= 0.0);
+    }
+
+    #[test]
+    fn safe_overlap_is_positive_inside_safe_radii() {
+        assert!((safe_overlap(Vec2::ZERO, 0.1, Vec2::new(0.15, 0.0), 0.1) - 0.05).abs() < 1e-15);
+        assert!(safe_overlap(Vec2::ZERO, 0.1, Vec2::new(0.25, 0.0), 0.1) < 0.0);
+    }
+}

@@ -1,0 +1,104 @@
+//! Target motion that is not learned: scripted test paths (Sim II, Fig. 12)
+//! and the random bounded-acceleration motion used in Sim II training.
+
+use crate::math::{cos, sin, Vec2, PI};
+use crate::rng::{uniform, Stream};
+use crate::spec::{BodySpec, TargetMotion};
+
+/// Position and velocity of a scripted path at time `t` (s); `None` for
+/// motions that are not scripted.
+pub fn path_pose(motion: &TargetMotion, t: f64) -> Option<(Vec2, Vec2)> {
+    match *motion {
+        TargetMotion::Circle { centre, radius, period } => {
+            let w = 2.0 * PI / period;
+            let (s, c) = (sin(w * t), cos(w * t));
+            Some((
+                Vec2::new(centre.0 + radius * c, centre.1 + radius * s),
+                Vec2::new(-radius * w * s, radius * w * c),
+            ))
+        }
+        TargetMotion::FigureEight { centre, half_width, half_height, period } => {
+            let w = 2.0 * PI / period;
+            Some((
+                Vec2::new(centre.0 + half_width * sin(w * t), centre.1 + half_height * sin(2.0 * w * t)),
+                Vec2::new(half_width * w * cos(w * t), 2.0 * half_height * w * cos(2.0 * w * t)),
+            ))
+        }
+        _ => None,
+    }
+}
+
+/// Sim II training motion: a desired velocity drawn uniformly in the disc of
+/// radius v_max every `resample_every` steps, tracked with at most a_max.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RandomVelocityDriver {
+    pub resample_every: usize,
+    desired: Vec2,
+    steps_left: usize,
+}
+
+/// Within this distance of a wall (m) the desired velocity is turned inward.
+const WALL_MARGIN: f64 = 0.3;
+
+impl RandomVelocityDriver {
+    pub fn new(resample_every: usize) -> Self {
+        RandomVelocityDriver { resample_every, desired: Vec2::ZERO, steps_left: 0 }
+    }
+
+    pub fn reset(&mut self) {
+        self.desired = Vec2::ZERO;
+        self.steps_left = 0;
+    }
+
+    /// The acceleration command for this step.
+    pub fn accel(&mut self, pos: Vec2, vel: Vec2, body: &BodySpec, half: f64, dt: f64, rng: &mut Stream) -> Vec2 {
+        if self.steps_left == 0 {
+            self.desired = draw_in_disc(rng, body.max_speed);
+            self.steps_left = self.resample_every;
+        }
+        self.steps_left -= 1;
+        let lim = half - body.radius - WALL_MARGIN;
+        if (pos.x > lim && self.desired.x > 0.0) || (pos.x < -lim && self.desired.x < 0.0) {
+            self.desired.x = -self.desired.x;
+        }
+        if (pos.y > lim && self.desired.y > 0.0) || (pos.y < -lim && self.desired.y < 0.0) {
+            self.desired.y = -self.desired.y;
+        }
+        // Track the desired velocity, compensating damping.
+        ((self.desired - vel) / dt + vel * (body.damping / body.mass)).clamp_norm(body.max_accel)
+    }
+}
+
+fn draw_in_disc(rng: &mut Stream, r: f64) -> Vec2 {
+    loop {
+        let v = Vec2::new(uniform(rng, -1.0, 1.0), uniform(rng, -1.0, 1.0));
+        if v.norm_sq() <= 1.0 {
+            return v * r;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn path_velocity_is_the_derivative_of_position() {
+        let paths = [
+            TargetMotion::Circle { centre: (0.1, -0.2), radius: 0.5, period: 20.0 },
+            TargetMotion::FigureEight { centre: (0.0, 0.0), half_width: 0.6, half_height: 0.3, period: 30.0 },
+        ];
+        for m in &paths {
+            for t in [0.0, 1.3, 7.7] {
+                let h = 1e-6;
+                let (p1, _) = path_pose(m, t - h).unwrap();
+                let (p2, _) = path_pose(m, t + h).unwrap();
+                let (_, v) = path_pose(m, t).unwrap();
+                let fd = (p2 - p1) / (2.0 * h);
+                assert!((fd - v).norm() < 1e-6, "{m:?} t={t}: {fd:?} vs {v:?}");
+            }
+        }
+        let (p0, _) = path_pose(&paths[0], 0.0).unwrap();
+        assert!((p0 - Vec2::new(0.6, -0.2)).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,52 @@
+//! Stage one of loading: text -> parsed and validated [`Spec`], no I/O beyond
+//! reading the file itself.
+
+use super::{validate, Spec, SpecError};
+use std::path::Path;
+
+/// Parses and validates a spec held in memory; `file` names it in errors.
+pub fn parse_str(text: &str, file: &str) -> Result<Spec, SpecError> {
+    let spec: Spec = match ron::from_str(text) {
+        Ok(s) => s,
+        Err(e) => return Err(parse_error(text, file, e)),
+    };
+    validate(&spec).map_err(|e| e.in_file(file))?;
+    Ok(spec)
+}
+
+/// Reads, parses and validates a spec file.
+pub fn load_file(path: &Path) -> Result<Spec, SpecError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+        file: file.clone(),
+        position: None,
+        field: String::new(),
+        message: format!("cannot read the spec file: {e}"),
+    })?;
+    parse_str(&text, &file)
+}
+
+/// The resolved spec (every default filled in) as RON text.
+pub fn to_ron_string(spec: &Spec) -> String {
+    let cfg = ron::ser::PrettyConfig::new().struct_names(false).new_line("\n").indentor("    ");
+    let mut s = ron::ser::to_string_pretty(spec, cfg).expect("a Spec always serialises");
+    s.push('\n');
+    s
+}
+
+/// Turns ron's error into ours: ron gives the position; a second pass with
+/// `serde_path_to_error` recovers the field path ron does not report.
+fn parse_error(text: &str, file: &str, e: ron::error::SpannedError) -> SpecError {
+    let field = ron::Deserializer::from_str(text)
+        .ok()
+        .and_then(|mut de| serde_path_to_error::deserialize::<_, Spec>(&mut de).err())
+        .map(|pe| pe.path().to_string())
+        .filter(|p| p != ".")
+        .unwrap_or_default();
+    SpecError {
+        file: file.to_string(),
+        position: Some((e.span.start.line, e.span.start.col)),
+        field,
+        message: e.code.to_string(),
+    }
+}

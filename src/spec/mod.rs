@@ -1,0 +1,26 @@
+//! Experiment specs: RON types that mirror the file one to one, their
+//! validation (no I/O) and loading (file name and `line:column` in errors).
+
+mod episode;
+mod error;
+mod eval;
+mod formation;
+mod learner;
+mod load;
+mod reward;
+mod spec;
+mod target;
+mod validate;
+mod world;
+
+pub use episode::{EpisodeSpec, TerminationSpec};
+pub use error::SpecError;
+pub use eval::{EvalPathSpec, EvalSpec};
+pub use formation::FormationSpec;
+pub use learner::{CriticInput, LearnerSpec, NoiseSpec};
+pub use load::{load_file, parse_str, to_ron_string};
+pub use reward::{CollisionGateScope, RewardSpec};
+pub use spec::Spec;
+pub use target::TargetMotion;
+pub use validate::validate;
+pub use world::{BodySpec, ObstacleSpec, SpawnSpec, WorldSpec};
