@@ -1,1 +1,14 @@
-//! DDPG: replay buffer, exploration noise, agent.
+//! DDPG: replay buffer, exploration noise, agent, plus the Pendulum-v1
+//! learning check and the update benchmark.
+
+pub mod bench;
+pub mod ddpg;
+pub mod noise;
+pub mod pendulum;
+pub mod replay;
+#[cfg(test)]
+mod tests;
+
+pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, DdpgError, UpdateStats, update_all};
+pub use noise::{Noise, NoiseConfig, NoiseProcess};
+pub use replay::{ReplayBuffer, Transition};

@@ -1,0 +1,1 @@
+//! Update-throughput benchmark (stub, filled below).

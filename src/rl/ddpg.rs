@@ -1,0 +1,523 @@
+//! Independent DDPG learner (Lillicrap et al. 2016) with a centralised-input
+//! critic: the critic sees `[obs, own action, others' actions]`, the actor
+//! sees `obs` only.
+//!
+//! One [`DdpgAgent::update`]:
+//! 1. sample `batch_size` transitions uniformly (own sampling stream);
+//! 2. `y = r + gamma * Q'(s', [mu'(s'), next_others_action])`, or `y = r`
+//!    when the transition is *terminated* (truncation never masks);
+//! 3. critic: one Adam step on `mean((Q(s, [a, others]) - y)^2)`;
+//! 4. actor: one Adam step on `-mean Q(s, [mu(s), others])` using the
+//!    *updated* critic, with dQ/da back-propagated through the critic (the
+//!    critic's parameters are not touched by this pass);
+//! 5. soft updates `θ' ← τθ + (1−τ)θ'` of both target networks.
+
+use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads};
+use crate::rl::noise::{Noise, NoiseConfig};
+use crate::rl::replay::{ReplayBuffer, Transition};
+use crate::rng::{self, Purpose, Stream};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Input/output sizes of one learner (from the environment, not the spec).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AgentDims {
+    /// Length of the learner's own observation.
+    pub obs_dim: usize,
+    /// Length of its action (each component in [-1, 1]).
+    pub act_dim: usize,
+    /// Total length of the other learners' actions fed to the critic (0 for
+    /// a fully independent critic).
+    pub others_act_dim: usize,
+}
+
+/// DDPG hyperparameters. Missing fields take the defaults given here.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DdpgConfig {
+    /// Hidden layer widths of actor and critic (default `[64, 64, 64]`).
+    pub hidden: Vec<usize>,
+    /// Actor Adam learning rate (default 1e-3).
+    pub actor_lr: f32,
+    /// Critic Adam learning rate (default 1e-3).
+    pub critic_lr: f32,
+    /// Discount factor per step (default 0.9).
+    pub gamma: f32,
+    /// Soft target-update rate τ per update (default 0.01).
+    pub tau: f32,
+    /// Minibatch size (default 64).
+    pub batch_size: usize,
+    /// Replay capacity in transitions (default 100_000).
+    pub buffer_capacity: usize,
+    /// Transitions stored before updates start; `None` = `buffer_capacity`
+    /// ("start when the buffer is full"). Updates also wait for
+    /// `batch_size` transitions. Default `None`.
+    pub warmup: Option<usize>,
+    /// Exploration noise (default Gaussian, sigma 0.1).
+    pub noise: NoiseConfig,
+}
+
+impl Default for DdpgConfig {
+    fn default() -> Self {
+        DdpgConfig {
+            hidden: vec![64, 64, 64],
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            gamma: 0.9,
+            tau: 0.01,
+            batch_size: 64,
+            buffer_capacity: 100_000,
+            warmup: None,
+            noise: NoiseConfig::default(),
+        }
+    }
+}
+
+impl DdpgConfig {
+    /// Effective warm-up length.
+    pub fn warmup_len(&self) -> usize {
+        self.warmup.unwrap_or(self.buffer_capacity).max(self.batch_size).max(1)
+    }
+}
+
+/// Diagnostics of one update.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    /// `mean((Q(s,a) - y)^2)` before the critic step.
+    pub critic_loss: f64,
+    /// Mean of `Q(s, a)` over the minibatch (before the critic step).
+    pub mean_q: f64,
+    /// Mean TD target `y`.
+    pub mean_target: f64,
+    /// `-mean Q(s, mu(s))` (updated critic, before the actor step).
+    pub actor_loss: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DdpgError {
+    #[error("learner {learner}: {quantity} is not finite ({value}) at update {update}")]
+    NonFinite { learner: u32, quantity: &'static str, value: f64, update: u64 },
+    #[error("learner {learner}: {path}: {source}")]
+    Io { learner: u32, path: String, source: std::io::Error },
+    #[error("learner {learner}: bad parameter file {path}: {reason}")]
+    Format { learner: u32, path: String, reason: String },
+}
+
+/// Preallocated per-update buffers.
+#[derive(Clone, Debug)]
+struct Scratch {
+    idx: Vec<usize>,
+    obs: Vec<f32>,
+    critic_in: Vec<f32>,
+    next_obs: Vec<f32>,
+    next_critic_in: Vec<f32>,
+    reward: Vec<f32>,
+    terminated: Vec<bool>,
+    y: Vec<f32>,
+    dq: Vec<f32>,
+    dqda: Vec<f32>,
+    actor_cache: MlpCache,
+    critic_cache: MlpCache,
+    actor_t_cache: MlpCache,
+    critic_t_cache: MlpCache,
+    actor_grads: MlpGrads,
+    critic_grads: MlpGrads,
+    act_cache: MlpCache,
+}
+
+/// One DDPG learner: networks, optimisers, replay, noise and its own streams.
+#[derive(Clone, Debug)]
+pub struct DdpgAgent {
+    pub dims: AgentDims,
+    pub config: DdpgConfig,
+    pub learner_index: u32,
+    actor: Mlp,
+    critic: Mlp,
+    actor_target: Mlp,
+    critic_target: Mlp,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    buffer: ReplayBuffer,
+    noise: Noise,
+    sampling: Stream,
+    updates: u64,
+    last_stats: Option<UpdateStats>,
+    s: Scratch,
+}
+
+impl DdpgAgent {
+    /// Builds learner `learner_index` under `seed`. Streams:
+    /// `LearnerInit` (actor then critic initialisation; targets are copies),
+    /// `LearnerNoise` (exploration), `LearnerSampling` (minibatches), all with
+    /// index `learner_index`.
+    pub fn new(dims: AgentDims, config: &DdpgConfig, seed: u64, learner_index: u32) -> Self {
+        assert!(dims.obs_dim > 0 && dims.act_dim > 0, "obs_dim and act_dim must be positive");
+        assert!(config.batch_size > 0);
+        let mut init = rng::stream(seed, Purpose::LearnerInit, learner_index);
+        let cin = dims.obs_dim + dims.act_dim + dims.others_act_dim;
+        let mut asz = vec![dims.obs_dim];
+        asz.extend_from_slice(&config.hidden);
+        asz.push(dims.act_dim);
+        let mut csz = vec![cin];
+        csz.extend_from_slice(&config.hidden);
+        csz.push(1);
+        let actor = Mlp::new(&asz, Activation::Tanh, &mut init);
+        let critic = Mlp::new(&csz, Activation::Identity, &mut init);
+        let b = config.batch_size;
+        let s = Scratch {
+            idx: vec![0; b],
+            obs: vec![0.0; b * dims.obs_dim],
+            critic_in: vec![0.0; b * cin],
+            next_obs: vec![0.0; b * dims.obs_dim],
+            next_critic_in: vec![0.0; b * cin],
+            reward: vec![0.0; b],
+            terminated: vec![false; b],
+            y: vec![0.0; b],
+            dq: vec![0.0; b],
+            dqda: vec![0.0; b * dims.act_dim],
+            actor_cache: MlpCache::new(&actor, b),
+            critic_cache: MlpCache::new(&critic, b),
+            actor_t_cache: MlpCache::new(&actor, b),
+            critic_t_cache: MlpCache::new(&critic, b),
+            actor_grads: MlpGrads::new(&actor, b),
+            critic_grads: MlpGrads::new(&critic, b),
+            act_cache: MlpCache::new(&actor, 1),
+        };
+        DdpgAgent {
+            dims,
+            config: config.clone(),
+            learner_index,
+            actor_opt: Adam::new(actor.n_params(), AdamConfig { lr: config.actor_lr, ..Default::default() }),
+            critic_opt: Adam::new(critic.n_params(), AdamConfig { lr: config.critic_lr, ..Default::default() }),
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            buffer: ReplayBuffer::new(config.buffer_capacity, dims.obs_dim, dims.act_dim, dims.others_act_dim),
+            noise: Noise::new(config.noise, dims.act_dim, rng::stream(seed, Purpose::LearnerNoise, learner_index)),
+            sampling: rng::stream(seed, Purpose::LearnerSampling, learner_index),
+            updates: 0,
+            last_stats: None,
+            s,
+        }
+    }
+
+    pub fn actor(&self) -> &Mlp {
+        &self.actor
+    }
+    pub fn critic(&self) -> &Mlp {
+        &self.critic
+    }
+    pub fn actor_target(&self) -> &Mlp {
+        &self.actor_target
+    }
+    pub fn critic_target(&self) -> &Mlp {
+        &self.critic_target
+    }
+    pub fn buffer(&self) -> &ReplayBuffer {
+        &self.buffer
+    }
+    pub fn noise(&self) -> &Noise {
+        &self.noise
+    }
+    /// Updates performed so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+    /// Stats of the latest [`update`](Self::update) call (`None` if it was
+    /// skipped for warm-up).
+    pub fn last_stats(&self) -> Option<UpdateStats> {
+        self.last_stats
+    }
+
+    /// A cache for [`act`](Self::act) (one per thread / caller).
+    pub fn act_scratch(&self) -> MlpCache {
+        MlpCache::new(&self.actor, 1)
+    }
+
+    /// Deterministic policy `mu(obs)`. `obs` may hold several rows
+    /// (`rows x obs_dim`); `out` receives `rows x act_dim`.
+    pub fn act(&self, obs: &[f32], out: &mut [f32], scratch: &mut MlpCache) {
+        let rows = obs.len() / self.dims.obs_dim;
+        assert_eq!(rows * self.dims.obs_dim, obs.len(), "obs length not a multiple of obs_dim");
+        let y = self.actor.forward(obs, rows, scratch);
+        out[..y.len()].copy_from_slice(y);
+    }
+
+    /// `mu(obs)` plus exploration noise, clipped to [-1, 1] (one row).
+    pub fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]) {
+        assert_eq!(obs.len(), self.dims.obs_dim);
+        let y = self.actor.forward(obs, 1, &mut self.s.act_cache);
+        out[..self.dims.act_dim].copy_from_slice(y);
+        self.noise.perturb(&mut out[..self.dims.act_dim]);
+    }
+
+    /// Uniform random action in [-1, 1) from the noise stream (warm-up).
+    pub fn act_random(&mut self, out: &mut [f32]) {
+        self.noise.random_action(&mut out[..self.dims.act_dim]);
+    }
+
+    /// Resets the exploration noise state (call at each episode start).
+    pub fn reset_noise(&mut self) {
+        self.noise.reset();
+    }
+
+    /// Stores one transition in the replay buffer.
+    pub fn remember(&mut self, t: &Transition<'_>) {
+        self.buffer.push(t);
+    }
+
+    fn non_finite(&self, quantity: &'static str, value: f64) -> DdpgError {
+        DdpgError::NonFinite { learner: self.learner_index, quantity, value, update: self.updates }
+    }
+
+    /// One DDPG update (see the module docs). `Ok(None)` until the buffer
+    /// holds `config.warmup_len()` transitions. Errors if a loss or Q value
+    /// is NaN/inf; the networks are then left as they were before the
+    /// failing optimiser step.
+    pub fn update(&mut self) -> Result<Option<UpdateStats>, DdpgError> {
+        self.last_stats = None;
+        if self.buffer.len() < self.config.warmup_len() {
+            return Ok(None);
+        }
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let cin = od + ad + kd;
+        let b = self.config.batch_size;
+        let gamma = self.config.gamma;
+        let s = &mut self.s;
+
+        // 1. sample and gather
+        self.buffer.sample_indices(&mut self.sampling, &mut s.idx);
+        for (r, &i) in s.idx.iter().enumerate() {
+            let t = self.buffer.get(i);
+            s.obs[r * od..(r + 1) * od].copy_from_slice(t.obs);
+            s.next_obs[r * od..(r + 1) * od].copy_from_slice(t.next_obs);
+            let ci = &mut s.critic_in[r * cin..(r + 1) * cin];
+            ci[..od].copy_from_slice(t.obs);
+            ci[od..od + ad].copy_from_slice(t.action);
+            ci[od + ad..].copy_from_slice(t.others_action);
+            let ni = &mut s.next_critic_in[r * cin..(r + 1) * cin];
+            ni[..od].copy_from_slice(t.next_obs);
+            ni[od + ad..].copy_from_slice(t.next_others_action);
+            s.reward[r] = t.reward;
+            s.terminated[r] = t.terminated;
+        }
+
+        // 2. TD targets
+        let a_next = self.actor_target.forward(&s.next_obs, b, &mut s.actor_t_cache);
+        for r in 0..b {
+            s.next_critic_in[r * cin + od..r * cin + od + ad].copy_from_slice(&a_next[r * ad..(r + 1) * ad]);
+        }
+        let q_next = self.critic_target.forward(&s.next_critic_in, b, &mut s.critic_t_cache);
+        let mut sum_y = 0.0f64;
+        for r in 0..b {
+            s.y[r] = if s.terminated[r] { s.reward[r] } else { s.reward[r] + gamma * q_next[r] };
+            sum_y += s.y[r] as f64;
+        }
+
+        // 3. critic step
+        let q = self.critic.forward(&s.critic_in, b, &mut s.critic_cache);
+        let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
+        let scale = 2.0 / b as f32;
+        for r in 0..b {
+            let e = q[r] - s.y[r];
+            loss += (e as f64) * (e as f64);
+            sum_q += q[r] as f64;
+            s.dq[r] = scale * e;
+        }
+        let stats_q = (loss / b as f64, sum_q / b as f64, sum_y / b as f64);
+        if !stats_q.2.is_finite() {
+            return Err(self.non_finite("TD target", stats_q.2));
+        }
+        if !stats_q.1.is_finite() {
+            return Err(self.non_finite("mean Q", stats_q.1));
+        }
+        if !stats_q.0.is_finite() {
+            return Err(self.non_finite("critic loss", stats_q.0));
+        }
+        self.critic.backward(&s.critic_cache, &s.dq, &mut s.critic_grads, None);
+        self.critic_opt.step(self.critic.params_mut(), &s.critic_grads.g);
+
+        // 4. actor step through the updated critic
+        let a_pi = self.actor.forward(&s.obs, b, &mut s.actor_cache);
+        for r in 0..b {
+            s.critic_in[r * cin + od..r * cin + od + ad].copy_from_slice(&a_pi[r * ad..(r + 1) * ad]);
+        }
+        let q_pi = self.critic.forward(&s.critic_in, b, &mut s.critic_cache);
+        let mut sum_qpi = 0.0f64;
+        for &v in q_pi.iter() {
+            sum_qpi += v as f64;
+        }
+        let actor_loss = -sum_qpi / b as f64;
+        if !actor_loss.is_finite() {
+            return Err(self.non_finite("actor loss", actor_loss));
+        }
+        s.dq.fill(-1.0 / b as f32);
+        self.critic.backward_input(&s.critic_cache, &s.dq, &mut s.critic_grads, od..od + ad, &mut s.dqda);
+        self.actor.backward(&s.actor_cache, &s.dqda, &mut s.actor_grads, None);
+        self.actor_opt.step(self.actor.params_mut(), &s.actor_grads.g);
+
+        // 5. targets
+        let tau = self.config.tau;
+        self.actor_target.soft_update_from(&self.actor, tau);
+        self.critic_target.soft_update_from(&self.critic, tau);
+
+        self.updates += 1;
+        let st = UpdateStats { critic_loss: stats_q.0, mean_q: stats_q.1, mean_target: stats_q.2, actor_loss };
+        self.last_stats = Some(st);
+        Ok(Some(st))
+    }
+
+    fn nets(&self) -> [&Mlp; 4] {
+        [&self.actor, &self.critic, &self.actor_target, &self.critic_target]
+    }
+
+    /// FNV-1a (64-bit) over the bits of every parameter of actor, critic,
+    /// target actor, target critic (in that order).
+    pub fn params_checksum(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for n in self.nets() {
+            for &p in n.params() {
+                for byte in p.to_bits().to_le_bytes() {
+                    h ^= byte as u64;
+                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        }
+        h
+    }
+
+    /// Parameter file bytes. Format (all little-endian): magic `ENCDDPG1`,
+    /// `u32` network count (4: actor, critic, target actor, target critic),
+    /// then per network: `u32` number of layer sizes, each size as `u32`,
+    /// `u32` output activation (0 Identity, 1 Relu, 2 Tanh), `u64` parameter
+    /// count, the parameters as `f32` in [`Mlp`] layout.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut v = b"ENCDDPG1".to_vec();
+        v.extend_from_slice(&4u32.to_le_bytes());
+        for n in self.nets() {
+            v.extend_from_slice(&(n.sizes().len() as u32).to_le_bytes());
+            for &sz in n.sizes() {
+                v.extend_from_slice(&(sz as u32).to_le_bytes());
+            }
+            let act = match n.out_act() {
+                Activation::Identity => 0u32,
+                Activation::Relu => 1,
+                Activation::Tanh => 2,
+            };
+            v.extend_from_slice(&act.to_le_bytes());
+            v.extend_from_slice(&(n.n_params() as u64).to_le_bytes());
+            for &p in n.params() {
+                v.extend_from_slice(&p.to_le_bytes());
+            }
+        }
+        v
+    }
+
+    /// Replaces all four networks' parameters from [`to_bytes`](Self::to_bytes)
+    /// output; shapes must match this agent.
+    pub fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), DdpgError> {
+        let learner = self.learner_index;
+        let err = |reason: &str| DdpgError::Format { learner, path: path.to_string(), reason: reason.to_string() };
+        let mut pos = 0usize;
+        let mut take = |n: usize| -> Result<&[u8], DdpgError> {
+            let s = bytes.get(pos..pos + n).ok_or_else(|| err("truncated"))?;
+            pos += n;
+            Ok(s)
+        };
+        if take(8)? != b"ENCDDPG1" {
+            return Err(err("bad magic"));
+        }
+        let u32_of = |s: &[u8]| u32::from_le_bytes(s.try_into().unwrap());
+        if u32_of(take(4)?) != 4 {
+            return Err(err("expected 4 networks"));
+        }
+        let mut loaded: Vec<Vec<f32>> = Vec::with_capacity(4);
+        for n in self.nets() {
+            let ns = u32_of(take(4)?) as usize;
+            if ns != n.sizes().len() {
+                return Err(err("layer count mismatch"));
+            }
+            for &sz in n.sizes() {
+                if u32_of(take(4)?) as usize != sz {
+                    return Err(err("layer size mismatch"));
+                }
+            }
+            let _act = u32_of(take(4)?);
+            let np = u64::from_le_bytes(take(8)?.try_into().unwrap()) as usize;
+            if np != n.n_params() {
+                return Err(err("parameter count mismatch"));
+            }
+            let raw = take(4 * np)?;
+            loaded.push(raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect());
+        }
+        if pos != bytes.len() {
+            return Err(err("trailing bytes"));
+        }
+        let [a, c, at, ct]: [Vec<f32>; 4] = loaded.try_into().unwrap();
+        self.actor.params_mut().copy_from_slice(&a);
+        self.critic.params_mut().copy_from_slice(&c);
+        self.actor_target.params_mut().copy_from_slice(&at);
+        self.critic_target.params_mut().copy_from_slice(&ct);
+        Ok(())
+    }
+
+    /// Writes [`to_bytes`](Self::to_bytes) to `path`.
+    pub fn save(&self, path: &Path) -> Result<(), DdpgError> {
+        std::fs::write(path, self.to_bytes()).map_err(|source| DdpgError::Io {
+            learner: self.learner_index,
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Loads network parameters written by [`save`](Self::save).
+    pub fn load(&mut self, path: &Path) -> Result<(), DdpgError> {
+        let bytes = std::fs::read(path).map_err(|source| DdpgError::Io {
+            learner: self.learner_index,
+            path: path.display().to_string(),
+            source,
+        })?;
+        self.load_bytes(&bytes, &path.display().to_string())
+    }
+}
+
+/// Runs [`DdpgAgent::update`] once on every agent, splitting `agents` into
+/// `threads` contiguous chunks (scoped threads; the calling thread takes the
+/// first chunk). Agents are independent, so the result does not depend on
+/// `threads`. Every agent is updated even if another fails; the error of the
+/// lowest-index failing agent is returned. Per-agent stats:
+/// [`DdpgAgent::last_stats`].
+pub fn update_all(agents: &mut [DdpgAgent], threads: usize) -> Result<(), DdpgError> {
+    fn run(chunk: &mut [DdpgAgent]) -> Result<(), DdpgError> {
+        let mut first = Ok(());
+        for a in chunk {
+            let r = a.update();
+            if first.is_ok()
+                && let Err(e) = r
+            {
+                first = Err(e);
+            }
+        }
+        first
+    }
+    let n = agents.len();
+    let threads = threads.clamp(1, n.max(1));
+    if threads == 1 {
+        return run(agents);
+    }
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let mut chunks = agents.chunks_mut(chunk);
+        let head = chunks.next().unwrap();
+        let handles: Vec<_> = chunks.map(|c| scope.spawn(move || run(c))).collect();
+        let mut result = run(head);
+        for h in handles {
+            let r = h.join().expect("update thread panicked");
+            if result.is_ok() {
+                result = r;
+            }
+        }
+        result
+    })
+}

@@ -1,0 +1,149 @@
+//! Agent-level tests: thread-count independence, save/load, warm-up, NaN.
+
+use super::*;
+
+fn dims() -> AgentDims {
+    AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
+}
+
+fn cfg() -> DdpgConfig {
+    DdpgConfig { hidden: vec![16, 16], batch_size: 8, buffer_capacity: 50, warmup: Some(20), ..Default::default() }
+}
+
+fn filled(seed: u64, idx: u32, n: usize) -> DdpgAgent {
+    let mut a = DdpgAgent::new(dims(), &cfg(), seed, idx);
+    let mut r = crate::rng::stream(seed, crate::rng::Purpose::Env, idx);
+    let mut u = |k: usize| (0..k).map(|_| crate::rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
+    for i in 0..n {
+        let (o, ac, ot, no, nt, rw) = (u(5), u(2), u(4), u(5), u(4), u(1));
+        a.remember(&Transition {
+            obs: &o,
+            action: &ac,
+            others_action: &ot,
+            reward: rw[0],
+            next_obs: &no,
+            next_others_action: &nt,
+            terminated: i % 7 == 0,
+            truncated: i % 11 == 0,
+        });
+    }
+    a
+}
+
+#[test]
+fn warmup_defers_updates() {
+    let mut a = filled(1, 0, 19);
+    assert!(a.update().unwrap().is_none());
+    let mut a = filled(1, 0, 20);
+    let s = a.update().unwrap().unwrap();
+    assert!(s.critic_loss.is_finite());
+    assert_eq!(DdpgConfig::default().warmup_len(), 100_000);
+}
+
+#[test]
+fn one_and_two_threads_give_identical_params() {
+    let mk = || (0..5).map(|i| filled(3, i, 40)).collect::<Vec<_>>();
+    let (mut a, mut b, mut c) = (mk(), mk(), mk());
+    for _ in 0..30 {
+        update_all(&mut a, 1).unwrap();
+        update_all(&mut b, 2).unwrap();
+        update_all(&mut c, 3).unwrap();
+    }
+    for i in 0..5 {
+        assert_eq!(a[i].params_checksum(), b[i].params_checksum());
+        assert_eq!(a[i].params_checksum(), c[i].params_checksum());
+        assert_eq!(a[i].actor().params(), b[i].actor().params());
+        assert_eq!(a[i].updates(), 30);
+    }
+    // learners differ from each other
+    assert_ne!(a[0].params_checksum(), a[1].params_checksum());
+}
+
+#[test]
+fn training_changes_targets_and_is_seed_reproducible() {
+    let mut a = filled(4, 0, 40);
+    let mut b = filled(4, 0, 40);
+    let before = a.params_checksum();
+    for _ in 0..10 {
+        a.update().unwrap();
+        b.update().unwrap();
+    }
+    assert_ne!(before, a.params_checksum());
+    assert_eq!(a.params_checksum(), b.params_checksum());
+    assert_ne!(a.actor().params(), a.actor_target().params());
+}
+
+#[test]
+fn save_load_round_trips_exactly() {
+    let mut a = filled(5, 2, 40);
+    for _ in 0..5 {
+        a.update().unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("encircle_ddpg_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("agent2.bin");
+    a.save(&p).unwrap();
+    let mut fresh = DdpgAgent::new(dims(), &cfg(), 99, 2);
+    assert_ne!(fresh.params_checksum(), a.params_checksum());
+    fresh.load(&p).unwrap();
+    assert_eq!(fresh.params_checksum(), a.params_checksum());
+    assert_eq!(fresh.to_bytes(), a.to_bytes());
+    // wrong shape is rejected
+    let mut other = DdpgAgent::new(AgentDims { obs_dim: 6, ..dims() }, &cfg(), 0, 2);
+    assert!(other.load(&p).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn non_finite_reward_is_reported_with_learner_and_quantity() {
+    let mut a = filled(6, 3, 20);
+    let z = [0.0f32; 5];
+    for _ in 0..50 {
+        a.remember(&Transition {
+            obs: &z,
+            action: &[0.0, 0.0],
+            others_action: &[0.0; 4],
+            reward: f32::NAN,
+            next_obs: &z,
+            next_others_action: &[0.0; 4],
+            terminated: false,
+            truncated: false,
+        });
+    }
+    let e = a.update().unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("learner 3") && msg.contains("TD target"), "{msg}");
+}
+
+#[test]
+fn terminated_masks_bootstrap_but_truncated_does_not() {
+    // Same single transition repeated; compare mean_target with r.
+    let run = |terminated: bool, truncated: bool| {
+        let c = DdpgConfig { hidden: vec![8], batch_size: 4, buffer_capacity: 4, warmup: Some(4), ..Default::default() };
+        let mut a = DdpgAgent::new(AgentDims { obs_dim: 1, act_dim: 1, others_act_dim: 0 }, &c, 0, 0);
+        for _ in 0..4 {
+            a.remember(&Transition {
+                obs: &[0.5],
+                action: &[0.1],
+                others_action: &[],
+                reward: 1.0,
+                next_obs: &[0.7],
+                next_others_action: &[],
+                terminated,
+                truncated,
+            });
+        }
+        a.update().unwrap().unwrap().mean_target
+    };
+    assert_eq!(run(true, false), 1.0);
+    assert_ne!(run(false, true), 1.0);
+    assert_eq!(run(false, true), run(false, false));
+}
+
+#[test]
+fn config_defaults_and_deny_unknown_fields() {
+    let c: DdpgConfig = ron::from_str("(gamma: 0.95)").unwrap();
+    assert_eq!(c.gamma, 0.95);
+    assert_eq!(c.hidden, vec![64, 64, 64]);
+    assert!(ron::from_str::<DdpgConfig>("(gama: 0.95)").is_err());
+}
