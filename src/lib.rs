@@ -13,3 +13,8 @@ pub mod rng;
 pub mod spec;
 pub mod sim;
 pub mod formation;
+pub mod reward;
+pub mod baseline;
+pub mod check;
+pub mod experiment;
+pub mod cli;

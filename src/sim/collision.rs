@@ -96,7 +96,7 @@ fn keep_in_arena(b: &mut Body, half: f64) {
 /// Resolves every overlap among `bodies` (robots, then the target) and
 /// against `obstacles` and the walls of the arena `[-half, half]^2`.
 pub fn resolve_contacts(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) {
-    const PASSES: usize = 4;
+    const PASSES: usize = 8;
     for _ in 0..PASSES {
         for i in 0..bodies.len() {
             let (head, tail) = bodies.split_at_mut(i + 1);

@@ -1,0 +1,122 @@
+//! Command-line interface. Exit codes are decided here: 0 success (warnings
+//! included), 1 a run failed, 2 the spec or the arguments are invalid.
+
+use crate::check::feasibility;
+use crate::experiment::run_baseline;
+use crate::spec::{load_file, to_ron_string, Spec, SpecError, TargetMotion};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(name = "encircle", version, about = "Deterministic reproduction harness for multi-robot target encirclement with DDPG")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Validate a spec, print it with every default filled in, and report
+    /// whether its objectives are feasible under its own dynamics.
+    ///
+    /// Example: encircle check reproductions/sim1_priority.ron
+    Check {
+        /// The RON spec file.
+        spec: PathBuf,
+    },
+    /// Run the classical distributed controller on seeded episodes and write
+    /// OUT/steps.csv and OUT/episodes.csv.
+    ///
+    /// Example: encircle baseline reproductions/sim2_moving.ron --out runs/base --path circle --episodes 5
+    Baseline {
+        /// The RON spec file.
+        spec: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of episodes (default: the spec's eval.episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Name of an eval path of the spec (default: the training motion).
+        #[arg(long)]
+        path: Option<String>,
+    },
+}
+
+/// A failure with its exit code.
+pub struct Failure {
+    pub code: i32,
+    pub error: anyhow::Error,
+}
+
+impl From<SpecError> for Failure {
+    fn from(e: SpecError) -> Self {
+        Failure { code: 2, error: e.into() }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure { code: 1, error: e }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Check { spec } => check(&spec),
+        Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
+    }
+}
+
+fn check(path: &Path) -> Result<(), Failure> {
+    let spec = load_file(path)?;
+    print!("{}", to_ron_string(&spec));
+    println!();
+    println!("// feasibility of {}", path.display());
+    let findings = feasibility(&spec);
+    for f in &findings {
+        println!("// {f}");
+    }
+    let warnings = findings.iter().filter(|f| !f.ok).count();
+    println!("// {} checks, {} warnings", findings.len(), warnings);
+    Ok(())
+}
+
+/// The target motion named by `--path`, or the training motion.
+pub fn resolve_path<'a>(spec: &'a Spec, file: &Path, name: Option<&str>) -> Result<&'a TargetMotion, Failure> {
+    match name {
+        None => Ok(&spec.target_motion),
+        Some(n) => spec.eval.paths.iter().find(|p| p.name == n).map(|p| &p.motion).ok_or_else(|| {
+            let known: Vec<&str> = spec.eval.paths.iter().map(|p| p.name.as_str()).collect();
+            Failure {
+                code: 2,
+                error: anyhow::anyhow!("{}: field `eval.paths`: no path named {n:?}; the spec has {known:?}", file.display()),
+            }
+        }),
+    }
+}
+
+fn baseline(path: &Path, out: &Path, episodes: Option<usize>, name: Option<&str>) -> Result<(), Failure> {
+    let spec = load_file(path)?;
+    let motion = resolve_path(&spec, path, name)?;
+    let episodes = episodes.unwrap_or(spec.eval.episodes);
+    let summaries = run_baseline(&spec, motion, episodes, out)?;
+    let n = summaries.len() as f64;
+    let mean = |f: &dyn Fn(&crate::experiment::EpisodeSummary) -> f64| summaries.iter().map(f).sum::<f64>() / n;
+    let per_robot = |f: fn(&crate::experiment::RobotSummary) -> f64| {
+        move |s: &crate::experiment::EpisodeSummary| s.robots.iter().map(f).sum::<f64>() / s.robots.len() as f64
+    };
+    println!(
+        "baseline {} over {} episodes: final |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, enclosed {:.0}%, collisions/episode {:.2}; wrote {}",
+        spec.name,
+        summaries.len(),
+        mean(&per_robot(|r| r.final_abs_e_rho)),
+        mean(&per_robot(|r| r.final_abs_e_phi)),
+        mean(&per_robot(|r| r.final_abs_e_omega)),
+        100.0 * mean(&|s| s.enclosed as u8 as f64),
+        mean(&|s| s.robots.iter().map(|r| r.collisions as f64).sum::<f64>()),
+        out.display()
+    );
+    Ok(())
+}

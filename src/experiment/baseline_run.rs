@@ -1,0 +1,130 @@
+//! `encircle baseline`: the classical controller on seeded episodes.
+
+use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
+use super::output::{f6, CsvSink};
+use crate::baseline::{baseline_accels, BaselineGains};
+use crate::formation::FormationState;
+use crate::math::Vec2;
+use crate::rng::{stream, Purpose};
+use crate::sim::World;
+use crate::spec::Spec;
+use anyhow::Result;
+use std::path::Path;
+
+struct Baseline<'a> {
+    spec: &'a Spec,
+    gains: BaselineGains,
+}
+
+impl Controller for Baseline<'_> {
+    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
+        baseline_accels(&world.state, f, self.spec, &self.gains, robots);
+        *target = Vec2::ZERO;
+    }
+}
+
+/// Header of `steps.csv`: one row per step and robot.
+pub const STEP_HEADER: [&str; 17] = [
+    "episode", "step", "time", "robot", "x", "y", "vx", "vy", "rho", "phi", "omega", "e_rho", "e_phi", "e_omega", "contacts",
+    "target_x", "target_y",
+];
+
+struct StepRows<'a> {
+    sink: &'a mut CsvSink,
+    episode: usize,
+    err: Option<anyhow::Error>,
+}
+
+impl EpisodeRecorder for StepRows<'_> {
+    fn step(&mut self, step: usize, world: &World, f: &FormationState, m: &[StepMetrics]) {
+        if self.err.is_some() {
+            return;
+        }
+        let s = &world.state;
+        for (i, (b, p)) in s.robots.iter().zip(&f.robots).enumerate() {
+            let row = [
+                self.episode.to_string(),
+                (step + 1).to_string(),
+                f6(s.time),
+                i.to_string(),
+                f6(b.pos.x),
+                f6(b.pos.y),
+                f6(b.vel.x),
+                f6(b.vel.y),
+                f6(p.rho),
+                f6(p.phi),
+                f6(p.omega),
+                f6(p.e_rho),
+                f6(p.e_phi),
+                f6(p.e_omega),
+                m[i].contacts.to_string(),
+                f6(s.target.pos.x),
+                f6(s.target.pos.y),
+            ];
+            if let Err(e) = self.sink.row(&row) {
+                self.err = Some(e);
+                return;
+            }
+        }
+    }
+}
+
+/// Header of the per-episode summary: means over robots, then per robot.
+pub fn episode_header(n: usize) -> Vec<String> {
+    let mut h: Vec<String> = ["episode", "steps", "terminated", "enclosed", "success", "collisions", "mean_abs_e_rho", "mean_abs_e_phi", "mean_abs_e_omega"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for i in 0..n {
+        for k in ["abs_e_rho", "abs_e_phi", "abs_e_omega", "collisions"] {
+            h.push(format!("r{i}_{k}"));
+        }
+    }
+    h
+}
+
+pub fn episode_row(episode: usize, s: &EpisodeSummary) -> Vec<String> {
+    let n = s.robots.len() as f64;
+    let mean = |f: fn(&crate::experiment::RobotSummary) -> f64| s.robots.iter().map(f).sum::<f64>() / n;
+    let mut row = vec![
+        episode.to_string(),
+        s.steps.to_string(),
+        (s.terminated as u8).to_string(),
+        (s.enclosed as u8).to_string(),
+        (s.success as u8).to_string(),
+        s.robots.iter().map(|r| r.collisions).sum::<u32>().to_string(),
+        f6(mean(|r| r.final_abs_e_rho)),
+        f6(mean(|r| r.final_abs_e_phi)),
+        f6(mean(|r| r.final_abs_e_omega)),
+    ];
+    for r in &s.robots {
+        row.extend([f6(r.final_abs_e_rho), f6(r.final_abs_e_phi), f6(r.final_abs_e_omega), r.collisions.to_string()]);
+    }
+    row
+}
+
+/// Runs `episodes` baseline episodes with the target moving by `motion` (stream `Purpose::Baseline`, index =
+/// episode) and writes `out/steps.csv` and `out/episodes.csv`. Returns the
+/// summaries.
+pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: usize, out: &Path) -> Result<Vec<EpisodeSummary>> {
+    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", out.display()))?;
+    let mut steps_csv = CsvSink::create(&out.join("steps.csv"), &STEP_HEADER)?;
+    let header = episode_header(spec.world.robots);
+    let mut episodes_csv = CsvSink::create(&out.join("episodes.csv"), &header.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
+    let mut ctl = Baseline { spec, gains: BaselineGains::default() };
+    let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
+    let mut all = Vec::with_capacity(episodes);
+    for ep in 0..episodes {
+        let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Baseline, ep as u32));
+        let mut rows = StepRows { sink: &mut steps_csv, episode: ep, err: None };
+        let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut rows)?;
+        if let Some(e) = rows.err {
+            return Err(e);
+        }
+        episodes_csv.row(&episode_row(ep, &summary))?;
+        all.push(summary);
+    }
+    steps_csv.finish()?;
+    episodes_csv.finish()?;
+    Ok(all)
+}

@@ -1,0 +1,105 @@
+//! Physics invariants over many seeded random steps, including bodies driven
+//! at full acceleration straight into each other and into obstacles.
+
+use encircle::math::Vec2;
+use encircle::rng::{stream, uniform, Purpose};
+use encircle::sim::World;
+use encircle::spec::{parse_str, Spec, TargetMotion};
+
+fn spec(file: &str) -> Spec {
+    let text = std::fs::read_to_string(format!("{}/reproductions/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    parse_str(&text, file).unwrap()
+}
+
+fn assert_invariants(w: &World, label: &str) {
+    let s = &w.state;
+    let half = w.spec().arena_size / 2.0;
+    let eps = 1e-9;
+    for (i, b) in s.robots.iter().chain(std::iter::once(&s.target)).enumerate() {
+        let is_target = i == s.robots.len();
+        let lim = if is_target { &w.spec().target } else { &w.spec().robot };
+        if b.mass.is_finite() {
+            assert!(b.vel.norm() <= lim.max_speed + eps, "{label}: body {i} speed {} > {}", b.vel.norm(), lim.max_speed);
+        }
+        assert!(b.pos.x.abs() <= half - b.radius + eps && b.pos.y.abs() <= half - b.radius + eps, "{label}: body {i} left the arena at {:?}", b.pos);
+        for o in &s.obstacles {
+            let d = (b.pos - o.pos).norm();
+            assert!(d >= b.radius + o.radius - eps, "{label}: body {i} inside an obstacle: distance {d} < {}", b.radius + o.radius);
+        }
+    }
+}
+
+#[test]
+fn random_full_thrust_keeps_speed_arena_and_obstacle_invariants() {
+    for file in ["sim1_priority.ron", "sim2_moving.ron", "sim3_escaping.ron"] {
+        let sp = spec(file);
+        for seed in 0..10u64 {
+            let mut w = World::new(&sp.world, &sp.target_motion, stream(seed, Purpose::Env, 0));
+            let mut cmd = stream(seed, Purpose::Eval, 99);
+            for ep in 0..3 {
+                w.reset().unwrap();
+                for step in 0..200 {
+                    // Full-magnitude accelerations in random directions, often well beyond a_max.
+                    let accels: Vec<Vec2> = (0..sp.world.robots)
+                        .map(|_| Vec2::from_angle(uniform(&mut cmd, 0.0, 6.3)) * uniform(&mut cmd, 0.0, 5.0))
+                        .collect();
+                    let ta = Vec2::from_angle(uniform(&mut cmd, 0.0, 6.3)) * 5.0;
+                    w.step(&accels, ta);
+                    assert_invariants(&w, &format!("{file} seed {seed} episode {ep} step {step}"));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
+    let mut sp = spec("sim2_moving.ron");
+    sp.world.robots = 2;
+    sp.target_motion = TargetMotion::Stationary;
+    let mut w = World::new(&sp.world, &sp.target_motion, stream(0, Purpose::Env, 0));
+    w.reset().unwrap();
+    let v = sp.world.robot.max_speed;
+    // Robot 0 races at an obstacle on the left, robot 1 at robot 0 from the right.
+    w.state.target.pos = Vec2::new(0.0, 0.8);
+    w.state.obstacles = vec![encircle::sim::Obstacle { pos: Vec2::new(-0.5, 0.0), radius: 0.05, safe_radius: 0.1 }];
+    w.state.robots[0].pos = Vec2::new(-0.2, 0.0);
+    w.state.robots[0].vel = Vec2::new(-v, 0.0);
+    w.state.robots[1].pos = Vec2::new(0.3, 0.0);
+    w.state.robots[1].vel = Vec2::new(-v, 0.0);
+    for _ in 0..40 {
+        w.step(&[Vec2::new(-10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::ZERO);
+        let s = &w.state;
+        assert!(s.robots[0].pos.x > -0.5, "robot 0 crossed the obstacle centre: {:?}", s.robots[0].pos);
+        assert!(s.robots[1].pos.x > s.robots[0].pos.x, "robot 1 passed through robot 0");
+        assert!((s.robots[0].pos - s.obstacles[0].pos).norm() >= 0.1 - 1e-9);
+        // Pinned between an obstacle and a pushing robot, the iterative solver
+        // may leave a sub-millimetre robot-robot overlap; never a pass-through.
+        assert!((s.robots[1].pos - s.robots[0].pos).norm() >= 0.1 - 1e-3, "overlap {}", 0.1 - (s.robots[1].pos - s.robots[0].pos).norm());
+    }
+    // Two robots head-on at max speed: they stop at contact, never swap sides.
+    w.state.obstacles.clear();
+    w.state.robots[0].pos = Vec2::new(-0.3, 0.0);
+    w.state.robots[0].vel = Vec2::new(v, 0.0);
+    w.state.robots[1].pos = Vec2::new(0.3, 0.0);
+    w.state.robots[1].vel = Vec2::new(-v, 0.0);
+    for _ in 0..30 {
+        w.step(&[Vec2::new(10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::ZERO);
+        assert!(w.state.robots[0].pos.x < w.state.robots[1].pos.x, "robots passed through each other");
+    }
+}
+
+#[test]
+fn applied_acceleration_never_exceeds_a_max() {
+    let sp = spec("sim2_moving.ron");
+    let p = &sp.world.robot;
+    let mut b = encircle::sim::Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: 1.0 };
+    let mut r = stream(5, Purpose::Eval, 0);
+    for _ in 0..10_000 {
+        let cmd = Vec2::new(uniform(&mut r, -50.0, 50.0), uniform(&mut r, -50.0, 50.0));
+        let a = encircle::sim::integrate(&mut b, cmd, p, 0.1);
+        assert!(a.norm() <= p.max_accel + 1e-12);
+        assert!(b.vel.norm() <= p.max_speed + 1e-12);
+        b.pos = Vec2::ZERO;
+    }
+}
