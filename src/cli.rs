@@ -42,6 +42,26 @@ pub enum Command {
         #[arg(long)]
         path: Option<String>,
     },
+    /// Train the DDPG learners of a spec; writes OUT/spec.ron (resolved),
+    /// OUT/episodes.csv (per episode and learner) and OUT/policies/.
+    ///
+    /// Example: encircle train reproductions/sim1_priority.ron --out runs/s1 --episodes 200 --threads 2
+    Train {
+        /// The RON spec file.
+        spec: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of episodes (default: the spec's episode.episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Threads for the learner updates (results do not depend on it).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Override the replay warm-up (transitions before updates start).
+        #[arg(long)]
+        warmup: Option<usize>,
+    },
 }
 
 /// A failure with its exit code.
@@ -66,7 +86,33 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Check { spec } => check(&spec),
         Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
+        Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
     }
+}
+
+fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmup: Option<usize>) -> Result<(), Failure> {
+    let mut spec = load_file(path)?;
+    if let Some(w) = warmup {
+        spec.learner.warmup = Some(w);
+        crate::spec::validate(&spec).map_err(|e| SpecError::from(e).in_file(&format!("{} (with --warmup {w})", path.display())))?;
+    }
+    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), episodes, threads, progress: true };
+    let r = crate::experiment::train(&spec, &opts)?;
+    let last = &r.last.robots[0];
+    println!(
+        "trained {} for {} episodes ({} env steps) in {:.1} s = {:.0} env-steps/s; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}; wrote {}",
+        spec.name,
+        r.episodes,
+        r.env_steps,
+        r.seconds,
+        r.env_steps as f64 / r.seconds.max(1e-9),
+        last.final_abs_e_rho,
+        last.final_abs_e_phi,
+        last.final_abs_e_omega,
+        last.cumulative_reward,
+        out.display()
+    );
+    Ok(())
 }
 
 fn check(path: &Path) -> Result<(), Failure> {

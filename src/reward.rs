@@ -15,6 +15,8 @@ pub struct RewardTerms {
     pub rho: f64,
     pub phi: f64,
     pub omega: f64,
+    /// Eq. 22 (Sim III only, else 0).
+    pub target: f64,
     pub total: f64,
 }
 
@@ -59,7 +61,7 @@ pub fn robot_reward(p: &RobotPolar, overlaps: impl Iterator<Item = f64>, collisi
     let phi = phase_reward(p.e_phi, p.e_rho, r);
     let omega = angular_velocity_reward(p.e_omega, p.e_phi, r);
     let [a1, a2, a3, a4] = r.alpha;
-    RewardTerms { collision, rho, phi, omega, total: a1 * collision + a2 * rho + a3 * phi + a4 * omega }
+    RewardTerms { collision, rho, phi, omega, target: 0.0, total: a1 * collision + a2 * rho + a3 * phi + a4 * omega }
 }
 
 /// Eq. 21, the target's escape reward: r_e = k5 sum_i (|p_t - p_i| - d_e),

@@ -3,14 +3,20 @@
 
 use crate::formation::{measure, FormationState};
 use crate::math::Vec2;
-use crate::reward::{robot_reward, RewardTerms};
-use crate::sim::{SpawnError, Who, World};
-use crate::spec::{CollisionGateScope, Spec};
+use crate::reward::{robot_reward, target_state_reward, RewardTerms};
+use crate::sim::{Who, World};
+use crate::spec::{CollisionGateScope, Spec, TargetMotion};
 
 /// Anything that chooses accelerations from the world (baseline, a policy,
 /// do-nothing). The learned target's acceleration goes in `target`.
 pub trait Controller {
     fn act(&mut self, world: &World, formation: &FormationState, robots: &mut [Vec2], target: &mut Vec2);
+    /// Called after every step with its outcome (learners store transitions
+    /// and update here). `terminated`: the formation is complete (Section 5);
+    /// `truncated`: the step limit was reached.
+    fn observe(&mut self, _world: &World, _formation: &FormationState, _metrics: &[StepMetrics], _terminated: bool, _truncated: bool) -> anyhow::Result<()> {
+        Ok(())
+    }
 }
 
 /// What happened to one robot in one step.
@@ -71,8 +77,9 @@ pub fn run_episode(
     success_window: usize,
     ctl: &mut dyn Controller,
     rec: &mut dyn EpisodeRecorder,
-) -> Result<EpisodeSummary, SpawnError> {
+) -> anyhow::Result<EpisodeSummary> {
     world.reset()?;
+    let learned_target = matches!(world.motion(), TargetMotion::Learned);
     let n = spec.world.robots;
     let mut f = FormationState::default();
     measure(&world.state, &spec.formation, &mut f);
@@ -94,7 +101,13 @@ pub fn run_episode(
                 CollisionGateScope::Step => contacts,
                 CollisionGateScope::Episode => episode_contacts[i],
             };
-            let reward = robot_reward(&f.robots[i], world.contacts(Who::Robot(i)), counter, &spec.reward);
+            let mut reward = robot_reward(&f.robots[i], world.contacts(Who::Robot(i)), counter, &spec.reward);
+            if learned_target {
+                // Sim III: robots add eq. 22 to eq. 20.
+                let t = &world.state.target;
+                reward.target = target_state_reward((world.state.robots[i].pos - t.pos).norm(), t.vel.norm(), &spec.reward);
+                reward.total += reward.target;
+            }
             metrics[i] = StepMetrics { reward, contacts };
             let r = &f.robots[i];
             let s = &mut sums[i];
@@ -109,7 +122,9 @@ pub fn run_episode(
         summary.steps = step + 1;
         let within = all_within(spec, &f);
         within_run = if within { within_run + 1 } else { 0 };
-        if spec.episode.terminate.enabled && within {
+        let terminated = spec.episode.terminate.enabled && within;
+        ctl.observe(world, &f, &metrics, terminated, !terminated && step + 1 == steps)?;
+        if terminated {
             summary.terminated = true;
             break;
         }

@@ -3,7 +3,11 @@
 mod episode;
 mod output;
 mod baseline_run;
+mod learners;
+mod train;
 
-pub use baseline_run::run_baseline;
+pub use baseline_run::{episode_header, episode_row, run_baseline, STEP_HEADER};
+pub use learners::{ddpg_config, policy_file, Learners};
+pub use train::{train, TrainOptions, TrainReport, TRAIN_HEADER};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
 pub use output::{write_atomic, CsvSink};

@@ -1,0 +1,237 @@
+//! The DDPG learners of one experiment as a [`Controller`]: robots act on
+//! their own local observation; in training every learner stores its
+//! transition and is updated once per environment step (Section 4.1).
+
+use super::episode::{Controller, StepMetrics};
+use crate::formation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, FormationState, ObsScale};
+use crate::math::Vec2;
+use crate::nn::MlpCache;
+use crate::reward::{collision_reward, escape_reward};
+use crate::rl::{update_all, AgentDims, DdpgAgent, DdpgConfig, NoiseConfig, NoiseProcess, Transition};
+use crate::sim::{Who, World};
+use crate::spec::{CriticInput, NoiseSpec, Spec, TargetMotion};
+use anyhow::Result;
+use std::path::Path;
+
+const ACT: usize = 2;
+
+/// The spec's learner section as the agent's configuration.
+pub fn ddpg_config(spec: &Spec) -> DdpgConfig {
+    let l = &spec.learner;
+    let noise = match l.noise {
+        NoiseSpec::Gaussian { sigma_start, sigma_end, decay_steps } => {
+            NoiseConfig { process: NoiseProcess::Gaussian, sigma_start, sigma_end, decay_steps }
+        }
+        NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, sigma_end, decay_steps } => NoiseConfig {
+            process: NoiseProcess::OrnsteinUhlenbeck { theta, dt: spec.world.dt },
+            sigma_start,
+            sigma_end,
+            decay_steps,
+        },
+    };
+    DdpgConfig {
+        hidden: l.hidden.clone(),
+        actor_lr: l.actor_lr as f32,
+        critic_lr: l.critic_lr as f32,
+        gamma: l.gamma as f32,
+        tau: l.tau as f32,
+        batch_size: l.batch_size,
+        buffer_capacity: l.buffer_capacity,
+        warmup: l.warmup,
+        noise,
+    }
+}
+
+/// Robots `0..n` and, in Sim III, the target as learner `n`.
+pub struct Learners {
+    pub agents: Vec<DdpgAgent>,
+    n: usize,
+    learned_target: bool,
+    all_actions: bool,
+    training: bool,
+    threads: usize,
+    scale: ObsScale,
+    obs: Vec<Vec<f32>>,
+    next_obs: Vec<Vec<f32>>,
+    actions: Vec<[f32; ACT]>,
+    next_actions: Vec<[f32; ACT]>,
+    others: Vec<f32>,
+    next_others: Vec<f32>,
+    caches: Vec<MlpCache>,
+    spec: Spec,
+    /// Sum of the target learner's rewards and contacts in this episode.
+    pub target_reward: f64,
+    pub target_collisions: u32,
+}
+
+impl Learners {
+    /// Fresh learners for `spec`, initialised from the spec seed.
+    pub fn new(spec: &Spec, threads: usize) -> Self {
+        let n = spec.world.robots;
+        let m = spec.world.obstacles.count;
+        let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
+        let all_actions = spec.learner.critic_input == CriticInput::AllActions;
+        let cfg = ddpg_config(spec);
+        let robot_dims = AgentDims { obs_dim: robot_obs_dim(m), act_dim: ACT, others_act_dim: if all_actions { ACT * (n - 1) } else { 0 } };
+        let mut agents: Vec<DdpgAgent> = (0..n).map(|i| DdpgAgent::new(robot_dims, &cfg, spec.seed, i as u32)).collect();
+        if learned_target {
+            let dims = AgentDims { obs_dim: target_obs_dim(n, m), act_dim: ACT, others_act_dim: 0 };
+            agents.push(DdpgAgent::new(dims, &cfg, spec.seed, n as u32));
+        }
+        let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims.obs_dim]).collect();
+        let caches = agents.iter().map(|a| a.act_scratch()).collect();
+        let k = agents.len();
+        Learners {
+            n,
+            learned_target,
+            all_actions,
+            training: true,
+            threads: threads.max(1),
+            scale: ObsScale { pos: spec.world.arena_size / 2.0, vel: spec.world.robot.max_speed },
+            next_obs: obs.clone(),
+            obs,
+            actions: vec![[0.0; ACT]; k],
+            next_actions: vec![[0.0; ACT]; k],
+            others: vec![0.0; ACT * (n - 1)],
+            next_others: vec![0.0; ACT * (n - 1)],
+            caches,
+            agents,
+            spec: spec.clone(),
+            target_reward: 0.0,
+            target_collisions: 0,
+        }
+    }
+
+    /// Switches between training (noisy actions, storing, updating) and
+    /// evaluation (deterministic policies, no learning).
+    pub fn set_training(&mut self, training: bool) {
+        self.training = training;
+    }
+
+    /// Call at every episode start.
+    pub fn start_episode(&mut self) {
+        for a in &mut self.agents {
+            a.reset_noise();
+        }
+        self.target_reward = 0.0;
+        self.target_collisions = 0;
+    }
+
+    fn observe_all(&self, world: &World, f: &FormationState, out: &mut [Vec<f32>]) {
+        for i in 0..self.n {
+            robot_observation(&world.state, f, &self.spec.formation, i, self.scale, &mut out[i]);
+        }
+        if self.learned_target {
+            target_observation(&world.state, self.scale, &mut out[self.n]);
+        }
+    }
+
+    /// The other robots' actions in robot order, skipping robot `i`.
+    fn gather_others(actions: &[[f32; ACT]], n: usize, i: usize, out: &mut [f32]) {
+        let mut at = 0;
+        for (j, a) in actions.iter().take(n).enumerate() {
+            if j != i {
+                out[at..at + ACT].copy_from_slice(a);
+                at += ACT;
+            }
+        }
+    }
+
+    /// The Sim III target's reward: eq. 16 (its own contacts) + eq. 21.
+    fn target_step_reward(&self, world: &World) -> (f64, u32) {
+        let r = &self.spec.reward;
+        let contacts = world.contacts(Who::Target).count() as u32;
+        let c = collision_reward(world.contacts(Who::Target), r.k1, r.collision_min);
+        let t = world.state.target.pos;
+        let e = escape_reward(world.state.robots.iter().map(|b| (b.pos - t).norm()), r);
+        (r.alpha[0] * c + e, contacts)
+    }
+
+    /// Saves every policy (actor and critic, online and target) under `dir`.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir)?;
+        for (i, a) in self.agents.iter().enumerate() {
+            a.save(&dir.join(policy_file(i, self.n)))?;
+        }
+        Ok(())
+    }
+
+    /// Loads every policy saved by [`Learners::save`].
+    pub fn load(&mut self, dir: &Path) -> Result<()> {
+        let n = self.n;
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            a.load(&dir.join(policy_file(i, n)))?;
+        }
+        Ok(())
+    }
+}
+
+/// `robot_<i>.bin`, or `target.bin` for the Sim III target learner.
+pub fn policy_file(i: usize, n: usize) -> String {
+    if i < n { format!("robot_{i}.bin") } else { "target.bin".to_string() }
+}
+
+impl Controller for Learners {
+    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
+        let mut obs = std::mem::take(&mut self.obs);
+        self.observe_all(world, f, &mut obs);
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            let out = &mut self.actions[i];
+            if self.training {
+                a.act_noisy(&obs[i], out);
+            } else {
+                a.act(&obs[i], out, &mut self.caches[i]);
+            }
+        }
+        self.obs = obs;
+        let to_accel = |a: &[f32; ACT], max: f64| Vec2::new(a[0] as f64, a[1] as f64).clamp_norm(1.0) * max;
+        for (i, r) in robots.iter_mut().enumerate() {
+            *r = to_accel(&self.actions[i], self.spec.world.robot.max_accel);
+        }
+        if self.learned_target {
+            *target = to_accel(&self.actions[self.n], self.spec.world.target.max_accel);
+        }
+    }
+
+    fn observe(&mut self, world: &World, f: &FormationState, metrics: &[StepMetrics], terminated: bool, truncated: bool) -> Result<()> {
+        let (target_r, target_c) = if self.learned_target { self.target_step_reward(world) } else { (0.0, 0) };
+        self.target_reward += target_r;
+        self.target_collisions += target_c;
+        if !self.training {
+            return Ok(());
+        }
+        let mut next_obs = std::mem::take(&mut self.next_obs);
+        self.observe_all(world, f, &mut next_obs);
+        if self.all_actions {
+            // The others' next actions: their deterministic policies on their
+            // next observations, evaluated now (see PAPER.md, critic input).
+            for i in 0..self.n {
+                let a = &self.agents[i];
+                a.act(&next_obs[i], &mut self.next_actions[i], &mut self.caches[i]);
+            }
+        }
+        for i in 0..self.agents.len() {
+            let robot = i < self.n;
+            let reward = if robot { metrics[i].reward.total } else { target_r };
+            let k = if robot && self.all_actions { ACT * (self.n - 1) } else { 0 };
+            if k > 0 {
+                Self::gather_others(&self.actions, self.n, i, &mut self.others);
+                Self::gather_others(&self.next_actions, self.n, i, &mut self.next_others);
+            }
+            let t = Transition {
+                obs: &self.obs[i],
+                action: &self.actions[i],
+                others_action: &self.others[..k],
+                reward: reward as f32,
+                next_obs: &next_obs[i],
+                next_others_action: &self.next_others[..k],
+                terminated,
+                truncated,
+            };
+            self.agents[i].remember(&t);
+        }
+        self.next_obs = next_obs;
+        update_all(&mut self.agents, self.threads)?;
+        Ok(())
+    }
+}
