@@ -1,0 +1,87 @@
+//! Smoke runs of every subcommand on tiny counts, exit codes, and the
+//! thread-count invariance of training.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_encircle"))
+}
+
+fn repro(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions").join(name)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("encircle-cli-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn ok(o: Output) -> String {
+    assert!(o.status.success(), "exit {:?}\nstdout: {}\nstderr: {}", o.status.code(), String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+#[test]
+fn check_prints_resolved_spec_and_catches_the_sim1_speed_limit() {
+    let out = ok(bin().arg("check").arg(repro("sim1_priority.ron")).output().unwrap());
+    assert!(out.contains("batch_size: 64"), "defaults filled in");
+    assert!(out.contains("WARN orbit speed"), "{out}");
+    assert!(out.contains("0.375 m/s"), "{out}");
+    for s in ["sim1_no_priority.ron", "sim2_moving.ron", "sim3_escaping.ron"] {
+        ok(bin().arg("check").arg(repro(s)).output().unwrap());
+    }
+}
+
+#[test]
+fn invalid_spec_exits_2_naming_file_and_field() {
+    let dir = tmp("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("bad.ron");
+    std::fs::write(&p, "(world: (robots: 1))").unwrap();
+    let o = bin().arg("check").arg(&p).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.ron") && err.contains("world.robots"), "{err}");
+    let o = bin().arg("train").arg(dir.join("missing.ron")).arg("--out").arg(&dir).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.ron"));
+}
+
+#[test]
+fn baseline_writes_both_csv_files() {
+    let d = tmp("baseline");
+    let out = ok(bin().args(["baseline"]).arg(repro("sim2_moving.ron")).arg("--out").arg(&d).args(["--episodes", "2", "--path", "circle"]).output().unwrap());
+    assert!(out.contains("enclosed"), "{out}");
+    let steps = std::fs::read_to_string(d.join("steps.csv")).unwrap();
+    assert_eq!(steps.lines().count(), 1 + 2 * 300 * 4, "header + episodes x steps x robots");
+    assert_eq!(std::fs::read_to_string(d.join("episodes.csv")).unwrap().lines().count(), 3);
+    let o = bin().args(["baseline"]).arg(repro("sim2_moving.ron")).arg("--out").arg(&d).args(["--path", "square"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "unknown path name is a spec-level error");
+}
+
+fn train(threads: usize, out: &Path) {
+    ok(bin()
+        .arg("train")
+        .arg(repro("sim1_priority.ron"))
+        .arg("--out")
+        .arg(out)
+        .args(["--episodes", "6", "--warmup", "100", "--threads", &threads.to_string()])
+        .output()
+        .unwrap());
+}
+
+#[test]
+fn training_is_byte_identical_for_one_and_two_threads() {
+    let (a, b) = (tmp("t1"), tmp("t2"));
+    train(1, &a);
+    train(2, &b);
+    for f in ["spec.ron", "episodes.csv", "policies/robot_0.bin", "policies/robot_1.bin", "policies/robot_2.bin"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        assert!(!x.is_empty(), "{f} empty");
+        assert!(x == std::fs::read(b.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
+    }
+    let csv = std::fs::read_to_string(a.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6 * 3);
+}
