@@ -62,6 +62,19 @@ pub enum Command {
         #[arg(long)]
         warmup: Option<usize>,
     },
+    /// Regenerate the figures of training runs from their CSV files alone:
+    /// RUN/training.png for each run (robot 1, Figs. 7, 8, 10, 13), and with
+    /// --compare a figure overlaying all runs on the same axes.
+    ///
+    /// Example: encircle plot results/sim1_no_priority results/sim1_priority --compare results/sim1_comparison.png
+    Plot {
+        /// Run directories written by `encircle train`.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Also write one figure with every run overlaid.
+        #[arg(long)]
+        compare: Option<PathBuf>,
+    },
 }
 
 /// A failure with its exit code.
@@ -87,7 +100,32 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Check { spec } => check(&spec),
         Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
         Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
+        Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
     }
+}
+
+/// The experiment name recorded in a run's resolved spec.
+fn run_name(run: &Path) -> Result<String, Failure> {
+    Ok(load_file(&run.join("spec.ron"))?.name)
+}
+
+fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
+    let mut series = Vec::new();
+    for run in runs {
+        let name = run_name(run)?;
+        let s = crate::plot::read_training_csv(&run.join("episodes.csv"), "0")?;
+        let out = run.join("training.png");
+        crate::plot::plot_training(&s, &format!("{name}: training errors, collisions and reward of robot 1"), &out)?;
+        println!("wrote {}", out.display());
+        series.push((name, s));
+    }
+    if let Some(out) = compare {
+        let refs: Vec<(&str, &crate::plot::TrainingSeries)> = series.iter().map(|(n, s)| (n.as_str(), s)).collect();
+        let names: Vec<&str> = refs.iter().map(|r| r.0).collect();
+        crate::plot::plot_comparison(&refs, &format!("robot 1 in training: {}", names.join(" vs ")), out)?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
 }
 
 fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmup: Option<usize>) -> Result<(), Failure> {

@@ -18,3 +18,4 @@ pub mod baseline;
 pub mod check;
 pub mod experiment;
 pub mod cli;
+pub mod plot;

@@ -1,0 +1,122 @@
+use super::{moving_average, register_font, TrainingSeries};
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use std::path::Path;
+
+const W: u32 = 1500;
+const H: u32 = 900;
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow!("plotting failed: {e}")
+}
+
+/// Moving-average window: 1 % of the run, at least 10 episodes.
+fn window(n: usize) -> usize {
+    (n / 100).max(10)
+}
+
+struct Panel<'a> {
+    label: &'a str,
+    y_desc: &'a str,
+    pick: fn(&TrainingSeries) -> &[f64],
+}
+
+const PANELS: [Panel<'static>; 5] = [
+    Panel { label: "(a) |rho - rho*|", y_desc: "m", pick: |s| &s.e_rho },
+    Panel { label: "(b) |phi - phi*|", y_desc: "rad", pick: |s| &s.e_phi },
+    Panel { label: "(c) |omega - omega*|", y_desc: "rad/s", pick: |s| &s.e_omega },
+    Panel { label: "(d) collisions per episode", y_desc: "contacts", pick: |s| &s.collisions },
+    Panel { label: "(e) cumulative reward per episode", y_desc: "reward", pick: |s| &s.reward },
+];
+
+fn range(series: &[&[f64]]) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for s in series {
+        for &v in *s {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    (lo - pad, hi + pad)
+}
+
+/// The paper's five-panel training figure (Figs. 7, 8, 10, 13): raw values
+/// faint, moving average on top; several runs overlay in different colours.
+fn draw(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<()> {
+    register_font();
+    // Draw under a temporary name, then rename: no half-written figure.
+    let tmp = out.with_extension("partial.png");
+    draw_to(runs, title, &tmp)?;
+    std::fs::rename(&tmp, out).map_err(|e| anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+}
+
+fn draw_to(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<()> {
+    let root = BitMapBackend::new(out, (W, H)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(50);
+    top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 26).into_font())).map_err(err)?;
+    let (row1, row2) = body.split_vertically((H - 50) / 2);
+    let mut areas = row1.split_evenly((1, 3));
+    areas.extend(row2.split_evenly((1, 2)));
+    let colours = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+    for (panel, area) in PANELS.iter().zip(areas.iter()) {
+        let all: Vec<&[f64]> = runs.iter().map(|(_, s)| (panel.pick)(s)).collect();
+        let (lo, hi) = range(&all);
+        let x_max = runs.iter().map(|(_, s)| s.episode.last().copied().unwrap_or(1.0)).fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(area)
+            .caption(panel.label, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x_max, lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .y_desc(panel.y_desc)
+            .x_labels(6)
+            .y_labels(6)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(err)?;
+        for (k, (name, s)) in runs.iter().enumerate() {
+            let c = colours[k % colours.len()];
+            let ys = (panel.pick)(s);
+            let raw = s.episode.iter().copied().zip(ys.iter().copied());
+            chart.draw_series(LineSeries::new(raw, c.mix(0.18))).map_err(err)?;
+            let avg = moving_average(ys, window(ys.len()));
+            let line = chart.draw_series(LineSeries::new(s.episode.iter().copied().zip(avg), c.stroke_width(2))).map_err(err)?;
+            if runs.len() > 1 {
+                line.label(*name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+        }
+        if runs.len() > 1 {
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// One run's training figure.
+pub fn plot_training(s: &TrainingSeries, title: &str, out: &Path) -> Result<()> {
+    draw(&[("", s)], title, out)
+}
+
+/// Several runs on the same axes (Sim I: flat vs priority reward).
+pub fn plot_comparison(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<()> {
+    draw(runs, title, out)
+}
