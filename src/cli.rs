@@ -62,6 +62,20 @@ pub enum Command {
         #[arg(long)]
         warmup: Option<usize>,
     },
+    /// Run a trained run's policies, the baseline and a do-nothing policy on
+    /// the same seeded evaluation episodes; writes RUN/eval_<path>.csv and .md.
+    ///
+    /// Example: encircle eval results/sim2_moving --path figure_eight --episodes 20
+    Eval {
+        /// A run directory written by `encircle train`.
+        run: PathBuf,
+        /// Name of an eval path of the spec (default: the training motion).
+        #[arg(long)]
+        path: Option<String>,
+        /// Number of episodes (default: the spec's eval.episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+    },
     /// Regenerate the figures of training runs from their CSV files alone:
     /// RUN/training.png for each run (robot 1, Figs. 7, 8, 10, 13), and with
     /// --compare a figure overlaying all runs on the same axes.
@@ -101,7 +115,24 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
         Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
+        Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
     }
+}
+
+fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), Failure> {
+    let spec_file = run.join("spec.ron");
+    let spec = load_file(&spec_file)?;
+    let motion = resolve_path(&spec, &spec_file, path)?;
+    let label = path.unwrap_or("train");
+    let rows = crate::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
+    for r in &rows {
+        println!(
+            "{:<10} |e_rho| {:.4} m  |e_phi| {:.4} rad  |e_omega| {:.4} rad/s  success {:.0}%  enclosed {:.0}%  collisions/episode {:.2}  min separation {:.4} m",
+            r.driver.name(), r.abs_e_rho, r.abs_e_phi, r.abs_e_omega, 100.0 * r.success_rate, 100.0 * r.enclosure_rate, r.collisions_per_episode, r.min_separation
+        );
+    }
+    println!("wrote {}", run.join(format!("eval_{label}.md")).display());
+    Ok(())
 }
 
 /// The experiment name recorded in a run's resolved spec.

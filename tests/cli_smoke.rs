@@ -85,3 +85,25 @@ fn training_is_byte_identical_for_one_and_two_threads() {
     let csv = std::fs::read_to_string(a.join("episodes.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * 3);
 }
+
+#[test]
+fn eval_and_plot_run_on_a_tiny_training_run() {
+    let d = tmp("evalplot");
+    train(1, &d);
+    let out = ok(bin().arg("eval").arg(&d).args(["--episodes", "2"]).output().unwrap());
+    assert!(out.contains("learned") && out.contains("baseline") && out.contains("do_nothing"), "{out}");
+    let csv = std::fs::read_to_string(d.join("eval_train.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "header + three controllers");
+    assert!(std::fs::read_to_string(d.join("eval_train.md")).unwrap().contains("| baseline |"));
+    ok(bin().arg("plot").arg(&d).arg("--compare").arg(d.join("cmp.png")).output().unwrap());
+    let png = std::fs::read(d.join("training.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // Figures come from the CSV alone and are deterministic.
+    let again = tmp("evalplot-copy");
+    std::fs::create_dir_all(&again).unwrap();
+    for f in ["spec.ron", "episodes.csv"] {
+        std::fs::copy(d.join(f), again.join(f)).unwrap();
+    }
+    ok(bin().arg("plot").arg(&again).output().unwrap());
+    assert!(png == std::fs::read(again.join("training.png")).unwrap(), "plot differs for the same CSV");
+}

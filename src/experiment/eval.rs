@@ -1,0 +1,145 @@
+//! `encircle eval`: learned policies, the classical baseline and a do-nothing
+//! policy on the same seeded evaluation episodes (stream `Purpose::Eval`,
+//! index = episode). With a learned target (Sim III) the target always runs
+//! its trained policy, whoever drives the robots.
+
+use super::episode::{run_episode, Controller, EpisodeSummary};
+use super::learners::Learners;
+use super::output::{write_atomic, CsvSink};
+use crate::baseline::{baseline_accels, BaselineGains};
+use crate::formation::FormationState;
+use crate::math::Vec2;
+use crate::rng::{stream, Purpose};
+use crate::sim::World;
+use crate::spec::{Spec, TargetMotion};
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// Which controller drives the robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Driver {
+    Learned,
+    Baseline,
+    DoNothing,
+}
+
+impl Driver {
+    pub fn name(self) -> &'static str {
+        match self {
+            Driver::Learned => "learned",
+            Driver::Baseline => "baseline",
+            Driver::DoNothing => "do_nothing",
+        }
+    }
+}
+
+struct EvalController<'a> {
+    driver: Driver,
+    learners: &'a mut Learners,
+    spec: &'a Spec,
+    gains: BaselineGains,
+}
+
+impl Controller for EvalController<'_> {
+    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
+        // The learners always act: their target output drives a learned target.
+        self.learners.act(world, f, robots, target);
+        match self.driver {
+            Driver::Learned => {}
+            Driver::Baseline => baseline_accels(&world.state, f, self.spec, &self.gains, robots),
+            Driver::DoNothing => robots.iter_mut().for_each(|a| *a = Vec2::ZERO),
+        }
+    }
+}
+
+/// One controller's aggregate over the evaluation episodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalRow {
+    pub driver: Driver,
+    pub episodes: usize,
+    pub abs_e_rho: f64,
+    pub abs_e_phi: f64,
+    pub abs_e_omega: f64,
+    pub success_rate: f64,
+    pub enclosure_rate: f64,
+    pub collisions_per_episode: f64,
+    pub min_separation: f64,
+}
+
+fn aggregate(driver: Driver, eps: &[EpisodeSummary]) -> EvalRow {
+    let k = eps.len() as f64;
+    let per_robot = |s: &EpisodeSummary, f: fn(&super::RobotSummary) -> f64| s.robots.iter().map(f).sum::<f64>() / s.robots.len() as f64;
+    EvalRow {
+        driver,
+        episodes: eps.len(),
+        abs_e_rho: eps.iter().map(|s| per_robot(s, |r| r.final_abs_e_rho)).sum::<f64>() / k,
+        abs_e_phi: eps.iter().map(|s| per_robot(s, |r| r.final_abs_e_phi)).sum::<f64>() / k,
+        abs_e_omega: eps.iter().map(|s| per_robot(s, |r| r.final_abs_e_omega)).sum::<f64>() / k,
+        success_rate: eps.iter().filter(|s| s.success).count() as f64 / k,
+        enclosure_rate: eps.iter().filter(|s| s.enclosed).count() as f64 / k,
+        collisions_per_episode: eps.iter().map(|s| s.robots.iter().map(|r| r.collisions as f64).sum::<f64>()).sum::<f64>() / k,
+        min_separation: eps.iter().flat_map(|s| s.robots.iter().map(|r| r.min_separation)).fold(f64::INFINITY, f64::min),
+    }
+}
+
+/// Evaluates the run in `run` (its `spec.ron` and `policies/`) on `motion`
+/// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`.
+pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
+    let mut learners = Learners::new(spec, 1);
+    learners.load(&run.join("policies")).with_context(|| format!("cannot load the policies of {}", run.display()))?;
+    learners.set_training(false);
+    let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
+    let mut rows = Vec::new();
+    for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
+        let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
+        let mut eps = Vec::with_capacity(episodes);
+        for ep in 0..episodes {
+            let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
+            ctl.learners.start_episode();
+            eps.push(run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?);
+        }
+        rows.push(aggregate(driver, &eps));
+    }
+    write_tables(run, label, spec, steps, &rows)?;
+    Ok(rows)
+}
+
+fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[EvalRow]) -> Result<()> {
+    let header = [
+        "controller", "episodes", "final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "success_rate", "enclosure_rate",
+        "collisions_per_episode", "min_separation",
+    ];
+    let mut csv = CsvSink::create(&run.join(format!("eval_{label}.csv")), &header)?;
+    let mut md = format!(
+        "Evaluation of {} on `{label}`: {} seeded episodes of {steps} steps (success: all errors within the termination thresholds for the last {} steps).\n\n| controller | final abs e_rho (m) | final abs e_phi (rad) | final abs e_omega (rad/s) | success | enclosed | collisions / episode | min separation (m) |\n|---|---|---|---|---|---|---|---|\n",
+        spec.name,
+        rows.first().map(|r| r.episodes).unwrap_or(0),
+        spec.eval.success_window
+    );
+    for r in rows {
+        csv.row([
+            r.driver.name().to_string(),
+            r.episodes.to_string(),
+            format!("{:.6}", r.abs_e_rho),
+            format!("{:.6}", r.abs_e_phi),
+            format!("{:.6}", r.abs_e_omega),
+            format!("{:.4}", r.success_rate),
+            format!("{:.4}", r.enclosure_rate),
+            format!("{:.3}", r.collisions_per_episode),
+            format!("{:.6}", r.min_separation),
+        ])?;
+        md.push_str(&format!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.0} % | {:.0} % | {:.2} | {:.4} |\n",
+            r.driver.name(),
+            r.abs_e_rho,
+            r.abs_e_phi,
+            r.abs_e_omega,
+            100.0 * r.success_rate,
+            100.0 * r.enclosure_rate,
+            r.collisions_per_episode,
+            r.min_separation
+        ));
+    }
+    csv.finish()?;
+    write_atomic(&run.join(format!("eval_{label}.md")), md.as_bytes())
+}
