@@ -16,7 +16,7 @@ fn with(from: &str, to: &str) -> String {
 #[test]
 fn table_of_bad_specs_names_file_and_field() {
     let cases: Vec<(&str, String, &str, &str)> = vec![
-        ("unknown field", with("seed: 1,", "seed: 1, critic_lr: 0.1,"), "critic_lr", "1:"),
+        ("unknown field", with("seed: 1,", "seed: 1, critic_lr: 0.1,"), "critic_lr", "sim1.ron:8:"),
         ("unknown nested field", with("mass: 1.0, damping: 0.1, max_speed: 0.2", "mass: 1.0, dampening: 0.1, max_speed: 0.2"), "dampening", "world.robot"),
         ("wrong type", with("robots: 3,", "robots: \"three\","), "world.robots", ":"),
         ("syntax error", with("seed: 1,", "seed: 1,,"), "sim1.ron:", ""),
