@@ -24,7 +24,7 @@ fn table_of_bad_specs_names_file_and_field() {
         ("rho* <= 0", with("rho_star: 0.25", "rho_star: 0.0"), "formation.rho_star", "> 0"),
         ("inverted radius range", with("radius_min: 0.05, radius_max: 0.07", "radius_min: 0.07, radius_max: 0.05"), "world.obstacles.radius_max", "inverted"),
         ("too many bodies", with("count: 4,", "count: 60,"), "world.obstacles.count", "fits"),
-        ("threshold out of range", with("steps: 60)", "steps: 60, terminate: (rho: 0.5))"), "episode.terminate.rho", "[1e-9, 0.25]"),
+        ("threshold out of range", with("steps: 60)", "steps: 60, terminate: (rho: 0.5))"), "episode.terminate.rho", "(0, 0.25]"),
         ("negative damping", with("damping: 0.1, max_speed: 0.2", "damping: -0.1, max_speed: 0.2"), "world.robot.damping", ">= 0"),
         ("unknown motion", with("target_motion: Stationary", "target_motion: Teleport"), "target_motion", "Teleport"),
         ("zero dt", with("dt: 0.1", "dt: 0.0"), "world.dt", "(0, 1]"),

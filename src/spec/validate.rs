@@ -18,9 +18,11 @@ fn non_negative(v: f64, field: &str) -> Check {
     ensure(v.is_finite() && v >= 0.0, field, || format!("must be a finite number >= 0, got {v}"))
 }
 
-fn in_range(v: f64, lo: f64, hi: f64, field: &str) -> Check {
-    ensure(v.is_finite() && v >= lo && v <= hi, field, || format!("must lie in [{lo}, {hi}], got {v}"))
+/// `v` in `(0, hi]`.
+fn in_unit(v: f64, hi: f64, field: &str) -> Check {
+    ensure(v.is_finite() && v > 0.0 && v <= hi, field, || format!("must lie in (0, {hi}], got {v}"))
 }
+
 
 /// Checks every field and every relation between fields.
 pub fn validate(s: &Spec) -> Check {
@@ -153,7 +155,7 @@ fn validate_reward(s: &Spec) -> Check {
         format!("must be a finite number <= 0, got {}", r.collision_min)
     })?;
     positive(r.phi_gate_rho_error, "reward.phi_gate_rho_error")?;
-    in_range(r.omega_gate_phi_error, 1e-9, PI, "reward.omega_gate_phi_error")?;
+    in_unit(r.omega_gate_phi_error, PI, "reward.omega_gate_phi_error")?;
     non_negative(r.escape_distance, "reward.escape_distance")
 }
 
@@ -162,8 +164,8 @@ fn validate_episode(s: &Spec) -> Check {
     ensure(e.episodes >= 1, "episode.episodes", || "must be at least 1".into())?;
     ensure(e.steps >= 1 && e.steps <= 100_000, "episode.steps", || format!("must lie in [1, 100000], got {}", e.steps))?;
     let t = &e.terminate;
-    in_range(t.rho, 1e-9, s.formation.rho_star, "episode.terminate.rho")?;
-    in_range(t.phi, 1e-9, PI, "episode.terminate.phi")?;
+    in_unit(t.rho, s.formation.rho_star, "episode.terminate.rho")?;
+    in_unit(t.phi, PI, "episode.terminate.phi")?;
     positive(t.omega, "episode.terminate.omega")
 }
 
@@ -172,12 +174,12 @@ fn validate_learner(s: &Spec) -> Check {
     ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| (1..=4096).contains(&h)), "learner.hidden", || {
         format!("must list 1 or more layer widths in [1, 4096], got {:?}", l.hidden)
     })?;
-    in_range(l.actor_lr, 1e-12, 1.0, "learner.actor_lr")?;
-    in_range(l.critic_lr, 1e-12, 1.0, "learner.critic_lr")?;
+    in_unit(l.actor_lr, 1.0, "learner.actor_lr")?;
+    in_unit(l.critic_lr, 1.0, "learner.critic_lr")?;
     ensure(l.gamma.is_finite() && (0.0..1.0).contains(&l.gamma), "learner.gamma", || {
         format!("must lie in [0, 1), got {}", l.gamma)
     })?;
-    in_range(l.tau, 1e-12, 1.0, "learner.tau")?;
+    in_unit(l.tau, 1.0, "learner.tau")?;
     ensure(l.batch_size >= 1, "learner.batch_size", || "must be at least 1".into())?;
     ensure(l.buffer_capacity >= l.batch_size, "learner.buffer_capacity", || {
         format!("must be >= batch_size ({}), got {}", l.batch_size, l.buffer_capacity)
