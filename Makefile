@@ -6,10 +6,13 @@ BIN := target/release/encircle
 THREADS ?= 2
 QUICK ?=
 
+# QUICK runs write to results/quick/ so they never overwrite full-scale results.
 ifeq ($(QUICK),1)
-  SCALE := --episodes 300 --warmup 2000
+  SCALE := --episodes 500 --warmup 5000
+  OUT := results/quick
 else
   SCALE :=
+  OUT := results
 endif
 
 .PHONY: build test bench reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all clean
@@ -23,24 +26,30 @@ test:
 bench: build
 	$(BIN) bench --robots 4 --batch 64 --threads 2 --seconds 5
 
-# Sim I: the two experiments (flat and priority reward) run side by side, one core each.
+# Sim I: the two experiments (flat and priority reward) train side by side,
+# one core each; then both are evaluated and plotted, and compared on one figure.
 reproduce-sim1: build
 	@echo "== Sim I: training both experiments (one core each)$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim1_no_priority.ron --out results/sim1_no_priority $(SCALE) --threads 1 & \
+	$(BIN) train reproductions/sim1_no_priority.ron --out $(OUT)/sim1_no_priority $(SCALE) --threads 1 & \
 	p1=$$!; \
-	$(BIN) train reproductions/sim1_priority.ron --out results/sim1_priority $(SCALE) --threads 1; s2=$$?; \
+	$(BIN) train reproductions/sim1_priority.ron --out $(OUT)/sim1_priority $(SCALE) --threads 1; s2=$$?; \
 	wait $$p1; s1=$$?; test $$s1 -eq 0 -a $$s2 -eq 0
-	$(BIN) baseline reproductions/sim1_priority.ron --out results/sim1_priority/baseline --episodes 20
+	$(BIN) eval $(OUT)/sim1_no_priority
+	$(BIN) eval $(OUT)/sim1_priority
+	$(BIN) plot $(OUT)/sim1_no_priority $(OUT)/sim1_priority --compare $(OUT)/sim1_comparison.png
 
 reproduce-sim2: build
 	@echo "== Sim II: training on random target motion$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim2_moving.ron --out results/sim2_moving $(SCALE) --threads $(THREADS)
-	$(BIN) baseline reproductions/sim2_moving.ron --out results/sim2_moving/baseline_circle --path circle --episodes 20
-	$(BIN) baseline reproductions/sim2_moving.ron --out results/sim2_moving/baseline_figure_eight --path figure_eight --episodes 20
+	$(BIN) train reproductions/sim2_moving.ron --out $(OUT)/sim2_moving $(SCALE) --threads $(THREADS)
+	$(BIN) eval $(OUT)/sim2_moving --path circle
+	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
+	$(BIN) plot $(OUT)/sim2_moving
 
 reproduce-sim3: build
 	@echo "== Sim III: robots and escaping target trained together$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim3_escaping.ron --out results/sim3_escaping $(SCALE) --threads $(THREADS)
+	$(BIN) train reproductions/sim3_escaping.ron --out $(OUT)/sim3_escaping $(SCALE) --threads $(THREADS)
+	$(BIN) eval $(OUT)/sim3_escaping
+	$(BIN) plot $(OUT)/sim3_escaping
 
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 
