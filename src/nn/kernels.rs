@@ -9,12 +9,15 @@
 
 /// Rows per register tile.
 const TR: usize = 4;
-/// Columns per register tile (a multiple of every vector width we target:
-/// 2 SSE / 1 AVX2 / half an AVX-512 register... per row).
-#[cfg(not(target_feature = "avx512f"))]
+/// Columns per register tile: two vector registers per row for the vector
+/// width the build targets (SSE2 baseline 8, AVX2 16, AVX-512 32). Only
+/// speed depends on this choice, never the result.
+#[cfg(not(any(target_feature = "avx2", target_feature = "avx512f")))]
 const TC: usize = 8;
-#[cfg(target_feature = "avx512f")]
+#[cfg(all(target_feature = "avx2", not(target_feature = "avx512f")))]
 const TC: usize = 16;
+#[cfg(target_feature = "avx512f")]
+const TC: usize = 32;
 
 /// Strided view of the left operand: `A[r][t] = data[r * rs + t * ts]`.
 #[derive(Clone, Copy)]

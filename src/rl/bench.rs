@@ -1,1 +1,129 @@
-//! Update-throughput benchmark (stub, filled below).
+//! Update-throughput benchmark: how many "env steps" (one DDPG update of
+//! every learner) per second the learners sustain.
+
+use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig, update_all};
+use crate::rl::replay::Transition;
+use crate::rng::{self, Purpose};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    pub n_agents: usize,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub others_act_dim: usize,
+    pub batch: usize,
+    pub hidden: Vec<usize>,
+    pub threads: usize,
+    /// Timed env steps (after warm-up).
+    pub env_steps: u64,
+    pub seconds: f64,
+    pub env_steps_per_sec: f64,
+    /// Updates per second of each learner (= env steps/s).
+    pub updates_per_sec_per_learner: f64,
+    pub updates_per_sec_total: f64,
+    /// Analytic FLOPs (multiply + add = 2) of one update, see [`update_flops`].
+    pub flops_per_update: f64,
+    pub gflops: f64,
+}
+
+/// Multiply-accumulates of one dense layer pass per sample.
+fn macs(sizes: &[usize]) -> (f64, Vec<f64>) {
+    let per: Vec<f64> = sizes.windows(2).map(|w| (w[0] * w[1]) as f64).collect();
+    (per.iter().sum(), per)
+}
+
+/// Analytic FLOPs of one [`DdpgAgent::update`] (2 FLOPs per
+/// multiply-accumulate; element-wise work, Adam and soft updates ignored):
+/// per sample, forward passes of target actor, target critic, critic,
+/// actor, critic (again) cost `2 * in * out` per layer each; the critic
+/// backward costs `2 * in * out` for dW plus `2 * in * out` for dx on every
+/// layer but the first; the dQ/da pass costs dx on every layer but only
+/// `act_dim` input columns on the first; the actor backward costs dW on
+/// every layer plus dx on every layer but the first.
+pub fn update_flops(dims: AgentDims, hidden: &[usize], batch: usize) -> f64 {
+    let mut a = vec![dims.obs_dim];
+    a.extend_from_slice(hidden);
+    a.push(dims.act_dim);
+    let mut c = vec![dims.obs_dim + dims.act_dim + dims.others_act_dim];
+    c.extend_from_slice(hidden);
+    c.push(1);
+    let (fa, pa) = macs(&a);
+    let (fc, pc) = macs(&c);
+    let fwd = 2.0 * fa + 3.0 * fc;
+    let critic_bwd = fc + (fc - pc[0]);
+    let dqda = (fc - pc[0]) + (c[1] * dims.act_dim) as f64;
+    let actor_bwd = fa + (fa - pa[0]);
+    2.0 * batch as f64 * (fwd + critic_bwd + dqda + actor_bwd)
+}
+
+/// Builds `n_agents` learners (hidden `[64, 64, 64]`, batch `batch`), fills
+/// each replay buffer with `batch_size.max(1000)` random transitions, warms
+/// up for ~10% of `seconds` (at least 20 steps), then times whole env steps
+/// (`update_all` once) for `seconds`.
+pub fn bench_updates(
+    n_agents: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    others_act_dim: usize,
+    batch: usize,
+    threads: usize,
+    seconds: f64,
+) -> BenchReport {
+    let dims = AgentDims { obs_dim, act_dim, others_act_dim };
+    let fill = batch.max(1000);
+    let config = DdpgConfig { batch_size: batch, buffer_capacity: fill, warmup: Some(fill), ..Default::default() };
+    let mut agents: Vec<DdpgAgent> = (0..n_agents as u32).map(|i| DdpgAgent::new(dims, &config, 12345, i)).collect();
+    let mut r = rng::stream(12345, Purpose::Env, 0);
+    let mut u = |n: usize| (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
+    for a in agents.iter_mut() {
+        for _ in 0..fill {
+            let (o, ac, ot, no, nt, rw) = (u(obs_dim), u(act_dim), u(others_act_dim), u(obs_dim), u(others_act_dim), u(1));
+            a.remember(&Transition {
+                obs: &o,
+                action: &ac,
+                others_action: &ot,
+                reward: rw[0],
+                next_obs: &no,
+                next_others_action: &nt,
+                terminated: false,
+                truncated: false,
+            });
+        }
+    }
+    let warm = Instant::now();
+    let mut n = 0;
+    while n < 20 || warm.elapsed().as_secs_f64() < 0.1 * seconds {
+        update_all(&mut agents, threads).expect("bench update");
+        n += 1;
+    }
+    let t0 = Instant::now();
+    let mut steps = 0u64;
+    loop {
+        update_all(&mut agents, threads).expect("bench update");
+        steps += 1;
+        if t0.elapsed().as_secs_f64() >= seconds {
+            break;
+        }
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    let fpu = update_flops(dims, &config.hidden, batch);
+    let sps = steps as f64 / secs;
+    BenchReport {
+        n_agents,
+        obs_dim,
+        act_dim,
+        others_act_dim,
+        batch,
+        hidden: config.hidden.clone(),
+        threads,
+        env_steps: steps,
+        seconds: secs,
+        env_steps_per_sec: sps,
+        updates_per_sec_per_learner: sps,
+        updates_per_sec_total: sps * n_agents as f64,
+        flops_per_update: fpu,
+        gflops: sps * n_agents as f64 * fpu * 1e-9,
+    }
+}
