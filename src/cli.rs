@@ -76,6 +76,31 @@ pub enum Command {
         #[arg(long)]
         episodes: Option<usize>,
     },
+    /// Measure learner update throughput on random data: env-steps/s (one
+    /// DDPG update of every learner per step), updates/s per learner, GFLOP/s
+    /// in the update and its share of the fp32 no-FMA peak. Without --robots,
+    /// rows for 3, 4, 5 robots and a scaling row up to 16.
+    ///
+    /// Example: encircle bench --robots 4 --batch 64 --threads 2 --seconds 5
+    Bench {
+        /// Number of learners (default: 3, 4, 5, 8, 16).
+        #[arg(long)]
+        robots: Option<usize>,
+        /// Minibatch size.
+        #[arg(long, default_value_t = 64)]
+        batch: usize,
+        /// Threads for the updates.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Timed seconds per row.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Peak fp32 GFLOP/s per core without FMA, for the share column
+        /// (default: 2.6 GHz x 16 flop/cycle: two 4-wide SSE multiplies and
+        /// two 4-wide adds per cycle, this binary's SSE2 baseline on Zen 4).
+        #[arg(long, default_value_t = 41.6)]
+        peak_gflops_per_core: f64,
+    },
     /// Regenerate the figures of training runs from their CSV files alone:
     /// RUN/training.png for each run (robot 1, Figs. 7, 8, 10, 13), and with
     /// --compare a figure overlaying all runs on the same axes.
@@ -116,6 +141,10 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
+        Command::Bench { robots, batch, threads, seconds, peak_gflops_per_core } => {
+            bench(robots, batch, threads, seconds, peak_gflops_per_core);
+            Ok(())
+        }
     }
 }
 
@@ -133,6 +162,25 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     }
     println!("wrote {}", run.join(format!("eval_{label}.md")).display());
     Ok(())
+}
+
+fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, peak_per_core: f64) {
+    let obs_dim = crate::formation::robot_obs_dim(4);
+    let counts = robots.map(|n| vec![n]).unwrap_or_else(|| vec![3, 4, 5, 8, 16]);
+    let peak = peak_per_core * threads.min(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)) as f64;
+    println!("learners: obs {obs_dim} -> 64 -> 64 -> 64 -> 2 (actor), critic (obs + action) -> 64 -> 64 -> 64 -> 1, batch {batch}, {threads} threads");
+    println!("| robots | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak ({peak:.1} GFLOP/s) |");
+    println!("|---|---|---|---|---|");
+    for n in counts {
+        let r = crate::rl::bench::bench_updates(n, obs_dim, 2, 0, batch, threads, seconds);
+        println!(
+            "| {n} | {:.0} | {:.0} | {:.1} | {:.0} % |",
+            r.env_steps_per_sec,
+            r.updates_per_sec_per_learner,
+            r.gflops,
+            100.0 * r.gflops / peak
+        );
+    }
 }
 
 /// The experiment name recorded in a run's resolved spec.
