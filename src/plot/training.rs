@@ -78,6 +78,7 @@ fn draw_to(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<
         chart
             .configure_mesh()
             .x_desc("episode")
+            .x_label_formatter(&|x| format!("{x:.0}"))
             .y_desc(panel.y_desc)
             .x_labels(6)
             .y_labels(6)
