@@ -5,4 +5,4 @@ mod observation;
 mod polar;
 
 pub use observation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, ObsScale};
-pub use polar::{angular_velocity, measure, phase_error, polar, spacings, FormationState, RobotPolar};
+pub use polar::{angular_velocity, measure, phase_error, polar, spacing, spacings, FormationState, RobotPolar};

@@ -54,13 +54,18 @@ pub fn angular_velocity(r: Vec2, v_rel: Vec2) -> f64 {
     if rho2 > 0.0 { r.cross(v_rel) / rho2 } else { 0.0 }
 }
 
-/// Eq. 2: the spacings Delta of robots already sorted counter-clockwise by
-/// phi: Delta_1 = phi_1 - phi_n + 2 pi, Delta_i = phi_i - phi_{i-1}. They
+/// Eq. 2 for one robot: Delta_i = phi_i - phi_{i-1}, plus 2 pi for the first
+/// robot in counter-clockwise order (whose predecessor is robot n).
+pub fn spacing(phi: f64, phi_prev: f64, first: bool) -> f64 {
+    if first { phi - phi_prev + TAU } else { phi - phi_prev }
+}
+
+/// Eq. 2 for robots already sorted counter-clockwise by phi. The spacings
 /// satisfy eq. 1 (sum = 2 pi) by construction.
 pub fn spacings(sorted_phi: &[f64], out: &mut [f64]) {
     let n = sorted_phi.len();
     for i in 0..n {
-        out[i] = if i == 0 { sorted_phi[0] - sorted_phi[n - 1] + TAU } else { sorted_phi[i] - sorted_phi[i - 1] };
+        out[i] = spacing(sorted_phi[i], sorted_phi[(i + n - 1) % n], i == 0);
     }
 }
 
@@ -93,11 +98,7 @@ pub fn measure(s: &WorldState, f: &FormationSpec, out: &mut FormationState) {
         let i = out.order[k];
         let pred = out.order[(k + n - 1) % n];
         let succ = out.order[(k + 1) % n];
-        let behind = if k == 0 {
-            out.robots[i].phi - out.robots[pred].phi + TAU
-        } else {
-            out.robots[i].phi - out.robots[pred].phi
-        };
+        let behind = spacing(out.robots[i].phi, out.robots[pred].phi, k == 0);
         let r = &mut out.robots[i];
         r.pred = pred;
         r.succ = succ;

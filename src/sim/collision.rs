@@ -77,19 +77,18 @@ fn keep_in_arena(b: &mut Body, half: f64) {
         return;
     }
     let lim = half - b.radius;
-    if b.pos.x < -lim {
-        b.pos.x = -lim;
-        b.vel.x = b.vel.x.max(0.0);
-    } else if b.pos.x > lim {
-        b.pos.x = lim;
-        b.vel.x = b.vel.x.min(0.0);
-    }
-    if b.pos.y < -lim {
-        b.pos.y = -lim;
-        b.vel.y = b.vel.y.max(0.0);
-    } else if b.pos.y > lim {
-        b.pos.y = lim;
-        b.vel.y = b.vel.y.min(0.0);
+    clamp_axis(&mut b.pos.x, &mut b.vel.x, lim);
+    clamp_axis(&mut b.pos.y, &mut b.vel.y, lim);
+}
+
+/// Clamps one coordinate to `[-lim, lim]`, dropping velocity into the wall.
+fn clamp_axis(p: &mut f64, v: &mut f64, lim: f64) {
+    if *p < -lim {
+        *p = -lim;
+        *v = v.max(0.0);
+    } else if *p > lim {
+        *p = lim;
+        *v = v.min(0.0);
     }
 }
 
