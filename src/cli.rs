@@ -95,11 +95,13 @@ pub enum Command {
         /// Timed seconds per row.
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
-        /// Peak fp32 GFLOP/s per core without FMA, for the share column
-        /// (default: 2.6 GHz x 16 flop/cycle: two 4-wide SSE multiplies and
-        /// two 4-wide adds per cycle, this binary's SSE2 baseline on Zen 4).
-        #[arg(long, default_value_t = 41.6)]
-        peak_gflops_per_core: f64,
+        /// Core clock in GHz for the peak column: peak = clock x flops per
+        /// cycle without FMA (16 for SSE2, 32 for AVX2 and AVX-512) x threads.
+        #[arg(long, default_value_t = 2.6)]
+        ghz: f64,
+        /// Skip the SSE2 baseline rows.
+        #[arg(long)]
+        no_baseline: bool,
     },
     /// Regenerate the figures of training runs from their CSV files alone:
     /// RUN/training.png for each run (robot 1, Figs. 7, 8, 10, 13), and with
@@ -141,8 +143,8 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
-        Command::Bench { robots, batch, threads, seconds, peak_gflops_per_core } => {
-            bench(robots, batch, threads, seconds, peak_gflops_per_core);
+        Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
+            bench(robots, batch, threads, seconds, ghz, !no_baseline);
             Ok(())
         }
     }
@@ -164,23 +166,41 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     Ok(())
 }
 
-fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, peak_per_core: f64) {
+fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz: f64, baseline: bool) {
+    use crate::nn::KernelPath;
     let obs_dim = crate::formation::robot_obs_dim(4);
     let counts = robots.map(|n| vec![n]).unwrap_or_else(|| vec![3, 4, 5, 8, 16]);
-    let peak = peak_per_core * threads.min(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)) as f64;
-    println!("learners: obs {obs_dim} -> 64 -> 64 -> 64 -> 2 (actor), critic (obs + action) -> 64 -> 64 -> 64 -> 1, batch {batch}, {threads} threads");
-    println!("| robots | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak ({peak:.1} GFLOP/s) |");
-    println!("|---|---|---|---|---|");
-    for n in counts {
-        let r = crate::rl::bench::bench_updates(n, obs_dim, 2, 0, batch, threads, seconds);
-        println!(
-            "| {n} | {:.0} | {:.0} | {:.1} | {:.0} % |",
-            r.env_steps_per_sec,
-            r.updates_per_sec_per_learner,
-            r.gflops,
-            100.0 * r.gflops / peak
-        );
+    let cores = threads.min(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)) as f64;
+    let widest = KernelPath::current();
+    let mut paths = vec![widest];
+    if baseline && widest != KernelPath::Sse2 {
+        paths.insert(0, KernelPath::Sse2);
     }
+    println!("learners: obs {obs_dim} -> 64 -> 64 -> 64 -> 2 (actor), critic (obs + action) -> 64 -> 64 -> 64 -> 1, batch {batch}, {threads} threads");
+    println!("peak = {ghz} GHz x flops/cycle without FMA x {cores} cores; the sse2 rows are the baseline build of the same kernels");
+    println!("| robots | kernels | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak | vs sse2 |");
+    println!("|---|---|---|---|---|---|---|");
+    for n in counts {
+        let mut base = None;
+        for &path in &paths {
+            KernelPath::force(path);
+            let r = crate::rl::bench::bench_updates(n, obs_dim, 2, 0, batch, threads, seconds);
+            let peak = ghz * path.flops_per_cycle() * cores;
+            let sps = r.env_steps_per_sec;
+            let ratio = base.map(|b: f64| format!("{:.2}x", sps / b)).unwrap_or_else(|| if path == KernelPath::Sse2 { "1.00x".into() } else { "-".into() });
+            if path == KernelPath::Sse2 {
+                base = Some(sps);
+            }
+            println!(
+                "| {n} | {} | {sps:.0} | {:.0} | {:.1} | {:.0} % of {peak:.0} | {ratio} |",
+                path.name(),
+                r.updates_per_sec_per_learner,
+                r.gflops,
+                100.0 * r.gflops / peak
+            );
+        }
+    }
+    KernelPath::force(widest);
 }
 
 /// The experiment name recorded in a run's resolved spec.

@@ -7,7 +7,7 @@ use crate::formation::{robot_obs_dim, robot_observation, target_obs_dim, target_
 use crate::math::Vec2;
 use crate::nn::MlpCache;
 use crate::reward::{collision_reward, escape_reward};
-use crate::rl::{update_all, AgentDims, DdpgAgent, DdpgConfig, NoiseConfig, NoiseProcess, Transition};
+use crate::rl::{AgentDims, UpdatePool, DdpgAgent, DdpgConfig, NoiseConfig, NoiseProcess, Transition};
 use crate::sim::{Who, World};
 use crate::spec::{CriticInput, NoiseSpec, Spec, TargetMotion};
 use anyhow::Result;
@@ -49,7 +49,7 @@ pub struct Learners {
     learned_target: bool,
     all_actions: bool,
     training: bool,
-    threads: usize,
+    pool: UpdatePool,
     scale: ObsScale,
     obs: Vec<Vec<f32>>,
     next_obs: Vec<Vec<f32>>,
@@ -86,7 +86,7 @@ impl Learners {
             learned_target,
             all_actions,
             training: true,
-            threads: threads.max(1),
+            pool: UpdatePool::new(threads),
             scale: ObsScale { pos: spec.world.arena_size / 2.0, vel: spec.world.robot.max_speed },
             next_obs: obs.clone(),
             obs,
@@ -231,7 +231,7 @@ impl Controller for Learners {
             self.agents[i].remember(&t);
         }
         self.next_obs = next_obs;
-        update_all(&mut self.agents, self.threads)?;
+        self.pool.update_all(&mut self.agents)?;
         Ok(())
     }
 }

@@ -6,6 +6,7 @@
 //! `b1^t` and `b2^t` are kept as running f64 products (no `powf`).
 
 use serde::{Deserialize, Serialize};
+use crate::nn::kernels::on_widest;
 
 /// Adam hyperparameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,13 +61,19 @@ impl Adam {
         let inv_sqrt_bc2 = (1.0 / (1.0 - self.b2_pow).sqrt()) as f32;
         let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
         let (nb1, nb2) = (1.0 - b1, 1.0 - b2);
-        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
-            let mi = b1 * *m + nb1 * g;
-            let vi = b2 * *v + nb2 * (g * g);
-            *m = mi;
-            *v = vi;
-            *p -= step * mi / (vi.sqrt() * inv_sqrt_bc2 + eps);
-        }
+        let (ms, vs) = (&mut self.m, &mut self.v);
+        on_widest(
+            #[inline(always)]
+            || {
+                for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(ms.iter_mut()).zip(vs.iter_mut()) {
+                    let mi = b1 * *m + nb1 * g;
+                    let vi = b2 * *v + nb2 * (g * g);
+                    *m = mi;
+                    *v = vi;
+                    *p -= step * mi / (vi.sqrt() * inv_sqrt_bc2 + eps);
+                }
+            },
+        );
     }
 
     /// Moment vectors and step count (for checkpoints).

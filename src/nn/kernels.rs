@@ -5,19 +5,131 @@
 //! `A[r][t] * B[t][j]` are added for `t = 0, 1, ..., kdim-1` in that order,
 //! each product rounded to f32 and then added (no FMA, no reassociation).
 //! The register tiles only decide *which* independent accumulators live in
-//! registers together, so SSE2, AVX2 and AVX-512 builds give the same bits.
+//! registers together, so the SSE2, AVX2 and AVX-512 copies of the loops
+//! (chosen at run time, see [`KernelPath`]) give the same bits.
 
-/// Rows per register tile.
-const TR: usize = 4;
-/// Columns per register tile: two vector registers per row for the vector
-/// width the build targets (SSE2 baseline 8, AVX2 16, AVX-512 32). Only
-/// speed depends on this choice, never the result.
-#[cfg(not(any(target_feature = "avx2", target_feature = "avx512f")))]
-const TC: usize = 8;
-#[cfg(all(target_feature = "avx2", not(target_feature = "avx512f")))]
-const TC: usize = 16;
-#[cfg(target_feature = "avx512f")]
-const TC: usize = 32;
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// [`KernelPath::current`] plus one; 0 = not chosen yet.
+static CURRENT: AtomicU8 = AtomicU8::new(0);
+
+/// Which compiled copy of the tile loops runs. Every copy is the same source
+/// code; only the tile shape (rows, and two vector registers per row) and the
+/// instruction set LLVM may use differ, so the result is identical.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KernelPath {
+    /// x86-64 baseline: SSE2, 4 x 8 tiles.
+    Sse2,
+    /// AVX2 without FMA, 4 x 16 tiles.
+    Avx2,
+    /// AVX-512F without FMA, 8 x 32 tiles (32 vector registers).
+    Avx512,
+}
+
+impl KernelPath {
+    /// The widest path this CPU supports (detected once, then cached by std).
+    pub fn detect() -> KernelPath {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return KernelPath::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return KernelPath::Avx2;
+            }
+        }
+        KernelPath::Sse2
+    }
+
+    /// The path every [`gemm`] call uses: the widest one, unless the
+    /// `ENCIRCLE_KERNEL` environment variable (`sse2`, `avx2`, `avx512`)
+    /// asks for a narrower one, which benchmarks use as their baseline.
+    /// Results never depend on it.
+    pub fn current() -> KernelPath {
+        match CURRENT.load(Ordering::Relaxed) {
+            1 => KernelPath::Sse2,
+            2 => KernelPath::Avx2,
+            3 => KernelPath::Avx512,
+            _ => {
+                let widest = KernelPath::detect();
+                let asked = match std::env::var("ENCIRCLE_KERNEL").as_deref() {
+                    Ok("sse2") => KernelPath::Sse2,
+                    Ok("avx2") => KernelPath::Avx2,
+                    _ => widest,
+                };
+                let path = if (asked as u8) < (widest as u8) { asked } else { widest };
+                CURRENT.store(path as u8 + 1, Ordering::Relaxed);
+                path
+            }
+        }
+    }
+
+    /// Makes every later [`gemm`] call use `path` (the benchmark's baseline
+    /// rows). Panics if this CPU cannot run it.
+    pub fn force(path: KernelPath) {
+        assert!((path as u8) <= (KernelPath::detect() as u8), "this CPU cannot run the {path:?} kernels");
+        CURRENT.store(path as u8 + 1, Ordering::Relaxed);
+    }
+
+    /// Lower-case name, as `ENCIRCLE_KERNEL` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelPath::Sse2 => "sse2",
+            KernelPath::Avx2 => "avx2",
+            KernelPath::Avx512 => "avx512",
+        }
+    }
+
+    /// Single-precision flops per cycle and core without FMA: one vector
+    /// multiply and one vector add pipe pair, twice (Zen 4 issues two of
+    /// each; its AVX-512 runs on 256-bit halves, and Intel's two 512-bit
+    /// ports give the same 32 flops without FMA).
+    pub fn flops_per_cycle(self) -> f64 {
+        match self {
+            KernelPath::Sse2 => 16.0,
+            KernelPath::Avx2 | KernelPath::Avx512 => 32.0,
+        }
+    }
+
+    /// Every path this CPU can run, narrowest first (for identity tests).
+    pub fn available() -> Vec<KernelPath> {
+        let widest = KernelPath::detect();
+        [KernelPath::Sse2, KernelPath::Avx2, KernelPath::Avx512]
+            .into_iter()
+            .filter(|p| (*p as u8) <= (widest as u8))
+            .collect()
+    }
+}
+
+/// Runs `body` compiled for the instruction set of [`KernelPath::current`].
+///
+/// For element-wise loops (Adam, soft updates) whose every output element is
+/// computed on its own, so only speed depends on the vector width: `body`
+/// is inlined into a function with the wider target features enabled, and
+/// LLVM vectorises it for them.
+#[inline(always)]
+pub fn on_widest<R>(body: impl FnOnce() -> R) -> R {
+    match KernelPath::current() {
+        // SAFETY: `current` only returns paths this CPU supports.
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx512 => unsafe { run_avx512(body) },
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx2 => unsafe { run_avx2(body) },
+        _ => body(),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_avx512<R>(body: impl FnOnce() -> R) -> R {
+    body()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2<R>(body: impl FnOnce() -> R) -> R {
+    body()
+}
 
 /// Strided view of the left operand: `A[r][t] = data[r * rs + t * ts]`.
 #[derive(Clone, Copy)]
@@ -33,6 +145,24 @@ pub struct Strided<'a> {
 /// `init = None` starts every accumulator at `0.0`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
+    rows: usize,
+    cols: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    gemm_on(KernelPath::current(), rows, cols, kdim, a, b, boff, ldb, init, c, ldc);
+}
+
+/// [`gemm`] on an explicit path. Panics if this CPU cannot run `path`.
+#[allow(clippy::too_many_arguments)]
+pub fn gemm_on(
+    path: KernelPath,
     rows: usize,
     cols: usize,
     kdim: usize,
@@ -60,36 +190,129 @@ pub fn gemm(
     if let Some(i) = init {
         assert!(i.len() >= cols, "gemm: init too short");
     }
-    // SAFETY: all indices below are bounded by the asserts above.
+    assert!(
+        (path as u8) <= (KernelPath::detect() as u8),
+        "gemm: this CPU cannot run the {path:?} kernels"
+    );
+    // SAFETY: all indices the tile loops touch are bounded by the asserts
+    // above, and each path only runs where `detect` found its features.
     unsafe {
+        match path {
+            #[cfg(target_arch = "x86_64")]
+            KernelPath::Avx512 => gemm_avx512(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
+            #[cfg(target_arch = "x86_64")]
+            KernelPath::Avx2 => gemm_avx2(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
+            _ => gemm_tiles::<4, 8>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
+        }
+    }
+}
+
+/// The AVX-512 copy of the tile loops. `avx512f` does not imply FMA, and
+/// Rust never contracts `a * b + c` on its own, so products are still
+/// rounded before they are added.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_avx512(
+    rows: usize,
+    cols: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    unsafe { gemm_tiles::<8, 32>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+}
+
+/// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_avx2(
+    rows: usize,
+    cols: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    unsafe { gemm_tiles::<4, 16>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+}
+
+/// Walks `C` in `TR x TC` tiles, then the ragged right and bottom edges.
+/// Columns beyond the last multiple of 4 (the 1- and 2-wide output layers)
+/// cannot use vector tiles; they are done 16 rows at a time so that 16
+/// independent accumulators keep the scalar adders busy.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_tiles<const TR: usize, const TC: usize>(
+    rows: usize,
+    cols: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    unsafe {
+        let wide = cols - cols % 4;
         let mut r0 = 0;
         while r0 + TR <= rows {
             let mut j0 = 0;
-            while j0 + TC <= cols {
+            while j0 + TC <= wide {
                 tile::<TR, TC>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 j0 += TC;
             }
-            while j0 + 4 <= cols {
+            while j0 < wide {
                 tile::<TR, 4>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 j0 += 4;
-            }
-            while j0 < cols {
-                tile::<TR, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
-                j0 += 1;
             }
             r0 += TR;
         }
         while r0 < rows {
             let mut j0 = 0;
-            while j0 + TC <= cols {
+            while j0 + TC <= wide {
                 tile::<1, TC>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 j0 += TC;
             }
-            while j0 < cols {
-                tile::<1, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
-                j0 += 1;
+            while j0 < wide {
+                tile::<1, 4>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                j0 += 4;
             }
             r0 += 1;
+        }
+        let mut j0 = wide;
+        while j0 < cols {
+            let pair = j0 + 2 <= cols;
+            let mut r0 = 0;
+            while r0 + 16 <= rows {
+                if pair {
+                    tile::<16, 2>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                } else {
+                    tile::<16, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                }
+                r0 += 16;
+            }
+            while r0 < rows {
+                if pair {
+                    tile::<1, 2>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                } else {
+                    tile::<1, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                }
+                r0 += 1;
+            }
+            j0 += if pair { 2 } else { 1 };
         }
     }
 }
@@ -148,27 +371,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gemm_matches_naive_in_order() {
-        let (rows, cols, kdim) = (7usize, 19usize, 13usize);
+    fn gemm_matches_naive_in_order_on_every_path() {
+        for path in KernelPath::available() {
+            for (rows, cols, kdim) in [(7usize, 19usize, 13usize), (64, 64, 64), (9, 67, 5), (1, 1, 1)] {
+                check_against_naive(path, rows, cols, kdim);
+            }
+        }
+    }
+
+    fn check_against_naive(path: KernelPath, rows: usize, cols: usize, kdim: usize) {
         let a: Vec<f32> = (0..rows * kdim).map(|i| ((i * 37 % 101) as f32 - 50.0) * 0.013).collect();
         let b: Vec<f32> = (0..kdim * cols).map(|i| ((i * 53 % 97) as f32 - 48.0) * 0.021).collect();
         let init: Vec<f32> = (0..cols).map(|j| j as f32 * 0.1 - 0.5).collect();
         let mut c = vec![0.0; rows * cols];
-        gemm(rows, cols, kdim, Strided { data: &a, rs: kdim, ts: 1 }, &b, 0, cols, Some(&init), &mut c, cols);
+        gemm_on(path, rows, cols, kdim, Strided { data: &a, rs: kdim, ts: 1 }, &b, 0, cols, Some(&init), &mut c, cols);
         for r in 0..rows {
             for j in 0..cols {
                 let mut s = init[j];
                 for t in 0..kdim {
                     s += a[r * kdim + t] * b[t * cols + j];
                 }
-                assert_eq!(s.to_bits(), c[r * cols + j].to_bits());
+                assert_eq!(s.to_bits(), c[r * cols + j].to_bits(), "{path:?} {rows}x{cols}x{kdim}");
             }
         }
         // Transposed A (as used for weight gradients).
         let mut c2 = vec![0.0; kdim * cols];
         // A'[r][t] = a[t*kdim + r]  with r < kdim, t < rows; B = rows x cols
         let bb: Vec<f32> = (0..rows * cols).map(|i| ((i * 7 % 31) as f32 - 15.0) * 0.05).collect();
-        gemm(kdim, cols, rows, Strided { data: &a, rs: 1, ts: kdim }, &bb, 0, cols, None, &mut c2, cols);
+        gemm_on(path, kdim, cols, rows, Strided { data: &a, rs: 1, ts: kdim }, &bb, 0, cols, None, &mut c2, cols);
         for r in 0..kdim {
             for j in 0..cols {
                 let mut s = 0.0f32;

@@ -11,7 +11,7 @@
 //! Hidden layers use ReLU; the output activation is chosen per network
 //! (Tanh for actors, Identity for critics).
 
-use crate::nn::kernels::{Strided, gemm};
+use crate::nn::kernels::{Strided, gemm, on_widest};
 use crate::rng::{self, Stream};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -315,9 +315,14 @@ impl Mlp {
 pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
     assert_eq!(target.len(), online.len());
     let keep = 1.0 - tau;
-    for (t, &o) in target.iter_mut().zip(online) {
-        *t = tau * o + keep * *t;
-    }
+    on_widest(
+        #[inline(always)]
+        || {
+            for (t, &o) in target.iter_mut().zip(online) {
+                *t = tau * o + keep * *t;
+            }
+        },
+    );
 }
 
 /// Forward activations of one network for one batch (input copy and each

@@ -10,4 +10,5 @@ pub mod mlp;
 mod tests;
 
 pub use adam::{Adam, AdamConfig};
+pub use kernels::KernelPath;
 pub use mlp::{Activation, Dense, Mlp, MlpCache, MlpGrads, soft_update};

@@ -1,7 +1,8 @@
 //! Update-throughput benchmark: how many "env steps" (one DDPG update of
 //! every learner) per second the learners sustain.
 
-use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig, update_all};
+use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
+use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
 use crate::rng::{self, Purpose};
 use serde::Serialize;
@@ -61,7 +62,7 @@ pub fn update_flops(dims: AgentDims, hidden: &[usize], batch: usize) -> f64 {
 /// Builds `n_agents` learners (hidden `[64, 64, 64]`, batch `batch`), fills
 /// each replay buffer with `batch_size.max(1000)` random transitions, warms
 /// up for ~10% of `seconds` (at least 20 steps), then times whole env steps
-/// (`update_all` once) for `seconds`.
+/// (`UpdatePool::update_all` once) for `seconds`.
 pub fn bench_updates(
     n_agents: usize,
     obs_dim: usize,
@@ -92,16 +93,17 @@ pub fn bench_updates(
             });
         }
     }
+    let mut pool = UpdatePool::new(threads);
     let warm = Instant::now();
     let mut n = 0;
     while n < 20 || warm.elapsed().as_secs_f64() < 0.1 * seconds {
-        update_all(&mut agents, threads).expect("bench update");
+        pool.update_all(&mut agents).expect("bench update");
         n += 1;
     }
     let t0 = Instant::now();
     let mut steps = 0u64;
     loop {
-        update_all(&mut agents, threads).expect("bench update");
+        pool.update_all(&mut agents).expect("bench update");
         steps += 1;
         if t0.elapsed().as_secs_f64() >= seconds {
             break;

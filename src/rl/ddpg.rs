@@ -14,6 +14,7 @@
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads};
 use crate::rl::noise::{Noise, NoiseConfig};
+use crate::rl::pool::UpdatePool;
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{self, Purpose, Stream};
 use serde::{Deserialize, Serialize};
@@ -482,42 +483,8 @@ impl DdpgAgent {
     }
 }
 
-/// Runs [`DdpgAgent::update`] once on every agent, splitting `agents` into
-/// `threads` contiguous chunks (scoped threads; the calling thread takes the
-/// first chunk). Agents are independent, so the result does not depend on
-/// `threads`. Every agent is updated even if another fails; the error of the
-/// lowest-index failing agent is returned. Per-agent stats:
-/// [`DdpgAgent::last_stats`].
+/// One update of every agent on `threads` threads, through a pool made
+/// for this call (training keeps one [`UpdatePool`] for the whole run).
 pub fn update_all(agents: &mut [DdpgAgent], threads: usize) -> Result<(), DdpgError> {
-    fn run(chunk: &mut [DdpgAgent]) -> Result<(), DdpgError> {
-        let mut first = Ok(());
-        for a in chunk {
-            let r = a.update();
-            if first.is_ok()
-                && let Err(e) = r
-            {
-                first = Err(e);
-            }
-        }
-        first
-    }
-    let n = agents.len();
-    let threads = threads.clamp(1, n.max(1));
-    if threads == 1 {
-        return run(agents);
-    }
-    let chunk = n.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let mut chunks = agents.chunks_mut(chunk);
-        let head = chunks.next().unwrap();
-        let handles: Vec<_> = chunks.map(|c| scope.spawn(move || run(c))).collect();
-        let mut result = run(head);
-        for h in handles {
-            let r = h.join().expect("update thread panicked");
-            if result.is_ok() {
-                result = r;
-            }
-        }
-        result
-    })
+    UpdatePool::new(threads).update_all(agents)
 }

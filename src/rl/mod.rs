@@ -5,10 +5,12 @@ pub mod bench;
 pub mod ddpg;
 pub mod noise;
 pub mod pendulum;
+pub mod pool;
 pub mod replay;
 #[cfg(test)]
 mod tests;
 
 pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, DdpgError, UpdateStats, update_all};
+pub use pool::UpdatePool;
 pub use noise::{Noise, NoiseConfig, NoiseProcess};
 pub use replay::{ReplayBuffer, Transition};
