@@ -211,11 +211,14 @@ fn run_name(run: &Path) -> Result<String, Failure> {
 fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     let mut series = Vec::new();
     for run in runs {
+        let start = std::time::Instant::now();
         let name = run_name(run)?;
         let s = crate::plot::read_training_csv(&run.join("episodes.csv"), "0")?;
         let out = run.join("training.png");
         crate::plot::plot_training(&s, &format!("{name}: training errors, collisions and reward of robot 1"), &out)?;
         println!("wrote {}", out.display());
+        let stage = crate::experiment::manifest::stage(start.elapsed().as_secs_f64(), 1, None);
+        crate::experiment::manifest::record_stage(run, "plot", stage)?;
         series.push((name, s));
     }
     if let Some(out) = compare {

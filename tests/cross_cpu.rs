@@ -1,6 +1,9 @@
 //! Byte-identical output across CPU feature sets: the same release binary
 //! trains a tiny spec natively and under `qemu-x86_64 -cpu Nehalem` (no AVX,
 //! no FMA) and `-cpu Haswell` (AVX2 + FMA); every output file must match.
+//! Each run's manifest records the kernel path it took (`sse2` under Nehalem,
+//! `avx2` under Haswell, the widest the host has natively), so the test
+//! also proves that different code paths ran.
 //! `.ci/run` installs Debian's `qemu-user`; without it this test fails rather
 //! than passing silently, unless ENCIRCLE_SKIP_QEMU=1 is set.
 
@@ -26,6 +29,13 @@ fn run(prefix: &[&str], spec: &Path, out: &Path) {
     assert!(st.status.success(), "{prefix:?} failed: {}", String::from_utf8_lossy(&st.stderr));
 }
 
+/// The kernel path recorded by the training stage of a run's manifest.
+fn kernels(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join("manifest.json")).expect("manifest.json");
+    let at = text.find("\"kernels\": \"").expect("kernels field") + "\"kernels\": \"".len();
+    text[at..].split('"').next().unwrap().to_string()
+}
+
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v = Vec::new();
     for rel in ["spec.ron", "episodes.csv", "policies/robot_0.bin", "policies/robot_3.bin", "policies/target.bin"] {
@@ -48,11 +58,12 @@ fn training_output_is_identical_natively_and_on_other_cpu_models() {
     let spec = tiny_spec(&dir);
     run(&[], &spec, &dir.join("native"));
     let native = files(&dir.join("native"));
-    for cpu in ["Nehalem", "Haswell"] {
+    for (cpu, path) in [("Nehalem", "sse2"), ("Haswell", "avx2")] {
         let out = dir.join(cpu);
         run(&["qemu-x86_64", "-cpu", cpu], &spec, &out);
+        assert_eq!(kernels(&out), path, "qemu -cpu {cpu} should take the {path} kernels");
         for ((name, a), (_, b)) in native.iter().zip(files(&out)) {
-            assert!(*a == b, "{name} differs between the native CPU and qemu -cpu {cpu}");
+            assert!(*a == b, "{name} differs between the native CPU ({} kernels) and qemu -cpu {cpu}", kernels(&dir.join("native")));
         }
     }
 }

@@ -85,6 +85,8 @@ fn aggregate(driver: Driver, eps: &[EpisodeSummary]) -> EvalRow {
 /// Evaluates the run in `run` (its `spec.ron` and `policies/`) on `motion`
 /// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`.
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
+    let start = std::time::Instant::now();
+    let mut env_steps = 0u64;
     let mut learners = Learners::new(spec, 1);
     learners.load(&run.join("policies")).with_context(|| format!("cannot load the policies of {}", run.display()))?;
     learners.set_training(false);
@@ -96,11 +98,15 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
         for ep in 0..episodes {
             let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
             ctl.learners.start_episode();
-            eps.push(run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?);
+            let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?;
+            env_steps += summary.steps as u64;
+            eps.push(summary);
         }
         rows.push(aggregate(driver, &eps));
     }
     write_tables(run, label, spec, steps, &rows)?;
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
+    super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;
     Ok(rows)
 }
 

@@ -5,6 +5,7 @@ mod output;
 mod baseline_run;
 mod eval;
 mod learners;
+pub mod manifest;
 mod train;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline, STEP_HEADER};

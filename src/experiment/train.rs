@@ -2,6 +2,7 @@
 
 use super::episode::{run_episode, EpisodeSummary};
 use super::learners::Learners;
+use super::manifest::{record_stage, stage};
 use super::output::{f6, write_atomic, CsvSink};
 use crate::rng::{stream, Purpose};
 use crate::sim::World;
@@ -82,7 +83,7 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Trains every learner of `spec` and writes `out/spec.ron`,
-/// `out/episodes.csv` and `out/policies/`.
+/// `out/episodes.csv`, `out/policies/` and `out/manifest.json`.
 pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let out = &opts.out;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
@@ -129,7 +130,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     if let Some(b) = bar {
         b.finish();
     }
-    Ok(TrainReport { episodes, env_steps, seconds: start.elapsed().as_secs_f64(), last })
+    let seconds = start.elapsed().as_secs_f64();
+    record_stage(out, "train", stage(seconds, opts.threads, Some(env_steps)))?;
+    Ok(TrainReport { episodes, env_steps, seconds, last })
 }
 
 fn progress_bar(enabled: bool, len: u64) -> Option<indicatif::ProgressBar> {

@@ -1,0 +1,140 @@
+//! `manifest.json`: what produced a run directory and a checksum of every
+//! file in it.
+//!
+//! Each command that writes into a run (train, eval, plot) records itself as
+//! a stage (its command line, wall time, threads and kernel path) and then
+//! re-hashes every file, so the manifest always describes the directory as
+//! it is. Wall times and kernel paths differ between machines; every other
+//! output file does not.
+
+use super::output::write_atomic;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub const MANIFEST: &str = "manifest.json";
+
+/// One command that wrote into the run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Stage {
+    pub command: Vec<String>,
+    pub wall_seconds: f64,
+    pub threads: usize,
+    /// Matrix kernel path used (`sse2`, `avx2`, `avx512`); never changes results.
+    pub kernels: String,
+    /// Env steps simulated (training and evaluation stages).
+    pub env_steps: Option<u64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Manifest {
+    pub format: u32,
+    pub experiment: String,
+    pub seed: u64,
+    /// sha256 of the resolved `spec.ron`.
+    pub spec_sha256: String,
+    pub crate_version: String,
+    /// Commit the binary was built from (`-dirty` if the tree had changes).
+    pub git_commit: String,
+    /// Stages by name (`train`, `eval_circle`, `plot`, ...), last run wins.
+    pub stages: BTreeMap<String, Stage>,
+    /// sha256 of every other file in the run, by path relative to the run.
+    pub files: BTreeMap<String, String>,
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let digest = Sha256::digest(bytes);
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn sha256_file(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// Every file under `dir`, relative, sorted; skips the manifest itself and
+/// temporary `.partial` files.
+fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        let mut entries: Vec<_> = std::fs::read_dir(dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .collect::<std::io::Result<_>>()?;
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries {
+            let p = e.path();
+            if e.file_type()?.is_dir() {
+                walk(root, &p, out)?;
+            } else {
+                let rel = p.strip_prefix(root).expect("under root").to_path_buf();
+                let name = rel.to_string_lossy();
+                if name != MANIFEST && !name.contains(".partial") {
+                    out.push(rel);
+                }
+            }
+        }
+        Ok(())
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out)?;
+    Ok(out)
+}
+
+/// The current command line, with the program reduced to its file name.
+pub fn command_line() -> Vec<String> {
+    let mut args: Vec<String> = std::env::args().collect();
+    if let Some(first) = args.first_mut() {
+        *first = Path::new(first.as_str()).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    }
+    args
+}
+
+/// Records `stage` under `name` in `run/manifest.json` and re-hashes every
+/// file of the run. The experiment, seed and spec hash come from
+/// `run/spec.ron`.
+pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
+    let spec_path = run.join("spec.ron");
+    let spec_bytes = std::fs::read(&spec_path).with_context(|| format!("cannot read {}", spec_path.display()))?;
+    let spec = crate::spec::parse_str(&String::from_utf8_lossy(&spec_bytes), &spec_path.display().to_string())
+        .with_context(|| format!("{} is not a valid spec", spec_path.display()))?;
+    let path = run.join(MANIFEST);
+    let mut stages = match std::fs::read(&path) {
+        Ok(bytes) => {
+            serde_json::from_slice::<Manifest>(&bytes)
+                .with_context(|| format!("{} is not a manifest; move it away to record a new one", path.display()))?
+                .stages
+        }
+        Err(_) => BTreeMap::new(),
+    };
+    stages.insert(name.to_string(), stage);
+    let mut files = BTreeMap::new();
+    for rel in run_files(run)? {
+        files.insert(rel.to_string_lossy().replace('\\', "/"), sha256_file(&run.join(&rel))?);
+    }
+    let m = Manifest {
+        format: 1,
+        experiment: spec.name.clone(),
+        seed: spec.seed,
+        spec_sha256: sha256_hex(&spec_bytes),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        git_commit: env!("ENCIRCLE_GIT_COMMIT").to_string(),
+        stages,
+        files,
+    };
+    let mut json = serde_json::to_string_pretty(&m).expect("manifest serialises");
+    json.push('\n');
+    write_atomic(&path, json.as_bytes())?;
+    Ok(m)
+}
+
+/// A stage record for the running command.
+pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage {
+    Stage {
+        command: command_line(),
+        wall_seconds,
+        threads,
+        kernels: crate::nn::KernelPath::current().name().to_string(),
+        env_steps,
+    }
+}
