@@ -41,6 +41,7 @@ reproduce-sim1: build
 reproduce-sim2: build
 	@echo "== Sim II: training on random target motion$(if $(QUICK), at reduced scale)"
 	$(BIN) train reproductions/sim2_moving.ron --out $(OUT)/sim2_moving $(SCALE) --threads $(THREADS)
+	$(BIN) eval $(OUT)/sim2_moving
 	$(BIN) eval $(OUT)/sim2_moving --path circle
 	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
 	$(BIN) plot $(OUT)/sim2_moving

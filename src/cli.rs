@@ -203,6 +203,32 @@ fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz:
     KernelPath::force(widest);
 }
 
+/// For every `trajectory_<label>.csv` of the run: the snapshot sequence
+/// (`snapshots_<label>.png`) and whole paths (`paths_<label>.png`).
+fn plot_scenes(run: &Path, name: &str) -> Result<(), Failure> {
+    let spec = load_file(&run.join("spec.ron"))?;
+    let g = crate::plot::SceneGeometry { half: spec.world.arena_size / 2.0, rho_star: spec.formation.rho_star };
+    let mut labels: Vec<String> = std::fs::read_dir(run)
+        .map_err(|e| anyhow::anyhow!("cannot list {}: {e}", run.display()))?
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let f = e.file_name().to_string_lossy().into_owned();
+            f.strip_prefix("trajectory_").and_then(|l| l.strip_suffix(".csv")).map(str::to_string)
+        })
+        .collect();
+    labels.sort();
+    for label in labels {
+        let tracks = crate::plot::read_trajectory_csv(&run.join(format!("trajectory_{label}.csv")))?;
+        let out = run.join(format!("snapshots_{label}.png"));
+        crate::plot::plot_snapshots(&tracks, g, &format!("{name}: learned policies enclosing the target ({label} motion)"), &out)?;
+        println!("wrote {}", out.display());
+        let out = run.join(format!("paths_{label}.png"));
+        crate::plot::plot_paths(&tracks, g, &format!("{name}: trajectories of robots and target ({label} motion)"), &out)?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}
+
 /// The experiment name recorded in a run's resolved spec.
 fn run_name(run: &Path) -> Result<String, Failure> {
     Ok(load_file(&run.join("spec.ron"))?.name)
@@ -217,6 +243,7 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
         let out = run.join("training.png");
         crate::plot::plot_training(&s, &format!("{name}: training errors, collisions and reward of robot 1"), &out)?;
         println!("wrote {}", out.display());
+        plot_scenes(run, &name)?;
         let stage = crate::experiment::manifest::stage(start.elapsed().as_secs_f64(), 1, None);
         crate::experiment::manifest::record_stage(run, "plot", stage)?;
         series.push((name, s));

@@ -95,15 +95,32 @@ fn eval_and_plot_run_on_a_tiny_training_run() {
     let csv = std::fs::read_to_string(d.join("eval_train.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "header + three controllers");
     assert!(std::fs::read_to_string(d.join("eval_train.md")).unwrap().contains("| baseline |"));
+    // Three learned episodes of 60 steps: 61 states x (target + 3 robots),
+    // plus 4 obstacles at step 0.
+    let traj = std::fs::read_to_string(d.join("trajectory_train.csv")).unwrap();
+    assert_eq!(traj.lines().count(), 1 + 2 * (61 * 4 + 4), "two episodes recorded (only 2 evaluated)");
     ok(bin().arg("plot").arg(&d).arg("--compare").arg(d.join("cmp.png")).output().unwrap());
-    let png = std::fs::read(d.join("training.png")).unwrap();
-    assert_eq!(&png[1..4], b"PNG");
-    // Figures come from the CSV alone and are deterministic.
+    let figures = ["training.png", "snapshots_train.png", "paths_train.png"];
+    for f in figures {
+        let png = std::fs::read(d.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(&png[1..4], b"PNG", "{f}");
+    }
+    // The manifest lists every output with its checksum.
+    let manifest = std::fs::read_to_string(d.join("manifest.json")).unwrap();
+    for f in ["spec.ron", "episodes.csv", "eval_train.csv", "trajectory_train.csv", "policies/robot_0.bin"].iter().chain(&figures) {
+        assert!(manifest.contains(&format!("\"{f}\": \"")), "manifest lacks {f}: {manifest}");
+    }
+    for stage in ["\"train\"", "\"eval_train\"", "\"plot\""] {
+        assert!(manifest.contains(stage), "manifest lacks stage {stage}");
+    }
+    // Figures come from the CSV files alone and are deterministic.
     let again = tmp("evalplot-copy");
     std::fs::create_dir_all(&again).unwrap();
-    for f in ["spec.ron", "episodes.csv"] {
+    for f in ["spec.ron", "episodes.csv", "trajectory_train.csv"] {
         std::fs::copy(d.join(f), again.join(f)).unwrap();
     }
     ok(bin().arg("plot").arg(&again).output().unwrap());
-    assert!(png == std::fs::read(again.join("training.png")).unwrap(), "plot differs for the same CSV");
+    for f in figures {
+        assert!(std::fs::read(d.join(f)).unwrap() == std::fs::read(again.join(f)).unwrap(), "{f} differs for the same CSV");
+    }
 }

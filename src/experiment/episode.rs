@@ -58,6 +58,8 @@ pub struct EpisodeSummary {
 
 /// Observes every step (for CSV rows, trails, replay buffers).
 pub trait EpisodeRecorder {
+    /// Called once after reset, before the first action.
+    fn start(&mut self, _world: &World, _formation: &FormationState) {}
     fn step(&mut self, _step: usize, _world: &World, _formation: &FormationState, _metrics: &[StepMetrics]) {}
 }
 
@@ -83,6 +85,7 @@ pub fn run_episode(
     let n = spec.world.robots;
     let mut f = FormationState::default();
     measure(&world.state, &spec.formation, &mut f);
+    rec.start(world, &f);
     let mut accels = vec![Vec2::ZERO; n];
     let mut metrics = vec![StepMetrics::default(); n];
     let mut sums = vec![RobotSummary { min_separation: f64::INFINITY, ..RobotSummary::default() }; n];

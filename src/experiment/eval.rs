@@ -3,9 +3,9 @@
 //! index = episode). With a learned target (Sim III) the target always runs
 //! its trained policy, whoever drives the robots.
 
-use super::episode::{run_episode, Controller, EpisodeSummary};
+use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
 use super::learners::Learners;
-use super::output::{write_atomic, CsvSink};
+use super::output::{f6, write_atomic, CsvSink};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
@@ -52,6 +52,46 @@ impl Controller for EvalController<'_> {
     }
 }
 
+/// Learned-policy episodes whose trajectories are kept for the snapshot and
+/// path figures (Figs. 9, 11, 12, 14 show three initial target positions).
+pub const TRAJECTORY_EPISODES: usize = 3;
+
+/// Header of `trajectory_<label>.csv`: one row per body and step; step 0 is
+/// the state after reset. Obstacles do not move and appear at step 0 only.
+pub const TRAJECTORY_HEADER: [&str; 7] = ["episode", "step", "time", "body", "x", "y", "radius"];
+
+struct TrajectoryRows<'a> {
+    sink: &'a mut CsvSink,
+    episode: usize,
+    err: Option<anyhow::Error>,
+}
+
+impl TrajectoryRows<'_> {
+    fn rows(&mut self, step: usize, world: &World, with_obstacles: bool) {
+        let s = &world.state;
+        let mut bodies: Vec<(String, Vec2, f64)> = vec![("target".into(), s.target.pos, s.target.radius)];
+        bodies.extend(s.robots.iter().enumerate().map(|(i, b)| (format!("robot_{i}"), b.pos, b.radius)));
+        if with_obstacles {
+            bodies.extend(s.obstacles.iter().enumerate().map(|(i, o)| (format!("obstacle_{i}"), o.pos, o.radius)));
+        }
+        for (name, p, r) in bodies {
+            if self.err.is_none() {
+                let row = [self.episode.to_string(), step.to_string(), f6(s.time), name, f6(p.x), f6(p.y), f6(r)];
+                self.err = self.sink.row(row).err();
+            }
+        }
+    }
+}
+
+impl EpisodeRecorder for TrajectoryRows<'_> {
+    fn start(&mut self, world: &World, _f: &FormationState) {
+        self.rows(0, world, true);
+    }
+    fn step(&mut self, step: usize, world: &World, _f: &FormationState, _m: &[StepMetrics]) {
+        self.rows(step + 1, world, false);
+    }
+}
+
 /// One controller's aggregate over the evaluation episodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EvalRow {
@@ -83,7 +123,8 @@ fn aggregate(driver: Driver, eps: &[EpisodeSummary]) -> EvalRow {
 }
 
 /// Evaluates the run in `run` (its `spec.ron` and `policies/`) on `motion`
-/// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`.
+/// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`, and the
+/// first [`TRAJECTORY_EPISODES`] learned episodes to `run/trajectory_<label>.csv`.
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
     let start = std::time::Instant::now();
     let mut env_steps = 0u64;
@@ -92,18 +133,29 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     learners.set_training(false);
     let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
     let mut rows = Vec::new();
+    let mut trajectories = CsvSink::create(&run.join(format!("trajectory_{label}.csv")), &TRAJECTORY_HEADER)?;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
         for ep in 0..episodes {
             let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
             ctl.learners.start_episode();
-            let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?;
+            let summary = if driver == Driver::Learned && ep < TRAJECTORY_EPISODES {
+                let mut rec = TrajectoryRows { sink: &mut trajectories, episode: ep, err: None };
+                let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut rec)?;
+                if let Some(e) = rec.err {
+                    return Err(e);
+                }
+                summary
+            } else {
+                run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?
+            };
             env_steps += summary.steps as u64;
             eps.push(summary);
         }
         rows.push(aggregate(driver, &eps));
     }
+    trajectories.finish()?;
     write_tables(run, label, spec, steps, &rows)?;
     let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;

@@ -9,7 +9,7 @@ pub mod manifest;
 mod train;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline, STEP_HEADER};
-pub use eval::{evaluate, Driver, EvalRow};
+pub use eval::{evaluate, Driver, EvalRow, TRAJECTORY_EPISODES, TRAJECTORY_HEADER};
 pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{train, TrainOptions, TrainReport, TRAIN_HEADER};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};

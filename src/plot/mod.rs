@@ -2,9 +2,11 @@
 //! `ab_glyph` route and the DejaVu Sans font embedded in the binary, so the
 //! PNG bytes are the same on every machine.
 
+mod scene;
 mod series;
 mod training;
 
+pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};
 
