@@ -1,5 +1,7 @@
 # encircle: reproduce the paper's experiments and run the tests.
 # QUICK=1 runs every pipeline at a reduced scale (minutes instead of hours).
+# An interrupted training (Ctrl-C, a crash, a closed session) resumes from
+# its last checkpoint when the same target is run again.
 
 CARGO ?= cargo
 BIN := target/release/encircle
@@ -14,6 +16,19 @@ else
   SCALE :=
   OUT := results
 endif
+
+FORCE ?=
+
+# $(call train,SPEC,DIR,THREADS): resume DIR if it holds an interrupted run
+# (a checkpoint), skip it if it is already trained, else train from scratch.
+# FORCE=1 deletes whatever DIR holds and trains again.
+define train
+	if [ -z "$(FORCE)" ] && [ -f $(2)/checkpoints/latest.ckpt ]; then \
+	  echo "== resuming $(2) from its checkpoint"; $(BIN) train --resume $(2) --threads $(3); \
+	elif [ -z "$(FORCE)" ] && [ -f $(2)/episodes.csv ]; then \
+	  echo "== $(2) is already trained (FORCE=1 retrains it)"; \
+	else $(BIN) train $(1) --out $(2) $(SCALE) --threads $(3) $(if $(FORCE),--force); fi
+endef
 
 .PHONY: build test bench reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all clean
 
@@ -30,9 +45,8 @@ bench: build
 # one core each; then both are evaluated and plotted, and compared on one figure.
 reproduce-sim1: build
 	@echo "== Sim I: training both experiments (one core each)$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim1_no_priority.ron --out $(OUT)/sim1_no_priority $(SCALE) --threads 1 & \
-	p1=$$!; \
-	$(BIN) train reproductions/sim1_priority.ron --out $(OUT)/sim1_priority $(SCALE) --threads 1; s2=$$?; \
+	@( $(call train,reproductions/sim1_no_priority.ron,$(OUT)/sim1_no_priority,1) ) & p1=$$!; \
+	( $(call train,reproductions/sim1_priority.ron,$(OUT)/sim1_priority,1) ); s2=$$?; \
 	wait $$p1; s1=$$?; test $$s1 -eq 0 -a $$s2 -eq 0
 	$(BIN) eval $(OUT)/sim1_no_priority
 	$(BIN) eval $(OUT)/sim1_priority
@@ -40,7 +54,7 @@ reproduce-sim1: build
 
 reproduce-sim2: build
 	@echo "== Sim II: training on random target motion$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim2_moving.ron --out $(OUT)/sim2_moving $(SCALE) --threads $(THREADS)
+	@$(call train,reproductions/sim2_moving.ron,$(OUT)/sim2_moving,$(THREADS))
 	$(BIN) eval $(OUT)/sim2_moving
 	$(BIN) eval $(OUT)/sim2_moving --path circle
 	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
@@ -48,7 +62,7 @@ reproduce-sim2: build
 
 reproduce-sim3: build
 	@echo "== Sim III: robots and escaping target trained together$(if $(QUICK), at reduced scale)"
-	$(BIN) train reproductions/sim3_escaping.ron --out $(OUT)/sim3_escaping $(SCALE) --threads $(THREADS)
+	@$(call train,reproductions/sim3_escaping.ron,$(OUT)/sim3_escaping,$(THREADS))
 	$(BIN) eval $(OUT)/sim3_escaping
 	$(BIN) plot $(OUT)/sim3_escaping
 

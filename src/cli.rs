@@ -43,24 +43,37 @@ pub enum Command {
         path: Option<String>,
     },
     /// Train the DDPG learners of a spec; writes OUT/spec.ron (resolved),
-    /// OUT/episodes.csv (per episode and learner) and OUT/policies/.
+    /// OUT/episodes.csv (per episode and learner), OUT/policies/ and
+    /// OUT/manifest.json. A checkpoint is written every
+    /// episode.checkpoint_every episodes and on Ctrl-C; --resume OUT
+    /// continues an interrupted run with byte-identical results.
     ///
     /// Example: encircle train reproductions/sim1_priority.ron --out runs/s1 --episodes 200 --threads 2
+    ///
+    /// Example: encircle train --resume runs/s1
     Train {
         /// The RON spec file.
-        spec: PathBuf,
-        /// Output directory (created if missing).
-        #[arg(long)]
-        out: PathBuf,
+        #[arg(required_unless_present = "resume")]
+        spec: Option<PathBuf>,
+        /// Output directory (created if missing; refused if it holds a run).
+        #[arg(long, required_unless_present = "resume")]
+        out: Option<PathBuf>,
         /// Number of episodes (default: the spec's episode.episodes).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         episodes: Option<usize>,
         /// Threads for the learner updates (results do not depend on it).
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Override the replay warm-up (transitions before updates start).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         warmup: Option<usize>,
+        /// Continue the interrupted run in this directory from its latest
+        /// checkpoint (its spec.ron is the spec).
+        #[arg(long, value_name = "RUN", conflicts_with_all = ["spec", "out", "force"])]
+        resume: Option<PathBuf>,
+        /// Delete an existing run in OUT and start over.
+        #[arg(long)]
+        force: bool,
     },
     /// Run a trained run's policies, the baseline and a do-nothing policy on
     /// the same seeded evaluation episodes; writes RUN/eval_<path>.csv and .md.
@@ -140,7 +153,13 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Check { spec } => check(&spec),
         Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
-        Command::Train { spec, out, episodes, threads, warmup } => train(&spec, &out, episodes, threads, warmup),
+        Command::Train { spec, out, episodes, threads, warmup, resume, force } => match resume {
+            Some(run) => train(&run.join("spec.ron"), &run, None, threads, None, true, false),
+            None => {
+                let (spec, out) = (spec.expect("clap requires SPEC"), out.expect("clap requires --out"));
+                train(&spec, &out, episodes, threads, warmup, false, force)
+            }
+        },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
@@ -257,13 +276,13 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
-fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmup: Option<usize>) -> Result<(), Failure> {
+fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmup: Option<usize>, resume: bool, force: bool) -> Result<(), Failure> {
     let mut spec = load_file(path)?;
     if let Some(w) = warmup {
         spec.learner.warmup = Some(w);
         crate::spec::validate(&spec).map_err(|e| SpecError::from(e).in_file(&format!("{} (with --warmup {w})", path.display())))?;
     }
-    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), episodes, threads, progress: true };
+    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), episodes, threads, progress: true, resume, force };
     let r = crate::experiment::train(&spec, &opts)?;
     let last = &r.last.robots[0];
     println!(

@@ -6,6 +6,7 @@
 //! and f32 networks in loops we own, every transcendental function through
 //! [`math`] (the `libm` crate), and one ChaCha8 stream per purpose ([`rng`]).
 
+pub mod codec;
 pub mod math;
 pub mod nn;
 pub mod rl;

@@ -156,6 +156,26 @@ impl Learners {
         Ok(())
     }
 
+    /// Appends every learner's full training state (see
+    /// [`DdpgAgent::write_state`]).
+    pub fn write_state(&self, w: &mut crate::codec::Writer) {
+        w.usize(self.agents.len());
+        for a in &self.agents {
+            a.write_state(w);
+        }
+    }
+
+    pub fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        let k = r.usize("learner count")?;
+        if k != self.agents.len() {
+            return r.fail(format!("{k} learners, the spec has {}", self.agents.len()));
+        }
+        for a in &mut self.agents {
+            a.read_state(r)?;
+        }
+        Ok(())
+    }
+
     /// Loads every policy saved by [`Learners::save`].
     pub fn load(&mut self, dir: &Path) -> Result<()> {
         let n = self.n;

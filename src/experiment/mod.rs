@@ -3,6 +3,7 @@
 mod episode;
 mod output;
 mod baseline_run;
+pub mod checkpoint;
 mod eval;
 mod learners;
 pub mod manifest;

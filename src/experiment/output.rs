@@ -6,11 +6,38 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to `path` atomically (temporary file + rename).
+/// Writes `bytes` to `path` atomically: temporary file, fsync, rename, and
+/// fsync of the directory, so after a crash `path` holds either the old or
+/// the new contents, never a mix.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, bytes, || {})
+}
+
+/// Best-effort fsync of `path`'s directory (makes a rename durable).
+fn sync_dir(path: &Path) {
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty())
+        && let Ok(f) = File::open(d)
+    {
+        let _ = f.sync_all();
+    }
+}
+
+/// Writes `bytes` in two halves to the temporary file and calls `between`
+/// in the middle (fault-injection tests kill the process there), then
+/// finishes like [`write_atomic`].
+pub fn write_atomic_with(path: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
     let tmp = tmp_path(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let half = bytes.len() / 2;
+    f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.flush()?;
+    between();
+    f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
+    drop(f);
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+    sync_dir(path);
+    Ok(())
 }
 
 fn tmp_path(path: &Path) -> PathBuf {
@@ -35,6 +62,30 @@ impl CsvSink {
         Ok(CsvSink { path: path.to_path_buf(), tmp, w })
     }
 
+    /// Reopens the `.partial` file of an interrupted run, cut back to the
+    /// first `len` bytes (what its last checkpoint had seen), for appending.
+    pub fn resume(path: &Path, len: u64) -> Result<Self> {
+        let tmp = tmp_path(path);
+        let f = std::fs::OpenOptions::new().read(true).write(true).open(&tmp).with_context(|| format!("cannot reopen {} to resume", tmp.display()))?;
+        let have = f.metadata()?.len();
+        if have < len {
+            anyhow::bail!("{} has {have} bytes but its checkpoint saw {len}: the log was cut short, the run cannot resume", tmp.display());
+        }
+        f.set_len(len)?;
+        let mut f = f;
+        std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
+        let w = csv::WriterBuilder::new().has_headers(false).from_writer(BufWriter::new(f));
+        Ok(CsvSink { path: path.to_path_buf(), tmp, w })
+    }
+
+    /// Flushes every row to disk (fsync) and returns the file's length.
+    pub fn sync(&mut self) -> Result<u64> {
+        self.w.flush().with_context(|| format!("cannot flush {}", self.tmp.display()))?;
+        let f = self.w.get_ref().get_ref();
+        f.sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))?;
+        Ok(f.metadata()?.len())
+    }
+
     pub fn row<I, S>(&mut self, fields: I) -> Result<()>
     where
         I: IntoIterator<Item = S>,
@@ -46,8 +97,11 @@ impl CsvSink {
     pub fn finish(self) -> Result<()> {
         let mut inner = self.w.into_inner().map_err(|e| anyhow::anyhow!("cannot flush {}: {}", self.tmp.display(), e))?;
         inner.flush()?;
+        inner.get_ref().sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))?;
         drop(inner);
-        std::fs::rename(&self.tmp, &self.path).with_context(|| format!("cannot move {} to {}", self.tmp.display(), self.path.display()))
+        std::fs::rename(&self.tmp, &self.path).with_context(|| format!("cannot move {} to {}", self.tmp.display(), self.path.display()))?;
+        sync_dir(&self.path);
+        Ok(())
     }
 }
 

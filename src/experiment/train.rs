@@ -7,9 +7,11 @@ use super::output::{f6, write_atomic, CsvSink};
 use crate::rng::{stream, Purpose};
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
-use anyhow::{Context, Result};
+use super::checkpoint::Progress;
+use anyhow::{bail, Context, Result};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// How to run a training job (not part of the experiment: no effect on results).
@@ -21,6 +23,10 @@ pub struct TrainOptions {
     pub threads: usize,
     /// Show a progress bar on stderr (only drawn when stderr is a terminal).
     pub progress: bool,
+    /// Continue `out`'s interrupted run from its latest checkpoint.
+    pub resume: bool,
+    /// Delete an existing run in `out` instead of refusing to start.
+    pub force: bool,
 }
 
 /// What a training run measured.
@@ -82,57 +88,193 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
     Ok(())
 }
 
+/// Files and folders a training run writes into its directory.
+const RUN_OUTPUTS: [&str; 6] = ["spec.ron", "episodes.csv", "episodes.csv.partial", "policies", "manifest.json", super::checkpoint::CHECKPOINT_DIR];
+
+/// Whether a file of a run directory was written by `eval` or `plot`.
+fn is_derived_output(name: &str) -> bool {
+    (name.starts_with("eval_") || name.starts_with("trajectory_")) && (name.ends_with(".csv") || name.ends_with(".md"))
+        || name.ends_with(".png")
+}
+
+/// A fresh run must not land on an existing one: refuse unless `force`,
+/// and with `force` remove every file an earlier run wrote there.
+fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
+    let existing: Vec<&str> = RUN_OUTPUTS.iter().copied().filter(|f| out.join(f).exists()).collect();
+    if existing.is_empty() {
+        return Ok(());
+    }
+    if !force {
+        let hint = if super::checkpoint::latest_path(out).exists() {
+            format!("it holds an interrupted run: continue it with `encircle train --resume {}`, or", out.display())
+        } else {
+            "it holds a run:".to_string()
+        };
+        bail!("{} already has {} — {hint} pass --force to delete it and start over", out.display(), existing.join(", "));
+    }
+    for f in existing {
+        let p = out.join(f);
+        let r = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        r.with_context(|| format!("cannot remove {}", p.display()))?;
+    }
+    for e in std::fs::read_dir(out)?.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if is_derived_output(&name) {
+            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove {}", e.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Set by the Ctrl-C handler; the loop checkpoints and stops after the
+/// current episode.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn install_ctrl_c_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // Fails only if another handler is installed; then Ctrl-C just kills
+        // the run, and the last periodic checkpoint still stands.
+        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+    });
+}
+
+/// Fault injection for the crash tests: `ENCIRCLE_FAULT=after-episode:N`
+/// aborts the process (no cleanup, like SIGKILL) once episode N has been
+/// logged; `in-checkpoint:N` aborts halfway through writing the checkpoint
+/// taken after N episodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Fault {
+    AfterEpisode(usize),
+    InCheckpoint(usize),
+}
+
+fn fault_from_env() -> Option<Fault> {
+    let v = std::env::var("ENCIRCLE_FAULT").ok()?;
+    let (kind, n) = v.split_once(':')?;
+    let n: usize = n.parse().ok()?;
+    match kind {
+        "after-episode" => Some(Fault::AfterEpisode(n)),
+        "in-checkpoint" => Some(Fault::InCheckpoint(n)),
+        _ => None,
+    }
+}
+
 /// Trains every learner of `spec` and writes `out/spec.ron`,
-/// `out/episodes.csv`, `out/policies/` and `out/manifest.json`.
+/// `out/episodes.csv`, `out/policies/` and `out/manifest.json`, with a
+/// checkpoint in `out/checkpoints/` every `episode.checkpoint_every`
+/// episodes and on Ctrl-C (removed when the run completes).
+///
+/// With `opts.resume`, `spec` must be the run's own `out/spec.ron`, and
+/// training continues from the latest checkpoint; the finished run is
+/// byte-identical to one that was never interrupted.
 pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let out = &opts.out;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
     let mut spec = spec.clone();
-    if let Some(e) = opts.episodes {
-        spec.episode.episodes = e;
+    if opts.resume {
+        super::checkpoint::ensure_resumable(out)?;
+    } else {
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
+        prepare_fresh_dir(out, opts.force)?;
+        if let Some(e) = opts.episodes {
+            spec.episode.episodes = e;
+        }
+        write_atomic(&out.join("spec.ron"), to_ron_string(&spec).as_bytes())?;
     }
-    write_atomic(&out.join("spec.ron"), to_ron_string(&spec).as_bytes())?;
+    let spec_sha = super::checkpoint::spec_hash(out)?;
     let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
     let mut learners = Learners::new(&spec, opts.threads);
     let mut world = World::new(&spec.world, &spec.target_motion, stream(spec.seed, Purpose::Env, 0));
-    let mut csv = CsvSink::create(&out.join("episodes.csv"), &TRAIN_HEADER)?;
+    let csv_path = out.join("episodes.csv");
+    let (mut progress, mut csv) = if opts.resume {
+        let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, &mut world, &mut learners)?;
+        (p, CsvSink::resume(&csv_path, p.csv_len)?)
+    } else {
+        (Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0 }, CsvSink::create(&csv_path, &TRAIN_HEADER)?)
+    };
+    install_ctrl_c_handler();
+    let fault = fault_from_env();
     let episodes = spec.episode.episodes;
+    let every = spec.episode.checkpoint_every;
     let bar = progress_bar(opts.progress, episodes as u64);
+    if let Some(b) = &bar {
+        b.set_position(progress.episodes_done as u64);
+    }
     let start = Instant::now();
-    let mut env_steps = 0u64;
+    let steps_at_start = progress.env_steps;
     let mut avg_reward = MovingAverage::new(100);
     let mut last = EpisodeSummary::default();
-    for ep in 0..episodes {
+    let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
+        progress.csv_len = csv.sync()?;
+        let mut p = *progress;
+        p.seconds += start.elapsed().as_secs_f64();
+        let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
+        super::checkpoint::write(out, &bytes, || {
+            if fault == Some(Fault::InCheckpoint(p.episodes_done)) {
+                std::process::abort();
+            }
+        })
+    };
+    for ep in progress.episodes_done..episodes {
         learners.start_episode();
         let result = run_episode(&spec, &mut world, spec.episode.steps, spec.eval.success_window, &mut learners, &mut ());
         let s = match result {
             Ok(s) => s,
             Err(e) => {
-                // Keep what was logged so far, then report.
-                csv.finish()?;
-                return Err(e.context(format!("training {} stopped in episode {ep}; {} holds episodes 0..{ep}", spec.name, out.join("episodes.csv").display())));
+                // Keep what was logged so far (and the last checkpoint), then report.
+                let _ = csv.sync();
+                return Err(e.context(format!(
+                    "training {} stopped in episode {ep}; {} holds episodes 0..{ep}{}",
+                    spec.name,
+                    out.join("episodes.csv.partial").display(),
+                    if super::checkpoint::latest_path(out).exists() { "; the last good checkpoint is kept" } else { "" }
+                )));
             }
         };
-        env_steps += s.steps as u64;
+        progress.env_steps += s.steps as u64;
         write_rows(&mut csv, ep, &s, &learners, learned_target)?;
+        progress.episodes_done = ep + 1;
+        if fault == Some(Fault::AfterEpisode(ep + 1)) {
+            let _ = csv.sync();
+            std::process::abort();
+        }
         avg_reward.push(s.robots[0].cumulative_reward);
         if let Some(b) = &bar {
             b.set_position(ep as u64 + 1);
             if ep % 10 == 0 || ep + 1 == episodes {
-                let rate = env_steps as f64 / start.elapsed().as_secs_f64().max(1e-9);
+                let rate = (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
                 b.set_message(format!("{rate:.0} env-steps/s, robot 0 reward (100-ep avg) {:.1}", avg_reward.mean()));
             }
         }
         last = s;
+        let done = ep + 1 == episodes;
+        if INTERRUPTED.load(Ordering::SeqCst) && !done {
+            checkpoint(&mut progress, &mut csv, &world, &learners)?;
+            if let Some(b) = &bar {
+                b.abandon();
+            }
+            bail!(
+                "interrupted after episode {}; checkpoint written, continue with: encircle train --resume {}",
+                ep + 1,
+                out.display()
+            );
+        }
+        if every > 0 && (ep + 1) % every == 0 && !done {
+            checkpoint(&mut progress, &mut csv, &world, &learners)?;
+        }
     }
     csv.finish()?;
     learners.save(&out.join("policies"))?;
     if let Some(b) = bar {
         b.finish();
     }
-    let seconds = start.elapsed().as_secs_f64();
-    record_stage(out, "train", stage(seconds, opts.threads, Some(env_steps)))?;
-    Ok(TrainReport { episodes, env_steps, seconds, last })
+    let ckpt_dir = out.join(super::checkpoint::CHECKPOINT_DIR);
+    if ckpt_dir.exists() {
+        std::fs::remove_dir_all(&ckpt_dir).with_context(|| format!("cannot remove {}", ckpt_dir.display()))?;
+    }
+    let seconds = progress.seconds + start.elapsed().as_secs_f64();
+    record_stage(out, "train", stage(seconds, opts.threads, Some(progress.env_steps)))?;
+    Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
 }
 
 fn progress_bar(enabled: bool, len: u64) -> Option<indicatif::ProgressBar> {

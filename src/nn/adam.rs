@@ -76,6 +76,27 @@ impl Adam {
         );
     }
 
+    /// Appends the moments, step count and bias-correction powers.
+    pub fn write_state(&self, w: &mut crate::codec::Writer) {
+        w.tag(b"ADAM");
+        w.f32s(&self.m);
+        w.f32s(&self.v);
+        w.u64(self.t);
+        w.f64(self.b1_pow);
+        w.f64(self.b2_pow);
+    }
+
+    /// Restores what [`write_state`](Self::write_state) wrote (same size).
+    pub fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        r.tag(b"ADAM")?;
+        r.f32s_into("Adam first moments", &mut self.m)?;
+        r.f32s_into("Adam second moments", &mut self.v)?;
+        self.t = r.u64("Adam step count")?;
+        self.b1_pow = r.f64("Adam beta1 power")?;
+        self.b2_pow = r.f64("Adam beta2 power")?;
+        Ok(())
+    }
+
     /// Moment vectors and step count (for checkpoints).
     pub fn state(&self) -> (&[f32], &[f32], u64) {
         (&self.m, &self.v, self.t)

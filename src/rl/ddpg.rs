@@ -463,6 +463,49 @@ impl DdpgAgent {
         Ok(())
     }
 
+    /// Appends everything an uninterrupted run would carry into its next
+    /// step: all four networks, both optimizers, the replay buffer, the
+    /// noise and sampling streams and the update counter.
+    pub fn write_state(&self, w: &mut crate::codec::Writer) {
+        w.tag(b"AGNT");
+        w.usize(self.learner_index as usize);
+        for n in self.nets() {
+            w.f32s(n.params());
+        }
+        self.actor_opt.write_state(w);
+        self.critic_opt.write_state(w);
+        self.buffer.write_state(w);
+        self.noise.write_state(w);
+        w.stream(&self.sampling);
+        w.u64(self.updates);
+    }
+
+    /// Restores what [`write_state`](Self::write_state) wrote into an agent
+    /// built from the same spec.
+    pub fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        r.tag(b"AGNT")?;
+        let idx = r.usize("learner index")?;
+        if idx != self.learner_index as usize {
+            return r.fail(format!("learner {idx} where learner {} was expected", self.learner_index));
+        }
+        for (net, what) in [
+            (&mut self.actor, "actor parameters"),
+            (&mut self.critic, "critic parameters"),
+            (&mut self.actor_target, "target actor parameters"),
+            (&mut self.critic_target, "target critic parameters"),
+        ] {
+            r.f32s_into(what, net.params_mut())?;
+        }
+        self.actor_opt.read_state(r)?;
+        self.critic_opt.read_state(r)?;
+        self.buffer.read_state(r)?;
+        self.noise.read_state(r)?;
+        r.stream_into("sampling stream", &mut self.sampling)?;
+        self.updates = r.u64("update count")?;
+        self.last_stats = None;
+        Ok(())
+    }
+
     /// Writes [`to_bytes`](Self::to_bytes) to `path`.
     pub fn save(&self, path: &Path) -> Result<(), DdpgError> {
         std::fs::write(path, self.to_bytes()).map_err(|source| DdpgError::Io {

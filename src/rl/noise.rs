@@ -114,6 +114,22 @@ impl Noise {
         }
     }
 
+    /// Appends the stream position, OU state and schedule step.
+    pub fn write_state(&self, w: &mut crate::codec::Writer) {
+        w.tag(b"NOIS");
+        w.stream(&self.rng);
+        w.f64s(&self.state);
+        w.u64(self.steps);
+    }
+
+    pub fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        r.tag(b"NOIS")?;
+        r.stream_into("noise stream", &mut self.rng)?;
+        r.f64s_into("noise state", &mut self.state)?;
+        self.steps = r.u64("noise steps")?;
+        Ok(())
+    }
+
     /// Uniform random action in [-1, 1) from the noise stream (for warm-up).
     pub fn random_action(&mut self, action: &mut [f32]) {
         for a in action.iter_mut() {

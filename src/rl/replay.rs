@@ -93,6 +93,51 @@ impl ReplayBuffer {
         self.len = (self.len + 1).min(self.capacity);
     }
 
+    /// Appends the fill level, write position and the filled slots.
+    pub fn write_state(&self, w: &mut crate::codec::Writer) {
+        let n = self.len;
+        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
+        w.tag(b"RPLY");
+        w.usize(self.capacity);
+        w.usize(n);
+        w.usize(self.pos);
+        w.f32s(&self.obs[..n * o]);
+        w.f32s(&self.action[..n * a]);
+        w.f32s(&self.others[..n * k]);
+        w.f32s(&self.reward[..n]);
+        w.f32s(&self.next_obs[..n * o]);
+        w.f32s(&self.next_others[..n * k]);
+        w.bools(&self.terminated[..n]);
+        w.bools(&self.truncated[..n]);
+    }
+
+    /// Restores what [`write_state`](Self::write_state) wrote; capacity and
+    /// dimensions must match this buffer.
+    pub fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        r.tag(b"RPLY")?;
+        let cap = r.usize("replay capacity")?;
+        if cap != self.capacity {
+            return r.fail(format!("replay capacity {cap}, the spec says {}", self.capacity));
+        }
+        let n = r.usize("replay length")?;
+        let pos = r.usize("replay position")?;
+        if n > cap || pos >= cap || (n < cap && pos != n) {
+            return r.fail(format!("replay length {n} and position {pos} are inconsistent with capacity {cap}"));
+        }
+        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
+        r.f32s_into("replay observations", &mut self.obs[..n * o])?;
+        r.f32s_into("replay actions", &mut self.action[..n * a])?;
+        r.f32s_into("replay other actions", &mut self.others[..n * k])?;
+        r.f32s_into("replay rewards", &mut self.reward[..n])?;
+        r.f32s_into("replay next observations", &mut self.next_obs[..n * o])?;
+        r.f32s_into("replay next other actions", &mut self.next_others[..n * k])?;
+        r.bools_into("replay terminated flags", &mut self.terminated[..n])?;
+        r.bools_into("replay truncated flags", &mut self.truncated[..n])?;
+        self.len = n;
+        self.pos = pos;
+        Ok(())
+    }
+
     /// Slot `i` (0 = oldest stored slot index in storage order, not age).
     pub fn get(&self, i: usize) -> Transition<'_> {
         assert!(i < self.len);

@@ -59,6 +59,16 @@ impl World {
         &self.spec
     }
 
+    /// The environment stream (checkpoints save its position; the world's
+    /// other state is rebuilt by every [`reset`](Self::reset)).
+    pub fn env_stream(&self) -> &Stream {
+        &self.env
+    }
+
+    pub fn env_stream_mut(&mut self) -> &mut Stream {
+        &mut self.env
+    }
+
     pub fn motion(&self) -> &TargetMotion {
         &self.motion
     }

@@ -10,11 +10,15 @@ pub struct EpisodeSpec {
     pub steps: usize,
     /// An episode ends early when every robot's three errors are below these.
     pub terminate: TerminationSpec,
+    /// Training writes a resumable checkpoint every this many episodes
+    /// (and on Ctrl-C); 0 = only on Ctrl-C. Default 1000. Never changes
+    /// results: a resumed run is byte-identical to an uninterrupted one.
+    pub checkpoint_every: usize,
 }
 
 impl Default for EpisodeSpec {
     fn default() -> Self {
-        EpisodeSpec { episodes: 40_000, steps: 60, terminate: TerminationSpec::default() }
+        EpisodeSpec { episodes: 40_000, steps: 60, terminate: TerminationSpec::default(), checkpoint_every: 1000 }
     }
 }
 

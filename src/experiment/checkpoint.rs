@@ -1,0 +1,138 @@
+//! Resumable training checkpoints.
+//!
+//! A checkpoint is taken between episodes, where the world holds nothing but
+//! its environment stream (every episode starts with a reset), so it stores:
+//! the episode and env-step counters, the training wall time so far, the
+//! length of `episodes.csv.partial` at that moment, the environment stream's
+//! position, and each learner's networks, Adam moments, replay buffer,
+//! noise state and stream positions. Restoring it and running on gives the
+//! same bytes as never stopping.
+//!
+//! File layout (little-endian, see [`crate::codec`]): magic `ENCCKPT1`,
+//! format version, sha256 of the run's `spec.ron`, the counters, tagged
+//! sections `WRLD`, `LRNS` (one `AGNT` per learner), `END!`, and finally
+//! the sha256 of everything before it, so truncation or corruption is
+//! caught before anything is restored.
+
+use super::learners::Learners;
+use super::manifest::sha256_hex;
+use super::output::write_atomic_with;
+use crate::codec::{Reader, Writer};
+use crate::sim::World;
+use anyhow::{bail, Context, Result};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+pub const CHECKPOINT_DIR: &str = "checkpoints";
+const MAGIC: &[u8; 8] = b"ENCCKPT1";
+pub const FORMAT_VERSION: u64 = 1;
+
+/// `run/checkpoints/latest.ckpt`.
+pub fn latest_path(run: &Path) -> PathBuf {
+    run.join(CHECKPOINT_DIR).join("latest.ckpt")
+}
+
+/// Where a training run stood when the checkpoint was taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    pub episodes_done: usize,
+    pub env_steps: u64,
+    /// Training wall time before this point, summed over every session.
+    pub seconds: f64,
+    /// Bytes of `episodes.csv.partial` that belong to `episodes_done`.
+    pub csv_len: u64,
+}
+
+pub fn encode(spec_sha256: &str, p: &Progress, world: &World, learners: &Learners) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.bytes.extend_from_slice(MAGIC);
+    w.u64(FORMAT_VERSION);
+    w.raw(spec_sha256.as_bytes());
+    w.usize(p.episodes_done);
+    w.u64(p.env_steps);
+    w.f64(p.seconds);
+    w.u64(p.csv_len);
+    w.tag(b"WRLD");
+    w.stream(world.env_stream());
+    w.tag(b"LRNS");
+    learners.write_state(&mut w);
+    w.tag(b"END!");
+    let digest = Sha256::digest(&w.bytes);
+    w.bytes.extend_from_slice(&digest);
+    w.bytes
+}
+
+/// Writes `bytes` as the run's latest checkpoint (atomically: the previous
+/// one stays in place until the new one is complete on disk). `between`
+/// runs halfway through the write (fault-injection tests).
+pub fn write(run: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
+    let path = latest_path(run);
+    std::fs::create_dir_all(path.parent().expect("has a parent")).with_context(|| format!("cannot create {}", path.display()))?;
+    write_atomic_with(&path, bytes, between)
+}
+
+/// Restores the checkpoint at `path` into a world and learners freshly
+/// built from the run's spec, whose `spec.ron` hashes to `spec_sha256`.
+pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut Learners) -> Result<Progress> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read checkpoint {}", path.display()))?;
+    let bad = |why: String| anyhow::anyhow!("checkpoint {}: {why}", path.display());
+    if bytes.len() < MAGIC.len() + 32 || &bytes[..MAGIC.len()] != MAGIC {
+        if bytes.len() >= MAGIC.len() && bytes.starts_with(b"ENCCKPT") {
+            return Err(bad(format!("format {:?}, this encircle reads {:?}", String::from_utf8_lossy(&bytes[..8]), String::from_utf8_lossy(MAGIC))));
+        }
+        return Err(bad("not an encircle checkpoint (bad magic bytes, or empty)".into()));
+    }
+    let (body, digest) = bytes.split_at(bytes.len() - 32);
+    if Sha256::digest(body).as_slice() != digest {
+        return Err(bad("checksum mismatch: the file is truncated or corrupted; delete it to restart the run".into()));
+    }
+    let mut r = Reader::new(body);
+    r.tag_raw(MAGIC.len()).map_err(|e| bad(e.to_string()))?;
+    let decode = |r: &mut Reader<'_>, world: &mut World, learners: &mut Learners| -> Result<Progress, crate::codec::DecodeError> {
+        let version = r.u64("format version")?;
+        if version != FORMAT_VERSION {
+            return r.fail(format!("format version {version}, this encircle reads version {FORMAT_VERSION}"));
+        }
+        let sha = r.raw("spec hash", 64)?;
+        if sha != spec_sha256.as_bytes() {
+            return r.fail(format!(
+                "written for another spec (its spec.ron sha256 {}, this run's {spec_sha256})",
+                String::from_utf8_lossy(sha)
+            ));
+        }
+        let p = Progress {
+            episodes_done: r.usize("episodes done")?,
+            env_steps: r.u64("env steps")?,
+            seconds: r.f64("wall time")?,
+            csv_len: r.u64("episodes.csv length")?,
+        };
+        r.tag(b"WRLD")?;
+        r.stream_into("environment stream", world.env_stream_mut())?;
+        r.tag(b"LRNS")?;
+        learners.read_state(r)?;
+        r.tag(b"END!")?;
+        if !r.finished() {
+            return r.fail("trailing bytes after the end marker");
+        }
+        Ok(p)
+    };
+    decode(&mut r, world, learners).map_err(|e| bad(e.to_string()))
+}
+
+/// sha256 of a run's `spec.ron`, the identity a checkpoint is tied to.
+pub fn spec_hash(run: &Path) -> Result<String> {
+    let p = run.join("spec.ron");
+    let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// Refuses to resume a run that has nothing to resume.
+pub fn ensure_resumable(run: &Path) -> Result<()> {
+    if latest_path(run).exists() {
+        return Ok(());
+    }
+    if run.join("episodes.csv").exists() {
+        bail!("{} is a finished run (episodes.csv is complete and it has no checkpoint): nothing to resume", run.display());
+    }
+    bail!("{} has no checkpoint ({} is missing): nothing to resume", run.display(), latest_path(run).display())
+}

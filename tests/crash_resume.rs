@@ -1,0 +1,210 @@
+//! Crash-safe training: a run killed at any point (between episodes, during
+//! a checkpoint write, or by a real SIGKILL at an arbitrary moment) and
+//! resumed with `encircle train --resume` ends with the same bytes as a run
+//! that was never interrupted; damaged checkpoints are refused by name.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_encircle"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("encircle-crash-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Sim III (five learners, AllActions critic) at smoke scale, a checkpoint
+/// every 2 episodes.
+fn tiny_spec(dir: &Path, seed: u64) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim3_escaping.ron")).unwrap();
+    let text = text
+        .replace(
+            "episode: (episodes: 60000, steps: 60)",
+            "episode: (episodes: 12, steps: 30, checkpoint_every: 2), learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: AllActions)",
+        )
+        .replace("seed: 3,", &format!("seed: {seed},"));
+    assert!(text.contains("checkpoint_every: 2") && text.contains(&format!("seed: {seed},")), "test setup: spec text changed");
+    let p = dir.join(format!("tiny_{seed}.ron"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn train(spec: &Path, out: &Path, fault: Option<&str>, threads: &str) -> Output {
+    let mut c = bin();
+    c.arg("train").arg(spec).arg("--out").arg(out).args(["--threads", threads]);
+    if let Some(f) = fault {
+        c.env("ENCIRCLE_FAULT", f);
+    }
+    c.output().unwrap()
+}
+
+fn resume(out: &Path, fault: Option<&str>, threads: &str) -> Output {
+    let mut c = bin();
+    c.arg("train").arg("--resume").arg(out).args(["--threads", threads]);
+    if let Some(f) = fault {
+        c.env("ENCIRCLE_FAULT", f);
+    }
+    c.output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const OUTPUTS: [&str; 7] = [
+    "spec.ron",
+    "episodes.csv",
+    "policies/robot_0.bin",
+    "policies/robot_1.bin",
+    "policies/robot_2.bin",
+    "policies/robot_3.bin",
+    "policies/target.bin",
+];
+
+fn assert_same_outputs(reference: &Path, run: &Path, what: &str) {
+    for f in OUTPUTS {
+        let a = std::fs::read(reference.join(f)).unwrap_or_else(|e| panic!("{}: {e}", reference.join(f).display()));
+        let b = std::fs::read(run.join(f)).unwrap_or_else(|e| panic!("{what}: {}: {e}", run.join(f).display()));
+        assert!(a == b, "{what}: {f} differs from the uninterrupted run");
+    }
+    assert!(!run.join("checkpoints").exists(), "{what}: checkpoints are removed when the run completes");
+}
+
+#[test]
+fn killed_runs_resume_to_identical_bytes() {
+    let d = tmp("resume");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    let o = train(&spec, &reference, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // Killed after episode 5 (checkpoint of episode 4 stands): resume.
+    // Killed halfway through writing the checkpoint of episode 6 (the one of
+    // episode 4 stays valid): resume. Each resume may itself be killed.
+    let cases: [(&str, &[&str]); 4] = [
+        ("after-5", &["after-episode:5"]),
+        ("in-ckpt-6", &["in-checkpoint:6"]),
+        ("twice", &["after-episode:3", "after-episode:9"]),
+        ("ckpt-then-episode", &["in-checkpoint:4", "after-episode:11"]),
+    ];
+    for (name, faults) in cases {
+        let out = d.join(name);
+        let first = train(&spec, &out, Some(faults[0]), "2");
+        assert!(!first.status.success(), "{name}: the fault must kill the run");
+        assert!(!out.join("episodes.csv").exists(), "{name}: a killed run has no final episodes.csv");
+        for f in &faults[1..] {
+            let o = resume(&out, Some(f), "1");
+            assert!(!o.status.success(), "{name}: the second fault must kill the resumed run");
+        }
+        let o = resume(&out, None, "2");
+        assert!(o.status.success(), "{name}: resume failed: {}", stderr(&o));
+        assert_same_outputs(&reference, &out, name);
+    }
+}
+
+#[test]
+fn a_real_sigkill_at_an_arbitrary_moment_resumes_to_identical_bytes() {
+    let d = tmp("sigkill");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+    let out = d.join("killed");
+    let mut child = bin().arg("train").arg(&spec).arg("--out").arg(&out).args(["--threads", "2"]).spawn().unwrap();
+    // Wait for the first checkpoint, then SIGKILL wherever the run is.
+    let t0 = Instant::now();
+    while !out.join("checkpoints/latest.ckpt").exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    if status.success() {
+        // The run finished before the kill landed: nothing to resume, and
+        // its outputs must still match.
+        assert_same_outputs(&reference, &out, "finished before SIGKILL");
+        return;
+    }
+    let o = resume(&out, None, "1");
+    assert!(o.status.success(), "resume after SIGKILL failed: {}", stderr(&o));
+    assert_same_outputs(&reference, &out, "SIGKILL");
+}
+
+#[test]
+fn refuses_to_overwrite_or_to_resume_nothing() {
+    let d = tmp("refuse");
+    let spec = tiny_spec(&d, 3);
+    let out = d.join("run");
+    assert!(train(&spec, &out, None, "1").status.success());
+    let before = std::fs::read(out.join("episodes.csv")).unwrap();
+    let o = train(&spec, &out, None, "1");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out.join("episodes.csv")).unwrap(), before, "a refused run leaves the old one alone");
+    let o = resume(&out, None, "1");
+    assert!(!o.status.success() && stderr(&o).contains("finished run"), "{}", stderr(&o));
+    // Killed before its first checkpoint: nothing to resume, and --force starts over.
+    let early = d.join("early");
+    assert!(!train(&spec, &early, Some("after-episode:1"), "1").status.success());
+    let o = resume(&early, None, "1");
+    assert!(!o.status.success() && stderr(&o).contains("no checkpoint"), "{}", stderr(&o));
+    let o = bin().arg("train").arg(&spec).arg("--out").arg(&early).arg("--force").output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(early.join("episodes.csv")).unwrap(), before);
+}
+
+/// A run killed after episode 5 whose checkpoint is then damaged by `damage`.
+fn damaged(d: &Path, name: &str, damage: impl FnOnce(&Path)) -> Output {
+    let spec = tiny_spec(d, 3);
+    let out = d.join(name);
+    assert!(!train(&spec, &out, Some("after-episode:5"), "1").status.success());
+    let ckpt = out.join("checkpoints/latest.ckpt");
+    damage(&ckpt);
+    let before = std::fs::read(out.join("episodes.csv.partial")).unwrap();
+    let o = resume(&out, None, "1");
+    assert_eq!(o.status.code(), Some(1), "{name}: a damaged checkpoint is an error");
+    assert_eq!(std::fs::read(out.join("episodes.csv.partial")).unwrap(), before, "{name}: the log is untouched");
+    assert!(!out.join("episodes.csv").exists(), "{name}: nothing is written");
+    o
+}
+
+#[test]
+fn damaged_checkpoints_are_refused_by_name() {
+    let d = tmp("damaged");
+    let cases: Vec<(&str, Box<dyn FnOnce(&Path)>, &str)> = vec![
+        ("truncated", Box::new(|p: &Path| {
+            let b = std::fs::read(p).unwrap();
+            std::fs::write(p, &b[..b.len() / 2]).unwrap();
+        }), "truncated or corrupted"),
+        ("flipped-byte", Box::new(|p: &Path| {
+            let mut b = std::fs::read(p).unwrap();
+            let i = b.len() / 3;
+            b[i] ^= 0x40;
+            std::fs::write(p, b).unwrap();
+        }), "checksum mismatch"),
+        ("empty", Box::new(|p: &Path| std::fs::write(p, b"").unwrap()), "not an encircle checkpoint"),
+        ("not-a-checkpoint", Box::new(|p: &Path| std::fs::write(p, b"(seed: 3)").unwrap()), "not an encircle checkpoint"),
+        ("future-format", Box::new(|p: &Path| {
+            let mut b = std::fs::read(p).unwrap();
+            b[7] = b'9';
+            std::fs::write(p, b).unwrap();
+        }), "this encircle reads"),
+    ];
+    for (name, damage, expect) in cases {
+        let o = damaged(&d, name, damage);
+        let e = stderr(&o);
+        assert!(e.contains("latest.ckpt") && e.contains(expect), "{name}: {e}");
+    }
+    // A checkpoint from a run of another spec (seed 4) is refused by hash.
+    let other_spec = tiny_spec(&d, 4);
+    let other = d.join("other");
+    assert!(!train(&other_spec, &other, Some("after-episode:5"), "1").status.success());
+    let other_ckpt = other.join("checkpoints/latest.ckpt");
+    let o = damaged(&d, "foreign", |p| {
+        std::fs::copy(&other_ckpt, p).unwrap();
+    });
+    assert!(stderr(&o).contains("another spec"), "{}", stderr(&o));
+}
