@@ -109,14 +109,17 @@ impl Default for PendulumSetup {
     }
 }
 
-/// Mean undiscounted return of `episodes` deterministic-policy episodes,
-/// episode `e` starting from `rng::stream(seed, Eval, e)`.
+/// Mean undiscounted return of `episodes` deterministic-policy episodes on
+/// one evaluation environment, reset before each episode, whose start states
+/// come one after another from `rng::stream(seed, Eval, 0)`. This is how
+/// Gymnasium-based evaluations (RL Zoo's included) draw them: the
+/// environment is seeded once and every `reset()` continues its generator.
 pub fn evaluate(agent: &DdpgAgent, seed: u64, episodes: u32) -> f64 {
     let mut scratch = agent.act_scratch();
     let mut total = 0.0;
     let mut a = [0.0f32];
-    for e in 0..episodes {
-        let mut env = Pendulum::new(rng::stream(seed, Purpose::Eval, e));
+    let mut env = Pendulum::new(rng::stream(seed, Purpose::Eval, 0));
+    for _ in 0..episodes {
         let mut obs = env.reset();
         loop {
             agent.act(&obs, &mut a, &mut scratch);
