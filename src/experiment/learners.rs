@@ -151,7 +151,7 @@ impl Learners {
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir)?;
         for (i, a) in self.agents.iter().enumerate() {
-            a.save(&dir.join(policy_file(i, self.n)))?;
+            super::output::write_atomic(&dir.join(policy_file(i, self.n)), &a.to_bytes())?;
         }
         Ok(())
     }
