@@ -208,3 +208,25 @@ fn damaged_checkpoints_are_refused_by_name() {
     });
     assert!(stderr(&o).contains("another spec"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_nan_weight_stops_the_run_by_name_and_keeps_the_last_checkpoint() {
+    let d = tmp("nan");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+    let out = d.join("nan");
+    // A NaN weight in robot 0's actor before episode 3 (0-based).
+    let o = train(&spec, &out, Some("nan-weight:3"), "2");
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    for part in ["episode 3", "step 1", "learner 0", "action", "not finite", "last good checkpoint"] {
+        assert!(e.contains(part), "error lacks {part:?}: {e}");
+    }
+    assert!(out.join("checkpoints/latest.ckpt").exists(), "the checkpoint of episode 2 is kept");
+    assert!(!out.join("episodes.csv").exists() && !out.join("policies").exists(), "no final outputs from a failed run");
+    // The fault was transient: resuming from the kept checkpoint finishes the run.
+    let o = resume(&out, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_outputs(&reference, &out, "resumed after NaN");
+}

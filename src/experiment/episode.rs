@@ -2,6 +2,7 @@
 //! limit or early termination (Section 5).
 
 use crate::formation::{measure, FormationState};
+use anyhow::Context;
 use crate::math::Vec2;
 use crate::reward::{robot_reward, target_state_reward, RewardTerms};
 use crate::sim::{Who, World};
@@ -95,7 +96,9 @@ pub fn run_episode(
     for step in 0..steps {
         let mut target_accel = Vec2::ZERO;
         ctl.act(world, &f, &mut accels, &mut target_accel);
+        ensure_finite_actions(&accels, target_accel).with_context(|| format!("step {}", step + 1))?;
         world.step(&accels, target_accel);
+        ensure_finite_state(world).with_context(|| format!("step {}", step + 1))?;
         measure(&world.state, &spec.formation, &mut f);
         for i in 0..n {
             let contacts = world.contacts(Who::Robot(i)).count() as u32;
@@ -126,7 +129,7 @@ pub fn run_episode(
         let within = all_within(spec, &f);
         within_run = if within { within_run + 1 } else { 0 };
         let terminated = spec.episode.terminate.enabled && within;
-        ctl.observe(world, &f, &metrics, terminated, !terminated && step + 1 == steps)?;
+        ctl.observe(world, &f, &metrics, terminated, !terminated && step + 1 == steps).with_context(|| format!("step {}", step + 1))?;
         if terminated {
             summary.terminated = true;
             break;
@@ -145,6 +148,34 @@ pub fn run_episode(
     summary.success = within_run >= success_window || summary.terminated;
     summary.robots = sums;
     Ok(summary)
+}
+
+/// Stops an episode whose controller produced a NaN or infinite command
+/// (robot `i` is learner `i`; a learned target is learner `n`).
+fn ensure_finite_actions(robots: &[Vec2], target: Vec2) -> anyhow::Result<()> {
+    let n = robots.len();
+    let all = robots.iter().enumerate().map(|(i, a)| (format!("robot {i} (learner {i})"), *a)).chain(std::iter::once((format!("the target (learner {n})"), target)));
+    for (who, a) in all {
+        if !(a.x.is_finite() && a.y.is_finite()) {
+            anyhow::bail!("action: the acceleration of {who} is not finite ({}, {})", a.x, a.y);
+        }
+    }
+    Ok(())
+}
+
+/// Stops an episode whose bodies left the real numbers (a NaN action or an
+/// overflow), naming the body and quantity.
+fn ensure_finite_state(world: &World) -> anyhow::Result<()> {
+    let s = &world.state;
+    let bodies = s.robots.iter().enumerate().map(|(i, b)| (format!("robot {i}"), b)).chain(std::iter::once(("target".to_string(), &s.target)));
+    for (name, b) in bodies {
+        for (what, v) in [("position", b.pos), ("velocity", b.vel)] {
+            if !(v.x.is_finite() && v.y.is_finite()) {
+                anyhow::bail!("state: {name} {what} is not finite ({}, {})", v.x, v.y);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Distance from robot i's surface to the nearest other surface, m.

@@ -176,6 +176,19 @@ impl Learners {
         Ok(())
     }
 
+    /// Errors if any learner's network parameters are not all finite.
+    pub fn check_finite_params(&self) -> Result<()> {
+        for a in &self.agents {
+            a.check_finite_params()?;
+        }
+        Ok(())
+    }
+
+    /// Fault injection for tests: makes learner `i`'s actor produce NaN.
+    pub fn poison_actor(&mut self, i: usize) {
+        self.agents[i].poison_actor();
+    }
+
     /// Loads every policy saved by [`Learners::save`].
     pub fn load(&mut self, dir: &Path) -> Result<()> {
         let n = self.n;

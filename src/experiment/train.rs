@@ -142,11 +142,13 @@ fn install_ctrl_c_handler() {
 /// Fault injection for the crash tests: `ENCIRCLE_FAULT=after-episode:N`
 /// aborts the process (no cleanup, like SIGKILL) once episode N has been
 /// logged; `in-checkpoint:N` aborts halfway through writing the checkpoint
-/// taken after N episodes.
+/// taken after N episodes; `nan-weight:N` sets a weight of learner 0's actor
+/// to NaN before episode N (0-based), which the run must catch and report.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Fault {
     AfterEpisode(usize),
     InCheckpoint(usize),
+    NanWeight(usize),
 }
 
 fn fault_from_env() -> Option<Fault> {
@@ -156,6 +158,7 @@ fn fault_from_env() -> Option<Fault> {
     match kind {
         "after-episode" => Some(Fault::AfterEpisode(n)),
         "in-checkpoint" => Some(Fault::InCheckpoint(n)),
+        "nan-weight" => Some(Fault::NanWeight(n)),
         _ => None,
     }
 }
@@ -217,7 +220,11 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     };
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
-        let result = run_episode(&spec, &mut world, spec.episode.steps, spec.eval.success_window, &mut learners, &mut ());
+        if fault == Some(Fault::NanWeight(ep)) {
+            learners.poison_actor(0);
+        }
+        let result = run_episode(&spec, &mut world, spec.episode.steps, spec.eval.success_window, &mut learners, &mut ())
+            .and_then(|s| learners.check_finite_params().map(|_| s).context("after the last step"));
         let s = match result {
             Ok(s) => s,
             Err(e) => {

@@ -30,8 +30,11 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => {
+                // `!(x <= 0)` rather than `x > 0`: a NaN passes through, so a
+                // corrupted weight shows in the output instead of being
+                // silently zeroed (finite values are unaffected).
                 for x in v.iter_mut() {
-                    *x = if *x > 0.0 { *x } else { 0.0 };
+                    *x = if !(*x <= 0.0) { *x } else { 0.0 };
                 }
             }
             Activation::Tanh => {

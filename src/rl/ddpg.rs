@@ -506,6 +506,22 @@ impl DdpgAgent {
         Ok(())
     }
 
+    /// Errors naming the first network whose parameters are not all finite.
+    pub fn check_finite_params(&self) -> Result<(), DdpgError> {
+        let names = ["actor weights", "critic weights", "target actor weights", "target critic weights"];
+        for (net, name) in self.nets().into_iter().zip(names) {
+            if let Some(&bad) = net.params().iter().find(|p| !p.is_finite()) {
+                return Err(self.non_finite(name, bad as f64));
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets the actor's first weight to NaN (fault-injection tests only).
+    pub fn poison_actor(&mut self) {
+        self.actor.params_mut()[0] = f32::NAN;
+    }
+
     /// Writes [`to_bytes`](Self::to_bytes) to `path`.
     pub fn save(&self, path: &Path) -> Result<(), DdpgError> {
         std::fs::write(path, self.to_bytes()).map_err(|source| DdpgError::Io {
