@@ -30,8 +30,21 @@ fn table_of_bad_specs_names_file_and_field() {
         ("zero dt", with("dt: 0.1", "dt: 0.0"), "world.dt", "(0, 1]"),
         ("gamma of 1", with("seed: 1,", "seed: 1, learner: (gamma: 1.0),"), "learner.gamma", "[0, 1)"),
         ("warmup below batch", with("seed: 1,", "seed: 1, learner: (warmup: Some(3)),"), "learner.warmup", "batch_size"),
+        ("batch size 0", with("seed: 1,", "seed: 1, learner: (batch_size: 0),"), "learner.batch_size", "at least 1"),
+        ("buffer below batch", with("seed: 1,", "seed: 1, learner: (buffer_capacity: 10),"), "learner.buffer_capacity", ">= batch_size"),
+        ("warm-up above the buffer", with("seed: 1,", "seed: 1, learner: (buffer_capacity: 1000, warmup: Some(5000)),"), "learner.warmup", "buffer_capacity"),
+        ("no hidden layers", with("seed: 1,", "seed: 1, learner: (hidden: []),"), "learner.hidden", "layer widths"),
+        ("zero-width layer", with("seed: 1,", "seed: 1, learner: (hidden: [64, 0, 64]),"), "learner.hidden", "[1, 4096]"),
+        ("tau above 1", with("seed: 1,", "seed: 1, learner: (tau: 1.5),"), "learner.tau", "1"),
+        ("negative noise", with("seed: 1,", "seed: 1, learner: (noise: Gaussian(sigma_start: -0.1, sigma_end: 0.1, decay_steps: 0)),"), "learner.noise.sigma_start", ">= 0"),
+        ("unknown critic input", with("seed: 1,", "seed: 1, learner: (critic_input: Everything),"), "learner.critic_input", "Everything"),
+        ("zero steps", with("steps: 60)", "steps: 0)"), "episode.steps", "[1, 100000]"),
+        ("zero episodes", with("episodes: 40000", "episodes: 0"), "episode.episodes", "at least 1"),
+        ("negative seed", with("seed: 1,", "seed: -1,"), "seed", ""),
+        ("zero eval episodes", with("seed: 1,", "seed: 1, eval: (episodes: 0),"), "eval.episodes", "at least 1"),
         ("safe radius below radius", with("safe_radius: 0.10, mass: 1.0, damping: 0.1, max_speed: 0.2", "safe_radius: 0.01, mass: 1.0, damping: 0.1, max_speed: 0.2"), "world.robot.safe_radius", ">= radius"),
     ];
+    assert!(cases.len() >= 25, "the table covers at least 25 bad specs");
     for (what, text, field, hint) in cases {
         let err = parse_str(&text, "sim1.ron").expect_err(what);
         let msg = err.to_string();
@@ -63,4 +76,25 @@ fn every_reproduction_spec_is_valid_and_round_trips() {
         let resolved = encircle::spec::to_ron_string(&spec);
         assert_eq!(parse_str(&resolved, f).unwrap(), spec, "{f}: resolved spec does not parse back to itself");
     }
+}
+
+/// A bad spec writes nothing: the run directory is not even created.
+#[test]
+fn train_on_a_bad_spec_writes_no_output() {
+    let dir = std::env::temp_dir().join("encircle-bad-spec");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("bad.ron");
+    std::fs::write(&spec, with("rho_star: 0.25", "rho_star: -1.0")).unwrap();
+    let out = dir.join("run");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_encircle")).arg("train").arg(&spec).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "spec errors exit with 2");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("bad.ron") && e.contains("formation.rho_star"), "{e}");
+    assert!(!out.exists(), "nothing may be written for a bad spec");
+    let missing = dir.join("missing.ron");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_encircle")).arg("train").arg(&missing).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.ron"));
+    assert!(!out.exists());
 }

@@ -10,6 +10,14 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e}")
 }
 
+/// At most this many raw points per series.
+const RAW_POINTS: usize = 2500;
+
+/// The moving-average line's colour: the raw colour, darkened.
+fn darker(c: RGBColor) -> RGBColor {
+    RGBColor((c.0 as u16 * 3 / 5) as u8, (c.1 as u16 * 3 / 5) as u8, (c.2 as u16 * 3 / 5) as u8)
+}
+
 /// Moving-average window: 1 % of the run, at least 10 episodes.
 fn window(n: usize) -> usize {
     (n / 100).max(10)
@@ -87,13 +95,20 @@ fn draw_to(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<
             .light_line_style(WHITE)
             .draw()
             .map_err(err)?;
-        for (k, (name, s)) in runs.iter().enumerate() {
+        for (k, (_, s)) in runs.iter().enumerate() {
+            // Raw values: every `stride`-th episode, faint, so that tens of
+            // thousands of episodes do not paint the panel solid.
             let c = colours[k % colours.len()];
             let ys = (panel.pick)(s);
-            let raw = s.episode.iter().copied().zip(ys.iter().copied());
-            chart.draw_series(LineSeries::new(raw, c.mix(0.18))).map_err(err)?;
+            let stride = ys.len().div_ceil(RAW_POINTS).max(1);
+            let raw = s.episode.iter().copied().zip(ys.iter().copied()).step_by(stride);
+            chart.draw_series(LineSeries::new(raw, c.mix(0.15))).map_err(err)?;
+        }
+        for (k, (name, s)) in runs.iter().enumerate() {
+            let c = darker(colours[k % colours.len()]);
+            let ys = (panel.pick)(s);
             let avg = moving_average(ys, window(ys.len()));
-            let line = chart.draw_series(LineSeries::new(s.episode.iter().copied().zip(avg), c.stroke_width(2))).map_err(err)?;
+            let line = chart.draw_series(LineSeries::new(s.episode.iter().copied().zip(avg), c.stroke_width(3))).map_err(err)?;
             if runs.len() > 1 {
                 line.label(*name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
             }
