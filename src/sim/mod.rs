@@ -13,4 +13,4 @@ pub use collision::{resolve_contacts, safe_overlap};
 pub use dynamics::integrate;
 pub use spawn::{spawn_layout, Layout, SpawnError};
 pub use target_motion::{path_pose, RandomVelocityDriver};
-pub use world::{Who, World, WorldState};
+pub use world::{substeps_for, Who, World, WorldState};

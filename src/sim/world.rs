@@ -183,9 +183,10 @@ impl World {
     }
 }
 
-/// Sub-steps so that two bodies approaching head-on at top speed close at most
-/// half the smallest body radius per sub-step.
-fn substeps_for(spec: &WorldSpec, motion: &TargetMotion) -> usize {
+/// Integration sub-steps per time step: `world.substeps`, or (when 0) enough
+/// that two bodies approaching head-on at top speed close at most half the
+/// smallest body radius per sub-step.
+pub fn substeps_for(spec: &WorldSpec, motion: &TargetMotion) -> usize {
     if spec.substeps > 0 {
         return spec.substeps;
     }
@@ -200,5 +201,6 @@ fn substeps_for(spec: &WorldSpec, motion: &TargetMotion) -> usize {
     let fastest = spec.robot.max_speed.max(target_speed);
     let r_min = spec.robot.radius.min(spec.target.radius).min(spec.obstacles.radius_min);
     let n = libm::ceil(2.0 * fastest * spec.dt / (0.5 * r_min));
-    (n as usize).max(1)
+    // `as` saturates: an absurd spec gives usize::MAX, which validation rejects.
+    if n.is_finite() { (n as usize).max(1) } else { usize::MAX }
 }

@@ -32,7 +32,28 @@ pub fn validate(s: &Spec) -> Check {
     validate_reward(s)?;
     validate_episode(s)?;
     validate_learner(s)?;
-    validate_eval(s)
+    validate_eval(s)?;
+    validate_substeps(s)
+}
+
+/// Most integration sub-steps per time step a spec may need.
+pub const MAX_SUBSTEPS: usize = 1000;
+
+/// The sub-step count the world picks (so nothing tunnels) must stay
+/// bounded for the training motion and every eval path, or one step could
+/// take hours.
+fn validate_substeps(s: &Spec) -> Check {
+    let motions = std::iter::once(&s.target_motion).chain(s.eval.paths.iter().map(|p| &p.motion));
+    for m in motions {
+        let n = crate::sim::substeps_for(&s.world, m);
+        let field = if s.world.substeps > 0 { "world.substeps" } else { "world.robot.max_speed" };
+        ensure(n <= MAX_SUBSTEPS, field, || {
+            format!(
+                "needs {n} integration sub-steps per step (fastest body x dt / smallest radius), at most {MAX_SUBSTEPS} are allowed: lower the speeds or dt, or enlarge the radii"
+            )
+        })?;
+    }
+    Ok(())
 }
 
 fn validate_body(b: &BodySpec, at: &str, must_move: bool) -> Check {
