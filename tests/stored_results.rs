@@ -1,0 +1,75 @@
+//! The full-scale results committed in `results/` are what this code
+//! produces from them: every file a run's manifest lists is present with the
+//! recorded sha256, and every figure regenerated from the run's CSV files
+//! alone is byte-identical to the stored one (the Sim I comparison figure
+//! included). Re-running the training itself takes hours; see README.
+
+use encircle::experiment::manifest::{sha256_hex, Manifest};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn results() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("results")
+}
+
+/// Run directories under results/ (those with a manifest), sorted.
+fn stored_runs() -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(results()) else { return Vec::new() };
+    let mut v: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.join("manifest.json").exists()).collect();
+    v.sort();
+    v
+}
+
+fn plot(args: &[&std::ffi::OsStr]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_encircle")).arg("plot").args(args).output().unwrap();
+    assert!(o.status.success(), "encircle plot {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Copies a run's spec and CSV files (no figures, no policies) to `to`.
+fn copy_inputs(run: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(run).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name == "spec.ron" || name.ends_with(".csv") {
+            std::fs::copy(e.path(), to.join(&name)).unwrap();
+        }
+    }
+}
+
+#[test]
+fn stored_files_match_their_manifests() {
+    for run in stored_runs() {
+        let m: Manifest = serde_json::from_slice(&std::fs::read(run.join("manifest.json")).unwrap()).unwrap();
+        assert!(m.stages.contains_key("train"), "{}: no train stage", run.display());
+        for (f, sha) in &m.files {
+            let bytes = std::fs::read(run.join(f)).unwrap_or_else(|e| panic!("{}: {f}: {e}", run.display()));
+            assert_eq!(&sha256_hex(&bytes), sha, "{}: {f} does not match its manifest", run.display());
+        }
+    }
+}
+
+#[test]
+fn stored_figures_regenerate_byte_for_byte() {
+    let tmp = std::env::temp_dir().join("encircle-stored-results");
+    let _ = std::fs::remove_dir_all(&tmp);
+    for run in stored_runs() {
+        let name = run.file_name().unwrap().to_owned();
+        let copy = tmp.join(&name);
+        copy_inputs(&run, &copy);
+        plot(&[copy.as_os_str()]);
+        for e in std::fs::read_dir(&run).unwrap().flatten() {
+            let f = e.file_name().to_string_lossy().into_owned();
+            if f.ends_with(".png") {
+                let again = std::fs::read(copy.join(&f)).unwrap_or_else(|err| panic!("{}: {f} was not regenerated: {err}", run.display()));
+                assert!(std::fs::read(e.path()).unwrap() == again, "{}: {f} differs when regenerated from the stored CSV files", run.display());
+            }
+        }
+    }
+    let cmp = results().join("sim1_comparison.png");
+    if cmp.exists() {
+        let (a, b) = (tmp.join("sim1_no_priority"), tmp.join("sim1_priority"));
+        let out = tmp.join("sim1_comparison.png");
+        plot(&[a.as_os_str(), b.as_os_str(), "--compare".as_ref(), out.as_os_str()]);
+        assert!(std::fs::read(&cmp).unwrap() == std::fs::read(&out).unwrap(), "results/sim1_comparison.png differs when regenerated");
+    }
+}
