@@ -30,7 +30,7 @@ define train
 	else $(BIN) train $(1) --out $(2) $(SCALE) --threads $(3) $(if $(FORCE),--force); fi
 endef
 
-.PHONY: build test bench reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all clean
+.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all clean
 
 build:
 	$(CARGO) build --release --locked
@@ -40,6 +40,11 @@ test:
 
 bench: build
 	$(BIN) bench --robots 4 --batch 64 --threads 2 --seconds 5
+
+# The same workload in encircle, PyTorch and JAX side by side (needs the
+# Python venv of bench/README.md).
+bench-compare: build
+	bench/compare.sh 4 10
 
 # Sim I: the two experiments (flat and priority reward) train side by side,
 # one core each; then both are evaluated and plotted, and compared on one figure.
