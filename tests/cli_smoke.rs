@@ -124,3 +124,15 @@ fn eval_and_plot_run_on_a_tiny_training_run() {
         assert!(std::fs::read(d.join(f)).unwrap() == std::fs::read(again.join(f)).unwrap(), "{f} differs for the same CSV");
     }
 }
+
+#[test]
+fn bench_prints_its_table_with_the_sse2_baseline_row() {
+    let out = ok(bin().args(["bench", "--robots", "2", "--batch", "16", "--threads", "2", "--seconds", "0.2"]).output().unwrap());
+    assert!(out.contains("| robots | kernels | env-steps/s"), "{out}");
+    let rows: Vec<&str> = out.lines().filter(|l| l.starts_with("| 2 |")).collect();
+    assert!(!rows.is_empty() && rows[0].contains("| sse2 |"), "the first row is the SSE2 baseline: {out}");
+    for r in rows {
+        let rate: f64 = r.split('|').nth(3).unwrap().trim().parse().unwrap();
+        assert!(rate > 0.0, "{r}");
+    }
+}
