@@ -153,27 +153,29 @@ pub fn run_episode(
 /// Stops an episode whose controller produced a NaN or infinite command
 /// (robot `i` is learner `i`; a learned target is learner `n`).
 fn ensure_finite_actions(robots: &[Vec2], target: Vec2) -> anyhow::Result<()> {
-    let n = robots.len();
-    let all = robots.iter().enumerate().map(|(i, a)| (format!("robot {i} (learner {i})"), *a)).chain(std::iter::once((format!("the target (learner {n})"), target)));
-    for (who, a) in all {
-        if !(a.x.is_finite() && a.y.is_finite()) {
-            anyhow::bail!("action: the acceleration of {who} is not finite ({}, {})", a.x, a.y);
-        }
+    let finite = |a: &Vec2| a.x.is_finite() && a.y.is_finite();
+    if let Some(i) = robots.iter().position(|a| !finite(a)) {
+        let a = robots[i];
+        anyhow::bail!("action: the acceleration of robot {i} (learner {i}) is not finite ({}, {})", a.x, a.y);
+    }
+    if !finite(&target) {
+        anyhow::bail!("action: the acceleration of the target (learner {}) is not finite ({}, {})", robots.len(), target.x, target.y);
     }
     Ok(())
 }
 
 /// Stops an episode whose bodies left the real numbers (a NaN action or an
-/// overflow), naming the body and quantity.
+/// overflow), naming the body and quantity. Allocates only on failure.
 fn ensure_finite_state(world: &World) -> anyhow::Result<()> {
     let s = &world.state;
-    let bodies = s.robots.iter().enumerate().map(|(i, b)| (format!("robot {i}"), b)).chain(std::iter::once(("target".to_string(), &s.target)));
-    for (name, b) in bodies {
-        for (what, v) in [("position", b.pos), ("velocity", b.vel)] {
-            if !(v.x.is_finite() && v.y.is_finite()) {
-                anyhow::bail!("state: {name} {what} is not finite ({}, {})", v.x, v.y);
-            }
-        }
+    let bad = |b: &crate::sim::Body| -> Option<(&'static str, Vec2)> {
+        [("position", b.pos), ("velocity", b.vel)].into_iter().find(|(_, v)| !(v.x.is_finite() && v.y.is_finite()))
+    };
+    if let Some((i, (what, v))) = s.robots.iter().enumerate().find_map(|(i, b)| bad(b).map(|w| (i, w))) {
+        anyhow::bail!("state: robot {i} {what} is not finite ({}, {})", v.x, v.y);
+    }
+    if let Some((what, v)) = bad(&s.target) {
+        anyhow::bail!("state: target {what} is not finite ({}, {})", v.x, v.y);
     }
     Ok(())
 }
