@@ -230,3 +230,32 @@ fn a_nan_weight_stops_the_run_by_name_and_keeps_the_last_checkpoint() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_same_outputs(&reference, &out, "resumed after NaN");
 }
+
+#[test]
+fn ctrl_c_writes_a_checkpoint_and_the_run_resumes_to_identical_bytes() {
+    let d = tmp("ctrl-c");
+    // No periodic checkpoints: the only checkpoint is the one Ctrl-C writes.
+    let text = std::fs::read_to_string(tiny_spec(&d, 3)).unwrap().replace("episodes: 12, steps: 30, checkpoint_every: 2", "episodes: 150, steps: 30, checkpoint_every: 0");
+    assert!(text.contains("checkpoint_every: 0"), "test setup: spec text changed");
+    let spec = d.join("ctrl_c.ron");
+    std::fs::write(&spec, text).unwrap();
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+    let out = d.join("interrupted");
+    let child = bin().arg("train").arg(&spec).arg("--out").arg(&out).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let t0 = Instant::now();
+    while std::fs::metadata(out.join("episodes.csv.partial")).map(|m| m.len() < 20_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    if o.status.success() {
+        assert_same_outputs(&reference, &out, "finished before Ctrl-C");
+        return;
+    }
+    assert!(stderr(&o).contains("interrupted after episode") && stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert!(out.join("checkpoints/latest.ckpt").exists(), "Ctrl-C writes a checkpoint");
+    let o = resume(&out, None, "2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_outputs(&reference, &out, "Ctrl-C");
+}
