@@ -22,3 +22,26 @@ pub fn register_font() {
         }
     });
 }
+
+/// A plotters error as an anyhow error.
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("plotting failed: {e}")
+}
+
+/// A white `size` canvas to draw on.
+pub(crate) type Canvas<'a> = plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Renders a `size` PNG with `draw` under a temporary name, then renames it
+/// to `out`: an interrupted plot never leaves a half-written figure.
+pub(crate) fn render_png(out: &std::path::Path, size: (u32, u32), draw: impl FnOnce(&Canvas<'_>) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    register_font();
+    let tmp = out.with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| anyhow::anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+}

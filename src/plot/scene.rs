@@ -2,9 +2,9 @@
 //! sequences of an enclosing process (Figs. 9, 11, 14) and whole
 //! trajectories of robots and target (Fig. 12).
 
-use super::register_font;
+use super::{err, render_png};
 use crate::math;
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
@@ -80,10 +80,6 @@ pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
         }
     }
     Ok(tracks)
-}
-
-fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
-    anyhow!("plotting failed: {e}")
 }
 
 /// Robot colours (tab10 without red, which is the target's).
@@ -171,13 +167,9 @@ const TRAIL: usize = 10;
 /// shows obstacles, the rho* ring around the target, the robots and the
 /// target, and their trails over the last [`TRAIL`] steps.
 pub fn plot_snapshots(tracks: &[Track], g: SceneGeometry, title: &str, out: &Path) -> Result<()> {
-    register_font();
     let rows = tracks.len() as u32;
     let (w, h) = (1400u32, 60 + 345 * rows);
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    render_png(out, (w, h), |root| {
         let (top, body) = root.split_vertically(60);
         top.draw(&Text::new(title.to_string(), (16, 8), ("sans-serif", 22).into_font())).map_err(err)?;
         let legend = "red: target; coloured: robots; grey: obstacles; circle: rho* ring; lines: last 1 s";
@@ -200,22 +192,17 @@ pub fn plot_snapshots(tracks: &[Track], g: SceneGeometry, title: &str, out: &Pat
                 draw_disc(&mut chart, t.target[s], t.target_radius, TARGET_COLOUR)?;
             }
         }
-        root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+        Ok(())
+    })
 }
 
 /// Whole trajectories (Fig. 12): one panel per recorded episode with the
 /// target's path (red) and each robot's (coloured); hollow markers at the
 /// start, discs at the end, and the rho* ring around the final target.
 pub fn plot_paths(tracks: &[Track], g: SceneGeometry, title: &str, out: &Path) -> Result<()> {
-    register_font();
     let cols = tracks.len() as u32;
     let (w, h) = (40 + 440 * cols, 540u32);
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    render_png(out, (w, h), |root| {
         let (top, body) = root.split_vertically(60);
         top.draw(&Text::new(title.to_string(), (16, 8), ("sans-serif", 22).into_font())).map_err(err)?;
         let legend = "red: target; coloured: robots; o: start; disc: end; circle: rho* ring at the end";
@@ -238,7 +225,6 @@ pub fn plot_paths(tracks: &[Track], g: SceneGeometry, title: &str, out: &Path) -
             chart.draw_series(std::iter::once(Circle::new(t.target[0], 6, TARGET_COLOUR.stroke_width(2)))).map_err(err)?;
             draw_disc(&mut chart, t.target[last], t.target_radius, TARGET_COLOUR)?;
         }
-        root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+        Ok(())
+    })
 }

@@ -1,14 +1,10 @@
-use super::{moving_average, register_font, TrainingSeries};
-use anyhow::{anyhow, Result};
+use super::{err, moving_average, render_png, Canvas, TrainingSeries};
+use anyhow::Result;
 use plotters::prelude::*;
 use std::path::Path;
 
 const W: u32 = 1500;
 const H: u32 = 900;
-
-fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
-    anyhow!("plotting failed: {e}")
-}
 
 /// At most this many raw points per series.
 const RAW_POINTS: usize = 2500;
@@ -56,16 +52,10 @@ fn range(series: &[&[f64]]) -> (f64, f64) {
 /// The paper's five-panel training figure (Figs. 7, 8, 10, 13): raw values
 /// faint, moving average on top; several runs overlay in different colours.
 fn draw(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<()> {
-    register_font();
-    // Draw under a temporary name, then rename: no half-written figure.
-    let tmp = out.with_extension("partial.png");
-    draw_to(runs, title, &tmp)?;
-    std::fs::rename(&tmp, out).map_err(|e| anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+    render_png(out, (W, H), |root| draw_on(root, runs, title))
 }
 
-fn draw_to(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<()> {
-    let root = BitMapBackend::new(out, (W, H)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
+fn draw_on(root: &Canvas<'_>, runs: &[(&str, &TrainingSeries)], title: &str) -> Result<()> {
     let (top, body) = root.split_vertically(50);
     top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 26).into_font())).map_err(err)?;
     let (row1, row2) = body.split_vertically((H - 50) / 2);
@@ -123,7 +113,6 @@ fn draw_to(runs: &[(&str, &TrainingSeries)], title: &str, out: &Path) -> Result<
                 .map_err(err)?;
         }
     }
-    root.present().map_err(err)?;
     Ok(())
 }
 
