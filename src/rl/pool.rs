@@ -6,11 +6,26 @@
 //! live as long as the pool and are handed one contiguous chunk of agents
 //! per step. Agents are independent and each chunk is updated in index
 //! order, so the result does not depend on the number of threads.
+//!
+//! Hand-off: a worker that has just answered spins for up to [`SPIN`]
+//! waiting for the next job before it parks, and the caller spins (then
+//! yields) while it waits for answers. Waking a parked thread goes through
+//! the kernel and, on a virtual machine, through the hypervisor: measured
+//! with `encircle bench --robots 2 --threads 2`, blocking channels cost
+//! about 120 µs per env step, more than half of one update. Spinning only
+//! decides when a thread notices its job, never what it computes.
 
 use crate::rl::ddpg::{DdpgAgent, DdpgError};
 use std::panic::{self, AssertUnwindSafe};
-use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long an idle worker spins before parking. Longer than the gap
+/// between two updates in training (one environment step and the actors'
+/// forward passes), so a worker stays awake for the whole episode.
+const SPIN: Duration = Duration::from_micros(500);
 
 /// A chunk of agents lent to a worker for one step.
 struct Job {
@@ -24,9 +39,19 @@ unsafe impl Send for Job {}
 
 type Answer = std::thread::Result<Result<(), DdpgError>>;
 
+/// What the caller and one worker share. `posted` and `answered` count
+/// jobs; the worker has work when `posted > answered`.
+#[derive(Default)]
+struct Slot {
+    job: Mutex<Option<Job>>,
+    answer: Mutex<Option<Answer>>,
+    posted: AtomicU64,
+    answered: AtomicU64,
+    shutdown: AtomicBool,
+}
+
 struct Worker {
-    jobs: Sender<Job>,
-    answers: Receiver<Answer>,
+    slot: Arc<Slot>,
     handle: Option<JoinHandle<()>>,
 }
 
@@ -57,14 +82,41 @@ fn update_chunk(chunk: &mut [DdpgAgent]) -> Result<(), DdpgError> {
     first
 }
 
-fn worker_loop(jobs: Receiver<Job>, answers: Sender<Answer>) {
-    while let Ok(job) = jobs.recv() {
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // Nothing panics while a slot is locked, so poisoning cannot happen;
+    // take the data either way.
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Spins until `ready()` holds: busy for [`SPIN`], then `idle()` per check.
+fn wait_until(ready: impl Fn() -> bool, idle: impl Fn()) {
+    let start = Instant::now();
+    while !ready() {
+        if start.elapsed() < SPIN {
+            for _ in 0..16 {
+                std::hint::spin_loop();
+            }
+        } else {
+            idle();
+        }
+    }
+}
+
+fn worker_loop(slot: Arc<Slot>) {
+    let mut done = 0u64;
+    loop {
+        let has_work = || slot.shutdown.load(Ordering::Acquire) || slot.posted.load(Ordering::Acquire) > done;
+        wait_until(has_work, std::thread::park);
+        if slot.shutdown.load(Ordering::Acquire) {
+            return;
+        }
+        let Some(job) = lock(&slot.job).take() else { std::process::abort() };
         // SAFETY: see `Job`; no other thread touches this chunk until we answer.
         let chunk = unsafe { std::slice::from_raw_parts_mut(job.agents, job.len) };
         let answer = panic::catch_unwind(AssertUnwindSafe(|| update_chunk(chunk)));
-        if answers.send(answer).is_err() {
-            return;
-        }
+        *lock(&slot.answer) = Some(answer);
+        done += 1;
+        slot.answered.store(done, Ordering::Release);
     }
 }
 
@@ -74,13 +126,13 @@ impl UpdatePool {
         let threads = threads.max(1);
         let workers = (1..threads)
             .map(|i| {
-                let (jobs, job_rx) = channel::<Job>();
-                let (answer_tx, answers) = channel::<Answer>();
+                let slot = Arc::new(Slot::default());
+                let theirs = Arc::clone(&slot);
                 let handle = std::thread::Builder::new()
                     .name(format!("update-{i}"))
-                    .spawn(move || worker_loop(job_rx, answer_tx))
+                    .spawn(move || worker_loop(theirs))
                     .expect("spawn update thread");
-                Worker { jobs, answers, handle: Some(handle) }
+                Worker { slot, handle: Some(handle) }
             })
             .collect();
         UpdatePool { threads, workers }
@@ -105,11 +157,10 @@ impl UpdatePool {
         let head = chunks.next().expect("at least one agent");
         let mut lent = 0;
         for (worker, c) in self.workers.iter().zip(chunks) {
-            let job = Job { agents: c.as_mut_ptr(), len: c.len() };
-            if worker.jobs.send(job).is_err() {
-                // Unreachable (workers only exit when the pool drops), and
-                // unwinding now would free chunks other workers still hold.
-                std::process::abort();
+            *lock(&worker.slot.job) = Some(Job { agents: c.as_mut_ptr(), len: c.len() });
+            worker.slot.posted.fetch_add(1, Ordering::Release);
+            if let Some(h) = &worker.handle {
+                h.thread().unpark();
             }
             lent += 1;
         }
@@ -123,9 +174,14 @@ impl UpdatePool {
         take(panic::catch_unwind(AssertUnwindSafe(|| update_chunk(head))));
         // Every lent chunk must come back before `agents` is released.
         for worker in &self.workers[..lent] {
-            match worker.answers.recv() {
-                Ok(answer) => take(answer),
-                Err(_) => std::process::abort(),
+            let slot = &worker.slot;
+            let posted = slot.posted.load(Ordering::Relaxed);
+            wait_until(|| slot.answered.load(Ordering::Acquire) == posted, std::thread::yield_now);
+            match lock(&slot.answer).take() {
+                Some(answer) => take(answer),
+                // Unreachable (a worker always answers before counting),
+                // and unwinding now would free chunks other workers hold.
+                None => std::process::abort(),
             }
         }
         if let Some(p) = panicked {
@@ -138,8 +194,9 @@ impl UpdatePool {
 impl Drop for UpdatePool {
     fn drop(&mut self) {
         for w in self.workers.drain(..) {
-            drop(w.jobs);
+            w.slot.shutdown.store(true, Ordering::Release);
             if let Some(h) = w.handle {
+                h.thread().unpark();
                 let _ = h.join();
             }
         }

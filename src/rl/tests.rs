@@ -59,6 +59,56 @@ fn one_and_two_threads_give_identical_params() {
     assert_ne!(a[0].params_checksum(), a[1].params_checksum());
 }
 
+/// One long-lived pool, as training uses it: workers must be woken from
+/// both states, spinning (back-to-back steps) and parked (a pause longer
+/// than their spin), and the result must not depend on either.
+#[test]
+fn persistent_pool_matches_one_thread_across_parked_and_spinning_workers() {
+    let mk = || (0..5).map(|i| filled(4, i, 40)).collect::<Vec<_>>();
+    let (mut a, mut b) = (mk(), mk());
+    let mut pool = UpdatePool::new(3);
+    for step in 0..30 {
+        update_all(&mut a, 1).unwrap();
+        if step % 10 == 9 {
+            std::thread::sleep(std::time::Duration::from_millis(3));
+        }
+        pool.update_all(&mut b).unwrap();
+    }
+    for i in 0..5 {
+        assert_eq!(a[i].params_checksum(), b[i].params_checksum(), "learner {i}");
+        assert_eq!(b[i].updates(), 30);
+    }
+}
+
+/// An error in a worker's chunk comes back to the caller, and every other
+/// agent is still updated.
+#[test]
+fn pool_returns_a_workers_error_and_updates_the_rest() {
+    let mut agents: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
+    let z = [0.0f32; 5];
+    for _ in 0..50 {
+        agents[3].remember(&Transition {
+            obs: &z,
+            action: &[0.0, 0.0],
+            others_action: &[0.0; 4],
+            reward: f32::NAN,
+            next_obs: &z,
+            next_others_action: &[0.0; 4],
+            terminated: false,
+            truncated: false,
+        });
+    }
+    let mut pool = UpdatePool::new(2);
+    let msg = pool.update_all(&mut agents).unwrap_err().to_string();
+    assert!(msg.contains("learner 3"), "{msg}");
+    for a in &agents[..3] {
+        assert_eq!(a.updates(), 1);
+    }
+    // The pool stays usable after an error.
+    let mut fresh: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
+    pool.update_all(&mut fresh).unwrap();
+}
+
 #[test]
 fn training_changes_targets_and_is_seed_reproducible() {
     let mut a = filled(4, 0, 40);
