@@ -30,6 +30,23 @@ fn filled(seed: u64, idx: u32, n: usize) -> DdpgAgent {
     a
 }
 
+/// Fills the whole buffer with transitions whose reward is NaN.
+fn fill_with_nan_rewards(a: &mut DdpgAgent) {
+    let z = [0.0f32; 5];
+    for _ in 0..50 {
+        a.remember(&Transition {
+            obs: &z,
+            action: &[0.0, 0.0],
+            others_action: &[0.0; 4],
+            reward: f32::NAN,
+            next_obs: &z,
+            next_others_action: &[0.0; 4],
+            terminated: false,
+            truncated: false,
+        });
+    }
+}
+
 #[test]
 fn warmup_defers_updates() {
     let mut a = filled(1, 0, 19);
@@ -85,19 +102,7 @@ fn persistent_pool_matches_one_thread_across_parked_and_spinning_workers() {
 #[test]
 fn pool_returns_a_workers_error_and_updates_the_rest() {
     let mut agents: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
-    let z = [0.0f32; 5];
-    for _ in 0..50 {
-        agents[3].remember(&Transition {
-            obs: &z,
-            action: &[0.0, 0.0],
-            others_action: &[0.0; 4],
-            reward: f32::NAN,
-            next_obs: &z,
-            next_others_action: &[0.0; 4],
-            terminated: false,
-            truncated: false,
-        });
-    }
+    fill_with_nan_rewards(&mut agents[3]);
     let mut pool = UpdatePool::new(2);
     let msg = pool.update_all(&mut agents).unwrap_err().to_string();
     assert!(msg.contains("learner 3"), "{msg}");
@@ -147,19 +152,7 @@ fn save_load_round_trips_exactly() {
 #[test]
 fn non_finite_reward_is_reported_with_learner_and_quantity() {
     let mut a = filled(6, 3, 20);
-    let z = [0.0f32; 5];
-    for _ in 0..50 {
-        a.remember(&Transition {
-            obs: &z,
-            action: &[0.0, 0.0],
-            others_action: &[0.0; 4],
-            reward: f32::NAN,
-            next_obs: &z,
-            next_others_action: &[0.0; 4],
-            terminated: false,
-            truncated: false,
-        });
-    }
+    fill_with_nan_rewards(&mut a);
     let e = a.update().unwrap_err();
     let msg = e.to_string();
     assert!(msg.contains("learner 3") && msg.contains("TD target"), "{msg}");
