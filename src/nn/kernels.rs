@@ -202,7 +202,7 @@ pub fn gemm_on(
             KernelPath::Avx512 => gemm_avx512(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
             #[cfg(target_arch = "x86_64")]
             KernelPath::Avx2 => gemm_avx2(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
-            _ => gemm_tiles::<4, 8>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
+            _ => gemm_tiles::<4, 8, 16>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
         }
     }
 }
@@ -225,7 +225,7 @@ unsafe fn gemm_avx512(
     c: &mut [f32],
     ldc: usize,
 ) {
-    unsafe { gemm_tiles::<8, 32>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+    unsafe { gemm_tiles::<8, 32, 64>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
 }
 
 /// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
@@ -244,7 +244,7 @@ unsafe fn gemm_avx2(
     c: &mut [f32],
     ldc: usize,
 ) {
-    unsafe { gemm_tiles::<4, 16>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+    unsafe { gemm_tiles::<4, 16, 32>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
 }
 
 /// Walks `C` in `TR x TC` tiles, then the ragged right and bottom edges.
@@ -253,7 +253,7 @@ unsafe fn gemm_avx2(
 /// independent accumulators keep the scalar adders busy.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_tiles<const TR: usize, const TC: usize>(
+unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
     rows: usize,
     cols: usize,
     kdim: usize,
@@ -292,27 +292,197 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize>(
             }
             r0 += 1;
         }
+        narrow_columns::<RB>(rows, cols, wide, kdim, a, b, boff, ldb, init, c, ldc);
+    }
+}
+
+/// Columns `wide..cols` (fewer than 4: the 1- and 2-wide output layers).
+/// Vector lanes run along the rows here, one lane per output element, so
+/// each element still has its own accumulator and its own order. That needs
+/// `A`'s rows side by side in memory: they are when `a.rs == 1` (weight
+/// gradients); when `a.ts == 1` (forward passes, input gradients) a block of
+/// `A` is first transposed into a stack panel. Blocks are `RB` rows; other
+/// strides and the rows after the last full block take scalar tiles of 16.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn narrow_columns<const RB: usize>(
+    rows: usize,
+    cols: usize,
+    wide: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    unsafe {
+        let width = cols - wide;
+        let mut r0 = 0;
+        if width > 0 && (a.rs == 1 || a.ts == 1) {
+            while r0 + RB <= rows {
+                match width {
+                    1 => row_tile::<RB, 1>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
+                    2 => row_tile::<RB, 2>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
+                    _ => row_tile::<RB, 3>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
+                }
+                r0 += RB;
+            }
+        }
         let mut j0 = wide;
         while j0 < cols {
             let pair = j0 + 2 <= cols;
-            let mut r0 = 0;
-            while r0 + 16 <= rows {
+            let mut r = r0;
+            while r + 16 <= rows {
                 if pair {
-                    tile::<16, 2>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<16, 2>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 } else {
-                    tile::<16, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<16, 1>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 }
-                r0 += 16;
+                r += 16;
             }
-            while r0 < rows {
+            while r < rows {
                 if pair {
-                    tile::<1, 2>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<1, 2>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 } else {
-                    tile::<1, 1>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<1, 1>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
                 }
-                r0 += 1;
+                r += 1;
             }
             j0 += if pair { 2 } else { 1 };
+        }
+    }
+}
+
+/// Floats in [`row_tile`]'s transposed panel (16 KiB of stack).
+const PANEL: usize = 64 * 64;
+
+/// Rows `r0..r0 + R` of the `C` narrow columns from `j0`, lanes along the
+/// rows: `acc[jj][rr]` is `C[r0 + rr][j0 + jj]` and gets
+/// `A[r0 + rr][t] * B[t][j0 + jj]` for `t` ascending, exactly as in [`tile`].
+/// With `a.ts == 1` the rows are transposed `PANEL / R` steps of `t` at a
+/// time (data movement only).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn row_tile<const R: usize, const C: usize>(
+    r0: usize,
+    j0: usize,
+    kdim: usize,
+    a: Strided<'_>,
+    b: &[f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&[f32]>,
+    c: &mut [f32],
+    ldc: usize,
+) {
+    unsafe {
+        let mut acc = [[0.0f32; R]; C];
+        if let Some(i) = init {
+            for (jj, lanes) in acc.iter_mut().enumerate() {
+                *lanes = [*i.get_unchecked(j0 + jj); R];
+            }
+        }
+        let bp = b.as_ptr().add(boff + j0);
+        if a.rs == 1 {
+            accumulate_rows::<R, C>(&mut acc, a.data.as_ptr().add(r0), a.ts, kdim, bp, ldb);
+        } else {
+            let mut panel = [std::mem::MaybeUninit::<f32>::uninit(); PANEL];
+            let panel = panel.as_mut_ptr() as *mut f32;
+            let steps = PANEL / R;
+            let mut t0 = 0;
+            while t0 < kdim {
+                let n = steps.min(kdim - t0);
+                transpose_raw(R, n, a.data.as_ptr().add(r0 * a.rs + t0), a.rs, panel, R);
+                accumulate_rows::<R, C>(&mut acc, panel, R, n, bp.add(t0 * ldb), ldb);
+                t0 += n;
+            }
+        }
+        let cp = c.as_mut_ptr();
+        for (jj, lanes) in acc.iter().enumerate() {
+            for (rr, &v) in lanes.iter().enumerate() {
+                *cp.add((r0 + rr) * ldc + j0 + jj) = v;
+            }
+        }
+    }
+}
+
+/// `acc[jj][rr] += A(rr, t) * B[t][jj]` for `t = 0..steps` ascending, where
+/// `A(rr, t) = ap[rr + t * ts]` and `B[t][jj] = bp[t * ldb + jj]`.
+#[inline(always)]
+unsafe fn accumulate_rows<const R: usize, const C: usize>(
+    acc: &mut [[f32; R]; C],
+    ap: *const f32,
+    ts: usize,
+    steps: usize,
+    bp: *const f32,
+    ldb: usize,
+) {
+    unsafe {
+        for t in 0..steps {
+            let arow = ap.add(t * ts);
+            let mut av = [0.0f32; R];
+            for (rr, v) in av.iter_mut().enumerate() {
+                *v = *arow.add(rr);
+            }
+            for (jj, lanes) in acc.iter_mut().enumerate() {
+                let bv = *bp.add(t * ldb + jj);
+                for rr in 0..R {
+                    lanes[rr] += av[rr] * bv;
+                }
+            }
+        }
+    }
+}
+
+/// `dst[j * ld_dst + i] = src[i * ld_src + j]` for `i < rows`, `j < cols`.
+/// Bounds are checked; the copy itself is [`transpose_raw`].
+pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut [f32], ld_dst: usize) {
+    if rows == 0 || cols == 0 {
+        return;
+    }
+    assert!(cols <= ld_src && rows <= ld_dst, "transpose: leading dimension too small");
+    assert!(src.len() >= (rows - 1) * ld_src + cols, "transpose: source too short");
+    assert!(dst.len() >= (cols - 1) * ld_dst + rows, "transpose: destination too short");
+    // SAFETY: every index below the asserted bounds.
+    unsafe { transpose_raw(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst) }
+}
+
+/// Unchecked [`transpose`] in 4 x 4 SSE blocks (the x86-64 baseline), then
+/// the ragged edges one element at a time. Pure data movement, so the bits
+/// are the same on every path.
+#[inline(always)]
+unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    unsafe {
+        let (r4, c4) = (rows - rows % 4, cols - cols % 4);
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_TRANSPOSE4_PS, _mm_loadu_ps, _mm_storeu_ps};
+            for i in (0..r4).step_by(4) {
+                for j in (0..c4).step_by(4) {
+                    let s = src.add(i * ld_src + j);
+                    let mut x0 = _mm_loadu_ps(s);
+                    let mut x1 = _mm_loadu_ps(s.add(ld_src));
+                    let mut x2 = _mm_loadu_ps(s.add(2 * ld_src));
+                    let mut x3 = _mm_loadu_ps(s.add(3 * ld_src));
+                    _MM_TRANSPOSE4_PS(&mut x0, &mut x1, &mut x2, &mut x3);
+                    let d = dst.add(j * ld_dst + i);
+                    _mm_storeu_ps(d, x0);
+                    _mm_storeu_ps(d.add(ld_dst), x1);
+                    _mm_storeu_ps(d.add(2 * ld_dst), x2);
+                    _mm_storeu_ps(d.add(3 * ld_dst), x3);
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let (r4, c4) = (0, 0);
+        for i in 0..rows {
+            let from = if i < r4 { c4 } else { 0 };
+            for j in from..cols {
+                *dst.add(j * ld_dst + i) = *src.add(i * ld_src + j);
+            }
         }
     }
 }
@@ -373,7 +543,11 @@ mod tests {
     #[test]
     fn gemm_matches_naive_in_order_on_every_path() {
         for path in KernelPath::available() {
-            for (rows, cols, kdim) in [(7usize, 19usize, 13usize), (64, 64, 64), (9, 67, 5), (1, 1, 1)] {
+            // The last four have narrow columns on full row blocks, one with
+            // more steps than a transposed panel holds on every path.
+            for (rows, cols, kdim) in
+                [(7usize, 19usize, 13usize), (64, 64, 64), (9, 67, 5), (1, 1, 1), (64, 2, 64), (64, 1, 300), (130, 3, 70), (100, 6, 9)]
+            {
                 check_against_naive(path, rows, cols, kdim);
             }
         }

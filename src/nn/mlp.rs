@@ -11,7 +11,7 @@
 //! Hidden layers use ReLU; the output activation is chosen per network
 //! (Tanh for actors, Identity for critics).
 
-use crate::nn::kernels::{Strided, gemm, on_widest};
+use crate::nn::kernels::{Strided, gemm, on_widest, transpose};
 use crate::rng::{self, Stream};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -115,14 +115,9 @@ impl Dense<'_> {
     pub fn backward_input(&self, dz: &[f32], batch: usize, cols: Range<usize>, wt: &mut [f32], dx: &mut [f32]) {
         let (n_in, n_out) = (self.n_in, self.n_out);
         assert!(cols.end <= n_in && cols.start <= cols.end);
-        let wt = &mut wt[..n_in * n_out];
-        for k in cols.clone() {
-            let wrow = &self.w[k * n_out..(k + 1) * n_out];
-            for (j, &v) in wrow.iter().enumerate() {
-                wt[j * n_in + k] = v;
-            }
-        }
         let width = cols.end - cols.start;
+        // wt[j * n_in + k] = W[k][j] for k in cols.
+        transpose(width, n_out, &self.w[cols.start * n_out..], n_out, &mut wt[cols.start..n_in * n_out], n_in);
         gemm(
             batch,
             width,
