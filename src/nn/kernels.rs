@@ -139,10 +139,53 @@ pub struct Strided<'a> {
     pub ts: usize,
 }
 
+/// What happens to each finished sum on its way to `C` (element-wise, after
+/// the last product, so the sums themselves never change).
+#[derive(Clone, Copy, Debug)]
+pub enum Epilogue<'a> {
+    /// Store the sum.
+    Store,
+    /// ReLU: store the sum if `!(sum <= 0)` (so a NaN passes), else `0`.
+    Relu,
+    /// The ReLU derivative of a layer with output `y`: store the sum where
+    /// `y[r * ld + j] > 0`, else `0`.
+    PositiveMask { y: &'a [f32], ld: usize },
+}
+
+/// Epilogue kinds as the const parameter `E` of the tile loops.
+const STORE: u8 = 0;
+const RELU: u8 = 1;
+const MASK: u8 = 2;
+
+/// The value stored at `C[r][j]` for sum `v` under epilogue kind `E` (`epi`
+/// carries the mask for [`MASK`]).
+#[inline(always)]
+unsafe fn finish<const E: u8>(epi: Epilogue<'_>, r: usize, j: usize, v: f32) -> f32 {
+    match (E, epi) {
+        (RELU, _) => relu(v),
+        (MASK, Epilogue::PositiveMask { y, ld }) => {
+            if unsafe { *y.get_unchecked(r * ld + j) } > 0.0 {
+                v
+            } else {
+                0.0
+            }
+        }
+        _ => v,
+    }
+}
+
+/// `x` if `!(x <= 0)`, else `0`: a NaN passes through, so a corrupted weight
+/// shows in the output instead of being silently zeroed.
+#[inline(always)]
+pub fn relu(x: f32) -> f32 {
+    if !(x <= 0.0) { x } else { 0.0 }
+}
+
 /// `C[r * ldc + j] = init[j] + sum_t A[r][t] * B[boff + t * ldb + j]`
 /// for `r < rows`, `j < cols`, `t < kdim` (t ascending).
 ///
-/// `init = None` starts every accumulator at `0.0`.
+/// `init = None` starts every accumulator at `0.0`; `epi` says what is
+/// stored (see [`Epilogue`]).
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     rows: usize,
@@ -155,8 +198,9 @@ pub fn gemm(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
-    gemm_on(KernelPath::current(), rows, cols, kdim, a, b, boff, ldb, init, c, ldc);
+    gemm_on(KernelPath::current(), rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi);
 }
 
 /// [`gemm`] on an explicit path. Panics if this CPU cannot run `path`.
@@ -173,6 +217,7 @@ pub fn gemm_on(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
     if rows == 0 || cols == 0 {
         return;
@@ -190,6 +235,9 @@ pub fn gemm_on(
     if let Some(i) = init {
         assert!(i.len() >= cols, "gemm: init too short");
     }
+    if let Epilogue::PositiveMask { y, ld } = epi {
+        assert!(cols <= ld && y.len() >= (rows - 1) * ld + cols, "gemm: mask too short");
+    }
     assert!(
         (path as u8) <= (KernelPath::detect() as u8),
         "gemm: this CPU cannot run the {path:?} kernels"
@@ -197,12 +245,23 @@ pub fn gemm_on(
     // SAFETY: all indices the tile loops touch are bounded by the asserts
     // above, and each path only runs where `detect` found its features.
     unsafe {
-        match path {
-            #[cfg(target_arch = "x86_64")]
-            KernelPath::Avx512 => gemm_avx512(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
-            #[cfg(target_arch = "x86_64")]
-            KernelPath::Avx2 => gemm_avx2(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
-            _ => gemm_tiles::<4, 8, 16>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc),
+        // One compiled copy per path and epilogue kind, so that each stays
+        // small enough for LLVM to keep a whole tile in registers.
+        macro_rules! on_path {
+            ($e:expr) => {
+                match path {
+                    #[cfg(target_arch = "x86_64")]
+                    KernelPath::Avx512 => gemm_avx512::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    #[cfg(target_arch = "x86_64")]
+                    KernelPath::Avx2 => gemm_avx2::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    _ => gemm_tiles::<4, 8, 16, { $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                }
+            };
+        }
+        match epi {
+            Epilogue::Store => on_path!(STORE),
+            Epilogue::Relu => on_path!(RELU),
+            Epilogue::PositiveMask { .. } => on_path!(MASK),
         }
     }
 }
@@ -213,7 +272,7 @@ pub fn gemm_on(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_avx512(
+unsafe fn gemm_avx512<const E: u8>(
     rows: usize,
     cols: usize,
     kdim: usize,
@@ -224,15 +283,16 @@ unsafe fn gemm_avx512(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
-    unsafe { gemm_tiles::<8, 32, 64>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+    unsafe { gemm_tiles::<8, 32, 64, E>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi) }
 }
 
 /// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_avx2(
+unsafe fn gemm_avx2<const E: u8>(
     rows: usize,
     cols: usize,
     kdim: usize,
@@ -243,8 +303,9 @@ unsafe fn gemm_avx2(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
-    unsafe { gemm_tiles::<4, 16, 32>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc) }
+    unsafe { gemm_tiles::<4, 16, 32, E>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi) }
 }
 
 /// Walks `C` in `TR x TC` tiles, then the ragged right and bottom edges.
@@ -253,7 +314,7 @@ unsafe fn gemm_avx2(
 /// independent accumulators keep the scalar adders busy.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
+unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E: u8>(
     rows: usize,
     cols: usize,
     kdim: usize,
@@ -264,6 +325,7 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
     unsafe {
         let wide = cols - cols % 4;
@@ -271,11 +333,11 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
         while r0 + TR <= rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<TR, TC>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                tile::<TR, TC, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<TR, 4>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                tile::<TR, 4, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 j0 += 4;
             }
             r0 += TR;
@@ -283,16 +345,16 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
         while r0 < rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<1, TC>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                tile::<1, TC, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<1, 4>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                tile::<1, 4, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 j0 += 4;
             }
             r0 += 1;
         }
-        narrow_columns::<RB>(rows, cols, wide, kdim, a, b, boff, ldb, init, c, ldc);
+        narrow_columns::<RB, E>(rows, cols, wide, kdim, a, b, boff, ldb, init, c, ldc, epi);
     }
 }
 
@@ -305,7 +367,7 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize>(
 /// strides and the rows after the last full block take scalar tiles of 16.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn narrow_columns<const RB: usize>(
+unsafe fn narrow_columns<const RB: usize, const E: u8>(
     rows: usize,
     cols: usize,
     wide: usize,
@@ -317,6 +379,7 @@ unsafe fn narrow_columns<const RB: usize>(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
     unsafe {
         let width = cols - wide;
@@ -324,9 +387,9 @@ unsafe fn narrow_columns<const RB: usize>(
         if width > 0 && (a.rs == 1 || a.ts == 1) {
             while r0 + RB <= rows {
                 match width {
-                    1 => row_tile::<RB, 1>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
-                    2 => row_tile::<RB, 2>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
-                    _ => row_tile::<RB, 3>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc),
+                    1 => row_tile::<RB, 1, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    2 => row_tile::<RB, 2, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    _ => row_tile::<RB, 3, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
                 }
                 r0 += RB;
             }
@@ -337,17 +400,17 @@ unsafe fn narrow_columns<const RB: usize>(
             let mut r = r0;
             while r + 16 <= rows {
                 if pair {
-                    tile::<16, 2>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<16, 2, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 } else {
-                    tile::<16, 1>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<16, 1, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 }
                 r += 16;
             }
             while r < rows {
                 if pair {
-                    tile::<1, 2>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<1, 2, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 } else {
-                    tile::<1, 1>(r, j0, kdim, a, b, boff, ldb, init, c, ldc);
+                    tile::<1, 1, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
                 }
                 r += 1;
             }
@@ -366,7 +429,7 @@ const PANEL: usize = 64 * 64;
 /// time (data movement only).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn row_tile<const R: usize, const C: usize>(
+unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
     j0: usize,
     kdim: usize,
@@ -377,6 +440,7 @@ unsafe fn row_tile<const R: usize, const C: usize>(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
     unsafe {
         let mut acc = [[0.0f32; R]; C];
@@ -403,7 +467,7 @@ unsafe fn row_tile<const R: usize, const C: usize>(
         let cp = c.as_mut_ptr();
         for (jj, lanes) in acc.iter().enumerate() {
             for (rr, &v) in lanes.iter().enumerate() {
-                *cp.add((r0 + rr) * ldc + j0 + jj) = v;
+                *cp.add((r0 + rr) * ldc + j0 + jj) = finish::<E>(epi, r0 + rr, j0 + jj, v);
             }
         }
     }
@@ -490,7 +554,7 @@ unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld_src: usize
 /// One `R x C` register tile at `(r0, j0)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn tile<const R: usize, const C: usize>(
+unsafe fn tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
     j0: usize,
     kdim: usize,
@@ -501,6 +565,7 @@ unsafe fn tile<const R: usize, const C: usize>(
     init: Option<&[f32]>,
     c: &mut [f32],
     ldc: usize,
+    epi: Epilogue<'_>,
 ) {
     unsafe {
         let mut acc = [[0.0f32; C]; R];
@@ -530,7 +595,7 @@ unsafe fn tile<const R: usize, const C: usize>(
         for (rr, row) in acc.iter().enumerate() {
             let crow = cp.add((r0 + rr) * ldc + j0);
             for jj in 0..C {
-                *crow.add(jj) = row[jj];
+                *crow.add(jj) = finish::<E>(epi, r0 + rr, j0 + jj, row[jj]);
             }
         }
     }
@@ -558,7 +623,7 @@ mod tests {
         let b: Vec<f32> = (0..kdim * cols).map(|i| ((i * 53 % 97) as f32 - 48.0) * 0.021).collect();
         let init: Vec<f32> = (0..cols).map(|j| j as f32 * 0.1 - 0.5).collect();
         let mut c = vec![0.0; rows * cols];
-        gemm_on(path, rows, cols, kdim, Strided { data: &a, rs: kdim, ts: 1 }, &b, 0, cols, Some(&init), &mut c, cols);
+        gemm_on(path, rows, cols, kdim, Strided { data: &a, rs: kdim, ts: 1 }, &b, 0, cols, Some(&init), &mut c, cols, Epilogue::Store);
         for r in 0..rows {
             for j in 0..cols {
                 let mut s = init[j];
@@ -572,7 +637,7 @@ mod tests {
         let mut c2 = vec![0.0; kdim * cols];
         // A'[r][t] = a[t*kdim + r]  with r < kdim, t < rows; B = rows x cols
         let bb: Vec<f32> = (0..rows * cols).map(|i| ((i * 7 % 31) as f32 - 15.0) * 0.05).collect();
-        gemm_on(path, kdim, cols, rows, Strided { data: &a, rs: 1, ts: kdim }, &bb, 0, cols, None, &mut c2, cols);
+        gemm_on(path, kdim, cols, rows, Strided { data: &a, rs: 1, ts: kdim }, &bb, 0, cols, None, &mut c2, cols, Epilogue::Store);
         for r in 0..kdim {
             for j in 0..cols {
                 let mut s = 0.0f32;
@@ -581,6 +646,20 @@ mod tests {
                 }
                 assert_eq!(s.to_bits(), c2[r * cols + j].to_bits());
             }
+        }
+        // Epilogues act on the finished sums only.
+        let sa = Strided { data: &a, rs: kdim, ts: 1 };
+        let mut relu_c = vec![0.0; rows * cols];
+        gemm_on(path, rows, cols, kdim, sa, &b, 0, cols, Some(&init), &mut relu_c, cols, Epilogue::Relu);
+        let mask: Vec<f32> = (0..rows * cols).map(|i| if i % 3 == 0 { 0.0 } else if i % 3 == 1 { 1.0 } else { -1.0 }).collect();
+        let mut masked = vec![0.0; rows * cols];
+        let epi = Epilogue::PositiveMask { y: &mask, ld: cols };
+        gemm_on(path, rows, cols, kdim, sa, &b, 0, cols, Some(&init), &mut masked, cols, epi);
+        for i in 0..rows * cols {
+            let want = if c[i] > 0.0 { c[i] } else { 0.0 };
+            assert_eq!(relu_c[i].to_bits(), want.to_bits(), "{path:?} relu {rows}x{cols}x{kdim} at {i}");
+            let want = if mask[i] > 0.0 { c[i] } else { 0.0 };
+            assert_eq!(masked[i].to_bits(), want.to_bits(), "{path:?} mask {rows}x{cols}x{kdim} at {i}");
         }
     }
 }

@@ -11,7 +11,7 @@
 //! Hidden layers use ReLU; the output activation is chosen per network
 //! (Tanh for actors, Identity for critics).
 
-use crate::nn::kernels::{Strided, gemm, on_widest, transpose};
+use crate::nn::kernels::{Epilogue, Strided, gemm, on_widest, relu, transpose};
 use crate::rng::{self, Stream};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -30,11 +30,9 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => {
-                // `!(x <= 0)` rather than `x > 0`: a NaN passes through, so a
-                // corrupted weight shows in the output instead of being
-                // silently zeroed (finite values are unaffected).
+                // `!(x <= 0)` rather than `x > 0` (see `kernels::relu`).
                 for x in v.iter_mut() {
-                    *x = if !(*x <= 0.0) { *x } else { 0.0 };
+                    *x = relu(*x);
                 }
             }
             Activation::Tanh => {
@@ -77,8 +75,8 @@ pub struct Dense<'a> {
 impl Dense<'_> {
     /// `y = x W + b` for `batch` rows (`x`: `batch x n_in`, `y`: `batch x n_out`).
     /// Each `y[r][j]` starts at `b[j]` and adds `x[r][k] * W[k][j]` for `k`
-    /// ascending.
-    pub fn forward(&self, x: &[f32], batch: usize, y: &mut [f32]) {
+    /// ascending; `epi` is applied on the way out (ReLU for hidden layers).
+    pub fn forward(&self, x: &[f32], batch: usize, y: &mut [f32], epi: Epilogue<'_>) {
         gemm(
             batch,
             self.n_out,
@@ -90,6 +88,7 @@ impl Dense<'_> {
             Some(self.b),
             y,
             self.n_out,
+            epi,
         );
     }
 
@@ -98,7 +97,7 @@ impl Dense<'_> {
     /// dz[r][j]` (r ascending). Overwrites `dw` and `db`.
     pub fn backward_params(&self, x: &[f32], dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
         let (n_in, n_out) = (self.n_in, self.n_out);
-        gemm(n_in, n_out, batch, Strided { data: x, rs: 1, ts: n_in }, dz, 0, n_out, None, dw, n_out);
+        gemm(n_in, n_out, batch, Strided { data: x, rs: 1, ts: n_in }, dz, 0, n_out, None, dw, n_out, Epilogue::Store);
         let db = &mut db[..n_out];
         db.fill(0.0);
         for r in 0..batch {
@@ -110,9 +109,18 @@ impl Dense<'_> {
     }
 
     /// Input gradient restricted to input columns `cols`:
-    /// `dx[r][k - cols.start] = sum_j dz[r][j] W[k][j]` (j ascending).
+    /// `dx[r][k - cols.start] = sum_j dz[r][j] W[k][j]` (j ascending), then
+    /// `epi` (indexed like `dx`; the previous layer's ReLU mask).
     /// `wt` is scratch of at least `n_in * n_out` (receives `W` transposed).
-    pub fn backward_input(&self, dz: &[f32], batch: usize, cols: Range<usize>, wt: &mut [f32], dx: &mut [f32]) {
+    pub fn backward_input(
+        &self,
+        dz: &[f32],
+        batch: usize,
+        cols: Range<usize>,
+        wt: &mut [f32],
+        dx: &mut [f32],
+        epi: Epilogue<'_>,
+    ) {
         let (n_in, n_out) = (self.n_in, self.n_out);
         assert!(cols.end <= n_in && cols.start <= cols.end);
         let width = cols.end - cols.start;
@@ -129,6 +137,7 @@ impl Dense<'_> {
             None,
             dx,
             width,
+            epi,
         );
     }
 }
@@ -244,8 +253,14 @@ impl Mlp {
             let (lo, hi) = cache.acts.split_at_mut(l + 1);
             let xin = &lo[l][..self.sizes[l] * batch];
             let y = &mut hi[0][..self.sizes[l + 1] * batch];
-            self.layer(l).forward(xin, batch, y);
-            self.activation(l).apply(y);
+            match self.activation(l) {
+                // Hidden layers: the ReLU is fused into the kernel's store.
+                Activation::Relu => self.layer(l).forward(xin, batch, y, Epilogue::Relu),
+                act => {
+                    self.layer(l).forward(xin, batch, y, Epilogue::Store);
+                    act.apply(y);
+                }
+            }
         }
         &cache.acts[nl][..self.out_dim() * batch]
     }
@@ -293,12 +308,14 @@ impl Mlp {
                 layer.backward_params(&cache.acts[l][..batch * n_in], dz, batch, dw, db);
             }
             if l > 0 {
-                layer.backward_input(dz, batch, 0..n_in, wt, &mut next[..batch * n_in]);
-                self.activation(l - 1).backprop(&cache.acts[l][..batch * n_in], &mut next[..batch * n_in]);
+                // Layer l - 1 is hidden (ReLU): its derivative is fused into
+                // the kernel's store as a mask by its output.
+                let mask = Epilogue::PositiveMask { y: &cache.acts[l][..batch * n_in], ld: n_in };
+                layer.backward_input(dz, batch, 0..n_in, wt, &mut next[..batch * n_in], mask);
                 std::mem::swap(cur, next);
             } else if let Some((cols, d)) = dx.take() {
                 let w = cols.end - cols.start;
-                layer.backward_input(dz, batch, cols, wt, &mut d[..batch * w]);
+                layer.backward_input(dz, batch, cols, wt, &mut d[..batch * w], Epilogue::Store);
             }
         }
     }

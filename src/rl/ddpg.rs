@@ -119,8 +119,6 @@ struct Scratch {
     dqda: Vec<f32>,
     actor_cache: MlpCache,
     critic_cache: MlpCache,
-    actor_t_cache: MlpCache,
-    critic_t_cache: MlpCache,
     actor_grads: MlpGrads,
     critic_grads: MlpGrads,
     act_cache: MlpCache,
@@ -178,8 +176,6 @@ impl DdpgAgent {
             dqda: vec![0.0; b * dims.act_dim],
             actor_cache: MlpCache::new(&actor, b),
             critic_cache: MlpCache::new(&critic, b),
-            actor_t_cache: MlpCache::new(&actor, b),
-            critic_t_cache: MlpCache::new(&critic, b),
             actor_grads: MlpGrads::new(&actor, b),
             critic_grads: MlpGrads::new(&critic, b),
             act_cache: MlpCache::new(&actor, 1),
@@ -305,11 +301,14 @@ impl DdpgAgent {
         }
 
         // 2. TD targets
-        let a_next = self.actor_target.forward(&s.next_obs, b, &mut s.actor_t_cache);
+        // The target passes borrow the online networks' caches: the TD
+        // targets are copied out before steps 3 and 4 overwrite them, and a
+        // smaller working set keeps two learners per core in cache.
+        let a_next = self.actor_target.forward(&s.next_obs, b, &mut s.actor_cache);
         for r in 0..b {
             s.next_critic_in[r * cin + od..r * cin + od + ad].copy_from_slice(&a_next[r * ad..(r + 1) * ad]);
         }
-        let q_next = self.critic_target.forward(&s.next_critic_in, b, &mut s.critic_t_cache);
+        let q_next = self.critic_target.forward(&s.next_critic_in, b, &mut s.critic_cache);
         let mut sum_y = 0.0f64;
         for r in 0..b {
             s.y[r] = if s.terminated[r] { s.reward[r] } else { s.reward[r] + gamma * q_next[r] };
