@@ -61,6 +61,15 @@ impl Activation {
     }
 }
 
+/// A batch of input rows read in place: row `r` is `data[r * ld..r * ld + width]`
+/// (`ld` >= the width the reader needs), so a network can read a prefix of
+/// wider rows, e.g. the observation inside a critic-input row.
+#[derive(Clone, Copy, Debug)]
+pub struct Rows<'a> {
+    pub data: &'a [f32],
+    pub ld: usize,
+}
+
 /// Borrowed view of one dense layer's parameters.
 #[derive(Clone, Copy, Debug)]
 pub struct Dense<'a> {
@@ -76,12 +85,12 @@ impl Dense<'_> {
     /// `y = x W + b` for `batch` rows (`x`: `batch x n_in`, `y`: `batch x n_out`).
     /// Each `y[r][j]` starts at `b[j]` and adds `x[r][k] * W[k][j]` for `k`
     /// ascending; `epi` is applied on the way out (ReLU for hidden layers).
-    pub fn forward(&self, x: &[f32], batch: usize, y: &mut [f32], epi: Epilogue<'_>) {
+    pub fn forward(&self, x: Rows<'_>, batch: usize, y: &mut [f32], epi: Epilogue<'_>) {
         gemm(
             batch,
             self.n_out,
             self.n_in,
-            Strided { data: x, rs: self.n_in, ts: 1 },
+            Strided { data: x.data, rs: x.ld, ts: 1 },
             self.w,
             0,
             self.n_out,
@@ -95,9 +104,9 @@ impl Dense<'_> {
     /// Parameter gradients for upstream gradient `dz` (`batch x n_out`) and
     /// layer input `x`: `dW[k][j] = sum_r x[r][k] dz[r][j]`, `db[j] = sum_r
     /// dz[r][j]` (r ascending). Overwrites `dw` and `db`.
-    pub fn backward_params(&self, x: &[f32], dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
+    pub fn backward_params(&self, x: Rows<'_>, dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
         let (n_in, n_out) = (self.n_in, self.n_out);
-        gemm(n_in, n_out, batch, Strided { data: x, rs: 1, ts: n_in }, dz, 0, n_out, None, dw, n_out, Epilogue::Store);
+        gemm(n_in, n_out, batch, Strided { data: x.data, rs: 1, ts: x.ld }, dz, 0, n_out, None, dw, n_out, Epilogue::Store);
         let db = &mut db[..n_out];
         db.fill(0.0);
         for r in 0..batch {
@@ -245,13 +254,31 @@ impl Mlp {
     /// and every layer's output in `cache` and returns the output
     /// (`batch x out_dim`).
     pub fn forward<'c>(&self, x: &[f32], batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
-        let nl = self.n_layers();
         cache.prepare(&self.sizes, batch);
         let n0 = self.sizes[0] * batch;
         cache.acts[0][..n0].copy_from_slice(&x[..n0]);
+        cache.input_kept = true;
+        self.forward_from(None, batch, cache)
+    }
+
+    /// [`forward`](Self::forward) reading the input rows in place, without
+    /// copying them into `cache`; the backward pass then takes them again
+    /// ([`backward_rows`](Self::backward_rows)).
+    pub fn forward_rows<'c>(&self, x: Rows<'_>, batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
+        cache.prepare(&self.sizes, batch);
+        cache.input_kept = false;
+        self.forward_from(Some(x), batch, cache)
+    }
+
+    /// Runs every layer; layer 0 reads `x`, or the cache's input copy.
+    fn forward_from<'c>(&self, x: Option<Rows<'_>>, batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
+        let nl = self.n_layers();
         for l in 0..nl {
             let (lo, hi) = cache.acts.split_at_mut(l + 1);
-            let xin = &lo[l][..self.sizes[l] * batch];
+            let xin = match x {
+                Some(x) if l == 0 => x,
+                _ => Rows { data: &lo[l][..self.sizes[l] * batch], ld: self.sizes[l] },
+            };
             let y = &mut hi[0][..self.sizes[l + 1] * batch];
             match self.activation(l) {
                 // Hidden layers: the ReLU is fused into the kernel's store.
@@ -265,25 +292,39 @@ impl Mlp {
         &cache.acts[nl][..self.out_dim() * batch]
     }
 
+    /// The cache's copy of the input (after [`forward`](Self::forward)).
+    fn kept_input<'c>(&self, cache: &'c MlpCache) -> Rows<'c> {
+        Rows { data: &cache.acts[0][..self.in_dim() * cache.batch], ld: self.in_dim() }
+    }
+
     /// Backward pass for the batch last run through `forward` with `cache`.
     /// `dy` is dLoss/dOutput (`batch x out_dim`). Overwrites `grads` with
     /// dLoss/dParams; if `dx` is given it receives dLoss/dInput
     /// (`batch x in_dim`).
     pub fn backward(&self, cache: &MlpCache, dy: &[f32], grads: &mut MlpGrads, dx: Option<&mut [f32]>) {
+        assert!(cache.input_kept, "backward after forward_rows: use backward_rows with the same input");
+        self.backward_rows(cache, self.kept_input(cache), dy, grads, dx);
+    }
+
+    /// [`backward`](Self::backward) after [`forward_rows`](Self::forward_rows):
+    /// `x` must be the rows that forward pass read.
+    pub fn backward_rows(&self, cache: &MlpCache, x: Rows<'_>, dy: &[f32], grads: &mut MlpGrads, dx: Option<&mut [f32]>) {
         let cols = 0..self.in_dim();
-        self.backward_impl(cache, dy, grads, true, dx.map(|d| (cols, d)));
+        self.backward_impl(cache, x, dy, grads, true, dx.map(|d| (cols, d)));
     }
 
     /// Only the input gradient for input columns `cols`
     /// (`dx`: `batch x cols.len()`); parameter gradients in `scratch` are left
-    /// untouched (only its scratch buffers are used).
+    /// untouched (only its scratch buffers are used). Works after either
+    /// forward pass: the input itself is not needed.
     pub fn backward_input(&self, cache: &MlpCache, dy: &[f32], scratch: &mut MlpGrads, cols: Range<usize>, dx: &mut [f32]) {
-        self.backward_impl(cache, dy, scratch, false, Some((cols, dx)));
+        self.backward_impl(cache, self.kept_input(cache), dy, scratch, false, Some((cols, dx)));
     }
 
     fn backward_impl(
         &self,
         cache: &MlpCache,
+        x: Rows<'_>,
         dy: &[f32],
         grads: &mut MlpGrads,
         param_grads: bool,
@@ -305,7 +346,8 @@ impl Mlp {
             if param_grads {
                 let o = self.offsets[l];
                 let (dw, db) = g[o..o + n_in * n_out + n_out].split_at_mut(n_in * n_out);
-                layer.backward_params(&cache.acts[l][..batch * n_in], dz, batch, dw, db);
+                let xin = if l == 0 { x } else { Rows { data: &cache.acts[l][..batch * n_in], ld: n_in } };
+                layer.backward_params(xin, dz, batch, dw, db);
             }
             if l > 0 {
                 // Layer l - 1 is hidden (ReLU): its derivative is fused into
@@ -347,6 +389,9 @@ pub struct MlpCache {
     sizes: Vec<usize>,
     batch: usize,
     acts: Vec<Vec<f32>>,
+    /// `acts[0]` holds the last pass's input ([`Mlp::forward`], not
+    /// [`Mlp::forward_rows`]).
+    input_kept: bool,
 }
 
 impl MlpCache {

@@ -11,4 +11,4 @@ mod tests;
 
 pub use adam::{Adam, AdamConfig};
 pub use kernels::KernelPath;
-pub use mlp::{Activation, Dense, Mlp, MlpCache, MlpGrads, soft_update};
+pub use mlp::{Activation, Dense, Mlp, MlpCache, MlpGrads, Rows, soft_update};

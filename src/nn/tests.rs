@@ -183,3 +183,32 @@ fn init_is_within_documented_bounds_and_seeded() {
     assert!(net.params()[..o1].iter().any(|v| v.abs() > 0.2));
     assert!(net.params()[o1..].iter().all(|v| v.abs() <= 3e-3));
 }
+
+/// Reading the input in place (a prefix of wider rows) gives the same bits
+/// as the copying forward and backward passes.
+#[test]
+fn forward_rows_reads_a_prefix_in_place_with_identical_bits() {
+    let cs = case(&[5, 8, 8, 2], Activation::Tanh, 6, 4);
+    let (n, ld, batch) = (5, 9, cs.batch);
+    let wide: Vec<f32> = (0..batch * ld).map(|i| if i % ld < n { cs.x[i / ld * n + i % ld] } else { 7.0 }).collect();
+    let (mut c1, mut c2) = (MlpCache::new(&cs.net, batch), MlpCache::new(&cs.net, batch));
+    let y1 = cs.net.forward(&cs.x, batch, &mut c1).to_vec();
+    let y2 = cs.net.forward_rows(Rows { data: &wide, ld }, batch, &mut c2).to_vec();
+    assert_eq!(y1, y2);
+    let (mut g1, mut g2) = (MlpGrads::new(&cs.net, batch), MlpGrads::new(&cs.net, batch));
+    let (mut dx1, mut dx2) = (vec![0.0; batch * n], vec![0.0; batch * n]);
+    cs.net.backward(&c1, &cs.c, &mut g1, Some(&mut dx1));
+    cs.net.backward_rows(&c2, Rows { data: &wide, ld }, &cs.c, &mut g2, Some(&mut dx2));
+    assert_eq!(g1.g, g2.g);
+    assert_eq!(dx1, dx2);
+}
+
+#[test]
+#[should_panic(expected = "backward_rows")]
+fn backward_after_forward_rows_is_refused() {
+    let cs = case(&[3, 4, 1], Activation::Identity, 2, 5);
+    let mut c = MlpCache::new(&cs.net, 2);
+    cs.net.forward_rows(Rows { data: &cs.x, ld: 3 }, 2, &mut c);
+    cs.net.backward(&c, &cs.c, &mut MlpGrads::new(&cs.net, 2), None);
+}
+

@@ -12,7 +12,7 @@
 //!    critic's parameters are not touched by this pass);
 //! 5. soft updates `θ' ← τθ + (1−τ)θ'` of both target networks.
 
-use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads};
+use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::{ReplayBuffer, Transition};
@@ -104,13 +104,23 @@ pub enum DdpgError {
     Format { learner: u32, path: String, reason: String },
 }
 
+/// Writes `actions` (`rows x ad`) into columns `od..od + ad` of the
+/// `rows x cin` matrix `m`.
+fn set_action_columns(m: &mut [f32], cin: usize, od: usize, actions: &[f32], ad: usize) {
+    for (row, a) in m.chunks_exact_mut(cin).zip(actions.chunks_exact(ad)) {
+        for (d, &v) in row[od..od + ad].iter_mut().zip(a) {
+            *d = v;
+        }
+    }
+}
+
 /// Preallocated per-update buffers.
 #[derive(Clone, Debug)]
 struct Scratch {
     idx: Vec<usize>,
-    obs: Vec<f32>,
+    /// Rows `[obs | action | others]`; the actors read the `obs` prefix.
     critic_in: Vec<f32>,
-    next_obs: Vec<f32>,
+    /// Rows `[next_obs | target action | next_others]`.
     next_critic_in: Vec<f32>,
     reward: Vec<f32>,
     terminated: Vec<bool>,
@@ -165,9 +175,7 @@ impl DdpgAgent {
         let b = config.batch_size;
         let s = Scratch {
             idx: vec![0; b],
-            obs: vec![0.0; b * dims.obs_dim],
             critic_in: vec![0.0; b * cin],
-            next_obs: vec![0.0; b * dims.obs_dim],
             next_critic_in: vec![0.0; b * cin],
             reward: vec![0.0; b],
             terminated: vec![false; b],
@@ -283,32 +291,26 @@ impl DdpgAgent {
         let gamma = self.config.gamma;
         let s = &mut self.s;
 
-        // 1. sample and gather
+        // 1. sample and gather: two record rows per transition
         self.buffer.sample_indices(&mut self.sampling, &mut s.idx);
         for (r, &i) in s.idx.iter().enumerate() {
+            let (cur, next) = self.buffer.critic_rows(i);
+            s.critic_in[r * cin..(r + 1) * cin].copy_from_slice(cur);
+            s.next_critic_in[r * cin..(r + 1) * cin].copy_from_slice(next);
             let t = self.buffer.get(i);
-            s.obs[r * od..(r + 1) * od].copy_from_slice(t.obs);
-            s.next_obs[r * od..(r + 1) * od].copy_from_slice(t.next_obs);
-            let ci = &mut s.critic_in[r * cin..(r + 1) * cin];
-            ci[..od].copy_from_slice(t.obs);
-            ci[od..od + ad].copy_from_slice(t.action);
-            ci[od + ad..].copy_from_slice(t.others_action);
-            let ni = &mut s.next_critic_in[r * cin..(r + 1) * cin];
-            ni[..od].copy_from_slice(t.next_obs);
-            ni[od + ad..].copy_from_slice(t.next_others_action);
             s.reward[r] = t.reward;
             s.terminated[r] = t.terminated;
         }
+        let obs = Rows { data: &s.critic_in, ld: cin };
+        let next_obs = Rows { data: &s.next_critic_in, ld: cin };
 
-        // 2. TD targets
-        // The target passes borrow the online networks' caches: the TD
-        // targets are copied out before steps 3 and 4 overwrite them, and a
-        // smaller working set keeps two learners per core in cache.
-        let a_next = self.actor_target.forward(&s.next_obs, b, &mut s.actor_cache);
-        for r in 0..b {
-            s.next_critic_in[r * cin + od..r * cin + od + ad].copy_from_slice(&a_next[r * ad..(r + 1) * ad]);
-        }
-        let q_next = self.critic_target.forward(&s.next_critic_in, b, &mut s.critic_cache);
+        // 2. TD targets. The target passes borrow the online networks'
+        // caches: the TD targets are copied out before steps 3 and 4
+        // overwrite them, and a smaller working set keeps two learners per
+        // core in cache.
+        let a_next = self.actor_target.forward_rows(next_obs, b, &mut s.actor_cache);
+        set_action_columns(&mut s.next_critic_in, cin, od, a_next, ad);
+        let q_next = self.critic_target.forward_rows(Rows { data: &s.next_critic_in, ld: cin }, b, &mut s.critic_cache);
         let mut sum_y = 0.0f64;
         for r in 0..b {
             s.y[r] = if s.terminated[r] { s.reward[r] } else { s.reward[r] + gamma * q_next[r] };
@@ -316,7 +318,7 @@ impl DdpgAgent {
         }
 
         // 3. critic step
-        let q = self.critic.forward(&s.critic_in, b, &mut s.critic_cache);
+        let q = self.critic.forward_rows(obs, b, &mut s.critic_cache);
         let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
         let scale = 2.0 / b as f32;
         for r in 0..b {
@@ -335,15 +337,14 @@ impl DdpgAgent {
         if !stats_q.0.is_finite() {
             return Err(self.non_finite("critic loss", stats_q.0));
         }
-        self.critic.backward(&s.critic_cache, &s.dq, &mut s.critic_grads, None);
+        self.critic.backward_rows(&s.critic_cache, obs, &s.dq, &mut s.critic_grads, None);
         self.critic_opt.step(self.critic.params_mut(), &s.critic_grads.g);
 
-        // 4. actor step through the updated critic
-        let a_pi = self.actor.forward(&s.obs, b, &mut s.actor_cache);
-        for r in 0..b {
-            s.critic_in[r * cin + od..r * cin + od + ad].copy_from_slice(&a_pi[r * ad..(r + 1) * ad]);
-        }
-        let q_pi = self.critic.forward(&s.critic_in, b, &mut s.critic_cache);
+        // 4. actor step through the updated critic. The actor reads the obs
+        // prefix of `critic_in`; only the action columns change here.
+        let a_pi = self.actor.forward_rows(obs, b, &mut s.actor_cache);
+        set_action_columns(&mut s.critic_in, cin, od, a_pi, ad);
+        let q_pi = self.critic.forward_rows(Rows { data: &s.critic_in, ld: cin }, b, &mut s.critic_cache);
         let mut sum_qpi = 0.0f64;
         for &v in q_pi.iter() {
             sum_qpi += v as f64;
@@ -354,7 +355,8 @@ impl DdpgAgent {
         }
         s.dq.fill(-1.0 / b as f32);
         self.critic.backward_input(&s.critic_cache, &s.dq, &mut s.critic_grads, od..od + ad, &mut s.dqda);
-        self.actor.backward(&s.actor_cache, &s.dqda, &mut s.actor_grads, None);
+        let obs = Rows { data: &s.critic_in, ld: cin };
+        self.actor.backward_rows(&s.actor_cache, obs, &s.dqda, &mut s.actor_grads, None);
         self.actor_opt.step(self.actor.params_mut(), &s.actor_grads.g);
 
         // 5. targets

@@ -23,6 +23,12 @@ pub struct Transition<'a> {
 }
 
 /// Fixed-capacity ring of transitions; the oldest is overwritten when full.
+///
+/// Each slot is one record of two critic-input rows, so a minibatch gathers
+/// with two copies per transition and touches few cache lines (the
+/// 100,000-slot buffers of training live in main memory):
+/// `[obs | action | others | next_obs | (act_dim unused) | next_others]`.
+/// The unused gap is where the learner writes the target actor's action.
 #[derive(Clone, Debug)]
 pub struct ReplayBuffer {
     capacity: usize,
@@ -31,19 +37,19 @@ pub struct ReplayBuffer {
     pub obs_dim: usize,
     pub act_dim: usize,
     pub others_act_dim: usize,
-    obs: Vec<f32>,
-    action: Vec<f32>,
-    others: Vec<f32>,
+    records: Vec<f32>,
     reward: Vec<f32>,
-    next_obs: Vec<f32>,
-    next_others: Vec<f32>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
 }
 
+/// A field of a record: offset within the record and length.
+type Field = (usize, usize);
+
 impl ReplayBuffer {
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize, others_act_dim: usize) -> Self {
         assert!(capacity > 0, "replay capacity must be positive");
+        let row = obs_dim + act_dim + others_act_dim;
         ReplayBuffer {
             capacity,
             len: 0,
@@ -51,12 +57,8 @@ impl ReplayBuffer {
             obs_dim,
             act_dim,
             others_act_dim,
-            obs: vec![0.0; capacity * obs_dim],
-            action: vec![0.0; capacity * act_dim],
-            others: vec![0.0; capacity * others_act_dim],
+            records: vec![0.0; capacity * 2 * row],
             reward: vec![0.0; capacity],
-            next_obs: vec![0.0; capacity * obs_dim],
-            next_others: vec![0.0; capacity * others_act_dim],
             terminated: vec![false; capacity],
             truncated: vec![false; capacity],
         }
@@ -72,6 +74,24 @@ impl ReplayBuffer {
         self.capacity
     }
 
+    /// Length of one critic-input row: `obs_dim + act_dim + others_act_dim`.
+    pub fn row_len(&self) -> usize {
+        self.obs_dim + self.act_dim + self.others_act_dim
+    }
+
+    /// The record fields in checkpoint order: obs, action, others, next_obs,
+    /// next_others.
+    fn fields(&self) -> [Field; 5] {
+        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
+        let row = o + a + k;
+        [(0, o), (o, a), (o + a, k), (row, o), (row + o + a, k)]
+    }
+
+    fn record(&self, i: usize) -> &[f32] {
+        let n = 2 * self.row_len();
+        &self.records[i * n..(i + 1) * n]
+    }
+
     /// Stores `t`, overwriting the oldest transition when full.
     pub fn push(&mut self, t: &Transition<'_>) {
         let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
@@ -81,11 +101,12 @@ impl ReplayBuffer {
         assert_eq!(t.others_action.len(), k, "others_action length");
         assert_eq!(t.next_others_action.len(), k, "next_others_action length");
         let i = self.pos;
-        self.obs[i * o..(i + 1) * o].copy_from_slice(t.obs);
-        self.next_obs[i * o..(i + 1) * o].copy_from_slice(t.next_obs);
-        self.action[i * a..(i + 1) * a].copy_from_slice(t.action);
-        self.others[i * k..(i + 1) * k].copy_from_slice(t.others_action);
-        self.next_others[i * k..(i + 1) * k].copy_from_slice(t.next_others_action);
+        let fields = self.fields();
+        let n = 2 * self.row_len();
+        let rec = &mut self.records[i * n..(i + 1) * n];
+        for ((off, len), src) in fields.into_iter().zip([t.obs, t.action, t.others_action, t.next_obs, t.next_others_action]) {
+            rec[off..off + len].copy_from_slice(src);
+        }
         self.reward[i] = t.reward;
         self.terminated[i] = t.terminated;
         self.truncated[i] = t.truncated;
@@ -93,22 +114,41 @@ impl ReplayBuffer {
         self.len = (self.len + 1).min(self.capacity);
     }
 
-    /// Appends the fill level, write position and the filled slots.
+    /// Appends the fill level, write position and the filled slots, field
+    /// by field (the same bytes as when each field had its own array).
     pub fn write_state(&self, w: &mut crate::codec::Writer) {
         let n = self.len;
-        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
         w.tag(b"RPLY");
         w.usize(self.capacity);
         w.usize(n);
         w.usize(self.pos);
-        w.f32s(&self.obs[..n * o]);
-        w.f32s(&self.action[..n * a]);
-        w.f32s(&self.others[..n * k]);
+        let [obs, action, others, next_obs, next_others] = self.fields();
+        w.f32s(&self.field_values(obs));
+        w.f32s(&self.field_values(action));
+        w.f32s(&self.field_values(others));
         w.f32s(&self.reward[..n]);
-        w.f32s(&self.next_obs[..n * o]);
-        w.f32s(&self.next_others[..n * k]);
+        w.f32s(&self.field_values(next_obs));
+        w.f32s(&self.field_values(next_others));
         w.bools(&self.terminated[..n]);
         w.bools(&self.truncated[..n]);
+    }
+
+    /// One field of every filled slot, in slot order.
+    fn field_values(&self, (off, len): Field) -> Vec<f32> {
+        (0..self.len).flat_map(|i| self.record(i)[off..off + len].iter().copied()).collect()
+    }
+
+    /// Reads one field of the first `n` slots (see [`write_state`](Self::write_state)).
+    fn read_field(&mut self, r: &mut crate::codec::Reader<'_>, what: &str, n: usize, (off, len): Field) -> Result<(), crate::codec::DecodeError> {
+        let mut values = vec![0.0; n * len];
+        r.f32s_into(what, &mut values)?;
+        let rec = 2 * self.row_len();
+        if len > 0 {
+            for (i, v) in values.chunks_exact(len).enumerate() {
+                self.records[i * rec + off..i * rec + off + len].copy_from_slice(v);
+            }
+        }
+        Ok(())
     }
 
     /// Restores what [`write_state`](Self::write_state) wrote; capacity and
@@ -124,13 +164,13 @@ impl ReplayBuffer {
         if n > cap || pos >= cap || (n < cap && pos != n) {
             return r.fail(format!("replay length {n} and position {pos} are inconsistent with capacity {cap}"));
         }
-        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
-        r.f32s_into("replay observations", &mut self.obs[..n * o])?;
-        r.f32s_into("replay actions", &mut self.action[..n * a])?;
-        r.f32s_into("replay other actions", &mut self.others[..n * k])?;
+        let [obs, action, others, next_obs, next_others] = self.fields();
+        self.read_field(r, "replay observations", n, obs)?;
+        self.read_field(r, "replay actions", n, action)?;
+        self.read_field(r, "replay other actions", n, others)?;
         r.f32s_into("replay rewards", &mut self.reward[..n])?;
-        r.f32s_into("replay next observations", &mut self.next_obs[..n * o])?;
-        r.f32s_into("replay next other actions", &mut self.next_others[..n * k])?;
+        self.read_field(r, "replay next observations", n, next_obs)?;
+        self.read_field(r, "replay next other actions", n, next_others)?;
         r.bools_into("replay terminated flags", &mut self.terminated[..n])?;
         r.bools_into("replay truncated flags", &mut self.truncated[..n])?;
         self.len = n;
@@ -141,17 +181,26 @@ impl ReplayBuffer {
     /// Slot `i` (0 = oldest stored slot index in storage order, not age).
     pub fn get(&self, i: usize) -> Transition<'_> {
         assert!(i < self.len);
-        let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
+        let rec = self.record(i);
+        let [obs, action, others, next_obs, next_others] = self.fields().map(|(off, len)| &rec[off..off + len]);
         Transition {
-            obs: &self.obs[i * o..(i + 1) * o],
-            action: &self.action[i * a..(i + 1) * a],
-            others_action: &self.others[i * k..(i + 1) * k],
+            obs,
+            action,
+            others_action: others,
             reward: self.reward[i],
-            next_obs: &self.next_obs[i * o..(i + 1) * o],
-            next_others_action: &self.next_others[i * k..(i + 1) * k],
+            next_obs,
+            next_others_action: next_others,
             terminated: self.terminated[i],
             truncated: self.truncated[i],
         }
+    }
+
+    /// Slot `i` as two critic-input rows, `[obs | action | others]` and
+    /// `[next_obs | (stale) | next_others]`, each [`row_len`](Self::row_len)
+    /// long.
+    pub fn critic_rows(&self, i: usize) -> (&[f32], &[f32]) {
+        assert!(i < self.len);
+        self.record(i).split_at(self.row_len())
     }
 
     /// Fills `idx` with uniform slot indices in `0..len` (with replacement),
@@ -190,5 +239,62 @@ mod tests {
         assert!(b.get(0).terminated && !b.get(0).truncated);
         assert!(b.get(1).truncated && !b.get(1).terminated);
         assert_eq!(b.get(2).obs, &[2.0]);
+    }
+
+    fn filled(cap: usize, n: usize) -> ReplayBuffer {
+        let mut b = ReplayBuffer::new(cap, 3, 2, 4);
+        for i in 0..n {
+            let f = |base: f32, len: usize| (0..len).map(|q| base + i as f32 + q as f32 * 0.1).collect::<Vec<f32>>();
+            b.push(&Transition {
+                obs: &f(100.0, 3),
+                action: &f(200.0, 2),
+                others_action: &f(300.0, 4),
+                reward: i as f32,
+                next_obs: &f(400.0, 3),
+                next_others_action: &f(500.0, 4),
+                terminated: i % 2 == 0,
+                truncated: i % 3 == 0,
+            });
+        }
+        b
+    }
+
+    #[test]
+    fn critic_rows_are_the_transition_fields_side_by_side() {
+        let b = filled(4, 6);
+        for i in 0..4 {
+            let t = b.get(i);
+            let (cur, next) = b.critic_rows(i);
+            assert_eq!(cur, [t.obs, t.action, t.others_action].concat());
+            assert_eq!(&next[..3], t.next_obs);
+            assert_eq!(&next[5..], t.next_others_action);
+        }
+    }
+
+    #[test]
+    fn state_round_trips_field_by_field() {
+        let b = filled(5, 3);
+        let mut w = crate::codec::Writer::default();
+        b.write_state(&mut w);
+        let bytes = w.bytes;
+        let mut back = ReplayBuffer::new(5, 3, 2, 4);
+        back.read_state(&mut crate::codec::Reader::new(&bytes)).unwrap();
+        assert_eq!(back.len(), 3);
+        for i in 0..3 {
+            let (x, y) = (b.get(i), back.get(i));
+            assert_eq!((x.obs, x.action, x.others_action), (y.obs, y.action, y.others_action));
+            assert_eq!((x.next_obs, x.next_others_action, x.reward), (y.next_obs, y.next_others_action, y.reward));
+            assert_eq!((x.terminated, x.truncated), (y.terminated, y.truncated));
+        }
+        // The first field is every slot's obs in slot order, as when each
+        // field had its own array (checkpoints written before stay readable).
+        let mut r = crate::codec::Reader::new(&bytes);
+        r.tag(b"RPLY").unwrap();
+        for what in ["capacity", "length", "position"] {
+            r.usize(what).unwrap();
+        }
+        let mut obs = vec![0.0; 9];
+        r.f32s_into("obs", &mut obs).unwrap();
+        assert_eq!(obs, [b.get(0).obs, b.get(1).obs, b.get(2).obs].concat());
     }
 }
