@@ -51,29 +51,55 @@ impl Adam {
 
     /// One step on `params` with gradient `grads` (same length).
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
-        assert_eq!(params.len(), self.m.len());
-        assert_eq!(grads.len(), self.m.len());
-        let c = self.config;
-        self.t += 1;
-        self.b1_pow *= c.beta1 as f64;
-        self.b2_pow *= c.beta2 as f64;
-        let step = (c.lr as f64 / (1.0 - self.b1_pow)) as f32;
-        let inv_sqrt_bc2 = (1.0 / (1.0 - self.b2_pow).sqrt()) as f32;
-        let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
-        let (nb1, nb2) = (1.0 - b1, 1.0 - b2);
+        let k = self.advance(params.len(), grads.len());
         let (ms, vs) = (&mut self.m, &mut self.v);
         on_widest(
             #[inline(always)]
             || {
                 for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(ms.iter_mut()).zip(vs.iter_mut()) {
-                    let mi = b1 * *m + nb1 * g;
-                    let vi = b2 * *v + nb2 * (g * g);
-                    *m = mi;
-                    *v = vi;
-                    *p -= step * mi / (vi.sqrt() * inv_sqrt_bc2 + eps);
+                    *p = k.update(*p, g, m, v);
                 }
             },
         );
+    }
+
+    /// [`step`](Self::step), then the soft target update
+    /// `θ' ← τθ + (1−τ)θ'` of `target` from the new parameters in the same
+    /// pass over memory, with the arithmetic of [`crate::nn::soft_update`].
+    pub fn step_with_target(&mut self, params: &mut [f32], grads: &[f32], target: &mut [f32], tau: f32) {
+        assert_eq!(target.len(), params.len());
+        let k = self.advance(params.len(), grads.len());
+        let keep = 1.0 - tau;
+        let (ms, vs) = (&mut self.m, &mut self.v);
+        on_widest(
+            #[inline(always)]
+            || {
+                let moments = ms.iter_mut().zip(vs.iter_mut());
+                for (((p, &g), (m, v)), t) in params.iter_mut().zip(grads).zip(moments).zip(target.iter_mut()) {
+                    *p = k.update(*p, g, m, v);
+                    *t = tau * *p + keep * *t;
+                }
+            },
+        );
+    }
+
+    /// Counts the step and returns its coefficients.
+    fn advance(&mut self, n_params: usize, n_grads: usize) -> StepCoefficients {
+        assert_eq!(n_params, self.m.len());
+        assert_eq!(n_grads, self.m.len());
+        let c = self.config;
+        self.t += 1;
+        self.b1_pow *= c.beta1 as f64;
+        self.b2_pow *= c.beta2 as f64;
+        StepCoefficients {
+            b1: c.beta1,
+            b2: c.beta2,
+            nb1: 1.0 - c.beta1,
+            nb2: 1.0 - c.beta2,
+            eps: c.eps,
+            step: (c.lr as f64 / (1.0 - self.b1_pow)) as f32,
+            inv_sqrt_bc2: (1.0 / (1.0 - self.b2_pow).sqrt()) as f32,
+        }
     }
 
     /// Appends the moments, step count and bias-correction powers.
@@ -126,5 +152,29 @@ mod tests {
             a.step(&mut p, &g);
         }
         assert!((p[0] - 1.0).abs() < 1e-2 && (p[1] + 0.5).abs() < 1e-2, "{p:?}");
+    }
+}
+
+/// The per-step constants of one Adam step (f32, as the update uses them).
+#[derive(Clone, Copy)]
+struct StepCoefficients {
+    b1: f32,
+    b2: f32,
+    nb1: f32,
+    nb2: f32,
+    eps: f32,
+    step: f32,
+    inv_sqrt_bc2: f32,
+}
+
+impl StepCoefficients {
+    /// One parameter: updates its moments and returns the new value.
+    #[inline(always)]
+    fn update(self, p: f32, g: f32, m: &mut f32, v: &mut f32) -> f32 {
+        let mi = self.b1 * *m + self.nb1 * g;
+        let vi = self.b2 * *v + self.nb2 * (g * g);
+        *m = mi;
+        *v = vi;
+        p - self.step * mi / (vi.sqrt() * self.inv_sqrt_bc2 + self.eps)
     }
 }

@@ -107,14 +107,10 @@ impl Dense<'_> {
     pub fn backward_params(&self, x: Rows<'_>, dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
         let (n_in, n_out) = (self.n_in, self.n_out);
         gemm(n_in, n_out, batch, Strided { data: x.data, rs: 1, ts: x.ld }, dz, 0, n_out, None, dw, n_out, Epilogue::Store);
-        let db = &mut db[..n_out];
-        db.fill(0.0);
-        for r in 0..batch {
-            let row = &dz[r * n_out..(r + 1) * n_out];
-            for (d, &g) in db.iter_mut().zip(row) {
-                *d += g;
-            }
-        }
+        // db as one more kernel row whose left operand is all ones (stride
+        // 0): `1 * g` is exact, so this is the plain sum from 0, r ascending.
+        let ones = Strided { data: &[1.0], rs: 0, ts: 0 };
+        gemm(1, n_out, batch, ones, dz, 0, n_out, None, db, n_out, Epilogue::Store);
     }
 
     /// Input gradient restricted to input columns `cols`:

@@ -172,6 +172,26 @@ fn soft_update_formula() {
     assert_eq!(t, vec![0.25 * 3.0 + 0.75 * 1.0, 0.25 * -2.0 + 0.75 * 2.0]);
 }
 
+/// The fused Adam + soft-update pass gives the bits of the two passes.
+#[test]
+fn adam_step_with_target_equals_step_then_soft_update() {
+    let n = 37;
+    let mut r = rng::stream(2, Purpose::LearnerInit, 0);
+    let mut u = |k: usize| (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
+    let (p0, t0) = (u(n), u(n));
+    let (mut p1, mut t1, mut p2, mut t2) = (p0.clone(), t0.clone(), p0, t0);
+    let (mut a1, mut a2) = (Adam::new(n, AdamConfig::default()), Adam::new(n, AdamConfig::default()));
+    for _ in 0..5 {
+        let g = u(n);
+        a1.step(&mut p1, &g);
+        soft_update(&mut t1, &p1, 0.01);
+        a2.step_with_target(&mut p2, &g, &mut t2, 0.01);
+    }
+    assert_eq!(p1, p2);
+    assert_eq!(t1, t2);
+    assert_eq!(a1, a2);
+}
+
 #[test]
 fn init_is_within_documented_bounds_and_seeded() {
     let mut r = rng::stream(0, Purpose::LearnerInit, 0);

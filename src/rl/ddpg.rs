@@ -10,7 +10,8 @@
 //! 4. actor: one Adam step on `-mean Q(s, [mu(s), others])` using the
 //!    *updated* critic, with dQ/da back-propagated through the critic (the
 //!    critic's parameters are not touched by this pass);
-//! 5. soft updates `θ' ← τθ + (1−τ)θ'` of both target networks.
+//! 5. soft updates `θ' ← τθ + (1−τ)θ'` of both target networks (each done
+//!    in the same pass as its online network's Adam step).
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig};
@@ -338,7 +339,10 @@ impl DdpgAgent {
             return Err(self.non_finite("critic loss", stats_q.0));
         }
         self.critic.backward_rows(&s.critic_cache, obs, &s.dq, &mut s.critic_grads, None);
-        self.critic_opt.step(self.critic.params_mut(), &s.critic_grads.g);
+        // The soft update of the target critic rides along (step 5): the
+        // actor step below does not read the target critic.
+        let tau = self.config.tau;
+        self.critic_opt.step_with_target(self.critic.params_mut(), &s.critic_grads.g, self.critic_target.params_mut(), tau);
 
         // 4. actor step through the updated critic. The actor reads the obs
         // prefix of `critic_in`; only the action columns change here.
@@ -357,12 +361,7 @@ impl DdpgAgent {
         self.critic.backward_input(&s.critic_cache, &s.dq, &mut s.critic_grads, od..od + ad, &mut s.dqda);
         let obs = Rows { data: &s.critic_in, ld: cin };
         self.actor.backward_rows(&s.actor_cache, obs, &s.dqda, &mut s.actor_grads, None);
-        self.actor_opt.step(self.actor.params_mut(), &s.actor_grads.g);
-
-        // 5. targets
-        let tau = self.config.tau;
-        self.actor_target.soft_update_from(&self.actor, tau);
-        self.critic_target.soft_update_from(&self.critic, tau);
+        self.actor_opt.step_with_target(self.actor.params_mut(), &s.actor_grads.g, self.actor_target.params_mut(), tau);
 
         self.updates += 1;
         let st = UpdateStats { critic_loss: stats_q.0, mean_q: stats_q.1, mean_target: stats_q.2, actor_loss };
