@@ -294,6 +294,9 @@ impl DdpgAgent {
 
         // 1. sample and gather: two record rows per transition
         self.buffer.sample_indices(&mut self.sampling, &mut s.idx);
+        for &i in &s.idx {
+            self.buffer.prefetch(i);
+        }
         for (r, &i) in s.idx.iter().enumerate() {
             let (cur, next) = self.buffer.critic_rows(i);
             s.critic_in[r * cin..(r + 1) * cin].copy_from_slice(cur);

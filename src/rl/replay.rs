@@ -195,6 +195,29 @@ impl ReplayBuffer {
         }
     }
 
+    /// Asks the CPU to start loading slot `i` into cache (a hint: no effect
+    /// on any value). A minibatch's slots are scattered over a buffer far
+    /// larger than the caches, so the gather issues every slot's loads
+    /// first and copies afterwards, instead of waiting on one miss at a time.
+    pub fn prefetch(&self, i: usize) {
+        if i >= self.len {
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let rec = self.record(i);
+            for line in rec.chunks(16) {
+                // SAFETY: a prefetch never faults and reads nothing visible.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(line.as_ptr() as *const i8) };
+            }
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(self.reward.as_ptr().add(i) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(self.terminated.as_ptr().add(i) as *const i8);
+            }
+        }
+    }
+
     /// Slot `i` as two critic-input rows, `[obs | action | others]` and
     /// `[next_obs | (stale) | next_others]`, each [`row_len`](Self::row_len)
     /// long.
