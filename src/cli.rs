@@ -220,6 +220,33 @@ fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz:
         }
     }
     KernelPath::force(widest);
+    kernel_breakdown(obs_dim, batch, seconds, ghz, widest);
+}
+
+/// The dense kernels of one update, each timed alone on one core: the share
+/// of the core's no-FMA peak *inside* the kernels, next to the whole-update
+/// share of the table above.
+fn kernel_breakdown(obs_dim: usize, batch: usize, seconds: f64, ghz: f64, path: crate::nn::KernelPath) {
+    let rows = crate::rl::bench::kernel_table(obs_dim, 2, 0, batch, (seconds / 2.0).max(0.05));
+    let peak = ghz * path.flops_per_cycle();
+    println!();
+    println!("dense kernels of one update ({} path, 1 learner, each call timed alone on one core; peak {peak:.1} GFLOP/s):", path.name());
+    println!("| rows x cols x k | left operand | start, store | calls per update | µs per call | GFLOP/s | share of peak |");
+    println!("|---|---|---|---|---|---|---|");
+    let (mut micros, mut flops) = (0.0, 0.0);
+    for r in &rows {
+        let s = r.shape;
+        let g = r.flops() / r.micros * 1e-3;
+        let store = if s.init { format!("bias, {}", s.epilogue) } else { s.epilogue.to_string() };
+        println!(
+            "| {} x {} x {} | {:?} | {store} | {} | {:.2} | {g:.1} | {:.0} % |",
+            s.rows, s.cols, s.kdim, s.a_layout, r.calls, r.micros, 100.0 * g / peak
+        );
+        micros += r.calls as f64 * r.micros;
+        flops += r.calls as f64 * r.flops();
+    }
+    let g = flops / micros * 1e-3;
+    println!("| all kernels | | | {} | {micros:.1} per update | {g:.1} | {:.0} % |", rows.iter().map(|r| r.calls).sum::<usize>(), 100.0 * g / peak);
 }
 
 /// For every `trajectory_<label>.csv` of the run: the snapshot sequence

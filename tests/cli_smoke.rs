@@ -135,4 +135,9 @@ fn bench_prints_its_table_with_the_sse2_baseline_row() {
         let rate: f64 = r.split('|').nth(3).unwrap().trim().parse().unwrap();
         assert!(rate > 0.0, "{r}");
     }
+    // The per-kernel table: every call of one update, and their total.
+    assert!(out.contains("dense kernels of one update"), "{out}");
+    let total = out.lines().find(|l| l.starts_with("| all kernels |")).expect("total row");
+    let calls: usize = total.split('|').nth(4).unwrap().trim().parse().unwrap();
+    assert_eq!(calls, 46, "{total}");
 }

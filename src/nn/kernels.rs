@@ -200,7 +200,68 @@ pub fn gemm(
     ldc: usize,
     epi: Epilogue<'_>,
 ) {
+    if RECORDING.with(|r| r.get()) {
+        record(GemmShape {
+            rows,
+            cols,
+            kdim,
+            a_layout: if a.rs == 0 && a.ts == 0 {
+                ALayout::Ones
+            } else if a.rs == 1 {
+                ALayout::ColumnMajor
+            } else {
+                ALayout::RowMajor
+            },
+            init: init.is_some(),
+            epilogue: match epi {
+                Epilogue::Store => "store",
+                Epilogue::Relu => "relu",
+                Epilogue::PositiveMask { .. } => "mask",
+            },
+        });
+    }
     gemm_on(KernelPath::current(), rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi);
+}
+
+/// How a recorded call's left operand is laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum ALayout {
+    /// `A[r][t] = data[r * rs + t]` (forward passes, input gradients).
+    RowMajor,
+    /// `A[r][t] = data[r + t * ts]` (weight gradients: the input transposed).
+    ColumnMajor,
+    /// Every element is `data[0]` (bias gradients).
+    Ones,
+}
+
+/// One [`gemm`] call as [`record_calls`] saw it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct GemmShape {
+    pub rows: usize,
+    pub cols: usize,
+    pub kdim: usize,
+    pub a_layout: ALayout,
+    pub init: bool,
+    pub epilogue: &'static str,
+}
+
+thread_local! {
+    static RECORDING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static CALLS: std::cell::RefCell<Vec<GemmShape>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn record(shape: GemmShape) {
+    CALLS.with(|c| c.borrow_mut().push(shape));
+}
+
+/// Runs `body` and returns every [`gemm`] call it made on this thread, in
+/// order (for the benchmark's per-kernel table).
+pub fn record_calls(body: impl FnOnce()) -> Vec<GemmShape> {
+    CALLS.with(|c| c.borrow_mut().clear());
+    RECORDING.with(|r| r.set(true));
+    body();
+    RECORDING.with(|r| r.set(false));
+    CALLS.with(|c| std::mem::take(&mut *c.borrow_mut()))
 }
 
 /// [`gemm`] on an explicit path. Panics if this CPU cannot run `path`.

@@ -1,11 +1,13 @@
 //! Update-throughput benchmark: how many "env steps" (one DDPG update of
 //! every learner) per second the learners sustain.
 
+use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Strided, gemm, record_calls};
 use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
 use crate::rng::{self, Purpose};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 #[derive(Clone, Debug, Serialize)]
@@ -59,25 +61,15 @@ pub fn update_flops(dims: AgentDims, hidden: &[usize], batch: usize) -> f64 {
     2.0 * batch as f64 * (fwd + critic_bwd + dqda + actor_bwd)
 }
 
-/// Builds `n_agents` learners (hidden `[64, 64, 64]`, batch `batch`), fills
-/// each replay buffer with `batch_size.max(1000)` random transitions, warms
-/// up for ~10% of `seconds` (at least 20 steps), then times whole env steps
-/// (`UpdatePool::update_all` once) for `seconds`.
-pub fn bench_updates(
-    n_agents: usize,
-    obs_dim: usize,
-    act_dim: usize,
-    others_act_dim: usize,
-    batch: usize,
-    threads: usize,
-    seconds: f64,
-) -> BenchReport {
-    let dims = AgentDims { obs_dim, act_dim, others_act_dim };
+/// `n` learners (hidden `[64, 64, 64]`, batch `batch`) whose replay buffers
+/// hold `batch.max(1000)` random transitions each, ready to update.
+fn filled_agents(n: usize, dims: AgentDims, batch: usize) -> (DdpgConfig, Vec<DdpgAgent>) {
     let fill = batch.max(1000);
     let config = DdpgConfig { batch_size: batch, buffer_capacity: fill, warmup: Some(fill), ..Default::default() };
-    let mut agents: Vec<DdpgAgent> = (0..n_agents as u32).map(|i| DdpgAgent::new(dims, &config, 12345, i)).collect();
+    let mut agents: Vec<DdpgAgent> = (0..n as u32).map(|i| DdpgAgent::new(dims, &config, 12345, i)).collect();
     let mut r = rng::stream(12345, Purpose::Env, 0);
     let mut u = |n: usize| (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
+    let AgentDims { obs_dim, act_dim, others_act_dim } = dims;
     for a in agents.iter_mut() {
         for _ in 0..fill {
             let (o, ac, ot, no, nt, rw) = (u(obs_dim), u(act_dim), u(others_act_dim), u(obs_dim), u(others_act_dim), u(1));
@@ -93,6 +85,90 @@ pub fn bench_updates(
             });
         }
     }
+    (config, agents)
+}
+
+/// One distinct matrix-kernel call of an update and its speed alone.
+#[derive(Clone, Debug)]
+pub struct KernelRow {
+    pub shape: GemmShape,
+    /// How often one update makes this call.
+    pub calls: usize,
+    /// Best time per call over repeated runs on warm caches, in µs.
+    pub micros: f64,
+}
+
+impl KernelRow {
+    pub fn flops(&self) -> f64 {
+        2.0 * (self.shape.rows * self.shape.cols * self.shape.kdim) as f64
+    }
+}
+
+/// Every kernel call of one real update (recorded, not listed by hand),
+/// grouped by shape, each timed alone on this thread for a share of
+/// `seconds`.
+pub fn kernel_table(obs_dim: usize, act_dim: usize, others_act_dim: usize, batch: usize, seconds: f64) -> Vec<KernelRow> {
+    let (_, mut agents) = filled_agents(1, AgentDims { obs_dim, act_dim, others_act_dim }, batch);
+    let agent = &mut agents[0];
+    let calls = record_calls(|| {
+        agent.update().expect("bench update");
+    });
+    let mut counts: BTreeMap<GemmShape, usize> = BTreeMap::new();
+    for c in calls {
+        *counts.entry(c).or_default() += 1;
+    }
+    let budget = seconds / counts.len().max(1) as f64;
+    counts.into_iter().map(|(shape, calls)| KernelRow { shape, calls, micros: time_call(shape, budget) }).collect()
+}
+
+/// Best µs per call of `shape` on synthetic operands of its layout.
+fn time_call(shape: GemmShape, budget: f64) -> f64 {
+    let GemmShape { rows, cols, kdim, a_layout, init, epilogue } = shape;
+    let fill = |n: usize| (0..n).map(|i| ((i * 37 % 101) as f32 - 50.0) * 0.01).collect::<Vec<f32>>();
+    let (a, rs, ts) = match a_layout {
+        ALayout::RowMajor => (fill(rows * kdim), kdim, 1),
+        ALayout::ColumnMajor => (fill(rows * kdim), 1, rows),
+        ALayout::Ones => (vec![1.0], 0, 0),
+    };
+    let (b, bias, mask) = (fill(kdim * cols), fill(cols), fill(rows * cols));
+    let mut c = vec![0.0f32; rows * cols];
+    let epi = match epilogue {
+        "relu" => Epilogue::Relu,
+        "mask" => Epilogue::PositiveMask { y: &mask, ld: cols },
+        _ => Epilogue::Store,
+    };
+    let mut run = || {
+        gemm(rows, cols, kdim, Strided { data: &a, rs, ts }, &b, 0, cols, init.then_some(&bias[..]), &mut c, cols, epi);
+        std::hint::black_box(&mut c);
+    };
+    let start = Instant::now();
+    let mut best = f64::INFINITY;
+    let reps = 50;
+    while best.is_infinite() || start.elapsed().as_secs_f64() < budget {
+        let t = Instant::now();
+        for _ in 0..reps {
+            run();
+        }
+        best = best.min(t.elapsed().as_secs_f64() / reps as f64);
+    }
+    best * 1e6
+}
+
+/// Builds `n_agents` learners (hidden `[64, 64, 64]`, batch `batch`), fills
+/// each replay buffer with `batch_size.max(1000)` random transitions, warms
+/// up for ~10% of `seconds` (at least 20 steps), then times whole env steps
+/// (`UpdatePool::update_all` once) for `seconds`.
+pub fn bench_updates(
+    n_agents: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    others_act_dim: usize,
+    batch: usize,
+    threads: usize,
+    seconds: f64,
+) -> BenchReport {
+    let dims = AgentDims { obs_dim, act_dim, others_act_dim };
+    let (config, mut agents) = filled_agents(n_agents, dims, batch);
     let mut pool = UpdatePool::new(threads);
     let warm = Instant::now();
     let mut n = 0;
@@ -127,5 +203,30 @@ pub fn bench_updates(
         updates_per_sec_total: sps * n_agents as f64,
         flops_per_update: fpu,
         gflops: sps * n_agents as f64 * fpu * 1e-9,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The analytic count behind the GFLOP/s column is exactly the work of
+    /// the kernel calls one update really makes (bias rows aside), so the
+    /// table cannot drift from the code.
+    #[test]
+    fn analytic_flops_match_the_recorded_kernel_calls() {
+        let dims = AgentDims { obs_dim: 31, act_dim: 2, others_act_dim: 6 };
+        let (config, mut agents) = filled_agents(1, dims, 16);
+        let calls = record_calls(|| {
+            agents[0].update().unwrap();
+        });
+        let recorded: f64 = calls
+            .iter()
+            .filter(|c| c.a_layout != ALayout::Ones)
+            .map(|c| 2.0 * (c.rows * c.cols * c.kdim) as f64)
+            .sum();
+        assert_eq!(recorded, update_flops(dims, &config.hidden, 16));
+        // One bias row per layer of each network's backward pass.
+        assert_eq!(calls.iter().filter(|c| c.a_layout == ALayout::Ones).count(), 8);
     }
 }
