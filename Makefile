@@ -39,12 +39,12 @@ test:
 	$(CARGO) test --release --locked
 
 bench: build
-	$(BIN) bench --robots 4 --batch 64 --threads 2 --seconds 5
+	$(BIN) bench --batch 64 --threads 2 --seconds 3
 
 # The same workload in encircle, PyTorch and JAX side by side (needs the
 # Python venv of bench/README.md).
 bench-compare: build
-	bench/compare.sh 4 10
+	bench/compare.sh 4 10 3
 
 # Sim I: the two experiments (flat and priority reward) train side by side,
 # one core each; then both are evaluated and plotted, and compared on one figure.

@@ -7,6 +7,15 @@
 //! The register tiles only decide *which* independent accumulators live in
 //! registers together, so the SSE2, AVX2 and AVX-512 copies of the loops
 //! (chosen at run time, see [`KernelPath`]) give the same bits.
+//!
+//! - Wide output (multiples of 4 columns): `TR x TC` tiles with lanes along
+//!   the columns.
+//! - Narrow output (the 1- and 2-wide output layers): lanes along the rows,
+//!   after transposing a block of `A` where its rows are not side by side.
+//! - Finished sums pass through an [`Epilogue`] (ReLU, or the ReLU
+//!   derivative as a mask) on their way to memory; it never touches a sum.
+//! - Transposes are data movement only, so their instruction set cannot
+//!   change a bit either.
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
