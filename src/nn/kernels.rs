@@ -529,7 +529,13 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
             let mut t0 = 0;
             while t0 < kdim {
                 let n = steps.min(kdim - t0);
-                transpose_raw(R, n, a.data.as_ptr().add(r0 * a.rs + t0), a.rs, panel, R);
+                let from = a.data.as_ptr().add(r0 * a.rs + t0);
+                // The AVX2 and AVX-512 copies (R >= 32) may use AVX blocks.
+                if R >= 32 {
+                    transpose_raw_avx(R, n, from, a.rs, panel, R);
+                } else {
+                    transpose_raw(R, n, from, a.rs, panel, R);
+                }
                 accumulate_rows::<R, C>(&mut acc, panel, R, n, bp.add(t0 * ldb), ldb);
                 t0 += n;
             }
@@ -572,7 +578,8 @@ unsafe fn accumulate_rows<const R: usize, const C: usize>(
 }
 
 /// `dst[j * ld_dst + i] = src[i * ld_src + j]` for `i < rows`, `j < cols`.
-/// Bounds are checked; the copy itself is [`transpose_raw`].
+/// Bounds are checked; the copy itself is [`transpose_raw`], or
+/// [`transpose_raw_avx`] where the current path has AVX.
 pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut [f32], ld_dst: usize) {
     if rows == 0 || cols == 0 {
         return;
@@ -581,7 +588,13 @@ pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut
     assert!(src.len() >= (rows - 1) * ld_src + cols, "transpose: source too short");
     assert!(dst.len() >= (cols - 1) * ld_dst + rows, "transpose: destination too short");
     // SAFETY: every index below the asserted bounds.
-    unsafe { transpose_raw(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst) }
+    unsafe {
+        match KernelPath::current() {
+            KernelPath::Sse2 => transpose_raw(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
+            // SAFETY: the AVX2 and AVX-512 paths only run where AVX exists.
+            _ => transpose_raw_avx(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
+        }
+    }
 }
 
 /// Unchecked [`transpose`] in 4 x 4 SSE blocks (the x86-64 baseline), then
@@ -619,6 +632,61 @@ unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld_src: usize
             }
         }
     }
+}
+
+/// [`transpose_raw`] in 8 x 8 AVX blocks (unpack, shuffle, lane permute),
+/// with the strips left over done by [`transpose_raw`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    use std::arch::x86_64::*;
+    unsafe {
+        let (r8, c8) = (rows - rows % 8, cols - cols % 8);
+        for i in (0..r8).step_by(8) {
+            for j in (0..c8).step_by(8) {
+                let s = src.add(i * ld_src + j);
+                let r: [__m256; 8] = std::array::from_fn(|k| _mm256_loadu_ps(s.add(k * ld_src)));
+                let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+                let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+                let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+                let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+                let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+                let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+                let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+                let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                let out = [
+                    _mm256_permute2f128_ps::<0x20>(u0, u4),
+                    _mm256_permute2f128_ps::<0x20>(u1, u5),
+                    _mm256_permute2f128_ps::<0x20>(u2, u6),
+                    _mm256_permute2f128_ps::<0x20>(u3, u7),
+                    _mm256_permute2f128_ps::<0x31>(u0, u4),
+                    _mm256_permute2f128_ps::<0x31>(u1, u5),
+                    _mm256_permute2f128_ps::<0x31>(u2, u6),
+                    _mm256_permute2f128_ps::<0x31>(u3, u7),
+                ];
+                let d = dst.add(j * ld_dst + i);
+                for (k, v) in out.into_iter().enumerate() {
+                    _mm256_storeu_ps(d.add(k * ld_dst), v);
+                }
+            }
+        }
+        // Right strip (rows 0..r8, cols c8..) and bottom strip (rows r8..).
+        transpose_raw(r8, cols - c8, src.add(c8), ld_src, dst.add(c8 * ld_dst), ld_dst);
+        transpose_raw(rows - r8, cols, src.add(r8 * ld_src), ld_src, dst.add(r8), ld_dst);
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    unsafe { transpose_raw(rows, cols, src, ld_src, dst, ld_dst) }
 }
 
 /// One `R x C` register tile at `(r0, j0)`.
@@ -685,6 +753,33 @@ mod tests {
             {
                 check_against_naive(path, rows, cols, kdim);
             }
+        }
+    }
+
+    #[test]
+    fn transposes_match_the_definition_on_both_block_sizes() {
+        for (rows, cols) in [(64usize, 64usize), (2, 64), (33, 64), (13, 7), (1, 1), (0, 5), (17, 40)] {
+            let (lds, ldd) = (cols + 3, rows + 5);
+            let src: Vec<f32> = (0..rows.max(1) * lds).map(|i| i as f32).collect();
+            let want = |i: usize, j: usize| src[i * lds + j];
+            let mut a = vec![-1.0f32; cols.max(1) * ldd];
+            let mut b = a.clone();
+            unsafe {
+                transpose_raw(rows, cols, src.as_ptr(), lds, a.as_mut_ptr(), ldd);
+                if KernelPath::detect() != KernelPath::Sse2 {
+                    transpose_raw_avx(rows, cols, src.as_ptr(), lds, b.as_mut_ptr(), ldd);
+                } else {
+                    b.clone_from(&a);
+                }
+            }
+            for j in 0..cols {
+                for i in 0..rows {
+                    assert_eq!(a[j * ldd + i], want(i, j), "sse {rows}x{cols} at {i},{j}");
+                    assert_eq!(b[j * ldd + i], want(i, j), "avx {rows}x{cols} at {i},{j}");
+                }
+            }
+            // Nothing outside the destination rows is written.
+            assert!(a.iter().zip(&b).all(|(x, y)| x == y));
         }
     }
 
