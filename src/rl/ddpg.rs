@@ -301,9 +301,7 @@ impl DdpgAgent {
             let (cur, next) = self.buffer.critic_rows(i);
             s.critic_in[r * cin..(r + 1) * cin].copy_from_slice(cur);
             s.next_critic_in[r * cin..(r + 1) * cin].copy_from_slice(next);
-            let t = self.buffer.get(i);
-            s.reward[r] = t.reward;
-            s.terminated[r] = t.terminated;
+            (s.reward[r], s.terminated[r]) = self.buffer.reward_terminated(i);
         }
         let obs = Rows { data: &s.critic_in, ld: cin };
         let next_obs = Rows { data: &s.next_critic_in, ld: cin };

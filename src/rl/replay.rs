@@ -218,6 +218,13 @@ impl ReplayBuffer {
         }
     }
 
+    /// Reward and termination flag of slot `i` (what the TD target needs
+    /// besides the rows).
+    pub fn reward_terminated(&self, i: usize) -> (f32, bool) {
+        assert!(i < self.len);
+        (self.reward[i], self.terminated[i])
+    }
+
     /// Slot `i` as two critic-input rows, `[obs | action | others]` and
     /// `[next_obs | (stale) | next_others]`, each [`row_len`](Self::row_len)
     /// long.
