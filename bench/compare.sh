@@ -14,22 +14,28 @@ cd "$(dirname "$0")/.."
 n=${1:-4}
 secs=${2:-10}
 rounds=${3:-3}
+[ "$rounds" -ge 1 ] || { echo "compare.sh: rounds must be at least 1" >&2; exit 2; }
 py=${PY:-.venv-bench/bin/python}
 cargo build --release --locked -q
 rate() { sed -n 's/.*env_steps_per_s=\([0-9.]*\).*/\1/p'; }
-# Column 4 (env-steps/s) of encircle's table row for n robots and kernels $1.
-row() { awk -F'|' -v n="$n" -v k="$1" '$2+0 == n && $3 ~ k {gsub(/ /, "", $4); print $4}'; }
+# Column 4 (env-steps/s) of encircle's throughput row for n robots whose
+# kernels column is exactly $1 (the per-kernel table below it has other
+# words there).
+row() { awk -F'|' -v n="$n" -v k="$1" '{gsub(/ /, "", $3)} $2+0 == n && $3 == k {gsub(/ /, "", $4); print $4; exit}'; }
+need() { [ -n "$2" ] || { echo "compare.sh: no $1 rate in round $i" >&2; exit 1; }; }
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 i=1
 while [ "$i" -le "$rounds" ]; do
   enc=$(target/release/encircle bench --robots "$n" --batch 64 --threads 2 --seconds "$secs")
   [ "$i" -eq 1 ] && echo "$enc" && echo
-  wide=$(echo "$enc" | awk -F'|' -v n="$n" '$2+0 == n && $3 !~ /sse2/ {gsub(/ /, "", $4); print $4}')
+  widest=$(echo "$enc" | awk -F'|' -v n="$n" '{gsub(/ /, "", $3)} $2+0 == n && $3 ~ /^(sse2|avx2|avx512)$/ {k = $3} END {print k}')
+  wide=$(echo "$enc" | row "$widest")
   base=$(echo "$enc" | row sse2)
   t1=$("$py" bench/torch_ddpg.py --robots "$n" --batch 64 --threads 1 --obs-dim 31 --seconds "$secs" | rate)
   t2=$("$py" bench/torch_ddpg.py --robots "$n" --batch 64 --threads 2 --obs-dim 31 --seconds "$secs" | rate)
   j2=$("$py" bench/jax_ddpg.py --robots "$n" --batch 64 --threads 2 --obs-dim 31 --seconds "$secs" | rate)
+  need encircle "$wide"; need "encircle sse2" "$base"; need "torch 1-thread" "$t1"; need "torch 2-thread" "$t2"; need jax "$j2"
   echo "round $i: encircle $wide, encircle sse2 $base, torch 1t $t1, torch 2t $t2, jax 2t $j2"
   echo "$wide $base $t1 $t2 $j2" >> "$log"
   i=$((i + 1))

@@ -216,10 +216,10 @@ pub fn gemm(
             kdim,
             a_layout: if a.rs == 0 && a.ts == 0 {
                 ALayout::Ones
-            } else if a.rs == 1 {
-                ALayout::ColumnMajor
-            } else {
+            } else if a.ts == 1 {
                 ALayout::RowMajor
+            } else {
+                ALayout::ColumnMajor
             },
             init: init.is_some(),
             epilogue: match epi {
@@ -266,10 +266,18 @@ fn record(shape: GemmShape) {
 /// Runs `body` and returns every [`gemm`] call it made on this thread, in
 /// order (for the benchmark's per-kernel table).
 pub fn record_calls(body: impl FnOnce()) -> Vec<GemmShape> {
+    /// Stops recording even if `body` panics.
+    struct Stop;
+    impl Drop for Stop {
+        fn drop(&mut self) {
+            RECORDING.with(|r| r.set(false));
+        }
+    }
     CALLS.with(|c| c.borrow_mut().clear());
     RECORDING.with(|r| r.set(true));
+    let stop = Stop;
     body();
-    RECORDING.with(|r| r.set(false));
+    drop(stop);
     CALLS.with(|c| std::mem::take(&mut *c.borrow_mut()))
 }
 
@@ -292,21 +300,41 @@ pub fn gemm_on(
     if rows == 0 || cols == 0 {
         return;
     }
-    // Validate every index the unchecked loops below touch.
+    // Validate every index the unchecked loops below touch (overflowing
+    // sizes fail here too rather than wrapping past a check).
+    let end = |base: usize, terms: &[(usize, usize)]| {
+        terms.iter().try_fold(base, |acc, &(n, stride)| n.checked_mul(stride).and_then(|t| acc.checked_add(t)))
+    };
+    let fits = |need: Option<usize>, len: usize| need.is_some_and(|n| n <= len);
     assert!(cols <= ldc, "gemm: ldc < cols");
-    assert!(c.len() >= (rows - 1) * ldc + cols, "gemm: C too short");
+    assert!(fits(end(cols, &[(rows - 1, ldc)]), c.len()), "gemm: C too short");
     if kdim > 0 {
-        assert!(
-            a.data.len() > (rows - 1) * a.rs + (kdim - 1) * a.ts,
-            "gemm: A too short"
-        );
-        assert!(b.len() >= boff + (kdim - 1) * ldb + cols, "gemm: B too short");
+        assert!(fits(end(1, &[(rows - 1, a.rs), (kdim - 1, a.ts)]), a.data.len()), "gemm: A too short");
+        assert!(fits(boff.checked_add(cols).and_then(|base| end(base, &[(kdim - 1, ldb)])), b.len()), "gemm: B too short");
     }
     if let Some(i) = init {
         assert!(i.len() >= cols, "gemm: init too short");
     }
     if let Epilogue::PositiveMask { y, ld } = epi {
-        assert!(cols <= ld && y.len() >= (rows - 1) * ld + cols, "gemm: mask too short");
+        assert!(cols <= ld && fits(end(cols, &[(rows - 1, ld)]), y.len()), "gemm: mask too short");
+    }
+    if kdim == 0 {
+        // No products: every element is its start value through the
+        // epilogue (the tile loops would offset pointers into empty slices).
+        for r in 0..rows {
+            for j in 0..cols {
+                let v = init.map_or(0.0, |i| i[j]);
+                // SAFETY: the mask, if any, was bounds-checked above.
+                c[r * ldc + j] = unsafe {
+                    match epi {
+                        Epilogue::Store => finish::<STORE>(epi, r, j, v),
+                        Epilogue::Relu => finish::<RELU>(epi, r, j, v),
+                        Epilogue::PositiveMask { .. } => finish::<MASK>(epi, r, j, v),
+                    }
+                };
+            }
+        }
+        return;
     }
     assert!(
         (path as u8) <= (KernelPath::detect() as u8),
@@ -324,7 +352,7 @@ pub fn gemm_on(
                     KernelPath::Avx512 => gemm_avx512::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
                     #[cfg(target_arch = "x86_64")]
                     KernelPath::Avx2 => gemm_avx2::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
-                    _ => gemm_tiles::<4, 8, 16, { $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    _ => gemm_tiles::<4, 8, SSE2_ROW_BLOCK, { $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
                 }
             };
         }
@@ -489,6 +517,11 @@ unsafe fn narrow_columns<const RB: usize, const E: u8>(
     }
 }
 
+/// Row block of the SSE2 copy's narrow columns. [`row_tile`] uses AVX
+/// transposes from 32 rows on, so the baseline copy must stay below that.
+const SSE2_ROW_BLOCK: usize = 16;
+const _: () = assert!(SSE2_ROW_BLOCK < 32, "the SSE2 copy would run AVX transposes");
+
 /// Floats in [`row_tile`]'s transposed panel (16 KiB of stack).
 const PANEL: usize = 64 * 64;
 
@@ -530,7 +563,8 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
             while t0 < kdim {
                 let n = steps.min(kdim - t0);
                 let from = a.data.as_ptr().add(r0 * a.rs + t0);
-                // The AVX2 and AVX-512 copies (R >= 32) may use AVX blocks.
+                // Only the AVX2 and AVX-512 copies reach 32 rows (see
+                // `SSE2_ROW_BLOCK`), and they run only where AVX exists.
                 if R >= 32 {
                     transpose_raw_avx(R, n, from, a.rs, panel, R);
                 } else {
@@ -754,6 +788,31 @@ mod tests {
                 check_against_naive(path, rows, cols, kdim);
             }
         }
+    }
+
+    /// No products: each element is its start value through the epilogue,
+    /// and empty operands are fine.
+    #[test]
+    fn gemm_without_products_stores_the_start_values() {
+        let init = [1.0f32, -2.0, 0.5];
+        let mask = [1.0f32, 0.0, 1.0, -1.0, 1.0, 1.0];
+        for path in KernelPath::available() {
+            let mut c = [9.0f32; 6];
+            let a = Strided { data: &[], rs: 0, ts: 1 };
+            gemm_on(path, 2, 3, 0, a, &[], 0, 3, Some(&init), &mut c, 3, Epilogue::Relu);
+            assert_eq!(c, [1.0, 0.0, 0.5, 1.0, 0.0, 0.5]);
+            gemm_on(path, 2, 3, 0, a, &[], 0, 3, Some(&init), &mut c, 3, Epilogue::PositiveMask { y: &mask, ld: 3 });
+            assert_eq!(c, [1.0, 0.0, 0.5, 0.0, -2.0, 0.5]);
+            gemm_on(path, 2, 3, 0, a, &[], 0, 3, None, &mut c, 3, Epilogue::Store);
+            assert_eq!(c, [0.0; 6]);
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "C too short")]
+    fn gemm_rejects_sizes_that_would_overflow() {
+        let mut c = [0.0f32; 4];
+        gemm(usize::MAX / 2, 2, 1, Strided { data: &[1.0], rs: 0, ts: 0 }, &[1.0; 2], 0, 2, None, &mut c, 4, Epilogue::Store);
     }
 
     #[test]

@@ -261,6 +261,7 @@ impl Mlp {
     /// copying them into `cache`; the backward pass then takes them again
     /// ([`backward_rows`](Self::backward_rows)).
     pub fn forward_rows<'c>(&self, x: Rows<'_>, batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
+        assert!(x.ld >= self.in_dim(), "forward_rows: row stride {} < input width {}", x.ld, self.in_dim());
         cache.prepare(&self.sizes, batch);
         cache.input_kept = false;
         self.forward_from(Some(x), batch, cache)
@@ -305,6 +306,7 @@ impl Mlp {
     /// [`backward`](Self::backward) after [`forward_rows`](Self::forward_rows):
     /// `x` must be the rows that forward pass read.
     pub fn backward_rows(&self, cache: &MlpCache, x: Rows<'_>, dy: &[f32], grads: &mut MlpGrads, dx: Option<&mut [f32]>) {
+        assert!(x.ld >= self.in_dim(), "backward_rows: row stride {} < input width {}", x.ld, self.in_dim());
         let cols = 0..self.in_dim();
         self.backward_impl(cache, x, dy, grads, true, dx.map(|d| (cols, d)));
     }

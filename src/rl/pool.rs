@@ -176,7 +176,13 @@ impl UpdatePool {
         for worker in &self.workers[..lent] {
             let slot = &worker.slot;
             let posted = slot.posted.load(Ordering::Relaxed);
-            wait_until(|| slot.answered.load(Ordering::Acquire) == posted, std::thread::yield_now);
+            let gone = || worker.handle.as_ref().is_none_or(|h| h.is_finished());
+            wait_until(
+                || slot.answered.load(Ordering::Acquire) == posted,
+                // A worker only ends at shutdown; one that died anyway would
+                // never answer, and unwinding would free chunks it holds.
+                || if gone() { std::process::abort() } else { std::thread::yield_now() },
+            );
             match lock(&slot.answer).take() {
                 Some(answer) => take(answer),
                 // Unreachable (a worker always answers before counting),

@@ -207,9 +207,15 @@ impl ReplayBuffer {
         {
             use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
             let rec = self.record(i);
-            for line in rec.chunks(16) {
-                // SAFETY: a prefetch never faults and reads nothing visible.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(line.as_ptr() as *const i8) };
+            // Every 64-byte line the record touches, from the line its
+            // first float is on.
+            let first = rec.as_ptr().cast::<i8>();
+            let skew = first as usize % 64;
+            let bytes = skew + 4 * rec.len();
+            for offset in (0..bytes).step_by(64) {
+                // SAFETY: a prefetch never faults and reads nothing visible;
+                // the address is only formed (wrapping), never dereferenced.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(first.wrapping_sub(skew).wrapping_add(offset)) };
             }
             unsafe {
                 _mm_prefetch::<_MM_HINT_T0>(self.reward.as_ptr().add(i) as *const i8);
