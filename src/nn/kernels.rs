@@ -340,6 +340,7 @@ pub fn gemm_on(
         (path as u8) <= (KernelPath::detect() as u8),
         "gemm: this CPU cannot run the {path:?} kernels"
     );
+    let op = Operands { kdim, a, b, boff, ldb, init, ldc, epi };
     // SAFETY: all indices the tile loops touch are bounded by the asserts
     // above, and each path only runs where `detect` found its features.
     unsafe {
@@ -349,10 +350,10 @@ pub fn gemm_on(
             ($e:expr) => {
                 match path {
                     #[cfg(target_arch = "x86_64")]
-                    KernelPath::Avx512 => gemm_avx512::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    KernelPath::Avx512 => gemm_avx512::<{ $e }>(rows, cols, op, c),
                     #[cfg(target_arch = "x86_64")]
-                    KernelPath::Avx2 => gemm_avx2::<{ $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
-                    _ => gemm_tiles::<4, 8, SSE2_ROW_BLOCK, { $e }>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    KernelPath::Avx2 => gemm_avx2::<{ $e }>(rows, cols, op, c),
+                    _ => gemm_tiles::<4, 8, SSE2_ROW_BLOCK, { $e }>(rows, cols, op, c),
                 }
             };
         }
@@ -364,46 +365,44 @@ pub fn gemm_on(
     }
 }
 
+/// Everything of one [`gemm`] call but `C` itself and its extent, as the
+/// tile loops take it (copied into each; LLVM keeps the fields in registers).
+#[derive(Clone, Copy)]
+struct Operands<'a> {
+    kdim: usize,
+    a: Strided<'a>,
+    b: &'a [f32],
+    boff: usize,
+    ldb: usize,
+    init: Option<&'a [f32]>,
+    ldc: usize,
+    epi: Epilogue<'a>,
+}
+
 /// The AVX-512 copy of the tile loops. `avx512f` does not imply FMA, and
 /// Rust never contracts `a * b + c` on its own, so products are still
 /// rounded before they are added.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn gemm_avx512<const E: u8>(
     rows: usize,
     cols: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
-    unsafe { gemm_tiles::<8, 32, 64, E>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi) }
+    unsafe { gemm_tiles::<8, 32, 64, E>(rows, cols, op, c) }
 }
 
 /// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn gemm_avx2<const E: u8>(
     rows: usize,
     cols: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
-    unsafe { gemm_tiles::<4, 16, 32, E>(rows, cols, kdim, a, b, boff, ldb, init, c, ldc, epi) }
+    unsafe { gemm_tiles::<4, 16, 32, E>(rows, cols, op, c) }
 }
 
 /// Walks `C` in `TR x TC` tiles, then the ragged right and bottom edges.
@@ -411,19 +410,11 @@ unsafe fn gemm_avx2<const E: u8>(
 /// cannot use vector tiles; they are done 16 rows at a time so that 16
 /// independent accumulators keep the scalar adders busy.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E: u8>(
     rows: usize,
     cols: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
     unsafe {
         let wide = cols - cols % 4;
@@ -431,11 +422,11 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E:
         while r0 + TR <= rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<TR, TC, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                tile::<TR, TC, E>(r0, j0, op, c);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<TR, 4, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                tile::<TR, 4, E>(r0, j0, op, c);
                 j0 += 4;
             }
             r0 += TR;
@@ -443,16 +434,16 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E:
         while r0 < rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<1, TC, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                tile::<1, TC, E>(r0, j0, op, c);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<1, 4, E>(r0, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                tile::<1, 4, E>(r0, j0, op, c);
                 j0 += 4;
             }
             r0 += 1;
         }
-        narrow_columns::<RB, E>(rows, cols, wide, kdim, a, b, boff, ldb, init, c, ldc, epi);
+        narrow_columns::<RB, E>(rows, cols, wide, op, c);
     }
 }
 
@@ -464,30 +455,23 @@ unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E:
 /// `A` is first transposed into a stack panel. Blocks are `RB` rows; other
 /// strides and the rows after the last full block take scalar tiles of 16.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn narrow_columns<const RB: usize, const E: u8>(
     rows: usize,
     cols: usize,
     wide: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
+    let a = op.a;
     unsafe {
         let width = cols - wide;
         let mut r0 = 0;
         if width > 0 && (a.rs == 1 || a.ts == 1) {
             while r0 + RB <= rows {
                 match width {
-                    1 => row_tile::<RB, 1, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
-                    2 => row_tile::<RB, 2, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
-                    _ => row_tile::<RB, 3, E>(r0, wide, kdim, a, b, boff, ldb, init, c, ldc, epi),
+                    1 => row_tile::<RB, 1, E>(r0, wide, op, c),
+                    2 => row_tile::<RB, 2, E>(r0, wide, op, c),
+                    _ => row_tile::<RB, 3, E>(r0, wide, op, c),
                 }
                 r0 += RB;
             }
@@ -498,17 +482,17 @@ unsafe fn narrow_columns<const RB: usize, const E: u8>(
             let mut r = r0;
             while r + 16 <= rows {
                 if pair {
-                    tile::<16, 2, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                    tile::<16, 2, E>(r, j0, op, c);
                 } else {
-                    tile::<16, 1, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                    tile::<16, 1, E>(r, j0, op, c);
                 }
                 r += 16;
             }
             while r < rows {
                 if pair {
-                    tile::<1, 2, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                    tile::<1, 2, E>(r, j0, op, c);
                 } else {
-                    tile::<1, 1, E>(r, j0, kdim, a, b, boff, ldb, init, c, ldc, epi);
+                    tile::<1, 1, E>(r, j0, op, c);
                 }
                 r += 1;
             }
@@ -531,20 +515,13 @@ const PANEL: usize = 64 * 64;
 /// With `a.ts == 1` the rows are transposed `PANEL / R` steps of `t` at a
 /// time (data movement only).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
     j0: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
+    let Operands { kdim, a, b, boff, ldb, init, ldc, epi } = op;
     unsafe {
         let mut acc = [[0.0f32; R]; C];
         if let Some(i) = init {
@@ -725,20 +702,13 @@ unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: u
 
 /// One `R x C` register tile at `(r0, j0)`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
     j0: usize,
-    kdim: usize,
-    a: Strided<'_>,
-    b: &[f32],
-    boff: usize,
-    ldb: usize,
-    init: Option<&[f32]>,
+    op: Operands<'_>,
     c: &mut [f32],
-    ldc: usize,
-    epi: Epilogue<'_>,
 ) {
+    let Operands { kdim, a, b, boff, ldb, init, ldc, epi } = op;
     unsafe {
         let mut acc = [[0.0f32; C]; R];
         if let Some(i) = init {
