@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 use crate::nn::kernels::on_widest;
+use crate::nn::mlp::soft_blend;
 
 /// Adam hyperparameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,7 +66,8 @@ impl Adam {
 
     /// [`step`](Self::step), then the soft target update
     /// `θ' ← τθ + (1−τ)θ'` of `target` from the new parameters in the same
-    /// pass over memory, with the arithmetic of [`crate::nn::soft_update`].
+    /// pass over memory, with the arithmetic of [`crate::nn::soft_update`]
+    /// (both call [`soft_blend`]).
     pub fn step_with_target(&mut self, params: &mut [f32], grads: &[f32], target: &mut [f32], tau: f32) {
         assert_eq!(target.len(), params.len());
         let k = self.advance(params.len(), grads.len());
@@ -77,7 +79,7 @@ impl Adam {
                 let moments = ms.iter_mut().zip(vs.iter_mut());
                 for (((p, &g), (m, v)), t) in params.iter_mut().zip(grads).zip(moments).zip(target.iter_mut()) {
                     *p = k.update(*p, g, m, v);
-                    *t = tau * *p + keep * *t;
+                    *t = soft_blend(*t, *p, tau, keep);
                 }
             },
         );

@@ -359,11 +359,6 @@ impl Mlp {
             }
         }
     }
-
-    /// θ' ← τθ + (1−τ)θ' element-wise (`self` is the target).
-    pub fn soft_update_from(&mut self, online: &Mlp, tau: f32) {
-        soft_update(&mut self.params, &online.params, tau);
-    }
 }
 
 /// θ' ← τθ + (1−τ)θ' element-wise, computed as `tau * o + (1 - tau) * t`.
@@ -374,10 +369,17 @@ pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
         #[inline(always)]
         || {
             for (t, &o) in target.iter_mut().zip(online) {
-                *t = tau * o + keep * *t;
+                *t = soft_blend(*t, o, tau, keep);
             }
         },
     );
+}
+
+/// One element of the soft update: `tau * online + keep * target`, with
+/// `keep = 1 - tau` (shared with [`crate::nn::Adam::step_with_target`]).
+#[inline(always)]
+pub fn soft_blend(target: f32, online: f32, tau: f32, keep: f32) -> f32 {
+    tau * online + keep * target
 }
 
 /// Forward activations of one network for one batch (input copy and each

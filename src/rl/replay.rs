@@ -87,8 +87,13 @@ impl ReplayBuffer {
         [(0, o), (o, a), (o + a, k), (row, o), (row + o + a, k)]
     }
 
+    /// Floats per slot: two critic-input rows.
+    fn record_len(&self) -> usize {
+        2 * self.row_len()
+    }
+
     fn record(&self, i: usize) -> &[f32] {
-        let n = 2 * self.row_len();
+        let n = self.record_len();
         &self.records[i * n..(i + 1) * n]
     }
 
@@ -102,7 +107,7 @@ impl ReplayBuffer {
         assert_eq!(t.next_others_action.len(), k, "next_others_action length");
         let i = self.pos;
         let fields = self.fields();
-        let n = 2 * self.row_len();
+        let n = self.record_len();
         let rec = &mut self.records[i * n..(i + 1) * n];
         for ((off, len), src) in fields.into_iter().zip([t.obs, t.action, t.others_action, t.next_obs, t.next_others_action]) {
             rec[off..off + len].copy_from_slice(src);
@@ -142,7 +147,7 @@ impl ReplayBuffer {
     fn read_field(&mut self, r: &mut crate::codec::Reader<'_>, what: &str, n: usize, (off, len): Field) -> Result<(), crate::codec::DecodeError> {
         let mut values = vec![0.0; n * len];
         r.f32s_into(what, &mut values)?;
-        let rec = 2 * self.row_len();
+        let rec = self.record_len();
         if len > 0 {
             for (i, v) in values.chunks_exact(len).enumerate() {
                 self.records[i * rec + off..i * rec + off + len].copy_from_slice(v);
