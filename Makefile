@@ -35,8 +35,9 @@ endef
 build:
 	$(CARGO) build --release --locked
 
+# The crash tests need the fault-injection hooks, which release builds lack.
 test:
-	$(CARGO) test --release --locked
+	$(CARGO) test --release --locked --features fault-injection
 
 bench: build
 	$(BIN) bench --batch 64 --threads 2 --seconds 3

@@ -2,36 +2,41 @@
 //! a checkpoint write, or by a real SIGKILL at an arbitrary moment) and
 //! resumed with `encircle train --resume` ends with the same bytes as a run
 //! that was never interrupted; damaged checkpoints are refused by name.
+//!
+//! The faults are injected through `ENCIRCLE_FAULT`, which only a binary
+//! built with the `fault-injection` feature reads (`make test` enables it).
 
+#![cfg_attr(not(feature = "fault-injection"), allow(dead_code, unused_imports))]
+
+mod common;
+
+use common::{bin, stderr};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_encircle"))
+#[cfg(not(feature = "fault-injection"))]
+#[test]
+fn crash_tests_need_the_fault_injection_feature() {
+    panic!("the crash/resume tests need `--features fault-injection`; run them with `make test`");
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("encircle-crash-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp(&format!("crash-{name}"))
 }
 
-/// Sim III (five learners, AllActions critic) at smoke scale, a checkpoint
-/// every 2 episodes.
+/// Sim III (five learners, AllActions critic) at smoke scale, `episodes`
+/// episodes of 30 steps with a checkpoint every `every`.
+fn spec_with(dir: &Path, seed: u64, episodes: usize, every: usize) -> PathBuf {
+    let episode = format!("episode: (episodes: {episodes}, steps: 30, checkpoint_every: {every}), learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: AllActions)");
+    let seed_line = format!("seed: {seed},");
+    let edits = [("episode: (episodes: 60000, steps: 60)", episode.as_str()), ("seed: 3,", seed_line.as_str())];
+    common::edited_spec("sim3_escaping.ron", &edits, dir, &format!("spec_{seed}_{episodes}_{every}.ron"))
+}
+
+/// 12 episodes, a checkpoint every 2.
 fn tiny_spec(dir: &Path, seed: u64) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim3_escaping.ron")).unwrap();
-    let text = text
-        .replace(
-            "episode: (episodes: 60000, steps: 60)",
-            "episode: (episodes: 12, steps: 30, checkpoint_every: 2), learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: AllActions)",
-        )
-        .replace("seed: 3,", &format!("seed: {seed},"));
-    assert!(text.contains("checkpoint_every: 2") && text.contains(&format!("seed: {seed},")), "test setup: spec text changed");
-    let p = dir.join(format!("tiny_{seed}.ron"));
-    std::fs::write(&p, text).unwrap();
-    p
+    spec_with(dir, seed, 12, 2)
 }
 
 fn train(spec: &Path, out: &Path, fault: Option<&str>, threads: &str) -> Output {
@@ -50,10 +55,6 @@ fn resume(out: &Path, fault: Option<&str>, threads: &str) -> Output {
         c.env("ENCIRCLE_FAULT", f);
     }
     c.output().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 const OUTPUTS: [&str; 7] = [
@@ -75,6 +76,7 @@ fn assert_same_outputs(reference: &Path, run: &Path, what: &str) {
     assert!(!run.join("checkpoints").exists(), "{what}: checkpoints are removed when the run completes");
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn killed_runs_resume_to_identical_bytes() {
     let d = tmp("resume");
@@ -107,10 +109,13 @@ fn killed_runs_resume_to_identical_bytes() {
     }
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn a_real_sigkill_at_an_arbitrary_moment_resumes_to_identical_bytes() {
     let d = tmp("sigkill");
-    let spec = tiny_spec(&d, 3);
+    // 150 episodes with a checkpoint every 2: the kill lands soon after the
+    // first checkpoint, long before the end.
+    let spec = spec_with(&d, 3, 150, 2);
     let reference = d.join("reference");
     assert!(train(&spec, &reference, None, "1").status.success());
     let out = d.join("killed");
@@ -122,17 +127,14 @@ fn a_real_sigkill_at_an_arbitrary_moment_resumes_to_identical_bytes() {
     }
     child.kill().unwrap();
     let status = child.wait().unwrap();
-    if status.success() {
-        // The run finished before the kill landed: nothing to resume, and
-        // its outputs must still match.
-        assert_same_outputs(&reference, &out, "finished before SIGKILL");
-        return;
-    }
+    assert!(!status.success(), "the run finished before the SIGKILL landed, so the resume path was not tested");
+    assert!(out.join("checkpoints/latest.ckpt").exists() && !out.join("episodes.csv").exists(), "killed mid-run, with a checkpoint");
     let o = resume(&out, None, "1");
     assert!(o.status.success(), "resume after SIGKILL failed: {}", stderr(&o));
     assert_same_outputs(&reference, &out, "SIGKILL");
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn refuses_to_overwrite_or_to_resume_nothing() {
     let d = tmp("refuse");
@@ -171,6 +173,7 @@ fn damaged(d: &Path, name: &str, damage: impl FnOnce(&Path)) -> Output {
     o
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn damaged_checkpoints_are_refused_by_name() {
     let d = tmp("damaged");
@@ -209,6 +212,7 @@ fn damaged_checkpoints_are_refused_by_name() {
     assert!(stderr(&o).contains("another spec"), "{}", stderr(&o));
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn a_nan_weight_stops_the_run_by_name_and_keeps_the_last_checkpoint() {
     let d = tmp("nan");
@@ -231,6 +235,7 @@ fn a_nan_weight_stops_the_run_by_name_and_keeps_the_last_checkpoint() {
     assert_same_outputs(&reference, &out, "resumed after NaN");
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn ctrl_c_writes_a_checkpoint_and_the_run_resumes_to_identical_bytes() {
     let d = tmp("ctrl-c");
@@ -244,15 +249,13 @@ fn ctrl_c_writes_a_checkpoint_and_the_run_resumes_to_identical_bytes() {
     let out = d.join("interrupted");
     let child = bin().arg("train").arg(&spec).arg("--out").arg(&out).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let t0 = Instant::now();
-    while std::fs::metadata(out.join("episodes.csv.partial")).map(|m| m.len() < 20_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
+    // A few episodes in (the header and the first rows), far from the end.
+    while std::fs::metadata(out.join("episodes.csv.partial")).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
     let o = child.wait_with_output().unwrap();
-    if o.status.success() {
-        assert_same_outputs(&reference, &out, "finished before Ctrl-C");
-        return;
-    }
+    assert!(!o.status.success(), "the run finished before Ctrl-C landed, so the resume path was not tested");
     assert!(stderr(&o).contains("interrupted after episode") && stderr(&o).contains("--resume"), "{}", stderr(&o));
     assert!(out.join("checkpoints/latest.ckpt").exists(), "Ctrl-C writes a checkpoint");
     let o = resume(&out, None, "2");

@@ -7,23 +7,22 @@
 //! kernel paths ran (`sse2` under Nehalem, `avx2` under Haswell, the widest
 //! the host has natively).
 //!
-//! `.ci/run` installs Debian's `qemu-user`; without it this test fails rather
-//! than passing silently, unless ENCIRCLE_SKIP_QEMU=1 is set.
+//! Without Debian's `qemu-user` (or with ENCIRCLE_SKIP_QEMU=1) the test is
+//! skipped with one loud line naming the package; `.ci/run` installs it, and
+//! in CI a missing qemu or a skip request fails the test.
 
+mod common;
+
+use common::{assert_identical, outputs, require_tool};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn tiny_spec(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim3_escaping.ron")).unwrap();
-    let text = text
-        .replace(
-            "episode: (episodes: 60000, steps: 60)",
-            "episode: (episodes: 3, steps: 30), learner: (warmup: Some(64), batch_size: 32, critic_input: AllActions), eval: (episodes: 1, steps: Some(20))",
-        );
-    assert!(text.contains("episodes: 3") && text.contains("episodes: 1, steps: Some(20)"), "test setup: spec text changed");
-    let p = dir.join("tiny.ron");
-    std::fs::write(&p, text).unwrap();
-    p
+    let edit = (
+        "episode: (episodes: 60000, steps: 60)",
+        "episode: (episodes: 3, steps: 30), learner: (warmup: Some(64), batch_size: 32, critic_input: AllActions), eval: (episodes: 1, steps: Some(20))",
+    );
+    common::edited_spec("sim3_escaping.ron", &[edit], dir, "tiny.ron")
 }
 
 /// Runs `encircle ARGS` under `prefix` (e.g. qemu with a CPU model).
@@ -52,56 +51,12 @@ fn kernels(dir: &Path) -> String {
     text[at..].split('"').next().unwrap().to_string()
 }
 
-/// Every file of a run but its manifest, relative and sorted.
-fn outputs(dir: &Path) -> Vec<String> {
-    fn walk(root: &Path, d: &Path, out: &mut Vec<String>) {
-        for e in std::fs::read_dir(d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(root, &p, out);
-            } else {
-                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                if rel != "manifest.json" {
-                    out.push(rel);
-                }
-            }
-        }
-    }
-    let mut v = Vec::new();
-    walk(dir, dir, &mut v);
-    v.sort();
-    v
-}
-
-/// Fails naming the first file (and, for text, the first line) that differs.
-fn assert_identical(reference: &Path, other: &Path, what: &str) {
-    let files = outputs(reference);
-    assert_eq!(files, outputs(other), "{what}: different sets of output files");
-    for f in &files {
-        let (a, b) = (std::fs::read(reference.join(f)).unwrap(), std::fs::read(other.join(f)).unwrap());
-        if a == b {
-            continue;
-        }
-        if let (Ok(ta), Ok(tb)) = (std::str::from_utf8(&a), std::str::from_utf8(&b)) {
-            let (n, (la, lb)) = ta.lines().zip(tb.lines()).enumerate().find(|(_, (x, y))| x != y).unwrap_or((ta.lines().count().min(tb.lines().count()), ("<end>", "<end>")));
-            panic!("{what}: {f} differs first at line {}:\n  reference: {la}\n  {what}: {lb}", n + 1);
-        }
-        let at = a.iter().zip(&b).position(|(x, y)| x != y).unwrap_or(a.len().min(b.len()));
-        panic!("{what}: {f} differs first at byte {at}");
-    }
-}
-
 #[test]
 fn outputs_are_identical_across_cpu_models_and_thread_counts() {
-    if std::env::var("ENCIRCLE_SKIP_QEMU").as_deref() == Ok("1") {
-        eprintln!("skipped: ENCIRCLE_SKIP_QEMU=1");
+    if !require_tool("cross-CPU identity test (tests/cross_cpu.rs)", "qemu-x86_64", "apt-get install qemu-user", "ENCIRCLE_SKIP_QEMU") {
         return;
     }
-    let have_qemu = Command::new("qemu-x86_64").arg("--version").output().map(|o| o.status.success()).unwrap_or(false);
-    assert!(have_qemu, "qemu-x86_64 not found: install Debian's qemu-user (the CI script does), or set ENCIRCLE_SKIP_QEMU=1");
-    let dir = std::env::temp_dir().join("encircle-cross-cpu");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::tmp("cross-cpu");
     let spec = tiny_spec(&dir);
     let native = dir.join("native-2-threads");
     pipeline(&[], &spec, &native, "2");

@@ -12,12 +12,25 @@ fn results() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("results")
 }
 
-/// Run directories under results/ (those with a manifest), sorted.
+/// The four full-scale runs, one per reproduction spec.
+const FULL_SCALE: [&str; 4] = ["sim1_no_priority", "sim1_priority", "sim2_moving", "sim3_escaping"];
+
+/// The full-scale run directories under results/. Fails unless all four
+/// are there, each trained at the scale of its reproduction spec (the same
+/// resolved spec, so the same episode count), so no test below can pass on
+/// a partial or reduced `results/`.
 fn stored_runs() -> Vec<PathBuf> {
-    let Ok(entries) = std::fs::read_dir(results()) else { return Vec::new() };
-    let mut v: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.join("manifest.json").exists()).collect();
-    v.sort();
-    v
+    FULL_SCALE
+        .iter()
+        .map(|name| {
+            let run = results().join(name);
+            assert!(run.join("manifest.json").is_file(), "{}: missing (no manifest.json); results/ must hold all four full-scale runs", run.display());
+            let stored = encircle::spec::load_file(&run.join("spec.ron")).unwrap();
+            let repro = encircle::spec::load_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("reproductions/{name}.ron"))).unwrap();
+            assert_eq!(stored, repro, "{}: its spec.ron is not reproductions/{name}.ron resolved (a reduced or edited run?)", run.display());
+            run
+        })
+        .collect()
 }
 
 fn plot(args: &[&std::ffi::OsStr]) {
@@ -66,10 +79,9 @@ fn stored_figures_regenerate_byte_for_byte() {
         }
     }
     let cmp = results().join("sim1_comparison.png");
-    if cmp.exists() {
-        let (a, b) = (tmp.join("sim1_no_priority"), tmp.join("sim1_priority"));
-        let out = tmp.join("sim1_comparison.png");
-        plot(&[a.as_os_str(), b.as_os_str(), "--compare".as_ref(), out.as_os_str()]);
-        assert!(std::fs::read(&cmp).unwrap() == std::fs::read(&out).unwrap(), "results/sim1_comparison.png differs when regenerated");
-    }
+    assert!(cmp.is_file(), "results/sim1_comparison.png is missing");
+    let (a, b) = (tmp.join("sim1_no_priority"), tmp.join("sim1_priority"));
+    let out = tmp.join("sim1_comparison.png");
+    plot(&[a.as_os_str(), b.as_os_str(), "--compare".as_ref(), out.as_os_str()]);
+    assert!(std::fs::read(&cmp).unwrap() == std::fs::read(&out).unwrap(), "results/sim1_comparison.png differs when regenerated");
 }

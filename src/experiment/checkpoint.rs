@@ -16,7 +16,9 @@
 
 use super::learners::Learners;
 use super::manifest::sha256_hex;
-use super::output::write_atomic_with;
+use super::faults::Faults;
+#[cfg(not(feature = "fault-injection"))]
+use super::output::write_atomic;
 use crate::codec::{Reader, Writer};
 use crate::sim::World;
 use anyhow::{bail, Context, Result};
@@ -63,12 +65,18 @@ pub fn encode(spec_sha256: &str, p: &Progress, world: &World, learners: &Learner
 }
 
 /// Writes `bytes` as the run's latest checkpoint (atomically: the previous
-/// one stays in place until the new one is complete on disk). `between`
-/// runs halfway through the write (fault-injection tests).
-pub fn write(run: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
+/// one stays in place until the new one is complete on disk) after
+/// `episodes_done` episodes.
+pub fn write(run: &Path, bytes: &[u8], faults: &Faults, episodes_done: usize) -> Result<()> {
     let path = latest_path(run);
     std::fs::create_dir_all(path.parent().expect("has a parent")).with_context(|| format!("cannot create {}", path.display()))?;
-    write_atomic_with(&path, bytes, between)
+    #[cfg(feature = "fault-injection")]
+    return super::output::write_atomic_split(&path, bytes, || faults.in_checkpoint(episodes_done));
+    #[cfg(not(feature = "fault-injection"))]
+    {
+        let _ = (faults, episodes_done);
+        write_atomic(&path, bytes)
+    }
 }
 
 /// Restores the checkpoint at `path` into a world and learners freshly

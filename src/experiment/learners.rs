@@ -185,6 +185,7 @@ impl Learners {
     }
 
     /// Fault injection for tests: makes learner `i`'s actor produce NaN.
+    #[cfg(feature = "fault-injection")]
     pub fn poison_actor(&mut self, i: usize) {
         self.agents[i].poison_actor();
     }

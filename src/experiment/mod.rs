@@ -5,6 +5,7 @@ mod output;
 mod baseline_run;
 pub mod checkpoint;
 mod eval;
+mod faults;
 mod learners;
 pub mod manifest;
 mod train;

@@ -10,7 +10,34 @@ use std::path::{Path, PathBuf};
 /// fsync of the directory, so after a crash `path` holds either the old or
 /// the new contents, never a mix.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    write_atomic_with(path, bytes, || {})
+    let tmp = tmp_path(path);
+    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.write_all(bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    move_into_place(f, &tmp, path)
+}
+
+/// Like [`write_atomic`], but writes `bytes` in two halves and calls
+/// `between` in the middle (the crash tests kill the process there).
+#[cfg(feature = "fault-injection")]
+pub fn write_atomic_split(path: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
+    let tmp = tmp_path(path);
+    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let half = bytes.len() / 2;
+    f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.flush()?;
+    between();
+    f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))?;
+    move_into_place(f, &tmp, path)
+}
+
+/// fsync of the complete temporary file, rename onto `path`, fsync of the
+/// directory.
+fn move_into_place(f: File, tmp: &Path, path: &Path) -> Result<()> {
+    f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
+    drop(f);
+    std::fs::rename(tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+    sync_dir(path);
+    Ok(())
 }
 
 /// Best-effort fsync of `path`'s directory (makes a rename durable).
@@ -20,24 +47,6 @@ fn sync_dir(path: &Path) {
     {
         let _ = f.sync_all();
     }
-}
-
-/// Writes `bytes` in two halves to the temporary file and calls `between`
-/// in the middle (fault-injection tests kill the process there), then
-/// finishes like [`write_atomic`].
-pub fn write_atomic_with(path: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
-    let tmp = tmp_path(path);
-    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    let half = bytes.len() / 2;
-    f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.flush()?;
-    between();
-    f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
-    drop(f);
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
-    sync_dir(path);
-    Ok(())
 }
 
 fn tmp_path(path: &Path) -> PathBuf {

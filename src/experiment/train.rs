@@ -8,6 +8,7 @@ use crate::rng::{stream, Purpose};
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
+use super::faults::Faults;
 use anyhow::{bail, Context, Result};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -139,30 +140,6 @@ fn install_ctrl_c_handler() {
     });
 }
 
-/// Fault injection for the crash tests: `ENCIRCLE_FAULT=after-episode:N`
-/// aborts the process (no cleanup, like SIGKILL) once episode N has been
-/// logged; `in-checkpoint:N` aborts halfway through writing the checkpoint
-/// taken after N episodes; `nan-weight:N` sets a weight of learner 0's actor
-/// to NaN before episode N (0-based), which the run must catch and report.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Fault {
-    AfterEpisode(usize),
-    InCheckpoint(usize),
-    NanWeight(usize),
-}
-
-fn fault_from_env() -> Option<Fault> {
-    let v = std::env::var("ENCIRCLE_FAULT").ok()?;
-    let (kind, n) = v.split_once(':')?;
-    let n: usize = n.parse().ok()?;
-    match kind {
-        "after-episode" => Some(Fault::AfterEpisode(n)),
-        "in-checkpoint" => Some(Fault::InCheckpoint(n)),
-        "nan-weight" => Some(Fault::NanWeight(n)),
-        _ => None,
-    }
-}
-
 /// Trains every learner of `spec` and writes `out/spec.ron`,
 /// `out/episodes.csv`, `out/policies/` and `out/manifest.json`, with a
 /// checkpoint in `out/checkpoints/` every `episode.checkpoint_every`
@@ -196,7 +173,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         (Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0 }, CsvSink::create(&csv_path, &TRAIN_HEADER)?)
     };
     install_ctrl_c_handler();
-    let fault = fault_from_env();
+    let faults = Faults::from_env();
     let episodes = spec.episode.episodes;
     let every = spec.episode.checkpoint_every;
     let bar = progress_bar(opts.progress, episodes as u64);
@@ -212,17 +189,11 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let mut p = *progress;
         p.seconds += start.elapsed().as_secs_f64();
         let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
-        super::checkpoint::write(out, &bytes, || {
-            if fault == Some(Fault::InCheckpoint(p.episodes_done)) {
-                std::process::abort();
-            }
-        })
+        super::checkpoint::write(out, &bytes, &faults, p.episodes_done)
     };
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
-        if fault == Some(Fault::NanWeight(ep)) {
-            learners.poison_actor(0);
-        }
+        faults.before_episode(ep, &mut learners);
         let result = run_episode(&spec, &mut world, spec.episode.steps, spec.eval.success_window, &mut learners, &mut ())
             .and_then(|s| learners.check_finite_params().map(|_| s).context("after the last step"));
         let s = match result {
@@ -241,10 +212,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         progress.env_steps += s.steps as u64;
         write_rows(&mut csv, ep, &s, &learners, learned_target)?;
         progress.episodes_done = ep + 1;
-        if fault == Some(Fault::AfterEpisode(ep + 1)) {
-            let _ = csv.sync();
-            std::process::abort();
-        }
+        faults.after_episode(ep + 1, &mut csv);
         avg_reward.push(s.robots[0].cumulative_reward);
         if let Some(b) = &bar {
             b.set_position(ep as u64 + 1);

@@ -519,6 +519,7 @@ impl DdpgAgent {
     }
 
     /// Sets the actor's first weight to NaN (fault-injection tests only).
+    #[cfg(feature = "fault-injection")]
     pub fn poison_actor(&mut self) {
         self.actor.params_mut()[0] = f32::NAN;
     }
