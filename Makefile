@@ -1,5 +1,8 @@
 # encircle: reproduce the paper's experiments and run the tests.
 # QUICK=1 runs every pipeline at a reduced scale (minutes instead of hours).
+# `make reproduce-sim1` trains both Sim I experiments at the paper's scale
+# (about 40 minutes on two cores), evaluates, plots, and verifies every file
+# against the committed results.
 # An interrupted training (Ctrl-C, a crash, a closed session) resumes from
 # its last checkpoint when the same target is run again.
 
@@ -8,29 +11,39 @@ BIN := target/release/encircle
 THREADS ?= 2
 QUICK ?=
 
-# QUICK runs write to results/quick/ so they never overwrite full-scale results.
+# Reproduce targets train from scratch into a fresh, git-ignored directory
+# ($(OUT)) and finish by checking every output file against the committed
+# run in $(REF) (the sha256 recorded in its manifest.json). QUICK=1 runs the
+# same pipeline at a reduced scale and checks it against results/quick/.
 ifeq ($(QUICK),1)
   SCALE := --episodes 500 --warmup 5000
-  OUT := results/quick
+  OUT := runs/reproduce-quick
+  REF := results/quick
 else
   SCALE :=
-  OUT := results
+  OUT := runs/reproduce
+  REF := results
 endif
 
 FORCE ?=
 
 # $(call train,SPEC,DIR,THREADS): resume DIR if it holds an interrupted run
-# (a checkpoint), skip it if it is already trained, else train from scratch.
-# FORCE=1 deletes whatever DIR holds and trains again.
+# (a checkpoint), skip it if this pipeline already trained it, else train
+# from scratch. FORCE=1 deletes whatever DIR holds and trains again.
 define train
 	if [ -z "$(FORCE)" ] && [ -f $(2)/checkpoints/latest.ckpt ]; then \
 	  echo "== resuming $(2) from its checkpoint"; $(BIN) train --resume $(2) --threads $(3); \
 	elif [ -z "$(FORCE)" ] && [ -f $(2)/episodes.csv ]; then \
 	  echo "== $(2) is already trained (FORCE=1 retrains it)"; \
-	else $(BIN) train $(1) --out $(2) $(SCALE) --threads $(3) $(if $(FORCE),--force); fi
+	else $(BIN) train $(1) --out $(2) $(SCALE) --threads $(3) --force; fi
 endef
 
-.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all clean
+# $(call verify,RUN...): one VERIFIED/DIFFERS line per run against $(REF).
+define verify
+	$(BIN) verify $(1) --against $(REF)
+endef
+
+.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all figures store-results clean
 
 build:
 	$(CARGO) build --release --locked
@@ -57,6 +70,10 @@ reproduce-sim1: build
 	$(BIN) eval $(OUT)/sim1_no_priority
 	$(BIN) eval $(OUT)/sim1_priority
 	$(BIN) plot $(OUT)/sim1_no_priority $(OUT)/sim1_priority --compare $(OUT)/sim1_comparison.png
+	@$(call verify,$(OUT)/sim1_no_priority $(OUT)/sim1_priority)
+	@if cmp -s $(OUT)/sim1_comparison.png $(REF)/sim1_comparison.png; then \
+	  echo "VERIFIED $(OUT)/sim1_comparison.png: identical to $(REF)/sim1_comparison.png"; \
+	else echo "DIFFERS  $(OUT)/sim1_comparison.png: not identical to $(REF)/sim1_comparison.png"; exit 1; fi
 
 reproduce-sim2: build
 	@echo "== Sim II: training on random target motion$(if $(QUICK), at reduced scale)"
@@ -65,14 +82,32 @@ reproduce-sim2: build
 	$(BIN) eval $(OUT)/sim2_moving --path circle
 	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
 	$(BIN) plot $(OUT)/sim2_moving
+	@$(call verify,$(OUT)/sim2_moving)
 
 reproduce-sim3: build
 	@echo "== Sim III: robots and escaping target trained together$(if $(QUICK), at reduced scale)"
 	@$(call train,reproductions/sim3_escaping.ron,$(OUT)/sim3_escaping,$(THREADS))
 	$(BIN) eval $(OUT)/sim3_escaping
 	$(BIN) plot $(OUT)/sim3_escaping
+	@$(call verify,$(OUT)/sim3_escaping)
 
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
+
+# Re-plot every figure of the committed results from their CSV files alone
+# (seconds; no training). `make test` checks they come out byte-identical.
+figures: build
+	$(BIN) plot $(REF)/sim1_no_priority $(REF)/sim1_priority --compare $(REF)/sim1_comparison.png
+	$(BIN) plot $(REF)/sim2_moving
+	$(BIN) plot $(REF)/sim3_escaping
+
+# After a deliberate change of results: replace the committed runs in $(REF)
+# with the reproduced ones in $(OUT) (policies, logs, figures, manifests).
+store-results:
+	@for r in sim1_no_priority sim1_priority sim2_moving sim3_escaping; do \
+	  test -f $(OUT)/$$r/manifest.json || { echo "$(OUT)/$$r is not a finished run; run make reproduce-all$(if $(QUICK), QUICK=1) first"; exit 1; }; done
+	mkdir -p $(REF)
+	for r in sim1_no_priority sim1_priority sim2_moving sim3_escaping; do rm -rf $(REF)/$$r && cp -r $(OUT)/$$r $(REF)/$$r; done
+	cp $(OUT)/sim1_comparison.png $(REF)/sim1_comparison.png
 
 clean:
 	$(CARGO) clean

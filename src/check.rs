@@ -25,20 +25,8 @@ impl fmt::Display for Finding {
 pub fn target_top_speed(spec: &Spec) -> f64 {
     std::iter::once(&spec.target_motion)
         .chain(spec.eval.paths.iter().map(|p| &p.motion))
-        .map(|m| motion_top_speed(m, spec))
+        .map(|m| crate::sim::top_speed(m, spec.world.target.max_speed))
         .fold(0.0, f64::max)
-}
-
-fn motion_top_speed(m: &TargetMotion, spec: &Spec) -> f64 {
-    match *m {
-        TargetMotion::Stationary => 0.0,
-        TargetMotion::RandomVelocity { .. } | TargetMotion::Learned => spec.world.target.max_speed,
-        TargetMotion::Circle { radius, period, .. } => 2.0 * PI * radius / period,
-        TargetMotion::FigureEight { half_width, half_height, period, .. } => {
-            // |v| = w sqrt(A^2 cos^2 wt + 4 B^2 cos^2 2wt) <= w sqrt(A^2 + 4 B^2); exact at t = 0.
-            2.0 * PI / period * (half_width * half_width + 4.0 * half_height * half_height).sqrt()
-        }
-    }
 }
 
 /// Distance a robot starting at rest covers in `steps` steps at full
@@ -56,6 +44,16 @@ pub fn reach(spec: &Spec, steps: usize) -> f64 {
 /// Every feasibility finding for `spec`.
 pub fn feasibility(spec: &Spec) -> Vec<Finding> {
     let mut out = Vec::new();
+    let n = spec.world.robots;
+    out.push(Finding {
+        ok: n >= 3,
+        topic: "robot count",
+        detail: if n >= 3 {
+            format!("{n} robots can enclose the target")
+        } else {
+            format!("{n} robots cannot enclose the target: enclosure (the target inside the robots' convex hull) needs at least 3")
+        },
+    });
     let r = &spec.world.robot;
     let (rho, w) = (spec.formation.rho_star, spec.formation.omega_star);
     let vt = target_top_speed(spec);

@@ -3,7 +3,7 @@
 
 use crate::check::feasibility;
 use crate::experiment::run_baseline;
-use crate::spec::{load_file, to_ron_string, Spec, SpecError, TargetMotion};
+use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, SpecError, TargetMotion};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -15,6 +15,19 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// Field overrides applied to the resolved spec before its one validation.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SpecOverrides {
+    /// Replace one field of the spec: a dotted path and a RON value, e.g.
+    /// --set learner.batch_size=128 --set reward.rho_gate_scope=Episode
+    /// (repeatable, applied in order).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub set: Vec<String>,
+    /// The seed every random stream derives from (same as --set seed=N).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Validate a spec, print it with every default filled in, and report
@@ -24,6 +37,8 @@ pub enum Command {
     Check {
         /// The RON spec file.
         spec: PathBuf,
+        #[command(flatten)]
+        overrides: SpecOverrides,
     },
     /// Run the classical distributed controller on seeded episodes and write
     /// OUT/steps.csv and OUT/episodes.csv.
@@ -41,6 +56,8 @@ pub enum Command {
         /// Name of an eval path of the spec (default: the training motion).
         #[arg(long)]
         path: Option<String>,
+        #[command(flatten)]
+        overrides: SpecOverrides,
     },
     /// Train the DDPG learners of a spec; writes OUT/spec.ron (resolved),
     /// OUT/episodes.csv (per episode and learner), OUT/policies/ and
@@ -50,6 +67,8 @@ pub enum Command {
     ///
     /// Example: encircle train reproductions/sim1_priority.ron --out runs/s1 --episodes 200 --threads 2
     ///
+    /// Example: encircle train reproductions/sim1_priority.ron --out runs/s1-seed7 --seed 7 --set reward.rho_gate_scope=Episode
+    ///
     /// Example: encircle train --resume runs/s1
     Train {
         /// The RON spec file.
@@ -58,15 +77,18 @@ pub enum Command {
         /// Output directory (created if missing; refused if it holds a run).
         #[arg(long, required_unless_present = "resume")]
         out: Option<PathBuf>,
-        /// Number of episodes (default: the spec's episode.episodes).
+        /// Number of episodes (same as --set episode.episodes=N).
         #[arg(long, conflicts_with = "resume")]
         episodes: Option<usize>,
         /// Threads for the learner updates (results do not depend on it).
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = at_least_one)]
         threads: usize,
-        /// Override the replay warm-up (transitions before updates start).
+        /// Replay warm-up, transitions before updates start (same as --set
+        /// learner.warmup=Some(N)).
         #[arg(long, conflicts_with = "resume")]
         warmup: Option<usize>,
+        #[command(flatten)]
+        overrides: SpecOverrides,
         /// Continue the interrupted run in this directory from its latest
         /// checkpoint (its spec.ron is the spec).
         #[arg(long, value_name = "RUN", conflicts_with_all = ["spec", "out", "force"])]
@@ -103,7 +125,7 @@ pub enum Command {
         #[arg(long, default_value_t = 64)]
         batch: usize,
         /// Threads for the updates.
-        #[arg(long, default_value_t = 2)]
+        #[arg(long, default_value_t = 2, value_parser = at_least_one)]
         threads: usize,
         /// Timed seconds per row.
         #[arg(long, default_value_t = 5.0)]
@@ -115,6 +137,21 @@ pub enum Command {
         /// Skip the SSE2 baseline rows.
         #[arg(long)]
         no_baseline: bool,
+    },
+    /// Check a reproduced run against a committed one: every file listed in
+    /// REFERENCE/manifest.json must be in RUN with the same sha256 (spec.ron
+    /// may differ in bytes if it resolves to the same spec). Prints one
+    /// VERIFIED or DIFFERS line per run; exit code 1 if any differs.
+    ///
+    /// Example: encircle verify runs/reproduce/sim1_priority --against results/sim1_priority
+    Verify {
+        /// Run directories to check.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// The committed run to compare with (with several RUNs: a directory
+        /// holding one reference run per RUN, by the same name).
+        #[arg(long)]
+        against: PathBuf,
     },
     /// Regenerate the figures of training runs from their CSV files alone:
     /// RUN/training.png for each run (robot 1, Figs. 7, 8, 10, 13), and with
@@ -129,6 +166,15 @@ pub enum Command {
         #[arg(long)]
         compare: Option<PathBuf>,
     },
+}
+
+/// A count that must be at least 1 (`--threads 0` would run nothing).
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{e}")),
+    }
 }
 
 /// A failure with its exit code.
@@ -151,16 +197,24 @@ impl From<anyhow::Error> for Failure {
 
 pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
-        Command::Check { spec } => check(&spec),
-        Command::Baseline { spec, out, episodes, path } => baseline(&spec, &out, episodes, path.as_deref()),
-        Command::Train { spec, out, episodes, threads, warmup, resume, force } => match resume {
-            Some(run) => train(&run.join("spec.ron"), &run, None, threads, None, true, false),
+        Command::Check { spec, overrides } => check(&spec, &overrides.list(None, None)?),
+        Command::Baseline { spec, out, episodes, path, overrides } => baseline(&spec, &overrides.list(None, None)?, &out, episodes, path.as_deref()),
+        Command::Train { spec, out, episodes, threads, warmup, overrides, resume, force } => match resume {
+            Some(run) => {
+                if !overrides.set.is_empty() || overrides.seed.is_some() {
+                    return Err(usage("--resume continues a run under its own spec.ron; --set and --seed cannot change it"));
+                }
+                let spec = run_spec(&run)?;
+                train(&spec, &run, threads, true, false)
+            }
             None => {
-                let (spec, out) = (spec.expect("clap requires SPEC"), out.expect("clap requires --out"));
-                train(&spec, &out, episodes, threads, warmup, false, force)
+                let (file, out) = (spec.expect("clap requires SPEC"), out.expect("clap requires --out"));
+                let spec = load_file_with(&file, &overrides.list(episodes, warmup)?)?;
+                train(&spec, &out, threads, false, force)
             }
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
+        Command::Verify { runs, against } => verify(&runs, &against),
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
             bench(robots, batch, threads, seconds, ghz, !no_baseline);
@@ -169,9 +223,53 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     }
 }
 
+impl SpecOverrides {
+    /// Every override in the order it applies: `--seed`, the shorthand flags
+    /// `--episodes` and `--warmup`, then each `--set`.
+    pub fn list(&self, episodes: Option<usize>, warmup: Option<usize>) -> Result<Vec<Override>, Failure> {
+        let mut v = Vec::new();
+        if let Some(seed) = self.seed {
+            v.push(Override::flag("--seed", "seed", seed.to_string()));
+        }
+        if let Some(e) = episodes {
+            v.push(Override::flag("--episodes", "episode.episodes", e.to_string()));
+        }
+        if let Some(w) = warmup {
+            let mut o = Override::flag("--warmup", "learner.warmup", format!("Some({w})"));
+            o.origin = format!("--warmup {w}");
+            v.push(o);
+        }
+        for s in &self.set {
+            v.push(Override::parse_set(s).map_err(usage)?);
+        }
+        Ok(v)
+    }
+}
+
+/// A usage error (exit code 2).
+fn usage(message: impl Into<String>) -> Failure {
+    Failure { code: 2, error: anyhow::anyhow!(message.into()) }
+}
+
+/// The resolved spec a run directory was trained under, with an error in the
+/// user's terms when the directory holds no run.
+pub fn run_spec(run: &Path) -> Result<Spec, Failure> {
+    let file = run.join("spec.ron");
+    if !run.is_dir() {
+        return Err(usage(format!("{} is not a directory (expected a run directory written by `encircle train`)", run.display())));
+    }
+    if !file.is_file() {
+        return Err(usage(format!("{} is not a run directory (no spec.ron written by `encircle train`)", run.display())));
+    }
+    Ok(load_file(&file)?)
+}
+
 fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), Failure> {
     let spec_file = run.join("spec.ron");
-    let spec = load_file(&spec_file)?;
+    let spec = run_spec(run)?;
+    if !run.join("policies").is_dir() {
+        return Err(usage(format!("{} holds no trained policies (policies/ is written when `encircle train` finishes{})", run.display(), if run.join("checkpoints").is_dir() { "; this run was interrupted: continue it with `encircle train --resume`" } else { "" })));
+    }
     let motion = resolve_path(&spec, &spec_file, path)?;
     let label = path.unwrap_or("train");
     let rows = crate::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
@@ -182,6 +280,20 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
         );
     }
     println!("wrote {}", run.join(format!("eval_{label}.md")).display());
+    Ok(())
+}
+
+fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
+    let mut differs = 0;
+    for run in runs {
+        let reference = if runs.len() == 1 { against.to_path_buf() } else { against.join(run.file_name().unwrap_or_default()) };
+        let v = crate::experiment::verify::verify(run, &reference)?;
+        println!("{}", v.line());
+        differs += !v.identical() as usize;
+    }
+    if differs > 0 {
+        return Err(anyhow::anyhow!("{differs} of {} runs differ from the committed results", runs.len()).into());
+    }
     Ok(())
 }
 
@@ -252,7 +364,7 @@ fn kernel_breakdown(obs_dim: usize, batch: usize, seconds: f64, ghz: f64, path: 
 /// For every `trajectory_<label>.csv` of the run: the snapshot sequence
 /// (`snapshots_<label>.png`) and whole paths (`paths_<label>.png`).
 fn plot_scenes(run: &Path, name: &str) -> Result<(), Failure> {
-    let spec = load_file(&run.join("spec.ron"))?;
+    let spec = run_spec(run)?;
     let g = crate::plot::SceneGeometry { half: spec.world.arena_size / 2.0, rho_star: spec.formation.rho_star };
     let mut labels: Vec<String> = std::fs::read_dir(run)
         .map_err(|e| anyhow::anyhow!("cannot list {}: {e}", run.display()))?
@@ -277,7 +389,7 @@ fn plot_scenes(run: &Path, name: &str) -> Result<(), Failure> {
 
 /// The experiment name recorded in a run's resolved spec.
 fn run_name(run: &Path) -> Result<String, Failure> {
-    Ok(load_file(&run.join("spec.ron"))?.name)
+    Ok(run_spec(run)?.name)
 }
 
 fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
@@ -285,6 +397,9 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     for run in runs {
         let start = std::time::Instant::now();
         let name = run_name(run)?;
+        if !run.join("episodes.csv").is_file() {
+            return Err(usage(format!("{} has no episodes.csv yet (it is written when `encircle train` finishes)", run.display())));
+        }
         let s = crate::plot::read_training_csv(&run.join("episodes.csv"), "0")?;
         let out = run.join("training.png");
         crate::plot::plot_training(&s, &format!("{name}: training errors, collisions and reward of robot 1"), &out)?;
@@ -303,13 +418,9 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
-fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmup: Option<usize>, resume: bool, force: bool) -> Result<(), Failure> {
-    let mut spec = load_file(path)?;
-    if let Some(w) = warmup {
-        spec.learner.warmup = Some(w);
-        crate::spec::validate(&spec).map_err(|e| SpecError::from(e).in_file(&format!("{} (with --warmup {w})", path.display())))?;
-    }
-    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), episodes, threads, progress: true, resume, force };
+fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
+    let spec = spec.clone();
+    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force };
     let r = crate::experiment::train(&spec, &opts)?;
     let last = &r.last.robots[0];
     println!(
@@ -328,8 +439,8 @@ fn train(path: &Path, out: &Path, episodes: Option<usize>, threads: usize, warmu
     Ok(())
 }
 
-fn check(path: &Path) -> Result<(), Failure> {
-    let spec = load_file(path)?;
+fn check(path: &Path, overrides: &[Override]) -> Result<(), Failure> {
+    let spec = load_file_with(path, overrides)?;
     print!("{}", to_ron_string(&spec));
     println!();
     println!("// feasibility of {}", path.display());
@@ -356,8 +467,8 @@ pub fn resolve_path<'a>(spec: &'a Spec, file: &Path, name: Option<&str>) -> Resu
     }
 }
 
-fn baseline(path: &Path, out: &Path, episodes: Option<usize>, name: Option<&str>) -> Result<(), Failure> {
-    let spec = load_file(path)?;
+fn baseline(path: &Path, overrides: &[Override], out: &Path, episodes: Option<usize>, name: Option<&str>) -> Result<(), Failure> {
+    let spec = load_file_with(path, overrides)?;
     let motion = resolve_path(&spec, path, name)?;
     let episodes = episodes.unwrap_or(spec.eval.episodes);
     let summaries = run_baseline(&spec, motion, episodes, out)?;

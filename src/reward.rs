@@ -73,6 +73,13 @@ pub fn escape_reward(distances: impl Iterator<Item = f64>, r: &RewardSpec) -> f6
     (r.k5 * s).clamp(-r.term_max, r.term_max)
 }
 
+/// The Sim III target's reward per step: its own collision penalty (eq. 16,
+/// weighted by alpha_1 like the robots') plus the escape reward (eq. 21), from
+/// the target's safe-distance `overlaps` and its `distances` to every robot.
+pub fn target_reward(overlaps: impl Iterator<Item = f64>, distances: impl Iterator<Item = f64>, r: &RewardSpec) -> f64 {
+    r.alpha[0] * collision_reward(overlaps, r.k1, r.collision_min) + escape_reward(distances, r)
+}
+
 /// Eq. 22, robot i's reward on the target's state:
 /// r_i^t = -k6 |p_i - p_t| - k7 |v_t|.
 pub fn target_state_reward(distance: f64, target_speed: f64, r: &RewardSpec) -> f64 {
@@ -139,6 +146,14 @@ mod tests {
         let r = spec(true);
         assert!((escape_reward([0.3, 0.4].into_iter(), &r) - 5.0 * (-0.2 - 0.1)).abs() < 1e-12);
         assert_eq!(escape_reward([3.0; 4].into_iter(), &r), 20.0);
+    }
+
+    #[test]
+    fn target_reward_is_weighted_eq16_plus_eq21_by_hand() {
+        let r = RewardSpec { alpha: [2.0, 1.0, 1.0, 1.0], ..spec(true) };
+        // eq. 16: -2000 * 0.05^2 = -5, weighted by 2; eq. 21: 5 * (0.3 - 0.5 + 0.9 - 0.5) = 1.
+        let v = target_reward([0.05].into_iter(), [0.3, 0.9].into_iter(), &r);
+        assert!((v - (2.0 * -5.0 + 1.0)).abs() < 1e-12, "{v}");
     }
 
     #[test]

@@ -13,9 +13,12 @@
 //! | `LearnerNoise` | learner | exploration noise of learner `index` |
 //! | `LearnerSampling` | learner | replay minibatch sampling of learner `index` |
 //! | `Eval` | episode | evaluation episode layouts (independent of training) |
-//! | `Baseline` | 0 | baseline controller episodes |
+//! | `Baseline` | episode | baseline controller episodes |
 //!
 //! Learner indices are robot indices `0..n`; the Sim III target learner is `n`.
+//! The functions below ([`learner_streams`], [`env_stream`], [`eval_stream`],
+//! [`baseline_stream`]) are the only place this table is applied; the
+//! learners, the world and the loops receive their streams ready-made.
 //! Samplers below use only integer draws, `libm` and fixed formulas, so the
 //! values are the same on every machine.
 
@@ -33,6 +36,41 @@ pub enum Purpose {
     LearnerSampling = 4,
     Eval = 5,
     Baseline = 6,
+}
+
+/// The three streams of one DDPG learner.
+#[derive(Clone, Debug)]
+pub struct LearnerStreams {
+    /// Network initialisation (actor, then critic; targets are copies).
+    pub init: Stream,
+    /// Exploration noise and warm-up actions.
+    pub noise: Stream,
+    /// Replay minibatch sampling.
+    pub sampling: Stream,
+}
+
+/// The streams of learner `index` (robots `0..n`, the Sim III target `n`).
+pub fn learner_streams(seed: u64, index: u32) -> LearnerStreams {
+    LearnerStreams {
+        init: stream(seed, Purpose::LearnerInit, index),
+        noise: stream(seed, Purpose::LearnerNoise, index),
+        sampling: stream(seed, Purpose::LearnerSampling, index),
+    }
+}
+
+/// The training environment's stream.
+pub fn env_stream(seed: u64) -> Stream {
+    stream(seed, Purpose::Env, 0)
+}
+
+/// The stream of evaluation episode `episode`.
+pub fn eval_stream(seed: u64, episode: u32) -> Stream {
+    stream(seed, Purpose::Eval, episode)
+}
+
+/// The stream of baseline episode `episode`.
+pub fn baseline_stream(seed: u64, episode: u32) -> Stream {
+    stream(seed, Purpose::Baseline, episode)
 }
 
 /// The stream for `purpose` and `index` under `seed`.

@@ -31,7 +31,8 @@ fn tiny_training_run_of_sim3() {
     sp.learner.batch_size = 32;
     sp.episode.steps = 20;
     let dir = std::env::temp_dir().join("encircle-snap-train");
-    let opts = TrainOptions { out: dir.clone(), episodes: Some(4), threads: 2, progress: false, resume: false, force: true };
+    sp.episode.episodes = 4;
+    let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true };
     train(&sp, &opts).unwrap();
     insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
 }

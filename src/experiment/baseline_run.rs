@@ -5,7 +5,7 @@ use super::output::{f6, CsvSink};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
-use crate::rng::{stream, Purpose};
+use crate::rng::baseline_stream;
 use crate::sim::World;
 use crate::spec::Spec;
 use anyhow::Result;
@@ -115,7 +115,7 @@ pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: u
     let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
     let mut all = Vec::with_capacity(episodes);
     for ep in 0..episodes {
-        let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Baseline, ep as u32));
+        let mut world = World::new(&spec.world, motion, baseline_stream(spec.seed, ep as u32));
         let mut rows = StepRows { sink: &mut steps_csv, episode: ep, err: None };
         let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut rows)?;
         if let Some(e) = rows.err {

@@ -9,7 +9,7 @@ use super::output::{f6, write_atomic, CsvSink};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
-use crate::rng::{stream, Purpose};
+use crate::rng::eval_stream;
 use crate::sim::World;
 use crate::spec::{Spec, TargetMotion};
 use anyhow::{Context, Result};
@@ -138,7 +138,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
         for ep in 0..episodes {
-            let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
+            let mut world = World::new(&spec.world, motion, eval_stream(spec.seed, ep as u32));
             ctl.learners.start_episode();
             let summary = if driver == Driver::Learned && ep < TRAJECTORY_EPISODES {
                 let mut rec = TrajectoryRows { sink: &mut trajectories, episode: ep, err: None };

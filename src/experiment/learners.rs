@@ -6,40 +6,19 @@ use super::episode::{Controller, StepMetrics};
 use crate::formation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, FormationState, ObsScale};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::reward::{collision_reward, escape_reward};
-use crate::rl::{AgentDims, UpdatePool, DdpgAgent, DdpgConfig, NoiseConfig, NoiseProcess, Transition};
+use crate::reward::target_reward;
+use crate::rl::{AgentDims, UpdatePool, DdpgAgent, DdpgConfig, Transition};
+use crate::rng::learner_streams;
 use crate::sim::{Who, World};
-use crate::spec::{CriticInput, NoiseSpec, Spec, TargetMotion};
+use crate::spec::{CriticInput, Spec, TargetMotion};
 use anyhow::Result;
 use std::path::Path;
 
 const ACT: usize = 2;
 
-/// The spec's learner section as the agent's configuration.
+/// The spec's learner section as the agents' configuration.
 pub fn ddpg_config(spec: &Spec) -> DdpgConfig {
-    let l = &spec.learner;
-    let noise = match l.noise {
-        NoiseSpec::Gaussian { sigma_start, sigma_end, decay_steps } => {
-            NoiseConfig { process: NoiseProcess::Gaussian, sigma_start, sigma_end, decay_steps }
-        }
-        NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, sigma_end, decay_steps } => NoiseConfig {
-            process: NoiseProcess::OrnsteinUhlenbeck { theta, dt: spec.world.dt },
-            sigma_start,
-            sigma_end,
-            decay_steps,
-        },
-    };
-    DdpgConfig {
-        hidden: l.hidden.clone(),
-        actor_lr: l.actor_lr as f32,
-        critic_lr: l.critic_lr as f32,
-        gamma: l.gamma as f32,
-        tau: l.tau as f32,
-        batch_size: l.batch_size,
-        buffer_capacity: l.buffer_capacity,
-        warmup: l.warmup,
-        noise,
-    }
+    DdpgConfig::from_learner_spec(&spec.learner, spec.world.dt)
 }
 
 /// Robots `0..n` and, in Sim III, the target as learner `n`.
@@ -73,10 +52,10 @@ impl Learners {
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
         let cfg = ddpg_config(spec);
         let robot_dims = AgentDims { obs_dim: robot_obs_dim(m), act_dim: ACT, others_act_dim: if all_actions { ACT * (n - 1) } else { 0 } };
-        let mut agents: Vec<DdpgAgent> = (0..n).map(|i| DdpgAgent::new(robot_dims, &cfg, spec.seed, i as u32)).collect();
+        let mut agents: Vec<DdpgAgent> = (0..n).map(|i| DdpgAgent::new(robot_dims, &cfg, learner_streams(spec.seed, i as u32), i as u32)).collect();
         if learned_target {
             let dims = AgentDims { obs_dim: target_obs_dim(n, m), act_dim: ACT, others_act_dim: 0 };
-            agents.push(DdpgAgent::new(dims, &cfg, spec.seed, n as u32));
+            agents.push(DdpgAgent::new(dims, &cfg, learner_streams(spec.seed, n as u32), n as u32));
         }
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims.obs_dim]).collect();
         let caches = agents.iter().map(|a| a.act_scratch()).collect();
@@ -141,10 +120,9 @@ impl Learners {
     fn target_step_reward(&self, world: &World) -> (f64, u32) {
         let r = &self.spec.reward;
         let contacts = world.contacts(Who::Target).count() as u32;
-        let c = collision_reward(world.contacts(Who::Target), r.k1, r.collision_min);
         let t = world.state.target.pos;
-        let e = escape_reward(world.state.robots.iter().map(|b| (b.pos - t).norm()), r);
-        (r.alpha[0] * c + e, contacts)
+        let reward = target_reward(world.contacts(Who::Target), world.state.robots.iter().map(|b| (b.pos - t).norm()), r);
+        (reward, contacts)
     }
 
     /// Saves every policy (actor and critic, online and target) under `dir`.

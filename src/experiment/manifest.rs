@@ -16,6 +16,9 @@ use std::path::{Path, PathBuf};
 
 pub const MANIFEST: &str = "manifest.json";
 
+/// The commit this binary was built from (see build.rs).
+pub const BUILD_COMMIT: &str = env!("ENCIRCLE_GIT_COMMIT");
+
 /// One command that wrote into the run.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Stage {
@@ -26,6 +29,10 @@ pub struct Stage {
     pub kernels: String,
     /// Env steps simulated (training and evaluation stages).
     pub env_steps: Option<u64>,
+    /// Commit the binary that ran this stage was built from (`-dirty` if the
+    /// tree had changes); absent in manifests written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_commit: Option<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -36,7 +43,8 @@ pub struct Manifest {
     /// sha256 of the resolved `spec.ron`.
     pub spec_sha256: String,
     pub crate_version: String,
-    /// Commit the binary was built from (`-dirty` if the tree had changes).
+    /// Commit of the binary that first wrote the run (its training); each
+    /// stage also keeps its own.
     pub git_commit: String,
     /// Stages by name (`train`, `eval_circle`, `plot`, ...), last run wins.
     pub stages: BTreeMap<String, Stage>,
@@ -99,13 +107,13 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
     let spec = crate::spec::parse_str(&String::from_utf8_lossy(&spec_bytes), &spec_path.display().to_string())
         .with_context(|| format!("{} is not a valid spec", spec_path.display()))?;
     let path = run.join(MANIFEST);
-    let mut stages = match std::fs::read(&path) {
+    let (first_commit, mut stages) = match std::fs::read(&path) {
         Ok(bytes) => {
-            serde_json::from_slice::<Manifest>(&bytes)
-                .with_context(|| format!("{} is not a manifest; move it away to record a new one", path.display()))?
-                .stages
+            let old = serde_json::from_slice::<Manifest>(&bytes)
+                .with_context(|| format!("{} is not a manifest; move it away to record a new one", path.display()))?;
+            (old.git_commit, old.stages)
         }
-        Err(_) => BTreeMap::new(),
+        Err(_) => (BUILD_COMMIT.to_string(), BTreeMap::new()),
     };
     stages.insert(name.to_string(), stage);
     let mut files = BTreeMap::new();
@@ -118,7 +126,7 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
         seed: spec.seed,
         spec_sha256: sha256_hex(&spec_bytes),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        git_commit: env!("ENCIRCLE_GIT_COMMIT").to_string(),
+        git_commit: first_commit,
         stages,
         files,
     };
@@ -136,5 +144,35 @@ pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage
         threads,
         kernels: crate::nn::KernelPath::current().name().to_string(),
         env_steps,
+        git_commit: Some(BUILD_COMMIT.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_later_stage_keeps_the_training_commit_and_records_its_own() {
+        let dir = std::env::temp_dir().join(format!("encircle-manifest-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let spec = crate::spec::Spec { world: crate::spec::WorldSpec { robots: 3, ..Default::default() }, ..Default::default() };
+        std::fs::write(dir.join("spec.ron"), crate::spec::to_ron_string(&spec)).unwrap();
+        let mut train = stage(1.0, 1, Some(10));
+        train.git_commit = Some("trained-at-abc123".into());
+        let m = record_stage(&dir, "train", train.clone()).unwrap();
+        assert_eq!(m.git_commit, BUILD_COMMIT, "a new manifest takes the writing binary's commit");
+        // Pretend the run was trained by another build, then evaluate it.
+        let mut old = m.clone();
+        old.git_commit = "trained-at-abc123".into();
+        std::fs::write(dir.join(MANIFEST), serde_json::to_string_pretty(&old).unwrap()).unwrap();
+        std::fs::write(dir.join("eval_train.csv"), "x\n").unwrap();
+        let m = record_stage(&dir, "eval_train", stage(2.0, 1, Some(5))).unwrap();
+        assert_eq!(m.git_commit, "trained-at-abc123", "the training commit survives an eval");
+        assert_eq!(m.stages["train"].git_commit.as_deref(), Some("trained-at-abc123"));
+        assert_eq!(m.stages["eval_train"].git_commit.as_deref(), Some(BUILD_COMMIT));
+        assert_eq!(m.files.keys().collect::<Vec<_>>(), ["eval_train.csv", "spec.ron"], "every file but the manifest is hashed");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

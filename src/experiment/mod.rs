@@ -9,6 +9,7 @@ mod faults;
 mod learners;
 pub mod manifest;
 mod train;
+pub mod verify;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline, STEP_HEADER};
 pub use eval::{evaluate, Driver, EvalRow, TRAJECTORY_EPISODES, TRAJECTORY_HEADER};

@@ -4,7 +4,7 @@ use super::episode::{run_episode, EpisodeSummary};
 use super::learners::Learners;
 use super::manifest::{record_stage, stage};
 use super::output::{f6, write_atomic, CsvSink};
-use crate::rng::{stream, Purpose};
+use crate::rng::env_stream;
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
@@ -19,8 +19,6 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
     pub out: PathBuf,
-    /// Overrides `episode.episodes` (e.g. for a quick run).
-    pub episodes: Option<usize>,
     pub threads: usize,
     /// Show a progress bar on stderr (only drawn when stderr is a terminal).
     pub progress: bool,
@@ -150,21 +148,17 @@ fn install_ctrl_c_handler() {
 /// byte-identical to one that was never interrupted.
 pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let out = &opts.out;
-    let mut spec = spec.clone();
     if opts.resume {
         super::checkpoint::ensure_resumable(out)?;
     } else {
         std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
         prepare_fresh_dir(out, opts.force)?;
-        if let Some(e) = opts.episodes {
-            spec.episode.episodes = e;
-        }
         write_atomic(&out.join("spec.ron"), to_ron_string(&spec).as_bytes())?;
     }
     let spec_sha = super::checkpoint::spec_hash(out)?;
     let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
     let mut learners = Learners::new(&spec, opts.threads);
-    let mut world = World::new(&spec.world, &spec.target_motion, stream(spec.seed, Purpose::Env, 0));
+    let mut world = World::new(&spec.world, &spec.target_motion, env_stream(spec.seed));
     let csv_path = out.join("episodes.csv");
     let (mut progress, mut csv) = if opts.resume {
         let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, &mut world, &mut learners)?;

@@ -5,7 +5,7 @@ use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Strided, gemm, record_cal
 use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
-use crate::rng::{self, Purpose};
+use crate::rng;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -65,9 +65,11 @@ pub fn update_flops(dims: AgentDims, hidden: &[usize], batch: usize) -> f64 {
 /// hold `batch.max(1000)` random transitions each, ready to update.
 fn filled_agents(n: usize, dims: AgentDims, batch: usize) -> (DdpgConfig, Vec<DdpgAgent>) {
     let fill = batch.max(1000);
-    let config = DdpgConfig { batch_size: batch, buffer_capacity: fill, warmup: Some(fill), ..Default::default() };
-    let mut agents: Vec<DdpgAgent> = (0..n as u32).map(|i| DdpgAgent::new(dims, &config, 12345, i)).collect();
-    let mut r = rng::stream(12345, Purpose::Env, 0);
+    // The default spec's learner, with the benchmark's batch and a buffer of `fill`.
+    let learner = crate::spec::LearnerSpec { batch_size: batch, buffer_capacity: fill, warmup: Some(fill), ..Default::default() };
+    let config = DdpgConfig::from_learner_spec(&learner, 0.1);
+    let mut agents: Vec<DdpgAgent> = (0..n as u32).map(|i| DdpgAgent::new(dims, &config, rng::learner_streams(12345, i), i)).collect();
+    let mut r = rng::env_stream(12345);
     let mut u = |n: usize| (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
     let AgentDims { obs_dim, act_dim, others_act_dim } = dims;
     for a in agents.iter_mut() {

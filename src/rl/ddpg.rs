@@ -14,10 +14,11 @@
 //!    in the same pass as its online network's Adam step).
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
-use crate::rl::noise::{Noise, NoiseConfig};
+use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::{ReplayBuffer, Transition};
-use crate::rng::{self, Purpose, Stream};
+use crate::rng::{LearnerStreams, Stream};
+use crate::spec::{LearnerSpec, NoiseSpec};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -33,49 +34,58 @@ pub struct AgentDims {
     pub others_act_dim: usize,
 }
 
-/// DDPG hyperparameters. Missing fields take the defaults given here.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// DDPG hyperparameters as plain values, converted once from the spec's
+/// `learner` section (which holds every default) by
+/// [`DdpgConfig::from_learner_spec`].
+#[derive(Clone, Debug, PartialEq)]
 pub struct DdpgConfig {
-    /// Hidden layer widths of actor and critic (default `[64, 64, 64]`).
+    /// Hidden layer widths of actor and critic.
     pub hidden: Vec<usize>,
-    /// Actor Adam learning rate (default 1e-3).
+    /// Actor Adam learning rate.
     pub actor_lr: f32,
-    /// Critic Adam learning rate (default 1e-3).
+    /// Critic Adam learning rate.
     pub critic_lr: f32,
-    /// Discount factor per step (default 0.9).
+    /// Discount factor per step.
     pub gamma: f32,
-    /// Soft target-update rate τ per update (default 0.01).
+    /// Soft target-update rate τ per update.
     pub tau: f32,
-    /// Minibatch size (default 64).
+    /// Minibatch size.
     pub batch_size: usize,
-    /// Replay capacity in transitions (default 100_000).
+    /// Replay capacity in transitions.
     pub buffer_capacity: usize,
     /// Transitions stored before updates start; `None` = `buffer_capacity`
     /// ("start when the buffer is full"). Updates also wait for
-    /// `batch_size` transitions. Default `None`.
+    /// `batch_size` transitions.
     pub warmup: Option<usize>,
-    /// Exploration noise (default Gaussian, sigma 0.1).
+    /// Exploration noise.
     pub noise: NoiseConfig,
 }
 
-impl Default for DdpgConfig {
-    fn default() -> Self {
+impl DdpgConfig {
+    /// The spec's learner section as plain values; `dt` (s) is the step of
+    /// the Ornstein-Uhlenbeck noise process.
+    pub fn from_learner_spec(l: &LearnerSpec, dt: f64) -> Self {
+        let noise = match l.noise {
+            NoiseSpec::Gaussian { sigma_start, sigma_end, decay_steps } => {
+                NoiseConfig { process: NoiseProcess::Gaussian, sigma_start, sigma_end, decay_steps }
+            }
+            NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, sigma_end, decay_steps } => {
+                NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta, dt }, sigma_start, sigma_end, decay_steps }
+            }
+        };
         DdpgConfig {
-            hidden: vec![64, 64, 64],
-            actor_lr: 1e-3,
-            critic_lr: 1e-3,
-            gamma: 0.9,
-            tau: 0.01,
-            batch_size: 64,
-            buffer_capacity: 100_000,
-            warmup: None,
-            noise: NoiseConfig::default(),
+            hidden: l.hidden.clone(),
+            actor_lr: l.actor_lr as f32,
+            critic_lr: l.critic_lr as f32,
+            gamma: l.gamma as f32,
+            tau: l.tau as f32,
+            batch_size: l.batch_size,
+            buffer_capacity: l.buffer_capacity,
+            warmup: l.warmup,
+            noise,
         }
     }
-}
 
-impl DdpgConfig {
     /// Effective warm-up length.
     pub fn warmup_len(&self) -> usize {
         self.warmup.unwrap_or(self.buffer_capacity).max(self.batch_size).max(1)
@@ -156,14 +166,13 @@ pub struct DdpgAgent {
 }
 
 impl DdpgAgent {
-    /// Builds learner `learner_index` under `seed`. Streams:
-    /// `LearnerInit` (actor then critic initialisation; targets are copies),
-    /// `LearnerNoise` (exploration), `LearnerSampling` (minibatches), all with
-    /// index `learner_index`.
-    pub fn new(dims: AgentDims, config: &DdpgConfig, seed: u64, learner_index: u32) -> Self {
+    /// Builds learner `learner_index` (named in errors) from its streams:
+    /// `init` draws the actor's then the critic's initial weights (targets
+    /// are copies), `noise` the exploration, `sampling` the minibatches.
+    pub fn new(dims: AgentDims, config: &DdpgConfig, streams: LearnerStreams, learner_index: u32) -> Self {
         assert!(dims.obs_dim > 0 && dims.act_dim > 0, "obs_dim and act_dim must be positive");
         assert!(config.batch_size > 0);
-        let mut init = rng::stream(seed, Purpose::LearnerInit, learner_index);
+        let LearnerStreams { mut init, noise, sampling } = streams;
         let cin = dims.obs_dim + dims.act_dim + dims.others_act_dim;
         let mut asz = vec![dims.obs_dim];
         asz.extend_from_slice(&config.hidden);
@@ -200,8 +209,8 @@ impl DdpgAgent {
             actor,
             critic,
             buffer: ReplayBuffer::new(config.buffer_capacity, dims.obs_dim, dims.act_dim, dims.others_act_dim),
-            noise: Noise::new(config.noise, dims.act_dim, rng::stream(seed, Purpose::LearnerNoise, learner_index)),
-            sampling: rng::stream(seed, Purpose::LearnerSampling, learner_index),
+            noise: Noise::new(config.noise, dims.act_dim, noise),
+            sampling,
             updates: 0,
             last_stats: None,
             s,

@@ -2,11 +2,9 @@
 //! decaying scale.
 
 use crate::rng::{self, Stream};
-use serde::{Deserialize, Serialize};
 
 /// Which noise process is added to the actor's action.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum NoiseProcess {
     /// Independent `N(0, sigma^2)` per action component and step.
     Gaussian,
@@ -21,38 +19,19 @@ pub enum NoiseProcess {
     },
 }
 
-/// Exploration-noise configuration (actions live in [-1, 1]).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Exploration-noise configuration (actions live in [-1, 1]), converted
+/// from the spec's `learner.noise` (which holds the defaults).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseConfig {
-    /// Process kind (default `Gaussian`).
-    #[serde(default = "default_process")]
+    /// Process kind.
     pub process: NoiseProcess,
-    /// Noise scale at noisy step 0, in action units (default 0.1).
-    #[serde(default = "default_sigma")]
+    /// Noise scale at noisy step 0, in action units.
     pub sigma_start: f64,
-    /// Noise scale after `decay_steps` noisy steps, in action units
-    /// (default 0.1, i.e. constant).
-    #[serde(default = "default_sigma")]
+    /// Noise scale after `decay_steps` noisy steps, in action units.
     pub sigma_end: f64,
     /// Number of noisy actions (per learner) over which sigma moves linearly
-    /// from `sigma_start` to `sigma_end`; 0 means `sigma_end` from the start
-    /// (default 0).
-    #[serde(default)]
+    /// from `sigma_start` to `sigma_end`; 0 means `sigma_end` from the start.
     pub decay_steps: u64,
-}
-
-fn default_process() -> NoiseProcess {
-    NoiseProcess::Gaussian
-}
-fn default_sigma() -> f64 {
-    0.1
-}
-
-impl Default for NoiseConfig {
-    fn default() -> Self {
-        NoiseConfig { process: NoiseProcess::Gaussian, sigma_start: 0.1, sigma_end: 0.1, decay_steps: 0 }
-    }
 }
 
 impl NoiseConfig {
@@ -142,35 +121,61 @@ impl Noise {
 mod tests {
     use super::*;
 
+    fn config(process: NoiseProcess, sigma_start: f64, sigma_end: f64, decay_steps: u64) -> NoiseConfig {
+        NoiseConfig { process, sigma_start, sigma_end, decay_steps }
+    }
+
     #[test]
     fn sigma_schedule_is_linear_then_flat() {
-        let c = NoiseConfig { sigma_start: 0.5, sigma_end: 0.1, decay_steps: 100, ..Default::default() };
+        let c = config(NoiseProcess::Gaussian, 0.5, 0.1, 100);
         assert_eq!(c.sigma_at(0), 0.5);
         assert!((c.sigma_at(50) - 0.3).abs() < 1e-12);
         assert_eq!(c.sigma_at(100), 0.1);
         assert_eq!(c.sigma_at(10_000), 0.1);
+        assert_eq!(config(NoiseProcess::Gaussian, 0.5, 0.1, 0).sigma_at(0), 0.1, "no decay: sigma_end from the start");
+    }
+
+    /// Lag-1 autocorrelation of the noise added to a zero action.
+    fn lag1_autocorrelation(process: NoiseProcess) -> f64 {
+        let mut n = Noise::new(config(process, 0.05, 0.05, 0), 1, crate::rng::stream(0, crate::rng::Purpose::LearnerNoise, 0));
+        let xs: Vec<f64> = (0..20_000)
+            .map(|_| {
+                let mut a = [0.0f32];
+                n.perturb(&mut a);
+                a[0] as f64
+            })
+            .collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var: f64 = xs.iter().map(|x| (x - mean) * (x - mean)).sum();
+        let cov: f64 = xs.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum();
+        cov / var
     }
 
     #[test]
-    fn config_parses_from_ron_and_rejects_unknown_fields() {
-        let c: NoiseConfig =
-            ron::from_str("(process: OrnsteinUhlenbeck(theta: 0.15, dt: 0.01), sigma_start: 0.3, sigma_end: 0.05, decay_steps: 1000)")
-                .unwrap();
-        assert_eq!(c.process, NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.01 });
-        assert!(ron::from_str::<NoiseConfig>("(sigma: 0.1)").is_err());
+    fn ou_noise_is_correlated_in_time_and_gaussian_noise_is_not() {
+        // OU with theta dt = 0.15 * 0.1 has lag-1 correlation 1 - theta dt = 0.985.
+        let ou = lag1_autocorrelation(NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.1 });
+        let gauss = lag1_autocorrelation(NoiseProcess::Gaussian);
+        assert!((ou - 0.985).abs() < 0.02, "OU lag-1 correlation {ou}");
+        assert!(gauss.abs() < 0.03, "Gaussian lag-1 correlation {gauss}");
     }
 
     #[test]
-    fn ou_is_reset_and_correlated() {
-        let c = NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.01 }, ..Default::default() };
-        let mut n = Noise::new(c, 1, crate::rng::stream(0, crate::rng::Purpose::LearnerNoise, 0));
+    fn reset_restarts_the_ou_process_from_zero() {
+        let ou = NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.01 };
+        let mut n = Noise::new(config(ou, 0.3, 0.3, 0), 1, crate::rng::stream(0, crate::rng::Purpose::LearnerNoise, 0));
+        let mut fresh = n.clone();
         let mut a = [0.0f32];
-        for _ in 0..10 {
-            a[0] = 0.0;
+        for _ in 0..50 {
             n.perturb(&mut a);
         }
-        assert!(n.state[0] != 0.0);
         n.reset();
-        assert_eq!(n.state[0], 0.0);
+        // After a reset the next sample is one OU step from 0: the same size
+        // as a fresh process's first step (sigma sqrt(dt) |N|), far below the
+        // drifted state's.
+        let (mut x, mut y) = ([0.0f32], [0.0f32]);
+        n.perturb(&mut x);
+        fresh.perturb(&mut y);
+        assert!(x[0].abs() < 4.0 * 0.3 * 0.1 && y[0].abs() < 4.0 * 0.3 * 0.1, "{x:?} {y:?}");
     }
 }

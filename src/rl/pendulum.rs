@@ -10,9 +10,9 @@
 
 use crate::math::{self, PI};
 use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
-use crate::rl::noise::NoiseConfig;
+use crate::rl::noise::{NoiseConfig, NoiseProcess};
 use crate::rl::replay::Transition;
-use crate::rng::{self, Purpose, Stream};
+use crate::rng::{self, Stream};
 
 pub const G: f64 = 10.0;
 pub const M: f64 = 1.0;
@@ -100,7 +100,7 @@ impl Default for PendulumSetup {
                 batch_size: 64,
                 buffer_capacity: 100_000,
                 warmup: Some(1000),
-                noise: NoiseConfig { sigma_start: 0.1, sigma_end: 0.1, ..Default::default() },
+                noise: NoiseConfig { process: NoiseProcess::Gaussian, sigma_start: 0.1, sigma_end: 0.1, decay_steps: 0 },
             },
             random_steps: 1000,
             updates_per_step: 1,
@@ -111,14 +111,14 @@ impl Default for PendulumSetup {
 
 /// Mean undiscounted return of `episodes` deterministic-policy episodes on
 /// one evaluation environment, reset before each episode, whose start states
-/// come one after another from `rng::stream(seed, Eval, 0)`. This is how
+/// come one after another from `rng::eval_stream(seed, 0)`. This is how
 /// Gymnasium-based evaluations (RL Zoo's included) draw them: the
 /// environment is seeded once and every `reset()` continues its generator.
 pub fn evaluate(agent: &DdpgAgent, seed: u64, episodes: u32) -> f64 {
     let mut scratch = agent.act_scratch();
     let mut total = 0.0;
     let mut a = [0.0f32];
-    let mut env = Pendulum::new(rng::stream(seed, Purpose::Eval, 0));
+    let mut env = Pendulum::new(rng::eval_stream(seed, 0));
     for _ in 0..episodes {
         let mut obs = env.reset();
         loop {
@@ -138,8 +138,8 @@ pub fn evaluate(agent: &DdpgAgent, seed: u64, episodes: u32) -> f64 {
 /// and returns it.
 pub fn train(seed: u64, steps: usize, setup: &PendulumSetup) -> DdpgAgent {
     let dims = AgentDims { obs_dim: 3, act_dim: 1, others_act_dim: 0 };
-    let mut agent = DdpgAgent::new(dims, &setup.ddpg, seed, 0);
-    let mut env = Pendulum::new(rng::stream(seed, Purpose::Env, 0));
+    let mut agent = DdpgAgent::new(dims, &setup.ddpg, rng::learner_streams(seed, 0), 0);
+    let mut env = Pendulum::new(rng::env_stream(seed));
     let mut obs = env.reset();
     agent.reset_noise();
     let mut a = [0.0f32];
@@ -186,7 +186,7 @@ mod tests {
 
     #[test]
     fn dynamics_match_gymnasium_formula() {
-        let mut env = Pendulum::new(rng::stream(0, Purpose::Env, 0));
+        let mut env = Pendulum::new(rng::env_stream(0));
         env.th = 1.0;
         env.thdot = 0.5;
         let st = env.step(3.0); // clipped to 2

@@ -6,12 +6,23 @@ fn dims() -> AgentDims {
     AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
 }
 
+/// A small learner: the spec's defaults with hidden [16, 16], batch 8, a
+/// 50-transition buffer and warm-up 20.
 fn cfg() -> DdpgConfig {
-    DdpgConfig { hidden: vec![16, 16], batch_size: 8, buffer_capacity: 50, warmup: Some(20), ..Default::default() }
+    small(vec![16, 16], 8, 50, Some(20))
+}
+
+fn small(hidden: Vec<usize>, batch_size: usize, buffer_capacity: usize, warmup: Option<usize>) -> DdpgConfig {
+    let l = crate::spec::LearnerSpec { hidden, batch_size, buffer_capacity, warmup, ..Default::default() };
+    DdpgConfig::from_learner_spec(&l, 0.1)
+}
+
+fn agent(dims: AgentDims, c: &DdpgConfig, seed: u64, idx: u32) -> DdpgAgent {
+    DdpgAgent::new(dims, c, crate::rng::learner_streams(seed, idx), idx)
 }
 
 fn filled(seed: u64, idx: u32, n: usize) -> DdpgAgent {
-    let mut a = DdpgAgent::new(dims(), &cfg(), seed, idx);
+    let mut a = agent(dims(), &cfg(), seed, idx);
     let mut r = crate::rng::stream(seed, crate::rng::Purpose::Env, idx);
     let mut u = |k: usize| (0..k).map(|_| crate::rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
     for i in 0..n {
@@ -54,7 +65,8 @@ fn warmup_defers_updates() {
     let mut a = filled(1, 0, 20);
     let s = a.update().unwrap().unwrap();
     assert!(s.critic_loss.is_finite());
-    assert_eq!(DdpgConfig::default().warmup_len(), 100_000);
+    assert_eq!(small(vec![8], 64, 100_000, None).warmup_len(), 100_000, "no warm-up given: wait for a full buffer");
+    assert_eq!(small(vec![8], 64, 100_000, Some(10)).warmup_len(), 64, "never fewer than one minibatch");
 }
 
 #[test]
@@ -138,13 +150,13 @@ fn save_load_round_trips_exactly() {
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("agent2.bin");
     a.save(&p).unwrap();
-    let mut fresh = DdpgAgent::new(dims(), &cfg(), 99, 2);
+    let mut fresh = agent(dims(), &cfg(), 99, 2);
     assert_ne!(fresh.params_checksum(), a.params_checksum());
     fresh.load(&p).unwrap();
     assert_eq!(fresh.params_checksum(), a.params_checksum());
     assert_eq!(fresh.to_bytes(), a.to_bytes());
     // wrong shape is rejected
-    let mut other = DdpgAgent::new(AgentDims { obs_dim: 6, ..dims() }, &cfg(), 0, 2);
+    let mut other = agent(AgentDims { obs_dim: 6, ..dims() }, &cfg(), 0, 2);
     assert!(other.load(&p).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -160,10 +172,13 @@ fn non_finite_reward_is_reported_with_learner_and_quantity() {
 
 #[test]
 fn terminated_masks_bootstrap_but_truncated_does_not() {
-    // Same single transition repeated; compare mean_target with r.
+    // The same transition four times: the TD target is r when terminated,
+    // and r + gamma Q'(s', mu'(s')) (computed here from the target networks)
+    // otherwise, truncated or not.
+    let c = small(vec![8], 4, 4, Some(4));
+    let dims = AgentDims { obs_dim: 1, act_dim: 1, others_act_dim: 0 };
     let run = |terminated: bool, truncated: bool| {
-        let c = DdpgConfig { hidden: vec![8], batch_size: 4, buffer_capacity: 4, warmup: Some(4), ..Default::default() };
-        let mut a = DdpgAgent::new(AgentDims { obs_dim: 1, act_dim: 1, others_act_dim: 0 }, &c, 0, 0);
+        let mut a = agent(dims, &c, 0, 0);
         for _ in 0..4 {
             a.remember(&Transition {
                 obs: &[0.5],
@@ -176,17 +191,40 @@ fn terminated_masks_bootstrap_but_truncated_does_not() {
                 truncated,
             });
         }
-        a.update().unwrap().unwrap().mean_target
+        let mut cache = crate::nn::MlpCache::new(a.actor_target(), 1);
+        let mu = a.actor_target().forward(&[0.7], 1, &mut cache)[0];
+        let mut cache = crate::nn::MlpCache::new(a.critic_target(), 1);
+        let q = a.critic_target().forward(&[0.7, mu], 1, &mut cache)[0];
+        (a.update().unwrap().unwrap().mean_target, 1.0 + c.gamma as f64 * q as f64)
     };
-    assert_eq!(run(true, false), 1.0);
-    assert_ne!(run(false, true), 1.0);
-    assert_eq!(run(false, true), run(false, false));
+    assert_eq!(run(true, false).0, 1.0);
+    for truncated in [false, true] {
+        let (y, expect) = run(false, truncated);
+        assert!((y - expect).abs() < 1e-6, "truncated {truncated}: y {y}, r + gamma Q' {expect}");
+        assert!((y - 1.0).abs() > 1e-4, "the bootstrap term is not negligible in this test");
+    }
 }
 
 #[test]
-fn config_defaults_and_deny_unknown_fields() {
-    let c: DdpgConfig = ron::from_str("(gamma: 0.95)").unwrap();
-    assert_eq!(c.gamma, 0.95);
-    assert_eq!(c.hidden, vec![64, 64, 64]);
-    assert!(ron::from_str::<DdpgConfig>("(gama: 0.95)").is_err());
+fn config_carries_every_value_of_the_spec_learner_section() {
+    use crate::spec::{LearnerSpec, NoiseSpec};
+    let l = LearnerSpec {
+        hidden: vec![7, 9],
+        actor_lr: 2e-3,
+        critic_lr: 3e-3,
+        gamma: 0.95,
+        tau: 0.02,
+        batch_size: 16,
+        buffer_capacity: 123,
+        warmup: Some(77),
+        noise: NoiseSpec::OrnsteinUhlenbeck { theta: 0.15, sigma_start: 0.4, sigma_end: 0.1, decay_steps: 9 },
+        ..Default::default()
+    };
+    let c = DdpgConfig::from_learner_spec(&l, 0.05);
+    assert_eq!((c.hidden.as_slice(), c.batch_size, c.buffer_capacity, c.warmup), (&[7, 9][..], 16, 123, Some(77)));
+    assert_eq!((c.actor_lr, c.critic_lr, c.gamma, c.tau), (2e-3, 3e-3, 0.95, 0.02));
+    assert_eq!(c.noise, NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.05 }, sigma_start: 0.4, sigma_end: 0.1, decay_steps: 9 });
+    // The one source of defaults: the spec's (sigma 0.5 decaying to 0.05).
+    let d = DdpgConfig::from_learner_spec(&LearnerSpec::default(), 0.1);
+    assert_eq!((d.noise.sigma_start, d.noise.sigma_end, d.noise.decay_steps), (0.5, 0.05, 1_200_000));
 }

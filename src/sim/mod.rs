@@ -12,5 +12,5 @@ pub use body::{Body, Obstacle};
 pub use collision::{resolve_contacts, safe_overlap};
 pub use dynamics::integrate;
 pub use spawn::{spawn_layout, Layout, SpawnError};
-pub use target_motion::{path_pose, RandomVelocityDriver};
+pub use target_motion::{path_pose, top_speed, RandomVelocityDriver};
 pub use world::{substeps_for, Who, World, WorldState};

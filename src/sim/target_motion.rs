@@ -28,6 +28,22 @@ pub fn path_pose(motion: &TargetMotion, t: f64) -> Option<(Vec2, Vec2)> {
     }
 }
 
+/// The fastest the target moves under `motion`, m/s: the exact maximum of
+/// |v| over a scripted path, or the body's speed limit `max_speed` for
+/// random and learned motion.
+pub fn top_speed(motion: &TargetMotion, max_speed: f64) -> f64 {
+    match *motion {
+        TargetMotion::Stationary => 0.0,
+        TargetMotion::RandomVelocity { .. } | TargetMotion::Learned => max_speed,
+        TargetMotion::Circle { radius, period, .. } => 2.0 * PI * radius / period,
+        TargetMotion::FigureEight { half_width, half_height, period, .. } => {
+            // |v| = w sqrt(A^2 cos^2 wt + 4 B^2 cos^2 2wt) <= w sqrt(A^2 + 4 B^2),
+            // reached at t = 0 where both cosines are 1.
+            2.0 * PI / period * (half_width * half_width + 4.0 * half_height * half_height).sqrt()
+        }
+    }
+}
+
 /// Sim II training motion: a desired velocity drawn uniformly in the disc of
 /// radius v_max every `resample_every` steps, tracked with at most a_max.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,6 +97,22 @@ fn draw_in_disc(rng: &mut Stream, r: f64) -> Vec2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn top_speed_is_the_largest_sampled_path_speed() {
+        let paths = [
+            TargetMotion::Circle { centre: (0.1, -0.2), radius: 0.5, period: 30.0 },
+            TargetMotion::FigureEight { centre: (0.0, 0.0), half_width: 0.6, half_height: 0.3, period: 30.0 },
+            TargetMotion::FigureEight { centre: (0.0, 0.0), half_width: 0.2, half_height: 0.5, period: 12.0 },
+        ];
+        for m in &paths {
+            let sampled = (0..30_000).map(|k| path_pose(m, k as f64 * 1e-3).unwrap().1.norm()).fold(0.0, f64::max);
+            let top = top_speed(m, 9.9);
+            assert!(sampled <= top * (1.0 + 1e-12) && sampled >= top * (1.0 - 1e-6), "{m:?}: sampled {sampled}, top {top}");
+        }
+        assert_eq!(top_speed(&TargetMotion::Stationary, 9.9), 0.0);
+        assert_eq!(top_speed(&TargetMotion::Learned, 0.6), 0.6);
+    }
 
     #[test]
     fn path_velocity_is_the_derivative_of_position() {

@@ -190,14 +190,7 @@ pub fn substeps_for(spec: &WorldSpec, motion: &TargetMotion) -> usize {
     if spec.substeps > 0 {
         return spec.substeps;
     }
-    let target_speed = match *motion {
-        TargetMotion::Circle { radius, period, .. } => 2.0 * crate::math::PI * radius / period,
-        TargetMotion::FigureEight { half_width, half_height, period, .. } => {
-            2.0 * crate::math::PI / period * (half_width + 2.0 * half_height)
-        }
-        TargetMotion::Stationary => 0.0,
-        _ => spec.target.max_speed,
-    };
+    let target_speed = super::target_motion::top_speed(motion, spec.target.max_speed);
     let fastest = spec.robot.max_speed.max(target_speed);
     let r_min = spec.robot.radius.min(spec.target.radius).min(spec.obstacles.radius_min);
     let n = libm::ceil(2.0 * fastest * spec.dt / (0.5 * r_min));

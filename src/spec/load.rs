@@ -1,21 +1,28 @@
 //! Stage one of loading: text -> parsed and validated [`Spec`], no I/O beyond
 //! reading the file itself.
 
-use super::{validate, Spec, SpecError};
+use super::overrides::{parse_with_overrides, Override};
+use super::{Spec, SpecError};
 use std::path::Path;
 
 /// Parses and validates a spec held in memory; `file` names it in errors.
 pub fn parse_str(text: &str, file: &str) -> Result<Spec, SpecError> {
-    let spec: Spec = match ron::from_str(text) {
-        Ok(s) => s,
-        Err(e) => return Err(parse_error(text, file, e)),
-    };
-    validate(&spec).map_err(|e| e.in_file(file))?;
-    Ok(spec)
+    parse_with_overrides(text, file, &[])
+}
+
+/// Parses a spec (every default filled in) without validating it.
+pub(super) fn parse_unvalidated(text: &str, file: &str) -> Result<Spec, SpecError> {
+    ron::from_str(text).map_err(|e| parse_error(text, file, e))
 }
 
 /// Reads, parses and validates a spec file.
 pub fn load_file(path: &Path) -> Result<Spec, SpecError> {
+    load_file_with(path, &[])
+}
+
+/// Reads a spec file, applies `overrides` to the resolved spec, and
+/// validates the result once.
+pub fn load_file_with(path: &Path, overrides: &[Override]) -> Result<Spec, SpecError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| SpecError {
         file: file.clone(),
@@ -23,7 +30,7 @@ pub fn load_file(path: &Path) -> Result<Spec, SpecError> {
         field: String::new(),
         message: format!("cannot read the spec file: {e}"),
     })?;
-    parse_str(&text, &file)
+    parse_with_overrides(&text, &file, overrides)
 }
 
 /// The resolved spec (every default filled in) as RON text.
