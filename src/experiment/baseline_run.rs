@@ -1,7 +1,7 @@
 //! `encircle baseline`: the classical controller on seeded episodes.
 
 use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
-use super::output::{f6, CsvSink};
+use super::output::{f6, CsvSink, Fixed, F6};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
@@ -23,11 +23,27 @@ impl Controller for Baseline<'_> {
     }
 }
 
-/// Header of `steps.csv`: one row per step and robot.
-pub const STEP_HEADER: [&str; 17] = [
-    "episode", "step", "time", "robot", "x", "y", "vx", "vy", "rho", "phi", "omega", "e_rho", "e_phi", "e_omega", "contacts",
-    "target_x", "target_y",
-];
+/// One row of `steps.csv`: one per step and robot.
+#[derive(serde::Serialize)]
+struct StepRow {
+    episode: usize,
+    step: usize,
+    time: F6,
+    robot: usize,
+    x: F6,
+    y: F6,
+    vx: F6,
+    vy: F6,
+    rho: F6,
+    phi: F6,
+    omega: F6,
+    e_rho: F6,
+    e_phi: F6,
+    e_omega: F6,
+    contacts: u32,
+    target_x: F6,
+    target_y: F6,
+}
 
 struct StepRows<'a> {
     sink: &'a mut CsvSink,
@@ -42,26 +58,26 @@ impl EpisodeRecorder for StepRows<'_> {
         }
         let s = &world.state;
         for (i, (b, p)) in s.robots.iter().zip(&f.robots).enumerate() {
-            let row = [
-                self.episode.to_string(),
-                (step + 1).to_string(),
-                f6(s.time),
-                i.to_string(),
-                f6(b.pos.x),
-                f6(b.pos.y),
-                f6(b.vel.x),
-                f6(b.vel.y),
-                f6(p.rho),
-                f6(p.phi),
-                f6(p.omega),
-                f6(p.e_rho),
-                f6(p.e_phi),
-                f6(p.e_omega),
-                m[i].contacts.to_string(),
-                f6(s.target.pos.x),
-                f6(s.target.pos.y),
-            ];
-            if let Err(e) = self.sink.row(&row) {
+            let row = StepRow {
+                episode: self.episode,
+                step: step + 1,
+                time: Fixed(s.time),
+                robot: i,
+                x: Fixed(b.pos.x),
+                y: Fixed(b.pos.y),
+                vx: Fixed(b.vel.x),
+                vy: Fixed(b.vel.y),
+                rho: Fixed(p.rho),
+                phi: Fixed(p.phi),
+                omega: Fixed(p.omega),
+                e_rho: Fixed(p.e_rho),
+                e_phi: Fixed(p.e_phi),
+                e_omega: Fixed(p.e_omega),
+                contacts: m[i].contacts,
+                target_x: Fixed(s.target.pos.x),
+                target_y: Fixed(s.target.pos.y),
+            };
+            if let Err(e) = self.sink.record(&row) {
                 self.err = Some(e);
                 return;
             }
@@ -108,7 +124,7 @@ pub fn episode_row(episode: usize, s: &EpisodeSummary) -> Vec<String> {
 /// summaries.
 pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: usize, out: &Path) -> Result<Vec<EpisodeSummary>> {
     std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", out.display()))?;
-    let mut steps_csv = CsvSink::create(&out.join("steps.csv"), &STEP_HEADER)?;
+    let mut steps_csv = CsvSink::for_rows(&out.join("steps.csv"))?;
     let header = episode_header(spec.world.robots);
     let mut episodes_csv = CsvSink::create(&out.join("episodes.csv"), &header.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     let mut ctl = Baseline { spec, gains: BaselineGains::default() };

@@ -5,7 +5,7 @@
 
 use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
 use super::learners::Learners;
-use super::output::{f6, write_atomic, CsvSink};
+use super::output::{write_atomic, CsvSink, Fixed, F6};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
@@ -56,9 +56,32 @@ impl Controller for EvalController<'_> {
 /// path figures (Figs. 9, 11, 12, 14 show three initial target positions).
 pub const TRAJECTORY_EPISODES: usize = 3;
 
-/// Header of `trajectory_<label>.csv`: one row per body and step; step 0 is
+/// One row of `trajectory_<label>.csv`: one per body and step; step 0 is
 /// the state after reset. Obstacles do not move and appear at step 0 only.
-pub const TRAJECTORY_HEADER: [&str; 7] = ["episode", "step", "time", "body", "x", "y", "radius"];
+#[derive(serde::Serialize)]
+struct TrajectoryRow {
+    episode: usize,
+    step: usize,
+    time: F6,
+    body: String,
+    x: F6,
+    y: F6,
+    radius: F6,
+}
+
+/// One row of `eval_<label>.csv`: one per controller.
+#[derive(serde::Serialize)]
+struct EvalCsvRow {
+    controller: &'static str,
+    episodes: usize,
+    final_abs_e_rho: F6,
+    final_abs_e_phi: F6,
+    final_abs_e_omega: F6,
+    success_rate: Fixed<4>,
+    enclosure_rate: Fixed<4>,
+    collisions_per_episode: Fixed<3>,
+    min_separation: F6,
+}
 
 struct TrajectoryRows<'a> {
     sink: &'a mut CsvSink,
@@ -76,8 +99,8 @@ impl TrajectoryRows<'_> {
         }
         for (name, p, r) in bodies {
             if self.err.is_none() {
-                let row = [self.episode.to_string(), step.to_string(), f6(s.time), name, f6(p.x), f6(p.y), f6(r)];
-                self.err = self.sink.row(row).err();
+                let row = TrajectoryRow { episode: self.episode, step, time: Fixed(s.time), body: name, x: Fixed(p.x), y: Fixed(p.y), radius: Fixed(r) };
+                self.err = self.sink.record(&row).err();
             }
         }
     }
@@ -133,7 +156,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     learners.set_training(false);
     let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
     let mut rows = Vec::new();
-    let mut trajectories = CsvSink::create(&run.join(format!("trajectory_{label}.csv")), &TRAJECTORY_HEADER)?;
+    let mut trajectories = CsvSink::for_rows(&run.join(format!("trajectory_{label}.csv")))?;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
@@ -163,11 +186,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
 }
 
 fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[EvalRow]) -> Result<()> {
-    let header = [
-        "controller", "episodes", "final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "success_rate", "enclosure_rate",
-        "collisions_per_episode", "min_separation",
-    ];
-    let mut csv = CsvSink::create(&run.join(format!("eval_{label}.csv")), &header)?;
+    let mut csv = CsvSink::for_rows(&run.join(format!("eval_{label}.csv")))?;
     let mut md = format!(
         "Evaluation of {} on `{label}`: {} seeded episodes of {steps} steps (success: all errors within the termination thresholds for the last {} steps).\n\n| controller | final abs e_rho (m) | final abs e_phi (rad) | final abs e_omega (rad/s) | success | enclosed | collisions / episode | min separation (m) |\n|---|---|---|---|---|---|---|---|\n",
         spec.name,
@@ -175,17 +194,17 @@ fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[Eval
         spec.eval.success_window
     );
     for r in rows {
-        csv.row([
-            r.driver.name().to_string(),
-            r.episodes.to_string(),
-            format!("{:.6}", r.abs_e_rho),
-            format!("{:.6}", r.abs_e_phi),
-            format!("{:.6}", r.abs_e_omega),
-            format!("{:.4}", r.success_rate),
-            format!("{:.4}", r.enclosure_rate),
-            format!("{:.3}", r.collisions_per_episode),
-            format!("{:.6}", r.min_separation),
-        ])?;
+        csv.record(&EvalCsvRow {
+            controller: r.driver.name(),
+            episodes: r.episodes,
+            final_abs_e_rho: Fixed(r.abs_e_rho),
+            final_abs_e_phi: Fixed(r.abs_e_phi),
+            final_abs_e_omega: Fixed(r.abs_e_omega),
+            success_rate: Fixed(r.success_rate),
+            enclosure_rate: Fixed(r.enclosure_rate),
+            collisions_per_episode: Fixed(r.collisions_per_episode),
+            min_separation: Fixed(r.min_separation),
+        })?;
         md.push_str(&format!(
             "| {} | {:.4} | {:.4} | {:.4} | {:.0} % | {:.0} % | {:.2} | {:.4} |\n",
             r.driver.name(),

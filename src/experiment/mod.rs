@@ -11,9 +11,9 @@ pub mod manifest;
 mod train;
 pub mod verify;
 
-pub use baseline_run::{episode_header, episode_row, run_baseline, STEP_HEADER};
-pub use eval::{evaluate, Driver, EvalRow, TRAJECTORY_EPISODES, TRAJECTORY_HEADER};
+pub use baseline_run::{episode_header, episode_row, run_baseline};
+pub use eval::{evaluate, Driver, EvalRow, TRAJECTORY_EPISODES};
 pub use learners::{ddpg_config, policy_file, Learners};
-pub use train::{train, TrainOptions, TrainReport, TRAIN_HEADER};
+pub use train::{train, TrainOptions, TrainReport};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
 pub use output::{write_atomic, CsvSink};

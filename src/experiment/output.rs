@@ -63,6 +63,18 @@ pub struct CsvSink {
 }
 
 impl CsvSink {
+    /// A CSV file of typed rows ([`CsvSink::record`]): the header is the row
+    /// struct's field names, written by the csv crate with the first row, so
+    /// header and rows cannot drift apart.
+    pub fn for_rows(path: &Path) -> Result<Self> {
+        let tmp = tmp_path(path);
+        let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let w = csv::WriterBuilder::new().has_headers(true).from_writer(BufWriter::new(f));
+        Ok(CsvSink { path: path.to_path_buf(), tmp, w })
+    }
+
+    /// A CSV file with a header made at run time (tables whose columns
+    /// depend on the robot count), filled with [`CsvSink::row`].
     pub fn create(path: &Path, header: &[&str]) -> Result<Self> {
         let tmp = tmp_path(path);
         let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
@@ -95,6 +107,11 @@ impl CsvSink {
         Ok(f.metadata()?.len())
     }
 
+    /// Appends one typed row (see [`CsvSink::for_rows`]).
+    pub fn record<R: serde::Serialize>(&mut self, row: &R) -> Result<()> {
+        self.w.serialize(row).with_context(|| format!("cannot write {}", self.tmp.display()))
+    }
+
     pub fn row<I, S>(&mut self, fields: I) -> Result<()>
     where
         I: IntoIterator<Item = S>,
@@ -117,4 +134,18 @@ impl CsvSink {
 /// Fixed-precision formatting for CSV fields (stable across platforms).
 pub fn f6(x: f64) -> String {
     format!("{x:.6}")
+}
+
+/// A CSV float field with `D` decimals (Rust's exact decimal formatting,
+/// the same on every platform).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Fixed<const D: usize>(pub f64);
+
+/// Six decimals, the precision of every per-step and per-episode column.
+pub type F6 = Fixed<6>;
+
+impl<const D: usize> serde::Serialize for Fixed<D> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(&format_args!("{:.*}", D, self.0))
+    }
 }

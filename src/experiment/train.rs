@@ -3,7 +3,7 @@
 use super::episode::{run_episode, EpisodeSummary};
 use super::learners::Learners;
 use super::manifest::{record_stage, stage};
-use super::output::{f6, write_atomic, CsvSink};
+use super::output::{write_atomic, CsvSink, Fixed, F6};
 use crate::rng::env_stream;
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
@@ -39,50 +39,57 @@ pub struct TrainReport {
     pub last: EpisodeSummary,
 }
 
-/// Header of the training `episodes.csv`: one row per episode and learner
+/// One row of the training `episodes.csv`: one per episode and learner
 /// (robots by index, then `target` in Sim III, whose error columns are empty).
-pub const TRAIN_HEADER: [&str; 14] = [
-    "episode", "learner", "steps", "terminated", "enclosed", "mean_abs_e_rho", "mean_abs_e_phi", "mean_abs_e_omega",
-    "final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "collisions", "reward", "min_separation",
-];
+#[derive(serde::Serialize)]
+struct TrainRow {
+    episode: usize,
+    learner: String,
+    steps: usize,
+    terminated: u8,
+    enclosed: u8,
+    mean_abs_e_rho: Option<F6>,
+    mean_abs_e_phi: Option<F6>,
+    mean_abs_e_omega: Option<F6>,
+    final_abs_e_rho: Option<F6>,
+    final_abs_e_phi: Option<F6>,
+    final_abs_e_omega: Option<F6>,
+    collisions: u32,
+    reward: F6,
+    min_separation: Option<F6>,
+}
 
 fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learners, learned_target: bool) -> Result<()> {
+    let row = |learner: String, collisions: u32, reward: f64| TrainRow {
+        episode: ep,
+        learner,
+        steps: s.steps,
+        terminated: s.terminated as u8,
+        enclosed: s.enclosed as u8,
+        mean_abs_e_rho: None,
+        mean_abs_e_phi: None,
+        mean_abs_e_omega: None,
+        final_abs_e_rho: None,
+        final_abs_e_phi: None,
+        final_abs_e_omega: None,
+        collisions,
+        reward: Fixed(reward),
+        min_separation: None,
+    };
     for (i, r) in s.robots.iter().enumerate() {
-        csv.row([
-            ep.to_string(),
-            i.to_string(),
-            s.steps.to_string(),
-            (s.terminated as u8).to_string(),
-            (s.enclosed as u8).to_string(),
-            f6(r.mean_abs_e_rho),
-            f6(r.mean_abs_e_phi),
-            f6(r.mean_abs_e_omega),
-            f6(r.final_abs_e_rho),
-            f6(r.final_abs_e_phi),
-            f6(r.final_abs_e_omega),
-            r.collisions.to_string(),
-            f6(r.cumulative_reward),
-            f6(r.min_separation),
-        ])?;
+        csv.record(&TrainRow {
+            mean_abs_e_rho: Some(Fixed(r.mean_abs_e_rho)),
+            mean_abs_e_phi: Some(Fixed(r.mean_abs_e_phi)),
+            mean_abs_e_omega: Some(Fixed(r.mean_abs_e_omega)),
+            final_abs_e_rho: Some(Fixed(r.final_abs_e_rho)),
+            final_abs_e_phi: Some(Fixed(r.final_abs_e_phi)),
+            final_abs_e_omega: Some(Fixed(r.final_abs_e_omega)),
+            min_separation: Some(Fixed(r.min_separation)),
+            ..row(i.to_string(), r.collisions, r.cumulative_reward)
+        })?;
     }
     if learned_target {
-        let e = String::new();
-        csv.row([
-            ep.to_string(),
-            "target".into(),
-            s.steps.to_string(),
-            (s.terminated as u8).to_string(),
-            (s.enclosed as u8).to_string(),
-            e.clone(),
-            e.clone(),
-            e.clone(),
-            e.clone(),
-            e.clone(),
-            e.clone(),
-            learners.target_collisions.to_string(),
-            f6(learners.target_reward),
-            e,
-        ])?;
+        csv.record(&row("target".into(), learners.target_collisions, learners.target_reward))?;
     }
     Ok(())
 }
@@ -164,7 +171,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, &mut world, &mut learners)?;
         (p, CsvSink::resume(&csv_path, p.csv_len)?)
     } else {
-        (Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0 }, CsvSink::create(&csv_path, &TRAIN_HEADER)?)
+        (Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0 }, CsvSink::for_rows(&csv_path)?)
     };
     install_ctrl_c_handler();
     let faults = Faults::from_env();

@@ -30,7 +30,7 @@ impl Track {
     }
 }
 
-/// Reads every episode of a trajectory CSV (see `experiment::TRAJECTORY_HEADER`).
+/// Reads every episode of a trajectory CSV (the `TrajectoryRow` columns of `experiment::eval`).
 pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
     let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let h = r.headers()?.clone();
