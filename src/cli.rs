@@ -1,5 +1,7 @@
 //! Command-line interface. Exit codes are decided here: 0 success (warnings
-//! included), 1 a run failed, 2 the spec or the arguments are invalid.
+//! included), 1 a run failed, 2 the spec or the arguments are invalid, 3
+//! training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP) after
+//! writing a checkpoint, so `train --resume` continues it.
 
 use crate::check::feasibility;
 use crate::experiment::run_baseline;
@@ -138,6 +140,49 @@ pub enum Command {
         #[arg(long)]
         no_baseline: bool,
     },
+    /// Many seeds and variants from one study file (see README, "Studies
+    /// and clusters"): list its cells, run one, run them all here, write a
+    /// Slurm job array for them, or aggregate their outputs.
+    ///
+    /// Example: encircle study reproductions/studies/smoke.ron --list
+    ///
+    /// Example: encircle study reproductions/studies/smoke.ron --out runs/smoke --jobs 2
+    ///
+    /// Example: encircle study reproductions/studies/smoke.ron --out runs/smoke --aggregate
+    #[command(group(clap::ArgGroup::new("action").required(true).args(["list", "cell", "jobs", "aggregate", "emit_slurm"])))]
+    Study {
+        /// The RON study file.
+        study: PathBuf,
+        /// Print one line per cell: index, name, spec, variant, seed.
+        #[arg(long)]
+        list: bool,
+        /// Study output directory (cells in OUT/cells/<name>/).
+        #[arg(long, required_unless_present = "list")]
+        out: Option<PathBuf>,
+        /// Run cell K (skipped if finished, resumed if interrupted).
+        #[arg(long, value_name = "K")]
+        cell: Option<usize>,
+        /// Run every cell here, J at a time, one thread each.
+        #[arg(long, value_name = "J", value_parser = at_least_one)]
+        jobs: Option<usize>,
+        /// Merge the finished cells into OUT/aggregate/.
+        #[arg(long)]
+        aggregate: bool,
+        /// Write a Slurm array script for the cells to FILE (and
+        /// FILE.aggregate, FILE.submit).
+        #[arg(long, value_name = "FILE")]
+        emit_slurm: Option<PathBuf>,
+        /// With --emit-slurm: at most K array tasks at once.
+        #[arg(long, value_name = "K", requires = "emit_slurm", value_parser = at_least_one)]
+        max_parallel: Option<usize>,
+        /// With --emit-slurm: where run manifests give each experiment's
+        /// env-steps/s for the time limit.
+        #[arg(long, value_name = "DIR", requires = "emit_slurm", default_value = "results")]
+        rates_from: PathBuf,
+        /// With --emit-slurm: an extra #SBATCH line (repeatable), e.g. --sbatch=--partition=debug.
+        #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
+        sbatch: Vec<String>,
+    },
     /// Check a reproduced run against a committed one: every file listed in
     /// REFERENCE/manifest.json must be in RUN with the same sha256 (spec.ron
     /// may differ in bytes if it resolves to the same spec). Prints one
@@ -148,8 +193,8 @@ pub enum Command {
         /// Run directories to check.
         #[arg(required = true)]
         runs: Vec<PathBuf>,
-        /// The committed run to compare with (with several RUNs: a directory
-        /// holding one reference run per RUN, by the same name).
+        /// The committed run to compare with, or a directory holding one
+        /// reference run per RUN under the same name (e.g. results).
         #[arg(long)]
         against: PathBuf,
     },
@@ -215,6 +260,17 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch } => {
+            let action = match (list, cell, jobs, aggregate, emit_slurm) {
+                (true, ..) => StudyAction::List,
+                (_, Some(k), ..) => StudyAction::Cell(k),
+                (_, _, Some(j), ..) => StudyAction::Jobs(j),
+                (_, _, _, true, _) => StudyAction::Aggregate,
+                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, extra: sbatch }),
+                _ => unreachable!("clap requires one action"),
+            };
+            study_command(&study, out.as_deref(), action)
+        }
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
             bench(robots, batch, threads, seconds, ghz, !no_baseline);
@@ -283,10 +339,60 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     Ok(())
 }
 
+enum StudyAction {
+    List,
+    Cell(usize),
+    Jobs(usize),
+    Aggregate,
+    Slurm(PathBuf, crate::study::SlurmOptions),
+}
+
+fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result<(), Failure> {
+    let (study, cells) = crate::study::load_study(file)?;
+    let out = || out.expect("clap requires --out unless --list");
+    match action {
+        StudyAction::List => {
+            for c in &cells {
+                println!("{:>4}  {:<40} spec {}  variant {}  seed {}", c.index, c.name, c.spec_file.display(), c.variant, c.seed);
+            }
+        }
+        StudyAction::Cell(k) => {
+            let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
+            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1).map_err(|error| {
+                let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
+                Failure { code, error }
+            })?;
+            match outcome {
+                crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
+                crate::study::CellOutcome::Ran { resumed } => {
+                    println!("cell {k} ({}) {} in {}", cell.name, if resumed { "resumed and finished" } else { "finished" }, cell.dir(out()).display())
+                }
+            }
+        }
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), j)?,
+        StudyAction::Aggregate => {
+            let r = crate::study::aggregate(&study, &cells, out())?;
+            for f in r.files {
+                println!("wrote {}", f.display());
+            }
+        }
+        StudyAction::Slurm(script, opts) => {
+            let (files, why) = crate::study::emit_slurm(file, &study.name, &cells, out(), &script, &opts)?;
+            println!("time limit per task from {why}");
+            for f in &files {
+                println!("wrote {}", f.display());
+            }
+            println!("submit with: {}", files[2].display());
+        }
+    }
+    Ok(())
+}
+
 fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
     let mut differs = 0;
     for run in runs {
-        let reference = if runs.len() == 1 { against.to_path_buf() } else { against.join(run.file_name().unwrap_or_default()) };
+        // A reference run itself, or a directory of them named like the runs.
+        let reference = if against.join("manifest.json").is_file() { against.to_path_buf() } else { against.join(run.file_name().unwrap_or_default()) };
         let v = crate::experiment::verify::verify(run, &reference)?;
         println!("{}", v.line());
         differs += !v.identical() as usize;
@@ -397,6 +503,7 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     for run in runs {
         let start = std::time::Instant::now();
         let name = run_name(run)?;
+        let _lock = crate::experiment::lock::lock_run(run, "encircle plot")?;
         if !run.join("episodes.csv").is_file() {
             return Err(usage(format!("{} has no episodes.csv yet (it is written when `encircle train` finishes)", run.display())));
         }
@@ -421,7 +528,10 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
     let spec = spec.clone();
     let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force };
-    let r = crate::experiment::train(&spec, &opts)?;
+    let r = crate::experiment::train(&spec, &opts).map_err(|error| {
+        let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
+        Failure { code, error }
+    })?;
     let last = &r.last.robots[0];
     println!(
         "trained {} for {} episodes ({} env steps) in {:.1} s = {:.0} env-steps/s; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}; wrote {}",

@@ -18,5 +18,6 @@ pub mod reward;
 pub mod baseline;
 pub mod check;
 pub mod experiment;
+pub mod study;
 pub mod cli;
 pub mod plot;

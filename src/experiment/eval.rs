@@ -149,6 +149,7 @@ fn aggregate(driver: Driver, eps: &[EpisodeSummary]) -> EvalRow {
 /// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`, and the
 /// first [`TRAJECTORY_EPISODES`] learned episodes to `run/trajectory_<label>.csv`.
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
+    let _lock = super::lock::lock_run(run, "encircle eval")?;
     let start = std::time::Instant::now();
     let mut env_steps = 0u64;
     let mut learners = Learners::new(spec, 1);

@@ -63,7 +63,7 @@ fn sha256_file(path: &Path) -> Result<String> {
 }
 
 /// Every file under `dir`, relative, sorted; skips the manifest itself and
-/// temporary `.partial` files.
+/// temporary `.partial` files and the run's lock file.
 fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         let mut entries: Vec<_> = std::fs::read_dir(dir)
@@ -77,7 +77,7 @@ fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
             } else {
                 let rel = p.strip_prefix(root).expect("under root").to_path_buf();
                 let name = rel.to_string_lossy();
-                if name != MANIFEST && !name.contains(".partial") {
+                if name != MANIFEST && name != super::lock::LOCK_FILE && !name.contains(".partial") {
                     out.push(rel);
                 }
             }

@@ -28,6 +28,22 @@ pub struct TrainOptions {
     pub force: bool,
 }
 
+/// Training stopped by a signal after writing a checkpoint: the run is
+/// whole and resumes with `encircle train --resume` (exit status
+/// [`Interrupted::EXIT_CODE`]).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted after episode {episodes_done}; checkpoint written, continue with: encircle train --resume {}", run.display())]
+pub struct Interrupted {
+    pub episodes_done: usize,
+    pub run: PathBuf,
+}
+
+impl Interrupted {
+    /// The process exit status of an interrupted, resumable run (neither
+    /// success nor failure: a scheduler may requeue it).
+    pub const EXIT_CODE: i32 = 3;
+}
+
 /// What a training run measured.
 #[derive(Clone, Debug)]
 pub struct TrainReport {
@@ -132,15 +148,16 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Set by the Ctrl-C handler; the loop checkpoints and stops after the
-/// current episode.
+/// Set by the signal handler (Ctrl-C = SIGINT, and SIGTERM and SIGHUP, as a
+/// cluster scheduler sends them before preempting or cancelling a job); the
+/// loop checkpoints and stops after the current episode.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 fn install_ctrl_c_handler() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        // Fails only if another handler is installed; then Ctrl-C just kills
-        // the run, and the last periodic checkpoint still stands.
+        // Fails only if another handler is installed; then a signal just
+        // kills the run, and the last periodic checkpoint still stands.
         let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
     });
 }
@@ -155,6 +172,7 @@ fn install_ctrl_c_handler() {
 /// byte-identical to one that was never interrupted.
 pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let out = &opts.out;
+    let _lock = super::lock::lock_run(out, "encircle train")?;
     if opts.resume {
         super::checkpoint::ensure_resumable(out)?;
     } else {
@@ -184,6 +202,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let start = Instant::now();
     let steps_at_start = progress.env_steps;
     let mut avg_reward = MovingAverage::new(100);
+    let mut log_line = ProgressLog::new(progress.episodes_done, episodes);
     let mut last = EpisodeSummary::default();
     let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
         progress.csv_len = csv.sync()?;
@@ -215,12 +234,16 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         progress.episodes_done = ep + 1;
         faults.after_episode(ep + 1, &mut csv);
         avg_reward.push(s.robots[0].cumulative_reward);
-        if let Some(b) = &bar {
-            b.set_position(ep as u64 + 1);
-            if ep % 10 == 0 || ep + 1 == episodes {
-                let rate = (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-                b.set_message(format!("{rate:.0} env-steps/s, robot 0 reward (100-ep avg) {:.1}", avg_reward.mean()));
+        let rate = || (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        match &bar {
+            Some(b) => {
+                b.set_position(ep as u64 + 1);
+                if ep % 10 == 0 || ep + 1 == episodes {
+                    b.set_message(format!("{:.0} env-steps/s, robot 0 reward (100-ep avg) {:.1}", rate(), avg_reward.mean()));
+                }
             }
+            None if opts.progress => log_line.report(ep + 1, episodes, rate(), start.elapsed().as_secs_f64()),
+            None => {}
         }
         last = s;
         let done = ep + 1 == episodes;
@@ -229,11 +252,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             if let Some(b) = &bar {
                 b.abandon();
             }
-            bail!(
-                "interrupted after episode {}; checkpoint written, continue with: encircle train --resume {}",
-                ep + 1,
-                out.display()
-            );
+            return Err(Interrupted { episodes_done: ep + 1, run: out.clone() }.into());
         }
         if every > 0 && (ep + 1) % every == 0 && !done {
             checkpoint(&mut progress, &mut csv, &world, &learners)?;
@@ -251,6 +270,51 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let seconds = progress.seconds + start.elapsed().as_secs_f64();
     record_stage(out, "train", stage(seconds, opts.threads, Some(progress.env_steps)))?;
     Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
+}
+
+/// Progress for logs (stderr not a terminal, e.g. a batch job): a plain line
+/// each time another 5 % of the episodes is done, so a long job's log is
+/// never silent.
+struct ProgressLog {
+    next: usize,
+    first: usize,
+}
+
+impl ProgressLog {
+    fn new(done: usize, episodes: usize) -> Self {
+        ProgressLog { next: next_report(done, episodes), first: done }
+    }
+
+    fn report(&mut self, done: usize, episodes: usize, rate: f64, seconds: f64) {
+        if done < self.next {
+            return;
+        }
+        self.next = next_report(done, episodes);
+        let per_episode = seconds / (done - self.first).max(1) as f64;
+        let eta = per_episode * (episodes - done) as f64;
+        eprintln!(
+            "episode {done}/{episodes} ({:.0} %), {rate:.0} env-steps/s, elapsed {}, ETA {}",
+            100.0 * done as f64 / episodes as f64,
+            clock(seconds),
+            clock(eta)
+        );
+    }
+}
+
+/// The episode count at which the next progress line is due (every 5 %).
+fn next_report(done: usize, episodes: usize) -> usize {
+    let step = episodes.div_ceil(20).max(1);
+    ((done / step + 1) * step).min(episodes)
+}
+
+/// Seconds as `1h02m03s`, `4m05s` or `6s`.
+pub fn clock(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, m, sec) => format!("{m}m{sec:02}s"),
+        (h, m, sec) => format!("{h}h{m:02}m{sec:02}s"),
+    }
 }
 
 fn progress_bar(enabled: bool, len: u64) -> Option<indicatif::ProgressBar> {

@@ -1,0 +1,51 @@
+//! One writer per run directory: `train`, `eval` and `plot` hold an
+//! exclusive lock on `RUN/.lock` while they write, so a second process on the
+//! same run fails at once with a clear message instead of racing it (and a
+//! manifest update can never lose another command's stage). The lock is the
+//! operating system's (`File::try_lock`): it goes away with the process,
+//! so a killed run leaves nothing stale behind.
+
+use anyhow::{Context, Result};
+use std::fs::File;
+use std::path::Path;
+
+/// File name of the lock inside a run directory (never hashed or compared).
+pub const LOCK_FILE: &str = ".lock";
+
+/// Held while a command writes into a run directory.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: File,
+}
+
+/// Locks `run` (created if missing) for `command`, or fails naming the run.
+pub fn lock_run(run: &Path, command: &str) -> Result<RunLock> {
+    std::fs::create_dir_all(run).with_context(|| format!("cannot create {}", run.display()))?;
+    let path = run.join(LOCK_FILE);
+    let file = File::options().create(true).truncate(false).write(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(RunLock { _file: file }),
+        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "{} is in use by another encircle process (a train, eval or plot writing it); `{command}` waits for nobody: run it again when that one has finished",
+            run.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => Err(e).with_context(|| format!("cannot lock {}", path.display())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_lock_on_the_same_run_fails_and_is_free_again_after_the_first() {
+        let dir = std::env::temp_dir().join(format!("encircle-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let first = lock_run(&dir, "train").unwrap();
+        let e = lock_run(&dir, "eval").unwrap_err().to_string();
+        assert!(e.contains("in use by another encircle process") && e.contains(&dir.display().to_string()), "{e}");
+        drop(first);
+        lock_run(&dir, "eval").unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,86 @@
+//! Running every cell of a study on this machine, `jobs` at a time. Each cell
+//! is a child process (`encircle study STUDY --out DIR --cell K`, one
+//! thread), so cells share nothing but the disk, and its output goes to
+//! `DIR/logs/<cell>.log`. The parent prints one line per finished cell with
+//! an overall ETA.
+
+use super::plan::Cell;
+use crate::experiment::clock;
+use anyhow::{bail, Context, Result};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Running {
+    cell: usize,
+    child: Child,
+    started: Instant,
+}
+
+/// Runs every cell of the study at `study` (already expanded into `cells`)
+/// into `out`, `jobs` child processes at a time; fails after all cells
+/// have run if any failed, naming them and their logs.
+pub fn run_all(study: &Path, cells: &[Cell], out: &Path, jobs: usize) -> Result<()> {
+    let exe = std::env::current_exe().context("cannot find the encircle executable to run cells")?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let start = Instant::now();
+    let mut queue = cells.iter().map(|c| c.index).collect::<std::collections::VecDeque<_>>();
+    let mut running: Vec<Running> = Vec::new();
+    let (mut done, mut ran_seconds, mut ran) = (0usize, 0.0f64, 0usize);
+    let mut failed = Vec::new();
+    eprintln!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
+    while !queue.is_empty() || !running.is_empty() {
+        while running.len() < jobs.max(1)
+            && let Some(k) = queue.pop_front()
+        {
+            let log = std::fs::File::create(logs.join(format!("{}.log", cells[k].name))).with_context(|| format!("cannot create the log of cell {k}"))?;
+            let child = Command::new(&exe)
+                .arg("study")
+                .arg(study)
+                .arg("--out")
+                .arg(out)
+                .args(["--cell", &k.to_string()])
+                .stdin(Stdio::null())
+                .stdout(log.try_clone()?)
+                .stderr(log)
+                .spawn()
+                .with_context(|| format!("cannot start cell {k}"))?;
+            running.push(Running { cell: k, child, started: Instant::now() });
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        let mut i = 0;
+        while i < running.len() {
+            let Some(status) = running[i].child.try_wait()? else {
+                i += 1;
+                continue;
+            };
+            let r = running.swap_remove(i);
+            let c = &cells[r.cell];
+            let secs = r.started.elapsed().as_secs_f64();
+            done += 1;
+            let log = logs.join(format!("{}.log", c.name));
+            let skipped = std::fs::read_to_string(&log).map(|t| t.contains("already finished")).unwrap_or(false);
+            if !skipped {
+                ran += 1;
+                ran_seconds += secs;
+            }
+            let left = cells.len() - done;
+            // Cells still to run take, on average, what the cells run so far took.
+            let eta = if ran > 0 { ran_seconds / ran as f64 * left as f64 / jobs.max(1) as f64 } else { 0.0 };
+            let what = if !status.success() {
+                failed.push(format!("cell {} ({}): exit {:?}, see {}", c.index, c.name, status.code(), log.display()));
+                "FAILED".to_string()
+            } else if skipped {
+                "already finished".to_string()
+            } else {
+                format!("done in {}", clock(secs))
+            };
+            eprintln!("[{done}/{}] cell {} {}: {what}; elapsed {}, ETA {}", cells.len(), c.index, c.name, clock(start.elapsed().as_secs_f64()), clock(eta));
+        }
+    }
+    if !failed.is_empty() {
+        bail!("{} of {} cells failed:\n  {}", failed.len(), cells.len(), failed.join("\n  "));
+    }
+    Ok(())
+}

@@ -1,0 +1,16 @@
+//! Studies: many seeds and variants of the reproduction specs from one RON
+//! file, expanded into cells (spec x variant x seed), each cell an ordinary
+//! run directory; cells run here (`--jobs`) or as a Slurm job array, and the
+//! aggregate of their outputs does not depend on which.
+
+mod aggregate;
+mod cell;
+mod local;
+mod plan;
+mod slurm;
+
+pub use aggregate::{aggregate, AggregateReport};
+pub use cell::{run_cell, CellOutcome, CellState};
+pub use local::run_all;
+pub use plan::{load_study, Cell, EvalPlan, Scale, Study, VariantSpec};
+pub use slurm::{emit_slurm, SlurmOptions};

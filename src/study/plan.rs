@@ -1,0 +1,244 @@
+//! The study file and its expansion into cells.
+//!
+//! ```ron
+//! (
+//!     name: "seeds",
+//!     specs: ["../sim1_priority.ron", "../sim1_no_priority.ron"], // relative to this file
+//!     seeds: [1, 2, 3],
+//!     set: ["eval.episodes=20"],                 // overrides for every cell
+//!     variants: [
+//!         (name: "printed", set: []),
+//!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"]),
+//!     ],
+//!     scale: Some((episodes: Some(5000), warmup: None)),
+//!     eval: (episodes: None, paths: ["circle"]), // the training motion is always evaluated
+//! )
+//! ```
+//!
+//! Cells are numbered spec-major, then variant, then seed, in file order:
+//! cell `k` of a study is the same cell wherever and whenever it runs. A
+//! cell's overrides apply in this order: its seed, the scale, the study's
+//! `set`, the variant's `set`; the result is validated once, like a spec
+//! file, and errors name the cell and the override.
+
+use crate::spec::{parse_with_overrides, Override, Spec, SpecError};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A study file, one to one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Study {
+    /// Name, used in figure titles.
+    pub name: String,
+    /// Base spec files, relative to the study file's directory.
+    pub specs: Vec<String>,
+    /// Seeds; every (spec, variant) runs once per seed.
+    pub seeds: Vec<u64>,
+    /// Overrides (`PATH=VALUE`, as `--set` takes them) for every cell.
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Named variants, each a list of overrides; at least one.
+    pub variants: Vec<VariantSpec>,
+    /// Training length for every cell (default: each spec's own).
+    #[serde(default)]
+    pub scale: Option<Scale>,
+    /// What each cell evaluates after training.
+    #[serde(default)]
+    pub eval: EvalPlan,
+}
+
+/// One named list of overrides.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantSpec {
+    pub name: String,
+    #[serde(default)]
+    pub set: Vec<String>,
+}
+
+/// Scale overrides: `episode.episodes` and `learner.warmup`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scale {
+    #[serde(default)]
+    pub episodes: Option<usize>,
+    #[serde(default)]
+    pub warmup: Option<usize>,
+}
+
+/// Evaluation of each cell: the training motion, and the named eval paths.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalPlan {
+    /// Episodes per controller (default: the spec's `eval.episodes`).
+    #[serde(default)]
+    pub episodes: Option<usize>,
+    /// Eval paths of the spec to evaluate besides the training motion.
+    #[serde(default)]
+    pub paths: Vec<String>,
+}
+
+/// One (spec, variant, seed) of a study, with its resolved spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    /// Position in the study (stable: see the module doc).
+    pub index: usize,
+    /// `<spec file stem>-<variant>-s<seed>`: the cell's directory name.
+    pub name: String,
+    pub spec_file: PathBuf,
+    pub variant: String,
+    pub seed: u64,
+    pub spec: Spec,
+}
+
+impl Cell {
+    /// The cell's run directory under a study output directory.
+    pub fn dir(&self, out: &Path) -> PathBuf {
+        out.join("cells").join(&self.name)
+    }
+
+    /// The (spec, variant) group this cell's seed belongs to.
+    pub fn group(&self) -> String {
+        format!("{}-{}", stem(&self.spec_file), self.variant)
+    }
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// Reads a study file and expands it into its cells, each spec resolved and
+/// validated; errors name the study file (and the cell).
+pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), SpecError> {
+    let file = path.display().to_string();
+    let fail = |field: &str, message: String| SpecError { file: file.clone(), position: None, field: field.to_string(), message };
+    let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the study file: {e}")))?;
+    let study: Study = ron::from_str(&text).map_err(|e| SpecError {
+        file: file.clone(),
+        position: Some((e.span.start.line, e.span.start.col)),
+        field: String::new(),
+        message: e.code.to_string(),
+    })?;
+    if study.specs.is_empty() {
+        return Err(fail("specs", "names no spec file".into()));
+    }
+    if study.seeds.is_empty() {
+        return Err(fail("seeds", "names no seed".into()));
+    }
+    if study.variants.is_empty() {
+        return Err(fail("variants", "needs at least one variant (e.g. (name: \"printed\", set: []))".into()));
+    }
+    for (i, v) in study.variants.iter().enumerate() {
+        let ok = !v.name.is_empty() && v.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !ok {
+            return Err(fail(&format!("variants[{i}].name"), format!("{:?}: use letters, digits and _ only (it names directories)", v.name)));
+        }
+        if study.variants[..i].iter().any(|w| w.name == v.name) {
+            return Err(fail(&format!("variants[{i}].name"), format!("{:?} is used twice", v.name)));
+        }
+    }
+    for (i, s) in study.seeds.iter().enumerate() {
+        if study.seeds[..i].contains(s) {
+            return Err(fail(&format!("seeds[{i}]"), format!("seed {s} is listed twice")));
+        }
+    }
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut cells = Vec::new();
+    for spec_name in &study.specs {
+        let spec_file = base.join(spec_name);
+        let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| fail("specs", format!("{}: cannot read the spec file: {e}", spec_file.display())))?;
+        for variant in &study.variants {
+            for &seed in &study.seeds {
+                let index = cells.len();
+                let name = format!("{}-{}-s{seed}", stem(&spec_file), variant.name);
+                let overrides = cell_overrides(&study, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
+                let spec = parse_with_overrides(&spec_text, &format!("{} (cell {index}, {name})", spec_file.display()), &overrides)?;
+                cells.push(Cell { index, name, spec_file: spec_file.clone(), variant: variant.name.clone(), seed, spec });
+            }
+        }
+    }
+    for p in &study.eval.paths {
+        if let Some(c) = cells.iter().find(|c| !c.spec.eval.paths.iter().any(|q| &q.name == p)) {
+            return Err(fail("eval.paths", format!("cell {} ({}) has no eval path {p:?}", c.index, c.name)));
+        }
+    }
+    Ok((study, cells))
+}
+
+/// A cell's overrides in the order they apply.
+fn cell_overrides(study: &Study, variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
+    let mut v = vec![Override::flag("seed", "seed", seed.to_string())];
+    if let Some(s) = &study.scale {
+        if let Some(e) = s.episodes {
+            v.push(Override::flag("scale.episodes", "episode.episodes", e.to_string()));
+        }
+        if let Some(w) = s.warmup {
+            let mut o = Override::flag("scale.warmup", "learner.warmup", format!("Some({w})"));
+            o.origin = format!("scale.warmup {w}");
+            v.push(o);
+        }
+    }
+    for s in study.set.iter().chain(&variant.set) {
+        v.push(Override::parse_set(s)?);
+    }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("encircle-study-plan-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        write(&d, "a.ron", "(name: \"a\", world: (robots: 3))");
+        write(&d, "b.ron", "(name: \"b\", world: (robots: 4))");
+        d
+    }
+
+    #[test]
+    fn cells_are_spec_major_then_variant_then_seed_with_their_overrides() {
+        let d = scratch("order");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [5, 6], set: ["episode.steps=7"],
+            variants: [(name: "x", set: []), (name: "y", set: ["learner.batch_size=16"])], scale: Some((episodes: Some(3), warmup: Some(40))))"#);
+        let (_, cells) = load_study(&study).unwrap();
+        let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["a-x-s5", "a-x-s6", "a-y-s5", "a-y-s6", "b-x-s5", "b-x-s6", "b-y-s5", "b-y-s6"]);
+        assert!(cells.iter().enumerate().all(|(i, c)| c.index == i));
+        let c = &cells[3];
+        assert_eq!((c.spec.seed, c.spec.episode.episodes, c.spec.learner.warmup, c.spec.episode.steps, c.spec.learner.batch_size), (6, 3, Some(40), 7, 16));
+        assert_eq!(cells[0].spec.learner.batch_size, 64, "variant x keeps the spec's batch size");
+        assert_eq!(cells[4].spec.world.robots, 4);
+        assert_eq!(c.group(), "a-y");
+    }
+
+    #[test]
+    fn bad_studies_are_refused_naming_the_field_or_cell() {
+        let d = scratch("bad");
+        let cases = [
+            (r#"(name: "t", specs: ["a.ron"], seeds: [], variants: [(name: "x")])"#, "seeds"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1, 1], variants: [(name: "x")])"#, "seeds[1]"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [])"#, "variants"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x y")])"#, "variants[0].name"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.bach=1"])])"#, "bach"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.batch_size=0"])])"#, "cell 0 (a-x-s1)"),
+            (r#"(name: "t", specs: ["missing.ron"], seeds: [1], variants: [(name: "x")])"#, "missing.ron"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], eval: (paths: ["circle"]))"#, "no eval path \"circle\""),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], typo: 1)"#, "typo"),
+        ];
+        for (text, expect) in cases {
+            let p = write(&d, "bad.ron", text);
+            let e = load_study(&p).unwrap_err().to_string();
+            assert!(e.contains("bad.ron") || e.contains("a.ron"), "{e}");
+            assert!(e.contains(expect), "expected {expect:?} in: {e}");
+        }
+    }
+}

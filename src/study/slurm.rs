@@ -1,0 +1,163 @@
+//! `--emit-slurm`: the study as a Slurm job array (one task per cell, one CPU
+//! each, requeueable) and a dependent aggregate job. A task runs the same
+//! `encircle study STUDY --out DIR --cell K` as `--jobs` does, so the cells,
+//! and the aggregate, are the same bytes either way. Preemption is safe:
+//! Slurm signals the task with SIGTERM, encircle writes a checkpoint and exits
+//! with status 3, and the requeued task resumes the cell.
+
+use super::plan::Cell;
+use crate::experiment::clock;
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// The throughput assumed when no manifest tells one (env-steps/s per cell,
+/// one thread; the slowest of this project's full-scale runs did 593).
+pub const DEFAULT_ENV_STEPS_PER_SEC: f64 = 500.0;
+
+/// Settings of the emitted scripts.
+#[derive(Clone, Debug)]
+pub struct SlurmOptions {
+    /// At most this many array tasks at once (`%K`); `None` = all.
+    pub max_parallel: Option<usize>,
+    /// Directory searched for run manifests (`*/manifest.json`) whose
+    /// training stage gives the env-steps/s of each experiment.
+    pub rates_from: PathBuf,
+    /// Extra `#SBATCH` lines (e.g. `--partition=debug`).
+    pub extra: Vec<String>,
+}
+
+/// Training throughput per experiment name, from the manifests under `dir`.
+fn known_rates(dir: &Path) -> Vec<(String, f64)> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path().join("manifest.json")).filter(|p| p.is_file()).collect();
+    paths.sort();
+    paths
+        .iter()
+        .filter_map(|p| serde_json::from_slice::<crate::experiment::manifest::Manifest>(&std::fs::read(p).ok()?).ok())
+        .filter_map(|m| {
+            let t = m.stages.get("train")?;
+            let rate = t.env_steps? as f64 / t.wall_seconds;
+            (rate.is_finite() && rate > 0.0).then_some((m.experiment, rate / t.threads.max(1) as f64))
+        })
+        .collect()
+}
+
+/// Time limit for the array tasks: the slowest cell's training at its
+/// experiment's recorded rate (or the default), plus evaluation, times 1.5
+/// and 10 minutes of margin. Returns the limit in minutes and how it was made.
+pub fn time_limit(cells: &[Cell], rates_from: &Path) -> (u64, String) {
+    let rates = known_rates(rates_from);
+    let mut worst = (0.0f64, String::new());
+    for c in cells {
+        let rate = rates.iter().find(|(n, _)| *n == c.spec.name).map(|r| r.1);
+        let eval_steps = 3 * c.spec.eval.episodes * c.spec.eval.steps.unwrap_or(c.spec.episode.steps);
+        let steps = (c.spec.episode.episodes * c.spec.episode.steps + eval_steps) as f64;
+        let secs = steps / rate.unwrap_or(DEFAULT_ENV_STEPS_PER_SEC);
+        if secs > worst.0 {
+            let from = match rate {
+                Some(r) => format!("{r:.0} env-steps/s recorded for {} in {}", c.spec.name, rates_from.display()),
+                None => format!("the default {DEFAULT_ENV_STEPS_PER_SEC:.0} env-steps/s (no manifest of {} in {})", c.spec.name, rates_from.display()),
+            };
+            worst = (secs, format!("cell {} ({}): {steps:.0} env steps at {from}: {}", c.index, c.name, clock(secs)));
+        }
+    }
+    ((worst.0 * 1.5 / 60.0).ceil() as u64 + 10, worst.1)
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("cannot make {} absolute", p.display()))
+}
+
+fn slurm_time(minutes: u64) -> String {
+    format!("{}-{:02}:{:02}:00", minutes / 1440, minutes / 60 % 24, minutes % 60)
+}
+
+/// Writes the array script to `file`, the aggregate job to
+/// `<file>.aggregate`, and `<file>.submit` (submits both, the aggregate
+/// after every task succeeded); returns the three paths and the time-limit
+/// explanation.
+pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, file: &Path, opts: &SlurmOptions) -> Result<(Vec<PathBuf>, String)> {
+    let exe = std::env::current_exe().context("cannot find the encircle executable")?;
+    let (study, out) = (absolute(study)?, absolute(out)?);
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let (minutes, why) = time_limit(cells, &opts.rates_from);
+    let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
+    let extra: String = opts.extra.iter().map(|l| format!("#SBATCH {l}\n")).collect();
+    let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
+    let array = format!(
+        "#!/bin/bash\n\
+         # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`).\n\
+         # Time limit from {why}, x 1.5 + 10 min.\n\
+         #SBATCH --job-name=encircle-{study_name}\n\
+         #SBATCH --array=0-{last}{parallel}\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --cpus-per-task=1\n\
+         #SBATCH --time={time}\n\
+         #SBATCH --requeue\n\
+         #SBATCH --open-mode=append\n\
+         #SBATCH --output={logs}/slurm-%A_%a.log\n\
+         {extra}\
+         # exec: the signals Slurm sends on preemption or cancellation reach encircle,\n\
+         # which checkpoints and exits 3; the requeued task resumes the cell.\n\
+         exec {exe} study {study} --out {out} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
+        n = cells.len(),
+        last = cells.len() - 1,
+        time = slurm_time(minutes),
+        logs = logs.display(),
+        exe = q(&exe),
+        study = q(&study),
+        out = q(&out),
+    );
+    let aggregate = format!(
+        "#!/bin/bash\n\
+         # encircle study {study_name}: the aggregate, after every array task succeeded.\n\
+         #SBATCH --job-name=encircle-{study_name}-aggregate\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --cpus-per-task=1\n\
+         #SBATCH --time=00:30:00\n\
+         #SBATCH --output={logs}/slurm-aggregate-%j.log\n\
+         {extra}\
+         exec {exe} study {study} --out {out} --aggregate\n",
+        logs = logs.display(),
+        exe = q(&exe),
+        study = q(&study),
+        out = q(&out),
+    );
+    let agg_file = with_suffix(file, ".aggregate");
+    let submit_file = with_suffix(file, ".submit");
+    let submit = format!(
+        "#!/bin/bash\n# Submits the study's array, then its aggregate once every task has succeeded.\nset -euo pipefail\narray=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterok:\"${{array%%;*}}\" {}\necho \"array job $array\"\n",
+        q(&absolute(file)?),
+        q(&absolute(&agg_file)?)
+    );
+    for (path, text) in [(file, &array), (agg_file.as_path(), &aggregate), (submit_file.as_path(), &submit)] {
+        crate::experiment::write_atomic(path, text.as_bytes())?;
+        set_executable(path)?;
+    }
+    Ok((vec![file.to_path_buf(), agg_file, submit_file], why))
+}
+
+fn with_suffix(p: &Path, suffix: &str) -> PathBuf {
+    let mut s = p.as_os_str().to_os_string();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+fn set_executable(p: &Path) -> Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut perm = std::fs::metadata(p)?.permissions();
+    perm.set_mode(0o755);
+    std::fs::set_permissions(p, perm).with_context(|| format!("cannot make {} executable", p.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slurm_time_format() {
+        assert_eq!(slurm_time(75), "0-01:15:00");
+        assert_eq!(slurm_time(1500), "1-01:00:00");
+    }
+}
