@@ -1,0 +1,59 @@
+//! Recording the shapes of [`gemm`](super::gemm) calls.
+//!
+//! The benchmark times each kernel shape one real update uses; recording
+//! the calls instead of listing them by hand keeps that table true when the
+//! networks change. Off by default: one thread-local flag check per call.
+
+/// How a recorded call's left operand is laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum ALayout {
+    /// `A[r][t] = data[r * rs + t]` (forward passes, input gradients).
+    RowMajor,
+    /// `A[r][t] = data[r + t * ts]` (weight gradients: the input transposed).
+    ColumnMajor,
+    /// Every element is `data[0]` (bias gradients).
+    Ones,
+}
+
+/// One [`gemm`](super::gemm) call as [`record_calls`] saw it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct GemmShape {
+    pub rows: usize,
+    pub cols: usize,
+    pub kdim: usize,
+    pub a_layout: ALayout,
+    pub init: bool,
+    pub epilogue: &'static str,
+}
+
+thread_local! {
+    static RECORDING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static CALLS: std::cell::RefCell<Vec<GemmShape>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Whether [`record_calls`] is listening on this thread.
+pub(super) fn recording() -> bool {
+    RECORDING.with(|r| r.get())
+}
+
+pub(super) fn record(shape: GemmShape) {
+    CALLS.with(|c| c.borrow_mut().push(shape));
+}
+
+/// Runs `body` and returns every [`gemm`](super::gemm) call it made on this
+/// thread, in order (for the benchmark's per-kernel table).
+pub fn record_calls(body: impl FnOnce()) -> Vec<GemmShape> {
+    /// Stops recording even if `body` panics.
+    struct Stop;
+    impl Drop for Stop {
+        fn drop(&mut self) {
+            RECORDING.with(|r| r.set(false));
+        }
+    }
+    CALLS.with(|c| c.borrow_mut().clear());
+    RECORDING.with(|r| r.set(true));
+    let stop = Stop;
+    body();
+    drop(stop);
+    CALLS.with(|c| std::mem::take(&mut *c.borrow_mut()))
+}

@@ -1,0 +1,119 @@
+//! Out-of-place matrix transposes.
+//!
+//! Used for `W` transposed in the input gradients and for the narrow
+//! columns' stack panels. Pure data movement, so the instruction set they
+//! use cannot change a bit.
+
+use super::dispatch::KernelPath;
+
+/// `dst[j * ld_dst + i] = src[i * ld_src + j]` for `i < rows`, `j < cols`.
+/// Bounds are checked; the copy itself is [`transpose_raw`], or
+/// [`transpose_raw_avx`] where the current path has AVX.
+pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut [f32], ld_dst: usize) {
+    if rows == 0 || cols == 0 {
+        return;
+    }
+    assert!(cols <= ld_src && rows <= ld_dst, "transpose: leading dimension too small");
+    assert!(src.len() >= (rows - 1) * ld_src + cols, "transpose: source too short");
+    assert!(dst.len() >= (cols - 1) * ld_dst + rows, "transpose: destination too short");
+    // SAFETY: every index below the asserted bounds.
+    unsafe {
+        match KernelPath::current() {
+            KernelPath::Sse2 => transpose_raw(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
+            // SAFETY: the AVX2 and AVX-512 paths only run where AVX exists.
+            _ => transpose_raw_avx(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
+        }
+    }
+}
+
+/// Unchecked [`transpose`] in 4 x 4 SSE blocks (the x86-64 baseline), then
+/// the ragged edges one element at a time. Pure data movement, so the bits
+/// are the same on every path.
+#[inline(always)]
+pub(super) unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    unsafe {
+        let (r4, c4) = (rows - rows % 4, cols - cols % 4);
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_TRANSPOSE4_PS, _mm_loadu_ps, _mm_storeu_ps};
+            for i in (0..r4).step_by(4) {
+                for j in (0..c4).step_by(4) {
+                    let s = src.add(i * ld_src + j);
+                    let mut x0 = _mm_loadu_ps(s);
+                    let mut x1 = _mm_loadu_ps(s.add(ld_src));
+                    let mut x2 = _mm_loadu_ps(s.add(2 * ld_src));
+                    let mut x3 = _mm_loadu_ps(s.add(3 * ld_src));
+                    _MM_TRANSPOSE4_PS(&mut x0, &mut x1, &mut x2, &mut x3);
+                    let d = dst.add(j * ld_dst + i);
+                    _mm_storeu_ps(d, x0);
+                    _mm_storeu_ps(d.add(ld_dst), x1);
+                    _mm_storeu_ps(d.add(2 * ld_dst), x2);
+                    _mm_storeu_ps(d.add(3 * ld_dst), x3);
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let (r4, c4) = (0, 0);
+        for i in 0..rows {
+            let from = if i < r4 { c4 } else { 0 };
+            for j in from..cols {
+                *dst.add(j * ld_dst + i) = *src.add(i * ld_src + j);
+            }
+        }
+    }
+}
+
+/// [`transpose_raw`] in 8 x 8 AVX blocks (unpack, shuffle, lane permute),
+/// with the strips left over done by [`transpose_raw`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    use std::arch::x86_64::*;
+    unsafe {
+        let (r8, c8) = (rows - rows % 8, cols - cols % 8);
+        for i in (0..r8).step_by(8) {
+            for j in (0..c8).step_by(8) {
+                let s = src.add(i * ld_src + j);
+                let r: [__m256; 8] = std::array::from_fn(|k| _mm256_loadu_ps(s.add(k * ld_src)));
+                let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+                let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+                let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+                let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+                let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+                let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+                let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+                let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                let out = [
+                    _mm256_permute2f128_ps::<0x20>(u0, u4),
+                    _mm256_permute2f128_ps::<0x20>(u1, u5),
+                    _mm256_permute2f128_ps::<0x20>(u2, u6),
+                    _mm256_permute2f128_ps::<0x20>(u3, u7),
+                    _mm256_permute2f128_ps::<0x31>(u0, u4),
+                    _mm256_permute2f128_ps::<0x31>(u1, u5),
+                    _mm256_permute2f128_ps::<0x31>(u2, u6),
+                    _mm256_permute2f128_ps::<0x31>(u3, u7),
+                ];
+                let d = dst.add(j * ld_dst + i);
+                for (k, v) in out.into_iter().enumerate() {
+                    _mm256_storeu_ps(d.add(k * ld_dst), v);
+                }
+            }
+        }
+        // Right strip (rows 0..r8, cols c8..) and bottom strip (rows r8..).
+        transpose_raw(r8, cols - c8, src.add(c8), ld_src, dst.add(c8 * ld_dst), ld_dst);
+        transpose_raw(rows - r8, cols, src.add(r8 * ld_src), ld_src, dst.add(r8), ld_dst);
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    unsafe { transpose_raw(rows, cols, src, ld_src, dst, ld_dst) }
+}
