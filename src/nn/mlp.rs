@@ -11,7 +11,7 @@
 //! Hidden layers use ReLU; the output activation is chosen per network
 //! (Tanh for actors, Identity for critics).
 
-use crate::nn::kernels::{Epilogue, Strided, gemm, on_widest, relu, transpose};
+use crate::nn::kernels::{Epilogue, Matrix, MatrixMut, Operands, Strided, gemm, on_widest, relu, transpose};
 use crate::rng::{self, Stream};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -86,19 +86,16 @@ impl Dense<'_> {
     /// Each `y[r][j]` starts at `b[j]` and adds `x[r][k] * W[k][j]` for `k`
     /// ascending; `epi` is applied on the way out (ReLU for hidden layers).
     pub fn forward(&self, x: Rows<'_>, batch: usize, y: &mut [f32], epi: Epilogue<'_>) {
-        gemm(
-            batch,
-            self.n_out,
-            self.n_in,
-            Strided { data: x.data, rs: x.ld, ts: 1 },
-            self.w,
-            0,
-            self.n_out,
-            Some(self.b),
-            y,
-            self.n_out,
+        let op = Operands {
+            rows: batch,
+            cols: self.n_out,
+            kdim: self.n_in,
+            a: Strided { data: x.data, rs: x.ld, ts: 1 },
+            b: Matrix { data: self.w, ld: self.n_out },
+            init: Some(self.b),
             epi,
-        );
+        };
+        gemm(op, MatrixMut { data: y, ld: self.n_out });
     }
 
     /// Parameter gradients for upstream gradient `dz` (`batch x n_out`) and
@@ -106,11 +103,14 @@ impl Dense<'_> {
     /// dz[r][j]` (r ascending). Overwrites `dw` and `db`.
     pub fn backward_params(&self, x: Rows<'_>, dz: &[f32], batch: usize, dw: &mut [f32], db: &mut [f32]) {
         let (n_in, n_out) = (self.n_in, self.n_out);
-        gemm(n_in, n_out, batch, Strided { data: x.data, rs: 1, ts: x.ld }, dz, 0, n_out, None, dw, n_out, Epilogue::Store);
+        let x_t = Strided { data: x.data, rs: 1, ts: x.ld };
+        let dz = Matrix { data: dz, ld: n_out };
+        let op = Operands { rows: n_in, cols: n_out, kdim: batch, a: x_t, b: dz, init: None, epi: Epilogue::Store };
+        gemm(op, MatrixMut { data: dw, ld: n_out });
         // db as one more kernel row whose left operand is all ones (stride
         // 0): `1 * g` is exact, so this is the plain sum from 0, r ascending.
         let ones = Strided { data: &[1.0], rs: 0, ts: 0 };
-        gemm(1, n_out, batch, ones, dz, 0, n_out, None, db, n_out, Epilogue::Store);
+        gemm(Operands { rows: 1, a: ones, ..op }, MatrixMut { data: db, ld: n_out });
     }
 
     /// Input gradient restricted to input columns `cols`:
@@ -131,19 +131,17 @@ impl Dense<'_> {
         let width = cols.end - cols.start;
         // wt[j * n_in + k] = W[k][j] for k in cols.
         transpose(width, n_out, &self.w[cols.start * n_out..], n_out, &mut wt[cols.start..n_in * n_out], n_in);
-        gemm(
-            batch,
-            width,
-            n_out,
-            Strided { data: dz, rs: n_out, ts: 1 },
-            wt,
-            cols.start,
-            n_in,
-            None,
-            dx,
-            width,
+        let op = Operands {
+            rows: batch,
+            cols: width,
+            kdim: n_out,
+            a: Strided { data: dz, rs: n_out, ts: 1 },
+            // Columns `cols` of `W` transposed: `wt` from its column `cols.start`.
+            b: Matrix { data: &wt[cols.start..], ld: n_in },
+            init: None,
             epi,
-        );
+        };
+        gemm(op, MatrixMut { data: dx, ld: width });
     }
 }
 

@@ -1,7 +1,7 @@
 //! Update-throughput benchmark: how many "env steps" (one DDPG update of
 //! every learner) per second the learners sustain.
 
-use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Strided, gemm, record_calls};
+use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Matrix, MatrixMut, Operands, Strided, gemm, record_calls};
 use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
@@ -137,8 +137,10 @@ fn time_call(shape: GemmShape, budget: f64) -> f64 {
         "mask" => Epilogue::PositiveMask { y: &mask, ld: cols },
         _ => Epilogue::Store,
     };
+    let (a, b, init) = (Strided { data: &a, rs, ts }, Matrix { data: &b, ld: cols }, init.then_some(&bias[..]));
+    let op = Operands { rows, cols, kdim, a, b, init, epi };
     let mut run = || {
-        gemm(rows, cols, kdim, Strided { data: &a, rs, ts }, &b, 0, cols, init.then_some(&bias[..]), &mut c, cols, epi);
+        gemm(op, MatrixMut { data: &mut c, ld: cols });
         std::hint::black_box(&mut c);
     };
     let start = Instant::now();

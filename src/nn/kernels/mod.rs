@@ -17,13 +17,15 @@
 //! - Transposes are data movement only, so their instruction set cannot
 //!   change a bit either.
 //!
-//! One concept per file: `dispatch` chooses the path, `gemm` checks a call
-//! and hands it to the `tiles` of that path, `epilogue` says what is stored,
+//! One concept per file: `dispatch` chooses the path, `operands` names what a
+//! call reads and writes and checks its bounds, `gemm` hands a checked call
+//! to the `tiles` of that path, `epilogue` says what is stored,
 //! `transpose` moves data, and `record` lists calls for the benchmark.
 
 mod dispatch;
 mod epilogue;
 mod gemm;
+mod operands;
 mod record;
 mod tiles;
 mod transpose;
@@ -32,6 +34,7 @@ mod tests;
 
 pub use dispatch::{KernelPath, on_widest};
 pub use epilogue::{Epilogue, relu};
-pub use gemm::{Strided, gemm, gemm_on};
+pub use gemm::{gemm, gemm_on};
+pub use operands::{Matrix, MatrixMut, Operands, Strided};
 pub use record::{ALayout, GemmShape, record_calls};
 pub use transpose::transpose;

@@ -4,6 +4,9 @@
 //! the calls instead of listing them by hand keeps that table true when the
 //! networks change. Off by default: one thread-local flag check per call.
 
+use super::epilogue::Epilogue;
+use super::operands::{Operands, Strided};
+
 /// How a recorded call's left operand is laid out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum ALayout {
@@ -26,18 +29,47 @@ pub struct GemmShape {
     pub epilogue: &'static str,
 }
 
+impl ALayout {
+    fn of(a: Strided<'_>) -> ALayout {
+        if a.rs == 0 && a.ts == 0 {
+            ALayout::Ones
+        } else if a.ts == 1 {
+            ALayout::RowMajor
+        } else {
+            ALayout::ColumnMajor
+        }
+    }
+}
+
+impl GemmShape {
+    fn of(op: &Operands<'_>) -> GemmShape {
+        GemmShape {
+            rows: op.rows,
+            cols: op.cols,
+            kdim: op.kdim,
+            a_layout: ALayout::of(op.a),
+            init: op.init.is_some(),
+            epilogue: match op.epi {
+                Epilogue::Store => "store",
+                Epilogue::Relu => "relu",
+                Epilogue::PositiveMask { .. } => "mask",
+            },
+        }
+    }
+}
+
 thread_local! {
     static RECORDING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
     static CALLS: std::cell::RefCell<Vec<GemmShape>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Whether [`record_calls`] is listening on this thread.
-pub(super) fn recording() -> bool {
-    RECORDING.with(|r| r.get())
-}
-
-pub(super) fn record(shape: GemmShape) {
-    CALLS.with(|c| c.borrow_mut().push(shape));
+/// Appends `op`'s shape to this thread's list if [`record_calls`] is
+/// listening (one flag check otherwise).
+pub(super) fn note(op: &Operands<'_>) {
+    if RECORDING.with(|r| r.get()) {
+        let shape = GemmShape::of(op);
+        CALLS.with(|c| c.borrow_mut().push(shape));
+    }
 }
 
 /// Runs `body` and returns every [`gemm`](super::gemm) call it made on this

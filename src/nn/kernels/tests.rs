@@ -25,11 +25,14 @@ fn gemm_without_products_stores_the_start_values() {
     for path in KernelPath::available() {
         let mut c = [9.0f32; 6];
         let a = Strided { data: &[], rs: 0, ts: 1 };
-        gemm_on(path, 2, 3, 0, a, &[], 0, 3, Some(&init), &mut c, 3, Epilogue::Relu);
+        let b = Matrix { data: &[], ld: 3 };
+        let op = Operands { rows: 2, cols: 3, kdim: 0, a, b, init: Some(&init), epi: Epilogue::Relu };
+        gemm_on(path, op, MatrixMut { data: &mut c, ld: 3 });
         assert_eq!(c, [1.0, 0.0, 0.5, 1.0, 0.0, 0.5]);
-        gemm_on(path, 2, 3, 0, a, &[], 0, 3, Some(&init), &mut c, 3, Epilogue::PositiveMask { y: &mask, ld: 3 });
+        let epi = Epilogue::PositiveMask { y: &mask, ld: 3 };
+        gemm_on(path, Operands { epi, ..op }, MatrixMut { data: &mut c, ld: 3 });
         assert_eq!(c, [1.0, 0.0, 0.5, 0.0, -2.0, 0.5]);
-        gemm_on(path, 2, 3, 0, a, &[], 0, 3, None, &mut c, 3, Epilogue::Store);
+        gemm_on(path, Operands { init: None, epi: Epilogue::Store, ..op }, MatrixMut { data: &mut c, ld: 3 });
         assert_eq!(c, [0.0; 6]);
     }
 }
@@ -38,7 +41,8 @@ fn gemm_without_products_stores_the_start_values() {
 #[should_panic(expected = "C too short")]
 fn gemm_rejects_sizes_that_would_overflow() {
     let mut c = [0.0f32; 4];
-    gemm(usize::MAX / 2, 2, 1, Strided { data: &[1.0], rs: 0, ts: 0 }, &[1.0; 2], 0, 2, None, &mut c, 4, Epilogue::Store);
+    let (a, b) = (Strided { data: &[1.0], rs: 0, ts: 0 }, Matrix { data: &[1.0; 2], ld: 2 });
+    gemm(Operands { rows: usize::MAX / 2, cols: 2, kdim: 1, a, b, init: None, epi: Epilogue::Store }, MatrixMut { data: &mut c, ld: 4 });
 }
 
 #[test]
@@ -73,7 +77,9 @@ fn check_against_naive(path: KernelPath, rows: usize, cols: usize, kdim: usize) 
     let b: Vec<f32> = (0..kdim * cols).map(|i| ((i * 53 % 97) as f32 - 48.0) * 0.021).collect();
     let init: Vec<f32> = (0..cols).map(|j| j as f32 * 0.1 - 0.5).collect();
     let mut c = vec![0.0; rows * cols];
-    gemm_on(path, rows, cols, kdim, Strided { data: &a, rs: kdim, ts: 1 }, &b, 0, cols, Some(&init), &mut c, cols, Epilogue::Store);
+    let sa = Strided { data: &a, rs: kdim, ts: 1 };
+    let op = Operands { rows, cols, kdim, a: sa, b: Matrix { data: &b, ld: cols }, init: Some(&init), epi: Epilogue::Store };
+    gemm_on(path, op, MatrixMut { data: &mut c, ld: cols });
     for r in 0..rows {
         for j in 0..cols {
             let mut s = init[j];
@@ -87,7 +93,9 @@ fn check_against_naive(path: KernelPath, rows: usize, cols: usize, kdim: usize) 
     let mut c2 = vec![0.0; kdim * cols];
     // A'[r][t] = a[t*kdim + r]  with r < kdim, t < rows; B = rows x cols
     let bb: Vec<f32> = (0..rows * cols).map(|i| ((i * 7 % 31) as f32 - 15.0) * 0.05).collect();
-    gemm_on(path, kdim, cols, rows, Strided { data: &a, rs: 1, ts: kdim }, &bb, 0, cols, None, &mut c2, cols, Epilogue::Store);
+    let (sa_t, mb) = (Strided { data: &a, rs: 1, ts: kdim }, Matrix { data: &bb, ld: cols });
+    let op_t = Operands { rows: kdim, cols, kdim: rows, a: sa_t, b: mb, init: None, epi: Epilogue::Store };
+    gemm_on(path, op_t, MatrixMut { data: &mut c2, ld: cols });
     for r in 0..kdim {
         for j in 0..cols {
             let mut s = 0.0f32;
@@ -98,13 +106,12 @@ fn check_against_naive(path: KernelPath, rows: usize, cols: usize, kdim: usize) 
         }
     }
     // Epilogues act on the finished sums only.
-    let sa = Strided { data: &a, rs: kdim, ts: 1 };
     let mut relu_c = vec![0.0; rows * cols];
-    gemm_on(path, rows, cols, kdim, sa, &b, 0, cols, Some(&init), &mut relu_c, cols, Epilogue::Relu);
+    gemm_on(path, Operands { epi: Epilogue::Relu, ..op }, MatrixMut { data: &mut relu_c, ld: cols });
     let mask: Vec<f32> = (0..rows * cols).map(|i| if i % 3 == 0 { 0.0 } else if i % 3 == 1 { 1.0 } else { -1.0 }).collect();
     let mut masked = vec![0.0; rows * cols];
     let epi = Epilogue::PositiveMask { y: &mask, ld: cols };
-    gemm_on(path, rows, cols, kdim, sa, &b, 0, cols, Some(&init), &mut masked, cols, epi);
+    gemm_on(path, Operands { epi, ..op }, MatrixMut { data: &mut masked, ld: cols });
     for i in 0..rows * cols {
         let want = if c[i] > 0.0 { c[i] } else { 0.0 };
         assert_eq!(relu_c[i].to_bits(), want.to_bits(), "{path:?} relu {rows}x{cols}x{kdim} at {i}");

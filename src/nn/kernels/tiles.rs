@@ -5,7 +5,7 @@
 //! only speed differs between them (see the contract in [`super`]).
 
 use super::epilogue::finish;
-use super::gemm::Operands;
+use super::operands::{Matrix, Operands};
 use super::transpose::{transpose_raw, transpose_raw_avx};
 
 /// The AVX-512 copy of the tile loops. `avx512f` does not imply FMA, and
@@ -14,48 +14,47 @@ use super::transpose::{transpose_raw, transpose_raw_avx};
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn gemm_avx512<const E: u8>(
-    rows: usize,
-    cols: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
-    unsafe { gemm_tiles::<8, 32, 64, E>(rows, cols, op, c) }
+    unsafe { gemm_tiles::<8, 32, 64, E>(op, c, ldc) }
 }
 
 /// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn gemm_avx2<const E: u8>(
-    rows: usize,
-    cols: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
-    unsafe { gemm_tiles::<4, 16, 32, E>(rows, cols, op, c) }
+    unsafe { gemm_tiles::<4, 16, 32, E>(op, c, ldc) }
 }
 
-/// Walks `C` in `TR x TC` tiles, then the ragged right and bottom edges.
-/// Columns beyond the last multiple of 4 (the 1- and 2-wide output layers)
-/// cannot use vector tiles; they are done 16 rows at a time so that 16
-/// independent accumulators keep the scalar adders busy.
+/// Walks `C` (`c`, leading dimension `ldc`) in `TR x TC` tiles, then the
+/// ragged right and bottom edges. Columns beyond the last multiple of 4
+/// (the 1- and 2-wide output layers) cannot use vector tiles; they are done
+/// 16 rows at a time so that 16 independent accumulators keep the scalar
+/// adders busy.
 #[inline(always)]
 pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E: u8>(
-    rows: usize,
-    cols: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
+    let (rows, cols) = (op.rows, op.cols);
     unsafe {
         let wide = cols - cols % 4;
         let mut r0 = 0;
         while r0 + TR <= rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<TR, TC, E>(r0, j0, op, c);
+                tile::<TR, TC, E>(r0, j0, op, c, ldc);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<TR, 4, E>(r0, j0, op, c);
+                tile::<TR, 4, E>(r0, j0, op, c, ldc);
                 j0 += 4;
             }
             r0 += TR;
@@ -63,16 +62,16 @@ pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usiz
         while r0 < rows {
             let mut j0 = 0;
             while j0 + TC <= wide {
-                tile::<1, TC, E>(r0, j0, op, c);
+                tile::<1, TC, E>(r0, j0, op, c, ldc);
                 j0 += TC;
             }
             while j0 < wide {
-                tile::<1, 4, E>(r0, j0, op, c);
+                tile::<1, 4, E>(r0, j0, op, c, ldc);
                 j0 += 4;
             }
             r0 += 1;
         }
-        narrow_columns::<RB, E>(rows, cols, wide, op, c);
+        narrow_columns::<RB, E>(wide, op, c, ldc);
     }
 }
 
@@ -85,22 +84,21 @@ pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usiz
 /// strides and the rows after the last full block take scalar tiles of 16.
 #[inline(always)]
 unsafe fn narrow_columns<const RB: usize, const E: u8>(
-    rows: usize,
-    cols: usize,
     wide: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
-    let a = op.a;
+    let Operands { rows, cols, a, .. } = op;
     unsafe {
         let width = cols - wide;
         let mut r0 = 0;
         if width > 0 && (a.rs == 1 || a.ts == 1) {
             while r0 + RB <= rows {
                 match width {
-                    1 => row_tile::<RB, 1, E>(r0, wide, op, c),
-                    2 => row_tile::<RB, 2, E>(r0, wide, op, c),
-                    _ => row_tile::<RB, 3, E>(r0, wide, op, c),
+                    1 => row_tile::<RB, 1, E>(r0, wide, op, c, ldc),
+                    2 => row_tile::<RB, 2, E>(r0, wide, op, c, ldc),
+                    _ => row_tile::<RB, 3, E>(r0, wide, op, c, ldc),
                 }
                 r0 += RB;
             }
@@ -111,17 +109,17 @@ unsafe fn narrow_columns<const RB: usize, const E: u8>(
             let mut r = r0;
             while r + 16 <= rows {
                 if pair {
-                    tile::<16, 2, E>(r, j0, op, c);
+                    tile::<16, 2, E>(r, j0, op, c, ldc);
                 } else {
-                    tile::<16, 1, E>(r, j0, op, c);
+                    tile::<16, 1, E>(r, j0, op, c, ldc);
                 }
                 r += 16;
             }
             while r < rows {
                 if pair {
-                    tile::<1, 2, E>(r, j0, op, c);
+                    tile::<1, 2, E>(r, j0, op, c, ldc);
                 } else {
-                    tile::<1, 1, E>(r, j0, op, c);
+                    tile::<1, 1, E>(r, j0, op, c, ldc);
                 }
                 r += 1;
             }
@@ -149,8 +147,9 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
     j0: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
-    let Operands { kdim, a, b, boff, ldb, init, ldc, epi } = op;
+    let Operands { kdim, a, b: Matrix { data: b, ld: ldb }, init, epi, .. } = op;
     unsafe {
         let mut acc = [[0.0f32; R]; C];
         if let Some(i) = init {
@@ -158,7 +157,7 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
                 *lanes = [*i.get_unchecked(j0 + jj); R];
             }
         }
-        let bp = b.as_ptr().add(boff + j0);
+        let bp = b.as_ptr().add(j0);
         if a.rs == 1 {
             accumulate_rows::<R, C>(&mut acc, a.data.as_ptr().add(r0), a.ts, kdim, bp, ldb);
         } else {
@@ -224,8 +223,9 @@ unsafe fn tile<const R: usize, const C: usize, const E: u8>(
     j0: usize,
     op: Operands<'_>,
     c: &mut [f32],
+    ldc: usize,
 ) {
-    let Operands { kdim, a, b, boff, ldb, init, ldc, epi } = op;
+    let Operands { kdim, a, b: Matrix { data: b, ld: ldb }, init, epi, .. } = op;
     unsafe {
         let mut acc = [[0.0f32; C]; R];
         if let Some(i) = init {
@@ -236,7 +236,7 @@ unsafe fn tile<const R: usize, const C: usize, const E: u8>(
             }
         }
         let ap = a.data.as_ptr();
-        let bp = b.as_ptr().add(boff + j0);
+        let bp = b.as_ptr().add(j0);
         for t in 0..kdim {
             let brow = bp.add(t * ldb);
             let mut bv = [0.0f32; C];
