@@ -72,11 +72,11 @@ pub(super) fn check(op: &Operands<'_>, c: &MatrixMut<'_>) {
 
 /// `base + sum n * stride` over `terms`, or `None` on overflow: one past
 /// the last index a strided walk touches.
-fn end(base: usize, terms: &[(usize, usize)]) -> Option<usize> {
+pub(super) fn end(base: usize, terms: &[(usize, usize)]) -> Option<usize> {
     terms.iter().try_fold(base, |acc, &(n, stride)| n.checked_mul(stride).and_then(|t| acc.checked_add(t)))
 }
 
 /// Whether an end index from [`end`] exists and lies within `len`.
-fn fits(need: Option<usize>, len: usize) -> bool {
+pub(super) fn fits(need: Option<usize>, len: usize) -> bool {
     need.is_some_and(|n| n <= len)
 }

@@ -46,6 +46,15 @@ fn gemm_rejects_sizes_that_would_overflow() {
 }
 
 #[test]
+#[should_panic(expected = "source too short")]
+fn transpose_rejects_sizes_that_would_overflow() {
+    // `(rows - 1) * ld_src + cols` wraps to 1 in unchecked arithmetic, which
+    // would pass a one-element source and read far outside it.
+    let mut dst = [0.0f32; 4];
+    transpose(2, 2, &[0.0], usize::MAX, &mut dst, 2);
+}
+
+#[test]
 fn transposes_match_the_definition_on_both_block_sizes() {
     for (rows, cols) in [(64usize, 64usize), (2, 64), (33, 64), (13, 7), (1, 1), (0, 5), (17, 40)] {
         let (lds, ldd) = (cols + 3, rows + 5);

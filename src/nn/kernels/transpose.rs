@@ -5,6 +5,7 @@
 //! use cannot change a bit.
 
 use super::dispatch::KernelPath;
+use super::operands::{end, fits};
 
 /// `dst[j * ld_dst + i] = src[i * ld_src + j]` for `i < rows`, `j < cols`.
 /// Bounds are checked; the copy itself is [`transpose_raw`], or
@@ -14,8 +15,10 @@ pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut
         return;
     }
     assert!(cols <= ld_src && rows <= ld_dst, "transpose: leading dimension too small");
-    assert!(src.len() >= (rows - 1) * ld_src + cols, "transpose: source too short");
-    assert!(dst.len() >= (cols - 1) * ld_dst + rows, "transpose: destination too short");
+    // Checked sums, so that sizes that would overflow fail here rather than
+    // wrapping past the check.
+    assert!(fits(end(cols, &[(rows - 1, ld_src)]), src.len()), "transpose: source too short");
+    assert!(fits(end(rows, &[(cols - 1, ld_dst)]), dst.len()), "transpose: destination too short");
     // SAFETY: every index below the asserted bounds.
     unsafe {
         match KernelPath::current() {
