@@ -111,8 +111,12 @@ pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32
             }
         }
         // Right strip (rows 0..r8, cols c8..) and bottom strip (rows r8..).
-        transpose_raw(r8, cols - c8, src.add(c8), ld_src, dst.add(c8 * ld_dst), ld_dst);
-        transpose_raw(rows - r8, cols, src.add(r8 * ld_src), ld_src, dst.add(r8), ld_dst);
+        // A strip may be empty, and then its start can lie past the end of
+        // the matrix (e.g. row `rows` of a source with `ld_src > cols`):
+        // `wrapping_add` forms that address without `add`'s in-bounds
+        // requirement, and an empty strip never dereferences it.
+        transpose_raw(r8, cols - c8, src.wrapping_add(c8), ld_src, dst.wrapping_add(c8 * ld_dst), ld_dst);
+        transpose_raw(rows - r8, cols, src.wrapping_add(r8 * ld_src), ld_src, dst.wrapping_add(r8), ld_dst);
     }
 }
 
