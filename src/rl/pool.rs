@@ -33,8 +33,12 @@ struct Job {
     len: usize,
 }
 
-// SAFETY: a `Job` is only created by `update_all`, which holds the unique
-// borrow of the agents and does not return before the worker has answered.
+// SAFETY: a `Job` is only created by `update_all`, from one chunk of the
+// `&mut [DdpgAgent]` it borrows uniquely, and each chunk goes to one worker
+// only; `update_all` neither touches that chunk nor returns (it waits for
+// the answer, and aborts rather than unwind if the worker died) before the
+// worker has answered. So a `Job` is a unique `&mut [DdpgAgent]` in all but
+// type, and that is `Send` because `DdpgAgent` is (owned plain data).
 unsafe impl Send for Job {}
 
 type Answer = std::thread::Result<Result<(), DdpgError>>;
@@ -111,7 +115,9 @@ fn worker_loop(slot: Arc<Slot>) {
             return;
         }
         let Some(job) = lock(&slot.job).take() else { std::process::abort() };
-        // SAFETY: see `Job`; no other thread touches this chunk until we answer.
+        // SAFETY: see `Job`: `agents..agents + len` is one chunk of a live,
+        // uniquely borrowed `[DdpgAgent]` (initialised, aligned), and no
+        // other thread touches it until this worker's answer is counted.
         let chunk = unsafe { std::slice::from_raw_parts_mut(job.agents, job.len) };
         let answer = panic::catch_unwind(AssertUnwindSafe(|| update_chunk(chunk)));
         *lock(&slot.answer) = Some(answer);

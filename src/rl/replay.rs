@@ -220,8 +220,13 @@ impl ReplayBuffer {
             for offset in (0..bytes).step_by(64) {
                 // SAFETY: a prefetch never faults and reads nothing visible;
                 // the address is only formed (wrapping), never dereferenced.
+                // `_mm_prefetch` needs SSE, part of the x86-64 baseline.
                 unsafe { _mm_prefetch::<_MM_HINT_T0>(first.wrapping_sub(skew).wrapping_add(offset)) };
             }
+            // SAFETY: `i < self.len <= capacity` (returned above otherwise),
+            // and `reward` and `terminated` hold `capacity` elements, so both
+            // `add(i)` stay inside their allocations; the prefetch itself
+            // reads nothing visible and needs only baseline SSE.
             unsafe {
                 _mm_prefetch::<_MM_HINT_T0>(self.reward.as_ptr().add(i) as *const i8);
                 _mm_prefetch::<_MM_HINT_T0>(self.terminated.as_ptr().add(i) as *const i8);

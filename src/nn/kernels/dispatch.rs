@@ -107,21 +107,34 @@ impl KernelPath {
 #[inline(always)]
 pub fn on_widest<R>(body: impl FnOnce() -> R) -> R {
     match KernelPath::current() {
-        // SAFETY: `current` only returns paths this CPU supports.
+        // SAFETY: `current` is never wider than `detect` (it clamps
+        // `ENCIRCLE_KERNEL` to it, and `force` asserts it), and `detect`
+        // says `Avx512` only where `is_x86_feature_detected!("avx512f")`.
         #[cfg(target_arch = "x86_64")]
         KernelPath::Avx512 => unsafe { run_avx512(body) },
+        // SAFETY: as above; `detect` says `Avx2` or wider only where
+        // `is_x86_feature_detected!("avx2")`.
         #[cfg(target_arch = "x86_64")]
         KernelPath::Avx2 => unsafe { run_avx2(body) },
         _ => body(),
     }
 }
 
+/// `body` with AVX-512F enabled (see [`on_widest`]).
+///
+/// # Safety
+/// The CPU must support `avx512f` (`is_x86_feature_detected!` said so);
+/// elsewhere its instructions are undefined behaviour.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn run_avx512<R>(body: impl FnOnce() -> R) -> R {
     body()
 }
 
+/// `body` with AVX2 enabled (see [`on_widest`]).
+///
+/// # Safety
+/// The CPU must support `avx2` (`is_x86_feature_detected!` said so).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<R>(body: impl FnOnce() -> R) -> R {

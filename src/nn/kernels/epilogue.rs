@@ -24,11 +24,17 @@ pub(super) const MASK: u8 = 2;
 
 /// The value stored at `C[r][j]` for sum `v` under epilogue kind `E` (`epi`
 /// carries the mask for [`MASK`]).
+///
+/// # Safety
+/// For `E == MASK` with `epi = PositiveMask { y, ld }`, `r * ld + j` must
+/// be below `y.len()` (the mask is read unchecked, once per stored element).
+/// `operands::check` proves it for every `r < rows`, `j < cols`.
 #[inline(always)]
 pub(super) unsafe fn finish<const E: u8>(epi: Epilogue<'_>, r: usize, j: usize, v: f32) -> f32 {
     match (E, epi) {
         (RELU, _) => relu(v),
         (MASK, Epilogue::PositiveMask { y, ld }) => {
+            // SAFETY: `r * ld + j < y.len()` is this function's contract.
             if unsafe { *y.get_unchecked(r * ld + j) } > 0.0 {
                 v
             } else {

@@ -25,7 +25,8 @@ pub fn gemm_on(path: KernelPath, op: Operands<'_>, mut c: MatrixMut<'_>) {
     }
     check(&op, &c);
     if op.kdim == 0 {
-        store_start_values(op, &mut c);
+        // SAFETY: `check` just passed for `op` and `c`.
+        unsafe { store_start_values(op, &mut c) };
         return;
     }
     assert!(
@@ -40,13 +41,18 @@ pub fn gemm_on(path: KernelPath, op: Operands<'_>, mut c: MatrixMut<'_>) {
 
 /// No products: every element is its start value through the epilogue (the
 /// tile loops would offset pointers into empty slices).
-fn store_start_values(op: Operands<'_>, c: &mut MatrixMut<'_>) {
+///
+/// # Safety
+/// [`check`] must have passed for `op` and `c` (it bounds the mask, which
+/// `finish` reads unchecked).
+unsafe fn store_start_values(op: Operands<'_>, c: &mut MatrixMut<'_>) {
     let Operands { rows, cols, init, epi, .. } = op;
     for r in 0..rows {
         for j in 0..cols {
             let v = init.map_or(0.0, |i| i[j]);
             // SAFETY: `finish` reads only the mask, at `r * ld + j` with
-            // `r < rows`, `j < cols`, which `check` bounded.
+            // `r < rows`, `j < cols`, which `check` bounded (this
+            // function's contract).
             c.data[r * c.ld + j] = unsafe {
                 match epi {
                     Epilogue::Store => finish::<STORE>(epi, r, j, v),
@@ -62,13 +68,18 @@ fn store_start_values(op: Operands<'_>, c: &mut MatrixMut<'_>) {
 ///
 /// # Safety
 /// [`check`] must have passed for `op` and `c`, with `op.rows`, `op.cols`
-/// and `op.kdim` all positive, and this CPU must support `path` (its
-/// `detect` is at least as wide).
+/// and `op.kdim` all positive (a *checked call*, as the tile loops say),
+/// and this CPU must support `path` (`KernelPath::detect` is at least as
+/// wide).
 unsafe fn run_tiles(path: KernelPath, op: Operands<'_>, c: MatrixMut<'_>) {
     // The loops take `C` as a slice and its leading dimension rather than a
     // `&mut MatrixMut`: behind that extra reference LLVM spilled about a
     // quarter more vector registers to the stack in the AVX-512 copies.
     let MatrixMut { data: c, ld: ldc } = c;
+    // SAFETY: a checked call by this function's contract. Each copy runs
+    // only for its own `path`, which the CPU supports; the SSE2 copy needs
+    // only the x86-64 baseline, and its row block (`SSE2_ROW_BLOCK < 32`,
+    // asserted at compile time) keeps it off the AVX transposes.
     unsafe {
         // One compiled copy per path and epilogue kind, so that each stays
         // small enough for LLVM to keep a whole tile in registers.

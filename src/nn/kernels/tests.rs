@@ -62,6 +62,10 @@ fn transposes_match_the_definition_on_both_block_sizes() {
         let want = |i: usize, j: usize| src[i * lds + j];
         let mut a = vec![-1.0f32; cols.max(1) * ldd];
         let mut b = a.clone();
+        // SAFETY: `src` holds `rows * lds >= (rows - 1) * lds + cols` floats
+        // and each destination `cols * ldd >= (cols - 1) * ldd + rows`
+        // (separate vectors, so no overlap); the AVX copy runs only where
+        // `detect` found AVX2 or AVX-512F, both of which imply AVX.
         unsafe {
             transpose_raw(rows, cols, src.as_ptr(), lds, a.as_mut_ptr(), ldd);
             if KernelPath::detect() != KernelPath::Sse2 {

@@ -3,6 +3,14 @@
 //! All copies are the same generic source; the const parameters choose the
 //! tile shape and the `#[target_feature]` wrappers the instruction set, so
 //! only speed differs between them (see the contract in [`super`]).
+//!
+//! Every loop here reads and writes unchecked. They share one safety
+//! precondition, called a *checked call* below: `operands::check` passed for
+//! `op` and `MatrixMut { data: c, ld: ldc }`, and `op.rows`, `op.cols` and
+//! `op.kdim` are all positive. Then every element of `A`, `B`, `init`, the
+//! mask and `C` at a row `r < rows`, column `j < cols` and step `t < kdim`
+//! lies inside its slice, and each function only touches such elements.
+//! `C` is borrowed uniquely, so the stores alias none of the inputs.
 
 use super::epilogue::finish;
 use super::operands::{Matrix, Operands};
@@ -11,6 +19,9 @@ use super::transpose::{transpose_raw, transpose_raw_avx};
 /// The AVX-512 copy of the tile loops. `avx512f` does not imply FMA, and
 /// Rust never contracts `a * b + c` on its own, so products are still
 /// rounded before they are added.
+///
+/// # Safety
+/// A checked call (see the module header), on a CPU with AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn gemm_avx512<const E: u8>(
@@ -18,10 +29,15 @@ pub(super) unsafe fn gemm_avx512<const E: u8>(
     c: &mut [f32],
     ldc: usize,
 ) {
+    // SAFETY: passed on from this function's contract; the row block 64
+    // takes AVX transposes, and AVX-512F implies AVX.
     unsafe { gemm_tiles::<8, 32, 64, E>(op, c, ldc) }
 }
 
 /// The AVX2 copy of the tile loops (no FMA, see [`gemm_avx512`]).
+///
+/// # Safety
+/// A checked call (see the module header), on a CPU with AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn gemm_avx2<const E: u8>(
@@ -29,6 +45,8 @@ pub(super) unsafe fn gemm_avx2<const E: u8>(
     c: &mut [f32],
     ldc: usize,
 ) {
+    // SAFETY: passed on from this function's contract; the row block 32
+    // takes AVX transposes, and AVX2 implies AVX.
     unsafe { gemm_tiles::<4, 16, 32, E>(op, c, ldc) }
 }
 
@@ -37,6 +55,10 @@ pub(super) unsafe fn gemm_avx2<const E: u8>(
 /// (the 1- and 2-wide output layers) cannot use vector tiles; they are done
 /// 16 rows at a time so that 16 independent accumulators keep the scalar
 /// adders busy.
+///
+/// # Safety
+/// A checked call (see the module header); if `RB >= 32`, the CPU must
+/// support AVX (the narrow columns' transposes use it).
 #[inline(always)]
 pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usize, const E: u8>(
     op: Operands<'_>,
@@ -44,6 +66,9 @@ pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usiz
     ldc: usize,
 ) {
     let (rows, cols) = (op.rows, op.cols);
+    // SAFETY: every tile starts at `r0`, `j0` with `r0 + R <= rows` and
+    // `j0 + C <= wide <= cols` (the loop conditions), as `tile` requires;
+    // `narrow_columns` gets `wide <= cols` and this call's AVX guarantee.
     unsafe {
         let wide = cols - cols % 4;
         let mut r0 = 0;
@@ -82,6 +107,10 @@ pub(super) unsafe fn gemm_tiles<const TR: usize, const TC: usize, const RB: usiz
 /// gradients); when `a.ts == 1` (forward passes, input gradients) a block of
 /// `A` is first transposed into a stack panel. Blocks are `RB` rows; other
 /// strides and the rows after the last full block take scalar tiles of 16.
+///
+/// # Safety
+/// A checked call with `wide <= cols`; if `RB >= 32`, the CPU must
+/// support AVX.
 #[inline(always)]
 unsafe fn narrow_columns<const RB: usize, const E: u8>(
     wide: usize,
@@ -90,6 +119,12 @@ unsafe fn narrow_columns<const RB: usize, const E: u8>(
     ldc: usize,
 ) {
     let Operands { rows, cols, a, .. } = op;
+    // SAFETY: row tiles start at `r0` with `r0 + RB <= rows` and at column
+    // `wide`, and cover at most `width = cols - wide` columns (the `_` arm's
+    // 3 only when `width >= 3`); they run only when `a.rs == 1` or
+    // `a.ts == 1`, as `row_tile` requires, with this call's AVX guarantee.
+    // Scalar tiles start at `r + 16 <= rows` or `r < rows`, and at `j0`
+    // with `j0 + 2 <= cols` for pairs, `j0 < cols` otherwise.
     unsafe {
         let width = cols - wide;
         let mut r0 = 0;
@@ -141,6 +176,11 @@ const PANEL: usize = 64 * 64;
 /// `A[r0 + rr][t] * B[t][j0 + jj]` for `t` ascending, exactly as in [`tile`].
 /// With `a.ts == 1` the rows are transposed `PANEL / R` steps of `t` at a
 /// time (data movement only).
+///
+/// # Safety
+/// A checked call with `r0 + R <= rows`, `j0 + C <= cols`, `R <= PANEL`,
+/// and `a.rs == 1` or `a.ts == 1` (the panel path reads `A` as if
+/// `a.ts == 1`); if `R >= 32`, the CPU must support AVX.
 #[inline(always)]
 unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
@@ -150,6 +190,14 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
     ldc: usize,
 ) {
     let Operands { kdim, a, b: Matrix { data: b, ld: ldb }, init, epi, .. } = op;
+    // SAFETY: by the contract, rows `r0 + rr` (`rr < R`), columns
+    // `j0 + jj` (`jj < C`) and steps `t < kdim` index inside `A`, `B`,
+    // `init`, the mask and `C`. With `a.rs == 1`, `A[r0 + rr][t]` is
+    // `ap[rr + t * a.ts]` from `ap = A[r0][0]`. Otherwise `a.ts == 1`: each
+    // transpose reads `A[r0 + i][t0 + j]` (`i < R`, `j < n`,
+    // `t0 + n <= kdim`) and writes panel `[j * R + i] < n * R <= PANEL`,
+    // so `accumulate_rows` reads only panel floats just written. The AVX
+    // transpose runs only for `R >= 32`, covered by the contract.
     unsafe {
         let mut acc = [[0.0f32; R]; C];
         if let Some(i) = init {
@@ -190,6 +238,10 @@ unsafe fn row_tile<const R: usize, const C: usize, const E: u8>(
 
 /// `acc[jj][rr] += A(rr, t) * B[t][jj]` for `t = 0..steps` ascending, where
 /// `A(rr, t) = ap[rr + t * ts]` and `B[t][jj] = bp[t * ldb + jj]`.
+///
+/// # Safety
+/// For every `t < steps`, `rr < R` and `jj < C`, `ap[rr + t * ts]` must be
+/// readable and initialised and `bp[t * ldb + jj]` readable.
 #[inline(always)]
 unsafe fn accumulate_rows<const R: usize, const C: usize>(
     acc: &mut [[f32; R]; C],
@@ -199,6 +251,7 @@ unsafe fn accumulate_rows<const R: usize, const C: usize>(
     bp: *const f32,
     ldb: usize,
 ) {
+    // SAFETY: the loops read exactly the elements the contract names.
     unsafe {
         for t in 0..steps {
             let arow = ap.add(t * ts);
@@ -217,6 +270,9 @@ unsafe fn accumulate_rows<const R: usize, const C: usize>(
 }
 
 /// One `R x C` register tile at `(r0, j0)`.
+///
+/// # Safety
+/// A checked call with `r0 + R <= rows` and `j0 + C <= cols`.
 #[inline(always)]
 unsafe fn tile<const R: usize, const C: usize, const E: u8>(
     r0: usize,
@@ -226,6 +282,9 @@ unsafe fn tile<const R: usize, const C: usize, const E: u8>(
     ldc: usize,
 ) {
     let Operands { kdim, a, b: Matrix { data: b, ld: ldb }, init, epi, .. } = op;
+    // SAFETY: every access is `init[j]`, `A[r][t]`, `B[t][j]`, `C[r][j]`
+    // or (in `finish`) the mask at `(r, j)`, for `r = r0 + rr < rows`,
+    // `j = j0 + jj < cols` and `t < kdim`, all inside by the checked call.
     unsafe {
         let mut acc = [[0.0f32; C]; R];
         if let Some(i) = init {

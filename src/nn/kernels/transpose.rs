@@ -19,11 +19,17 @@ pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut
     // wrapping past the check.
     assert!(fits(end(cols, &[(rows - 1, ld_src)]), src.len()), "transpose: source too short");
     assert!(fits(end(rows, &[(cols - 1, ld_dst)]), dst.len()), "transpose: destination too short");
-    // SAFETY: every index below the asserted bounds.
+    // SAFETY: the largest index read is `(rows - 1) * ld_src + cols - 1`
+    // and the largest written `(cols - 1) * ld_dst + rows - 1`, both below
+    // the slice lengths by the asserts; `src` and `dst` cannot overlap (one
+    // is borrowed shared, the other unique).
     unsafe {
         match KernelPath::current() {
             KernelPath::Sse2 => transpose_raw(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
-            // SAFETY: the AVX2 and AVX-512 paths only run where AVX exists.
+            // SAFETY (AVX): `current` is never wider than `detect`, which
+            // says `Avx2` only where AVX2 was detected and `Avx512` only
+            // where AVX-512F was; each implies AVX (in Rust's target-feature
+            // model and on every CPU that has them).
             _ => transpose_raw_avx(rows, cols, src.as_ptr(), ld_src, dst.as_mut_ptr(), ld_dst),
         }
     }
@@ -32,8 +38,18 @@ pub fn transpose(rows: usize, cols: usize, src: &[f32], ld_src: usize, dst: &mut
 /// Unchecked [`transpose`] in 4 x 4 SSE blocks (the x86-64 baseline), then
 /// the ragged edges one element at a time. Pure data movement, so the bits
 /// are the same on every path.
+///
+/// # Safety
+/// `src[i * ld_src + j]` must be readable and `dst[j * ld_dst + i]`
+/// writable for every `i < rows`, `j < cols` (nothing else is touched),
+/// and the two ranges must not overlap. With no elements, nothing is
+/// dereferenced and the pointers may be anything.
 #[inline(always)]
 pub(super) unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    // SAFETY: the 4 x 4 blocks cover rows `i..i + 4 <= r4 <= rows` and
+    // columns `j..j + 4 <= c4 <= cols`, the edge loop the rest, so every
+    // offset formed is one of the elements the contract lets us touch; the
+    // SSE intrinsics need only SSE, part of the x86-64 baseline.
     unsafe {
         let (r4, c4) = (rows - rows % 4, cols - cols % 4);
         #[cfg(target_arch = "x86_64")]
@@ -68,10 +84,18 @@ pub(super) unsafe fn transpose_raw(rows: usize, cols: usize, src: *const f32, ld
 
 /// [`transpose_raw`] in 8 x 8 AVX blocks (unpack, shuffle, lane permute),
 /// with the strips left over done by [`transpose_raw`].
+///
+/// # Safety
+/// As for [`transpose_raw`], and the CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
     use std::arch::x86_64::*;
+    // SAFETY: the 8 x 8 blocks load and store rows `i..i + 8 <= r8 <= rows`
+    // of columns `j..j + 8 <= c8 <= cols`: elements of the contract's
+    // ranges. The strips are the remaining elements of those same ranges,
+    // so they meet `transpose_raw`'s contract (see below for their starts).
+    // AVX is this function's own requirement.
     unsafe {
         let (r8, c8) = (rows - rows % 8, cols - cols % 8);
         for i in (0..r8).step_by(8) {
@@ -120,7 +144,12 @@ pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32
     }
 }
 
+/// [`transpose_raw`] where there is no AVX copy.
+///
+/// # Safety
+/// As for [`transpose_raw`].
 #[cfg(not(target_arch = "x86_64"))]
 pub(super) unsafe fn transpose_raw_avx(rows: usize, cols: usize, src: *const f32, ld_src: usize, dst: *mut f32, ld_dst: usize) {
+    // SAFETY: the same contract, passed on unchanged.
     unsafe { transpose_raw(rows, cols, src, ld_src, dst, ld_dst) }
 }
