@@ -38,10 +38,10 @@ impl KernelPath {
         KernelPath::Sse2
     }
 
-    /// The path every [`gemm`] call uses: the widest one, unless the
-    /// `ENCIRCLE_KERNEL` environment variable (`sse2`, `avx2`, `avx512`)
-    /// asks for a narrower one, which benchmarks use as their baseline.
-    /// Results never depend on it.
+    /// The path every [`gemm`](fn@super::gemm) call uses: the widest one,
+    /// unless the `ENCIRCLE_KERNEL` environment variable (`sse2`, `avx2`,
+    /// `avx512`) asks for a narrower one, which benchmarks use as their
+    /// baseline. Results never depend on it.
     pub fn current() -> KernelPath {
         match CURRENT.load(Ordering::Relaxed) {
             1 => KernelPath::Sse2,
@@ -61,8 +61,8 @@ impl KernelPath {
         }
     }
 
-    /// Makes every later [`gemm`] call use `path` (the benchmark's baseline
-    /// rows). Panics if this CPU cannot run it.
+    /// Makes every later [`gemm`](fn@super::gemm) call use `path` (the
+    /// benchmark's baseline rows). Panics if this CPU cannot run it.
     pub fn force(path: KernelPath) {
         assert!((path as u8) <= (KernelPath::detect() as u8), "this CPU cannot run the {path:?} kernels");
         CURRENT.store(path as u8 + 1, Ordering::Relaxed);

@@ -1,4 +1,4 @@
-//! What one [`gemm`](super::gemm) call reads and writes, by name.
+//! What one [`gemm`](fn@super::gemm) call reads and writes, by name.
 //!
 //! A call has a dozen numbers (three extents, strides, leading dimensions)
 //! that are all `usize`; passed positionally, two swapped ones still
@@ -32,7 +32,7 @@ pub struct MatrixMut<'a> {
     pub ld: usize,
 }
 
-/// Everything of one [`gemm`](super::gemm) call but its destination:
+/// Everything of one [`gemm`](fn@super::gemm) call but its destination:
 /// `C[r][j] = epi(init[j] + sum_t A[r][t] * B[t][j])` for `r < rows`,
 /// `j < cols`, `t < kdim` (t ascending).
 ///

@@ -1,4 +1,4 @@
-//! Recording the shapes of [`gemm`](super::gemm) calls.
+//! Recording the shapes of [`gemm`](fn@super::gemm) calls.
 //!
 //! The benchmark times each kernel shape one real update uses; recording
 //! the calls instead of listing them by hand keeps that table true when the
@@ -18,7 +18,7 @@ pub enum ALayout {
     Ones,
 }
 
-/// One [`gemm`](super::gemm) call as [`record_calls`] saw it.
+/// One [`gemm`](fn@super::gemm) call as [`record_calls`] saw it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct GemmShape {
     pub rows: usize,
@@ -72,8 +72,8 @@ pub(super) fn note(op: &Operands<'_>) {
     }
 }
 
-/// Runs `body` and returns every [`gemm`](super::gemm) call it made on this
-/// thread, in order (for the benchmark's per-kernel table).
+/// Runs `body` and returns every [`gemm`](fn@super::gemm) call it made on
+/// this thread, in order (for the benchmark's per-kernel table).
 pub fn record_calls(body: impl FnOnce()) -> Vec<GemmShape> {
     /// Stops recording even if `body` panics.
     struct Stop;

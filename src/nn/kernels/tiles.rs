@@ -10,7 +10,9 @@
 //! `op.kdim` are all positive. Then every element of `A`, `B`, `init`, the
 //! mask and `C` at a row `r < rows`, column `j < cols` and step `t < kdim`
 //! lies inside its slice, and each function only touches such elements.
-//! `C` is borrowed uniquely, so the stores alias none of the inputs.
+//! `C` is borrowed uniquely, so the stores alias none of the inputs. It
+//! travels as a slice and its leading dimension, not as a `&mut MatrixMut`
+//! (see `gemm::run_tiles` for why).
 
 use super::epilogue::finish;
 use super::operands::{Matrix, Operands};
