@@ -89,6 +89,35 @@ pub enum Command {
         #[arg(long)]
         episodes: Option<usize>,
     },
+    /// Write an animated GIF of seeded evaluation episode K of a run's
+    /// learned policies: exactly the episode `encircle eval` scores. Each
+    /// frame shows the arena, obstacles, the target and its velocity, the
+    /// robots with fading trails, the rho* ring, contacts within safe radii
+    /// in red, and t, mean errors, contacts so far and enclosure.
+    ///
+    /// Example: encircle replay results/sim2_moving --path figure_eight --episode 0 --with-baseline
+    Replay {
+        /// A run directory written by `encircle train`.
+        run: PathBuf,
+        /// Name of an eval path of the spec (default: the training motion).
+        #[arg(long)]
+        path: Option<String>,
+        /// Evaluation episode index, 0 to eval.episodes - 1.
+        #[arg(long, default_value_t = 0)]
+        episode: usize,
+        /// Output file (default: RUN/replay_<path>_<K>.gif).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Frames per second (default: real time, 1 / (stride x world.dt)).
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Steps per frame (trails and contacts still use every step).
+        #[arg(long, default_value_t = 1)]
+        stride: usize,
+        /// Draw the classical controller on the same episode beside the learned one.
+        #[arg(long)]
+        with_baseline: bool,
+    },
     /// Measure learner update throughput on random data: env-steps/s (one
     /// DDPG update of every learner per step), updates/s per learner, GFLOP/s
     /// in the update and its share of the fp32 no-FMA peak. Without --robots,
@@ -162,6 +191,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
+        Command::Replay { run, path, episode, out, fps, stride, with_baseline } => {
+            replay(&run, path.as_deref(), &crate::plot::ReplayOptions { episode, out, fps, stride, with_baseline })
+        }
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
             bench(robots, batch, threads, seconds, ghz, !no_baseline);
             Ok(())
@@ -182,6 +214,25 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
         );
     }
     println!("wrote {}", run.join(format!("eval_{label}.md")).display());
+    Ok(())
+}
+
+/// `encircle replay`: arguments the run cannot honour exit with code 2.
+fn replay(run: &Path, path: Option<&str>, opts: &crate::plot::ReplayOptions) -> Result<(), Failure> {
+    let code = |e: anyhow::Error| Failure { code: if e.is::<crate::plot::BadArgument>() { 2 } else { 1 }, error: e };
+    crate::plot::check_run_dir(run).map_err(code)?;
+    let spec_file = run.join("spec.ron");
+    let spec = load_file(&spec_file)?;
+    let motion = resolve_path(&spec, &spec_file, path)?;
+    let r = crate::plot::replay(run, &spec, motion, path.unwrap_or("train"), opts).map_err(code)?;
+    for e in &r.episodes {
+        let last = e.steps.last().expect("an episode has its reset state");
+        println!(
+            "{:<8} episode {}: {} steps, final mean |e_rho| {:.4} m  |e_phi| {:.4} rad  |e_omega| {:.4} rad/s  contacts {}  enclosed {}",
+            e.driver.name(), e.episode, e.summary.steps, last.mean_abs_e_rho, last.mean_abs_e_phi, last.mean_abs_e_omega, last.contacts_so_far, if e.summary.enclosed { "yes" } else { "no" }
+        );
+    }
+    println!("wrote {} ({} frames of {}x{} px at {} ms, {} bytes)", r.out.display(), r.frames, r.size.0, r.size.1, 10 * r.delay_cs as u32, r.bytes);
     Ok(())
 }
 

@@ -141,3 +141,37 @@ fn bench_prints_its_table_with_the_sse2_baseline_row() {
     let calls: usize = total.split('|').nth(4).unwrap().trim().parse().unwrap();
     assert_eq!(calls, 46, "{total}");
 }
+
+#[test]
+fn replay_writes_a_gif_into_the_run_and_names_bad_arguments() {
+    let d = tmp("replay");
+    train(1, &d);
+    let out = ok(bin().arg("replay").arg(&d).args(["--episode", "1", "--stride", "2"]).output().unwrap());
+    assert!(out.contains("learned  episode 1: 60 steps") && out.contains("31 frames of 600x660 px at 200 ms"), "{out}");
+    let gif = std::fs::read(d.join("replay_train_1.gif")).unwrap();
+    assert_eq!(&gif[..6], b"GIF89a");
+    let manifest = std::fs::read_to_string(d.join("manifest.json")).unwrap();
+    assert!(manifest.contains("\"replay_train_1.gif\": {") && manifest.contains("\"replay_train_1.gif\": \""), "stage and checksum: {manifest}");
+    // Outside the run: written where asked, the run's manifest untouched.
+    let elsewhere = tmp("replay-out").join("both.gif");
+    std::fs::create_dir_all(elsewhere.parent().unwrap()).unwrap();
+    let out = ok(bin().arg("replay").arg(&d).arg("--out").arg(&elsewhere).args(["--with-baseline", "--fps", "20"]).output().unwrap());
+    assert!(out.contains("baseline") && out.contains("1200x660 px at 50 ms"), "{out}");
+    assert_eq!(std::fs::read_to_string(d.join("manifest.json")).unwrap(), manifest);
+    let fails = |args: &[&str], words: &[&str]| {
+        let o = bin().arg("replay").args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for w in words {
+            assert!(err.contains(w), "{args:?}: {err} lacks {w}");
+        }
+    };
+    let run = d.to_str().unwrap();
+    fails(&[run, "--episode", "20"], &["--episode 20", "eval.episodes", "spec.ron"]);
+    fails(&[run, "--path", "circle"], &["no path named \"circle\"", "eval.paths"]);
+    fails(&[run, "--fps", "0"], &["--fps 0"]);
+    fails(&[run, "--stride", "0"], &["--stride 0"]);
+    let not_a_run = tmp("replay-not-a-run");
+    std::fs::create_dir_all(&not_a_run).unwrap();
+    fails(&[not_a_run.to_str().unwrap()], &["encircle-cli-replay-not-a-run", "not a run directory"]);
+}

@@ -5,6 +5,7 @@
 
 use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
 use super::learners::Learners;
+use super::recording::{RecordedEpisode, StepRecorder};
 use super::output::{f6, write_atomic, CsvSink};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
@@ -122,33 +123,66 @@ fn aggregate(driver: Driver, eps: &[EpisodeSummary]) -> EvalRow {
     }
 }
 
+/// Steps of an evaluation episode: `eval.steps`, else `episode.steps`.
+pub fn eval_steps(spec: &Spec) -> usize {
+    spec.eval.steps.unwrap_or(spec.episode.steps)
+}
+
+/// The run's trained policies, deterministic (no exploration noise).
+fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
+    let mut learners = Learners::new(spec, 1);
+    learners.load(&run.join("policies")).with_context(|| format!("cannot load the policies of {}", run.display()))?;
+    learners.set_training(false);
+    Ok(learners)
+}
+
+/// Evaluation episode `ep` of `ctl`: its world from stream `Purpose::Eval`
+/// (index = episode), run for [`eval_steps`]. The one episode that both
+/// `evaluate` scores and `record_eval_episode` replays.
+fn eval_episode(spec: &Spec, motion: &TargetMotion, ep: usize, ctl: &mut EvalController<'_>, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary> {
+    let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
+    ctl.learners.start_episode();
+    run_episode(spec, &mut world, eval_steps(spec), spec.eval.success_window, ctl, rec)
+}
+
+/// Records evaluation episode `episode` of the run in `run` on `motion`,
+/// once per driver in `drivers`, step by step: the same episode, from the
+/// same stream, that `evaluate` scores (`encircle replay` animates it).
+pub fn record_eval_episode(run: &Path, spec: &Spec, motion: &TargetMotion, episode: usize, drivers: &[Driver]) -> Result<Vec<RecordedEpisode>> {
+    let mut learners = load_policies(run, spec)?;
+    let mut out = Vec::with_capacity(drivers.len());
+    for &driver in drivers {
+        let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
+        let mut rec = StepRecorder::new(episode, driver);
+        rec.episode.summary = eval_episode(spec, motion, episode, &mut ctl, &mut rec)?;
+        out.push(rec.episode);
+    }
+    Ok(out)
+}
+
 /// Evaluates the run in `run` (its `spec.ron` and `policies/`) on `motion`
 /// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`, and the
 /// first [`TRAJECTORY_EPISODES`] learned episodes to `run/trajectory_<label>.csv`.
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
     let start = std::time::Instant::now();
     let mut env_steps = 0u64;
-    let mut learners = Learners::new(spec, 1);
-    learners.load(&run.join("policies")).with_context(|| format!("cannot load the policies of {}", run.display()))?;
-    learners.set_training(false);
-    let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
+    let mut learners = load_policies(run, spec)?;
+    let steps = eval_steps(spec);
     let mut rows = Vec::new();
     let mut trajectories = CsvSink::create(&run.join(format!("trajectory_{label}.csv")), &TRAJECTORY_HEADER)?;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
         for ep in 0..episodes {
-            let mut world = World::new(&spec.world, motion, stream(spec.seed, Purpose::Eval, ep as u32));
-            ctl.learners.start_episode();
             let summary = if driver == Driver::Learned && ep < TRAJECTORY_EPISODES {
                 let mut rec = TrajectoryRows { sink: &mut trajectories, episode: ep, err: None };
-                let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut rec)?;
+                let summary = eval_episode(spec, motion, ep, &mut ctl, &mut rec)?;
                 if let Some(e) = rec.err {
                     return Err(e);
                 }
                 summary
             } else {
-                run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut ())?
+                eval_episode(spec, motion, ep, &mut ctl, &mut ())?
             };
             env_steps += summary.steps as u64;
             eps.push(summary);

@@ -1,11 +1,15 @@
-//! Figures in the paper's form, drawn from CSV files alone. plotters with the
+//! Figures in the paper's form, drawn from CSV files alone, and animated
+//! replays of evaluation episodes (GIF, fixed palette). plotters with the
 //! `ab_glyph` route and the DejaVu Sans font embedded in the binary, so the
-//! PNG bytes are the same on every machine.
+//! PNG and GIF bytes are the same on every machine.
 
+mod gif_writer;
+mod replay;
 mod scene;
 mod series;
 mod training;
 
+pub use replay::{check_run_dir, replay, BadArgument, ReplayOptions, ReplayReport};
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};

@@ -9,7 +9,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
-type P = (f64, f64);
+pub(super) type P = (f64, f64);
 
 /// One recorded episode: positions per step of the target and each robot.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -83,7 +83,7 @@ pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
 }
 
 /// Robot colours (tab10 without red, which is the target's).
-const ROBOT_COLOURS: [RGBColor; 6] = [
+pub(super) const ROBOT_COLOURS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
@@ -91,12 +91,12 @@ const ROBOT_COLOURS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
     RGBColor(23, 190, 207),
 ];
-const TARGET_COLOUR: RGBColor = RGBColor(214, 39, 40);
-const OBSTACLE_COLOUR: RGBColor = RGBColor(150, 150, 150);
-const RING_COLOUR: RGBColor = RGBColor(120, 120, 120);
+pub(super) const TARGET_COLOUR: RGBColor = RGBColor(214, 39, 40);
+pub(super) const OBSTACLE_COLOUR: RGBColor = RGBColor(150, 150, 150);
+pub(super) const RING_COLOUR: RGBColor = RGBColor(120, 120, 120);
 
 /// A circle in data coordinates as a closed polygon.
-fn circle_points(c: P, r: f64) -> Vec<P> {
+pub(super) fn circle_points(c: P, r: f64) -> Vec<P> {
     (0..=64)
         .map(|k| {
             let a = k as f64 * std::f64::consts::TAU / 64.0;

@@ -167,6 +167,12 @@ impl World {
     /// Overlaps `D_i + D_k - |p_i - p_k| >= 0` of `who` with every other
     /// body and obstacle (eq. 16); their count is this step's collision_counter.
     pub fn contacts(&self, who: Who) -> impl Iterator<Item = f64> + '_ {
+        self.contact_partners(who).map(|(_, overlap)| overlap)
+    }
+
+    /// The same contacts as [`World::contacts`], each with the centre of the
+    /// body or obstacle touched: a replay draws exactly what was counted.
+    pub fn contact_partners(&self, who: Who) -> impl Iterator<Item = (Vec2, f64)> + '_ {
         let s = &self.state;
         let me = match who {
             Who::Robot(i) => s.robots[i],
@@ -178,8 +184,8 @@ impl World {
         robots
             .chain(target)
             .chain(obstacles)
-            .map(move |(p, d)| safe_overlap(me.pos, me.safe_radius, p, d))
-            .filter(|&o| o >= 0.0)
+            .map(move |(p, d)| (p, safe_overlap(me.pos, me.safe_radius, p, d)))
+            .filter(|&(_, o)| o >= 0.0)
     }
 }
 
