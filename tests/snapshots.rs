@@ -1,8 +1,9 @@
 //! Snapshots of small, fully determined outputs: the resolved spec, a few
 //! baseline episodes, a tiny training run, and the smoke-scale version of
-//! every reproduction spec (episodes.csv, an eval table and every figure). Any change to physics, rewards,
-//! the learner or the CSV layout shows up here; review it with
-//! `cargo insta review` and commit the new snapshots with the change.
+//! every reproduction spec (episodes.csv, an eval table, every figure and a
+//! replay GIF). Any change to physics, rewards, the learner, the CSV layout
+//! or the drawing shows up here; review it with `cargo insta review` and
+//! commit the new snapshots with the change.
 
 use encircle::experiment::{run_baseline, train, TrainOptions};
 use encircle::spec::{load_file, to_ron_string, Spec};
@@ -59,10 +60,11 @@ fn encircle(args: &[&std::ffi::OsStr]) {
     assert!(o.status.success(), "encircle {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// Trains, evaluates (on `path`, or the training motion) and plots the smoke
-/// version of `name` through the CLI, then snapshots its episodes.csv, the
-/// eval table and every figure (PNG bytes as binary snapshots).
-fn smoke_snapshots(name: &str, path: Option<&str>) {
+/// Trains, evaluates (on `path`, or the training motion), plots and replays
+/// (evaluation episode 1 with `replay_args`) the smoke version of `name`
+/// through the CLI, then snapshots its episodes.csv, the eval table, every
+/// figure (PNG bytes as binary snapshots) and the replay GIF.
+fn smoke_snapshots(name: &str, path: Option<&str>, replay_args: &[&str]) {
     let stem = name.trim_end_matches(".ron");
     let dir = std::env::temp_dir().join(format!("encircle-smoke-{stem}"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -77,6 +79,10 @@ fn smoke_snapshots(name: &str, path: Option<&str>) {
     }
     encircle(&eval);
     encircle(&["plot".as_ref(), run.as_os_str()]);
+    let gif = dir.join("replay.gif");
+    let mut replay: Vec<&std::ffi::OsStr> = vec!["replay".as_ref(), run.as_os_str(), "--episode".as_ref(), "1".as_ref(), "--out".as_ref(), gif.as_os_str()];
+    replay.extend(eval[2..].iter().copied().chain(replay_args.iter().map(|a| a.as_ref())));
+    encircle(&replay);
     let label = path.unwrap_or("train");
     let read = |f: &str| std::fs::read(run.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     let text = |f: &str| String::from_utf8(read(f)).unwrap();
@@ -85,24 +91,25 @@ fn smoke_snapshots(name: &str, path: Option<&str>) {
     insta::assert_binary_snapshot!(&format!("{stem}_training.png"), read("training.png"));
     insta::assert_binary_snapshot!(&format!("{stem}_snapshots_{label}.png"), read(&format!("snapshots_{label}.png")));
     insta::assert_binary_snapshot!(&format!("{stem}_paths_{label}.png"), read(&format!("paths_{label}.png")));
+    insta::assert_binary_snapshot!(&format!("{stem}_replay_{label}.gif"), std::fs::read(&gif).unwrap());
 }
 
 #[test]
 fn smoke_sim1_no_priority() {
-    smoke_snapshots("sim1_no_priority.ron", None);
+    smoke_snapshots("sim1_no_priority.ron", None, &[]);
 }
 
 #[test]
 fn smoke_sim1_priority() {
-    smoke_snapshots("sim1_priority.ron", None);
+    smoke_snapshots("sim1_priority.ron", None, &["--stride", "2"]);
 }
 
 #[test]
 fn smoke_sim2_moving_on_the_figure_eight() {
-    smoke_snapshots("sim2_moving.ron", Some("figure_eight"));
+    smoke_snapshots("sim2_moving.ron", Some("figure_eight"), &["--with-baseline"]);
 }
 
 #[test]
 fn smoke_sim3_escaping() {
-    smoke_snapshots("sim3_escaping.ron", None);
+    smoke_snapshots("sim3_escaping.ron", None, &["--with-baseline"]);
 }
