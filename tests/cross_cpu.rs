@@ -1,8 +1,8 @@
 //! Byte-identical output across CPU feature sets and thread counts: the same
-//! release binary trains, evaluates and plots a smoke spec natively (2
-//! threads and 1 thread) and under `qemu-x86_64 -cpu Nehalem` (no AVX, no
-//! FMA) and `-cpu Haswell` (AVX2 + FMA); every output file, figures
-//! included, must match byte for byte. Only `manifest.json` may differ (wall
+//! release binary trains, evaluates, plots and replays a smoke spec natively
+//! (2 threads and 1 thread) and under `qemu-x86_64 -cpu Nehalem` (no AVX, no
+//! FMA) and `-cpu Haswell` (AVX2 + FMA); every output file, figures and the
+//! replay GIF included, must match byte for byte. Only `manifest.json` may differ (wall
 //! times and the kernel path), and the test uses it to prove that different
 //! kernel paths ran (`sse2` under Nehalem, `avx2` under Haswell, the widest
 //! the host has natively).
@@ -37,11 +37,12 @@ fn encircle(prefix: &[&str], args: &[&std::ffi::OsStr]) {
     assert!(o.status.success(), "{prefix:?} encircle {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// Train, eval and plot into `out`.
+/// Train, eval, plot and replay (learned and baseline side by side) into `out`.
 fn pipeline(prefix: &[&str], spec: &Path, out: &Path, threads: &str) {
     encircle(prefix, &["train".as_ref(), spec.as_os_str(), "--out".as_ref(), out.as_os_str(), "--threads".as_ref(), threads.as_ref()]);
     encircle(prefix, &["eval".as_ref(), out.as_os_str()]);
     encircle(prefix, &["plot".as_ref(), out.as_os_str()]);
+    encircle(prefix, &["replay".as_ref(), out.as_os_str(), "--with-baseline".as_ref()]);
 }
 
 /// The kernel path recorded by the training stage of a run's manifest.
@@ -105,7 +106,7 @@ fn outputs_are_identical_across_cpu_models_and_thread_counts() {
     let spec = tiny_spec(&dir);
     let native = dir.join("native-2-threads");
     pipeline(&[], &spec, &native, "2");
-    assert_eq!(outputs(&native).len(), 13, "spec, episodes, 5 policies, eval csv + md, trajectory, 3 figures: {:?}", outputs(&native));
+    assert_eq!(outputs(&native).len(), 14, "spec, episodes, 5 policies, eval csv + md, trajectory, 3 figures, replay GIF: {:?}", outputs(&native));
     let one = dir.join("native-1-thread");
     pipeline(&[], &spec, &one, "1");
     assert_identical(&native, &one, "1 thread");
