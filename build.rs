@@ -13,9 +13,12 @@ fn main() {
     let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
     let suffix = if dirty { "-dirty" } else { "" };
     println!("cargo:rustc-env=ENCIRCLE_GIT_COMMIT={commit}{suffix}");
-    for p in [".git/HEAD", ".git/index", ".git/refs/heads"] {
-        if std::path::Path::new(p).exists() {
-            println!("cargo:rerun-if-changed={p}");
+    // Ask git where HEAD, the index and the branch refs live: in a linked
+    // worktree `.git` is a file and they are elsewhere, so fixed `.git/...`
+    // paths would never change and the recorded commit would go stale.
+    for p in ["HEAD", "index", "refs/heads"] {
+        if let Some(path) = git(&["rev-parse", "--git-path", p]).filter(|path| std::path::Path::new(path).exists()) {
+            println!("cargo:rerun-if-changed={path}");
         }
     }
     println!("cargo:rerun-if-changed=build.rs");
