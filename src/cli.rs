@@ -227,9 +227,10 @@ fn replay(run: &Path, path: Option<&str>, opts: &crate::plot::ReplayOptions) -> 
     let r = crate::plot::replay(run, &spec, motion, path.unwrap_or("train"), opts).map_err(code)?;
     for e in &r.episodes {
         let last = e.steps.last().expect("an episode has its reset state");
+        let by_robot: Vec<String> = e.summary.robots.iter().map(|r| r.collisions.to_string()).collect();
         println!(
-            "{:<8} episode {}: {} steps, final mean |e_rho| {:.4} m  |e_phi| {:.4} rad  |e_omega| {:.4} rad/s  contacts {}  enclosed {}",
-            e.driver.name(), e.episode, e.summary.steps, last.mean_abs_e_rho, last.mean_abs_e_phi, last.mean_abs_e_omega, last.contacts_so_far, if e.summary.enclosed { "yes" } else { "no" }
+            "{:<8} episode {}: {} steps, final mean |e_rho| {:.4} m  |e_phi| {:.4} rad  |e_omega| {:.4} rad/s  contacts {} (robots 1..n: {})  enclosed {}",
+            e.driver.name(), e.episode, e.summary.steps, last.mean_abs_e_rho, last.mean_abs_e_phi, last.mean_abs_e_omega, last.contacts_so_far, by_robot.join(" "), if e.summary.enclosed { "yes" } else { "no" }
         );
     }
     println!("wrote {} ({} frames of {}x{} px at {} ms, {} bytes)", r.out.display(), r.frames, r.size.0, r.size.1, 10 * r.delay_cs as u32, r.bytes);
