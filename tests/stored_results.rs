@@ -1,8 +1,10 @@
 //! The full-scale results committed in `results/` are what this code
 //! produces from them: every file a run's manifest lists is present with the
-//! recorded sha256, and every figure regenerated from the run's CSV files
-//! alone is byte-identical to the stored one (the Sim I comparison figure
-//! included). Re-running the training itself takes hours; see README.
+//! recorded sha256, every figure regenerated from the run's CSV files alone
+//! is byte-identical to the stored one (the Sim I comparison figure
+//! included), and every stored replay GIF is remade byte for byte by the
+//! command its manifest records. Re-running the training itself takes
+//! hours; see README.
 
 use encircle::experiment::manifest::{sha256_hex, Manifest};
 use std::path::{Path, PathBuf};
@@ -71,5 +73,37 @@ fn stored_figures_regenerate_byte_for_byte() {
         let out = tmp.join("sim1_comparison.png");
         plot(&[a.as_os_str(), b.as_os_str(), "--compare".as_ref(), out.as_os_str()]);
         assert!(std::fs::read(&cmp).unwrap() == std::fs::read(&out).unwrap(), "results/sim1_comparison.png differs when regenerated");
+    }
+}
+
+/// The options of a recorded `encircle replay RUN ...` command line, without
+/// the program, the subcommand, RUN and any `--out FILE`.
+fn replay_options(command: &[String]) -> Vec<String> {
+    assert_eq!(command.get(1).map(String::as_str), Some("replay"), "a .gif stage is a replay: {command:?}");
+    let mut opts = Vec::new();
+    let mut args = command[3..].iter();
+    while let Some(a) = args.next() {
+        if a == "--out" {
+            args.next();
+        } else {
+            opts.push(a.clone());
+        }
+    }
+    opts
+}
+
+#[test]
+fn stored_replays_regenerate_byte_for_byte() {
+    let tmp = std::env::temp_dir().join("encircle-stored-replays");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    for run in stored_runs() {
+        let m: Manifest = serde_json::from_slice(&std::fs::read(run.join("manifest.json")).unwrap()).unwrap();
+        for (name, stage) in m.stages.iter().filter(|(n, _)| n.ends_with(".gif")) {
+            let out = tmp.join(format!("{}_{name}", run.file_name().unwrap().to_string_lossy()));
+            let o = Command::new(env!("CARGO_BIN_EXE_encircle")).arg("replay").arg(&run).args(replay_options(&stage.command)).arg("--out").arg(&out).output().unwrap();
+            assert!(o.status.success(), "{}: {name}: {}", run.display(), String::from_utf8_lossy(&o.stderr));
+            assert!(std::fs::read(run.join(name)).unwrap() == std::fs::read(&out).unwrap(), "{}: {name} differs when made again by {:?}", run.display(), stage.command);
+        }
     }
 }
