@@ -56,6 +56,7 @@ reproduce-sim1: build
 	$(BIN) eval $(OUT)/sim1_no_priority
 	$(BIN) eval $(OUT)/sim1_priority
 	$(BIN) plot $(OUT)/sim1_no_priority $(OUT)/sim1_priority --compare $(OUT)/sim1_comparison.png
+	$(BIN) replay $(OUT)/sim1_priority --with-baseline
 
 reproduce-sim2: build
 	@echo "== Sim II: training on random target motion$(if $(QUICK), at reduced scale)"
@@ -64,12 +65,15 @@ reproduce-sim2: build
 	$(BIN) eval $(OUT)/sim2_moving --path circle
 	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
 	$(BIN) plot $(OUT)/sim2_moving
+	$(BIN) replay $(OUT)/sim2_moving --path figure_eight
 
 reproduce-sim3: build
 	@echo "== Sim III: robots and escaping target trained together$(if $(QUICK), at reduced scale)"
 	@$(call train,reproductions/sim3_escaping.ron,$(OUT)/sim3_escaping,$(THREADS))
 	$(BIN) eval $(OUT)/sim3_escaping
 	$(BIN) plot $(OUT)/sim3_escaping
+	$(BIN) replay $(OUT)/sim3_escaping --with-baseline
+	$(BIN) replay $(OUT)/sim3_escaping --episode 7 --with-baseline
 
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 
