@@ -78,11 +78,11 @@ impl StepRecorder {
         let s = &world.state;
         let mut contacts = Vec::new();
         if let Some(m) = counted {
-            for i in 0..s.robots.len() {
+            for (i, counted) in m.iter().enumerate() {
                 let before = contacts.len();
                 contacts.extend(world.contact_partners(Who::Robot(i)).map(|(other, _)| Contact { robot: i, other }));
-                assert_eq!((contacts.len() - before) as u32, m[i].contacts, "robot {i}: drawn and counted contacts differ");
-                self.contacts_so_far += m[i].contacts;
+                assert_eq!((contacts.len() - before) as u32, counted.contacts, "robot {i}: drawn and counted contacts differ");
+                self.contacts_so_far += counted.contacts;
             }
         }
         let n = f.robots.len().max(1) as f64;

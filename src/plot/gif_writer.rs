@@ -154,12 +154,13 @@ mod tests {
 
     #[test]
     fn nearest_colour_is_exact_for_palette_colours_and_ties_go_low() {
-        let mut p = Palette::new(vec![[255, 255, 255], [0, 0, 0], [200, 0, 0]]);
+        let mut p = Palette::new(vec![[255, 255, 255], [0, 0, 0], [200, 0, 0], [2, 2, 2]]);
         assert_eq!(p.index_of([200, 0, 0]), 2);
-        assert_eq!(p.index_of([130, 130, 130]), 0);
-        assert_eq!(p.index_of([10, 10, 10]), 1);
-        assert_eq!(p.transparent(), 3);
-        assert_eq!(p.table().len(), 12);
+        assert_eq!(p.index_of([140, 140, 140]), 0);
+        assert_eq!(p.index_of([130, 130, 130]), 2, "squared distance 38700 to red, 46875 to white");
+        assert_eq!(p.index_of([1, 1, 1]), 1, "equally near 1 and 3: the lower index");
+        assert_eq!(p.transparent(), 4);
+        assert_eq!(p.table().len(), 15);
     }
 
     #[test]

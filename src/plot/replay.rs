@@ -38,7 +38,7 @@ fn bad(msg: String) -> anyhow::Error {
 }
 
 /// What `encircle replay` was asked for.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ReplayOptions {
     /// Evaluation episode index (stream `Purpose::Eval`, index = episode).
     pub episode: usize,
@@ -50,6 +50,13 @@ pub struct ReplayOptions {
     pub stride: usize,
     /// Draw the classical controller on the same episode beside the learned one.
     pub with_baseline: bool,
+}
+
+impl Default for ReplayOptions {
+    /// Episode 0, learned policies only, real time, every step.
+    fn default() -> Self {
+        ReplayOptions { episode: 0, out: None, fps: None, stride: 1, with_baseline: false }
+    }
 }
 
 /// What a replay wrote.
@@ -97,7 +104,11 @@ fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
         None => (100.0 * dt * stride as f64).round().max(2.0),
     };
     if !(2.0..=65535.0).contains(&cs) {
-        return Err(bad(format!("--fps {}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.0016 to 50", fps.unwrap_or(0.0))));
+        let asked = match fps {
+            Some(f) => format!("--fps {f}"),
+            None => format!("--stride {stride} (x world.dt {dt} s)"),
+        };
+        return Err(bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.0016 to 50")));
     }
     Ok(cs as u16)
 }
@@ -401,6 +412,8 @@ mod tests {
             assert!(frame_delay(0.1, 1, bad).unwrap_err().is::<BadArgument>(), "{bad:?}");
         }
         assert!(frame_delay(0.1, 0, None).unwrap_err().is::<BadArgument>());
+        assert!(frame_delay(0.1, 10_000, None).unwrap_err().to_string().contains("--stride 10000"));
+        assert_eq!(ReplayOptions::default().stride, 1);
     }
 
     #[test]
