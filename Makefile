@@ -70,6 +70,7 @@ reproduce-sim1: build
 	$(BIN) eval $(OUT)/sim1_no_priority
 	$(BIN) eval $(OUT)/sim1_priority
 	$(BIN) plot $(OUT)/sim1_no_priority $(OUT)/sim1_priority --compare $(OUT)/sim1_comparison.png
+	$(BIN) replay $(OUT)/sim1_priority --with-baseline
 	@$(call verify,$(OUT)/sim1_no_priority $(OUT)/sim1_priority)
 	@if cmp -s $(OUT)/sim1_comparison.png $(REF)/sim1_comparison.png; then \
 	  echo "VERIFIED $(OUT)/sim1_comparison.png: identical to $(REF)/sim1_comparison.png"; \
@@ -82,6 +83,7 @@ reproduce-sim2: build
 	$(BIN) eval $(OUT)/sim2_moving --path circle
 	$(BIN) eval $(OUT)/sim2_moving --path figure_eight
 	$(BIN) plot $(OUT)/sim2_moving
+	$(BIN) replay $(OUT)/sim2_moving --path figure_eight
 	@$(call verify,$(OUT)/sim2_moving)
 
 reproduce-sim3: build
@@ -89,6 +91,8 @@ reproduce-sim3: build
 	@$(call train,reproductions/sim3_escaping.ron,$(OUT)/sim3_escaping,$(THREADS))
 	$(BIN) eval $(OUT)/sim3_escaping
 	$(BIN) plot $(OUT)/sim3_escaping
+	$(BIN) replay $(OUT)/sim3_escaping --with-baseline
+	$(BIN) replay $(OUT)/sim3_escaping --episode 7 --with-baseline
 	@$(call verify,$(OUT)/sim3_escaping)
 
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3

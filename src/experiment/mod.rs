@@ -9,11 +9,13 @@ mod faults;
 mod learners;
 pub mod lock;
 pub mod manifest;
+mod recording;
 mod train;
 pub mod verify;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline};
-pub use eval::{evaluate, Driver, EvalRow, TRAJECTORY_EPISODES};
+pub use eval::{eval_steps, evaluate, record_eval_episode, Driver, EvalRow, TRAJECTORY_EPISODES};
+pub use recording::{Contact, RecordedEpisode, StepRecord};
 pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{clock, train, Interrupted, TrainOptions, TrainReport};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
