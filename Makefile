@@ -50,7 +50,7 @@ build:
 
 # The crash tests need the fault-injection hooks, which release builds lack.
 test:
-	$(CARGO) test --release --locked --features fault-injection
+	$(CARGO) test --release --locked --no-fail-fast --features fault-injection
 
 bench: build
 	$(BIN) bench --batch 64 --threads 2 --seconds 3

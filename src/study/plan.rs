@@ -207,14 +207,14 @@ mod tests {
     #[test]
     fn cells_are_spec_major_then_variant_then_seed_with_their_overrides() {
         let d = scratch("order");
-        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [5, 6], set: ["episode.steps=7"],
-            variants: [(name: "x", set: []), (name: "y", set: ["learner.batch_size=16"])], scale: Some((episodes: Some(3), warmup: Some(40))))"#);
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [5, 6], set: ["episode.steps=17"],
+            variants: [(name: "x", set: []), (name: "y", set: ["learner.batch_size=16"])], scale: Some((episodes: Some(3), warmup: Some(100))))"#);
         let (_, cells) = load_study(&study).unwrap();
         let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["a-x-s5", "a-x-s6", "a-y-s5", "a-y-s6", "b-x-s5", "b-x-s6", "b-y-s5", "b-y-s6"]);
         assert!(cells.iter().enumerate().all(|(i, c)| c.index == i));
         let c = &cells[3];
-        assert_eq!((c.spec.seed, c.spec.episode.episodes, c.spec.learner.warmup, c.spec.episode.steps, c.spec.learner.batch_size), (6, 3, Some(40), 7, 16));
+        assert_eq!((c.spec.seed, c.spec.episode.episodes, c.spec.learner.warmup, c.spec.episode.steps, c.spec.learner.batch_size), (6, 3, Some(100), 17, 16));
         assert_eq!(cells[0].spec.learner.batch_size, 64, "variant x keeps the spec's batch size");
         assert_eq!(cells[4].spec.world.robots, 4);
         assert_eq!(c.group(), "a-y");
@@ -229,7 +229,7 @@ mod tests {
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [])"#, "variants"),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x y")])"#, "variants[0].name"),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.bach=1"])])"#, "bach"),
-            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.batch_size=0"])])"#, "cell 0 (a-x-s1)"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.batch_size=0"])])"#, "cell 0, a-x-s1"),
             (r#"(name: "t", specs: ["missing.ron"], seeds: [1], variants: [(name: "x")])"#, "missing.ron"),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], eval: (paths: ["circle"]))"#, "no eval path \"circle\""),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], typo: 1)"#, "typo"),

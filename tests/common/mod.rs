@@ -55,9 +55,10 @@ pub fn in_ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true" || v == "1") || std::env::var("ENCIRCLE_REQUIRE_TOOLS").as_deref() == Ok("1")
 }
 
-/// Whether `tool` can be run (`tool --version` succeeds).
+/// Whether `tool` can be run (`tool --version`, or `tool -V` as the Slurm
+/// daemons take it, succeeds).
 pub fn have_tool(tool: &str) -> bool {
-    Command::new(tool).arg("--version").output().map(|o| o.status.success()).unwrap_or(false)
+    ["--version", "-V"].iter().any(|flag| Command::new(tool).arg(flag).output().map(|o| o.status.success()).unwrap_or(false))
 }
 
 /// Decides whether a test that needs `tool` runs. Returns true when it is
@@ -78,7 +79,8 @@ pub fn require_tool(test: &str, tool: &str, install: &str, skip_var: &str) -> bo
     false
 }
 
-/// Every file under `dir` but `manifest.json`, relative and sorted.
+/// Every file under `dir` but `manifest.json` and the lock file, relative
+/// and sorted.
 pub fn outputs(dir: &Path) -> Vec<String> {
     fn walk(root: &Path, d: &Path, out: &mut Vec<String>) {
         for e in std::fs::read_dir(d).unwrap().flatten() {
@@ -87,7 +89,7 @@ pub fn outputs(dir: &Path) -> Vec<String> {
                 walk(root, &p, out);
             } else {
                 let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                if rel != "manifest.json" {
+                if rel != "manifest.json" && !rel.ends_with(".lock") {
                     out.push(rel);
                 }
             }

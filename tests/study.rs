@@ -1,0 +1,115 @@
+//! Studies on this machine: cell expansion from the command line, idempotent
+//! cells, an interrupted cell resumed to identical bytes, and an aggregate
+//! whose bytes do not depend on how the cells were scheduled (`--jobs 1`
+//! vs `--jobs 2`). The Slurm array is tested in `tests/slurm.rs`.
+
+mod common;
+
+use common::{bin, ok, stderr, tmp};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn smoke() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/studies/smoke.ron")
+}
+
+fn study(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    bin().arg("study").args(args).output().unwrap()
+}
+
+#[test]
+fn list_prints_one_line_per_cell_in_a_stable_order() {
+    let out = ok(study(&[smoke().as_os_str(), "--list".as_ref()]));
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 8, "2 specs x 2 variants x 2 seeds:\n{out}");
+    assert!(lines[0].trim_start().starts_with("0  sim1_priority-step_gate-s1"), "{out}");
+    assert!(lines[7].trim_start().starts_with("7  sim1_no_priority-episode_gate-s2"), "{out}");
+    let o = study(&[smoke().as_os_str(), "--out".as_ref(), "/nonexistent".as_ref(), "--cell".as_ref(), "8".as_ref()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no cell 8"), "{}", stderr(&o));
+}
+
+#[test]
+fn the_aggregate_does_not_depend_on_the_schedule_and_cells_are_idempotent() {
+    let d = tmp("study-schedule");
+    let (one, two) = (d.join("jobs1"), d.join("jobs2"));
+    for (out, jobs) in [(&one, "1"), (&two, "2")] {
+        let o = study(&[smoke().as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), jobs.as_ref()]);
+        assert!(o.status.success(), "--jobs {jobs}: {}", stderr(&o));
+        assert_eq!(stderr(&o).matches("done in").count(), 8, "every cell ran once: {}", stderr(&o));
+        ok(study(&[smoke().as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
+    }
+    common::assert_identical(&one.join("aggregate"), &two.join("aggregate"), "aggregate of --jobs 2 vs --jobs 1");
+    for f in ["cells.csv", "evals.csv", "variants.csv", "variants.md", "training_sim1_priority.png", "training_sim1_no_priority.png"] {
+        assert!(one.join("aggregate").join(f).is_file(), "aggregate/{f}");
+    }
+    // A finished cell is skipped and keeps its bytes.
+    let cell = one.join("cells/sim1_priority-step_gate-s2");
+    let before = std::fs::read(cell.join("episodes.csv")).unwrap();
+    let out = ok(study(&[smoke().as_os_str(), "--out".as_ref(), one.as_os_str(), "--cell".as_ref(), "1".as_ref()]));
+    assert!(out.contains("already finished"), "{out}");
+    assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), before);
+    // A missing cell makes the aggregate refuse, naming it.
+    std::fs::remove_dir_all(&cell).unwrap();
+    let o = study(&[smoke().as_os_str(), "--out".as_ref(), one.as_os_str(), "--aggregate".as_ref()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("cell 1 (sim1_priority-step_gate-s2): not started"), "{}", stderr(&o));
+    // Running it again fills the gap with the same bytes.
+    ok(study(&[smoke().as_os_str(), "--out".as_ref(), one.as_os_str(), "--cell".as_ref(), "1".as_ref()]));
+    assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), before);
+}
+
+/// A one-cell study long enough to be interrupted (150 episodes of 30
+/// steps, no periodic checkpoint).
+fn long_study(dir: &Path) -> PathBuf {
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim1_priority.ron");
+    let text = format!(
+        r#"(name: "long", specs: [{spec:?}], seeds: [4], variants: [(name: "printed")],
+            set: ["episode.steps=30", "episode.checkpoint_every=0", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
+            scale: Some((episodes: Some(150), warmup: Some(64))))"#,
+    );
+    let p = dir.join("long.ron");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_cell_stopped_by_sigterm_exits_3_and_resumes_to_identical_bytes() {
+    let d = tmp("study-sigterm");
+    let file = long_study(&d);
+    let reference = d.join("reference");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), reference.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    let out = d.join("interrupted");
+    let child = bin().arg("study").arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let log = out.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
+    let t0 = Instant::now();
+    while std::fs::metadata(&log).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "SIGTERM: checkpoint and exit 3: {}", stderr(&o));
+    assert!(out.join("cells/sim1_priority-printed-s4/checkpoints/latest.ckpt").is_file());
+    let again = ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    assert!(again.contains("resumed and finished"), "{again}");
+    common::assert_identical(&reference.join("cells/sim1_priority-printed-s4"), &out.join("cells/sim1_priority-printed-s4"), "cell resumed after SIGTERM");
+}
+
+#[test]
+fn a_second_writer_on_a_running_cell_is_refused() {
+    let d = tmp("study-lock");
+    let file = long_study(&d);
+    let out = d.join("out");
+    let mut child = bin().arg("study").arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).spawn().unwrap();
+    let log = out.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
+    let t0 = Instant::now();
+    while !log.exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let o = bin().arg("train").arg("--resume").arg(out.join("cells/sim1_priority-printed-s4")).output().unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("in use by another encircle process"), "{}", stderr(&o));
+}
