@@ -1,26 +1,13 @@
 //! Smoke runs of every subcommand on tiny counts, exit codes, and the
 //! thread-count invariance of training.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_encircle"))
-}
+use common::{bin, ok, repro, stderr};
+use std::path::Path;
 
-fn repro(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions").join(name)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("encircle-cli-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn ok(o: Output) -> String {
-    assert!(o.status.success(), "exit {:?}\nstdout: {}\nstderr: {}", o.status.code(), String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout).unwrap()
+fn tmp(name: &str) -> std::path::PathBuf {
+    common::tmp(&format!("cli-{name}"))
 }
 
 #[test]
@@ -174,4 +161,51 @@ fn replay_writes_a_gif_into_the_run_and_names_bad_arguments() {
     let not_a_run = tmp("replay-not-a-run");
     std::fs::create_dir_all(&not_a_run).unwrap();
     fails(&[not_a_run.to_str().unwrap()], &["encircle-cli-replay-not-a-run", "not a run directory"]);
+}
+
+#[test]
+fn overrides_are_recorded_in_the_run_and_bad_ones_name_the_override_and_write_nothing() {
+    let d = tmp("overrides");
+    ok(bin()
+        .arg("train")
+        .arg(repro("sim1_priority.ron"))
+        .arg("--out")
+        .arg(&d)
+        .args(["--episodes", "3", "--warmup", "100", "--seed", "9", "--set", "learner.batch_size=16", "--set", "reward.rho_gate_scope=Episode"])
+        .output()
+        .unwrap());
+    let spec = encircle::spec::load_file(&d.join("spec.ron")).unwrap();
+    assert_eq!((spec.seed, spec.episode.episodes, spec.learner.warmup, spec.learner.batch_size), (9, 3, Some(100), 16));
+    assert_eq!(spec.reward.rho_gate_scope, encircle::spec::CollisionGateScope::Episode);
+    let csv = std::fs::read_to_string(d.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 3, "the override of episode.episodes took effect");
+    let bad = tmp("overrides-bad");
+    let cases = [
+        (vec!["--set", "learner.bach_size=16"], "`learner` has no field `bach_size`"),
+        (vec!["--set", "learner.batch_size=x"], "value \"x\" does not fit"),
+        (vec!["--set", "learner.batch_size=0"], "must be at least 1"),
+        (vec!["--set", "learner.batch_size"], "expected PATH=VALUE"),
+        (vec!["--episodes", "0"], "--episodes 0"),
+    ];
+    for (args, expect) in cases {
+        let o = bin().arg("train").arg(repro("sim1_priority.ron")).arg("--out").arg(bad.join("run")).args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: expected {expect:?} in {}", stderr(&o));
+        assert!(!bad.join("run").exists(), "{args:?}: a refused override writes nothing");
+    }
+}
+
+#[test]
+fn user_errors_speak_the_users_terms() {
+    let d = tmp("user-errors");
+    let o = bin().arg("eval").arg(&d).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("is not a run directory (no spec.ron written by `encircle train`)"), "{}", stderr(&o));
+    let o = bin().arg("train").arg(repro("sim1_priority.ron")).arg("--out").arg(d.join("x")).args(["--threads", "0"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("must be at least 1"), "{}", stderr(&o));
+    let two = d.join("two.ron");
+    std::fs::write(&two, std::fs::read_to_string(repro("sim1_priority.ron")).unwrap().replace("robots: 3,", "robots: 2,")).unwrap();
+    let out = ok(bin().arg("check").arg(&two).output().unwrap());
+    assert!(out.contains("WARN robot count") && out.contains("needs at least 3"), "{out}");
 }

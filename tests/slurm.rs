@@ -133,17 +133,7 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
     eprintln!("array and aggregate done after {:.1} s", started.elapsed().as_secs_f64());
 
     // Preemption: SIGTERM to a running task, requeue, resume.
-    let long = d.join("long.ron");
-    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim1_priority.ron");
-    std::fs::write(
-        &long,
-        format!(
-            r#"(name: "long", specs: [{spec:?}], seeds: [4], variants: [(name: "printed")],
-                set: ["episode.steps=30", "episode.checkpoint_every=0", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
-                scale: Some((episodes: Some(150), warmup: Some(64))))"#
-        ),
-    )
-    .unwrap();
+    let long = common::long_study(&d);
     let pre = d.join("preempted");
     let script = d.join("long.sbatch");
     emit(&long, &pre, &script, &[]);

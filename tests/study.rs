@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{bin, ok, stderr, tmp};
+use common::{bin, long_study, ok, stderr, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -58,20 +58,6 @@ fn the_aggregate_does_not_depend_on_the_schedule_and_cells_are_idempotent() {
     // Running it again fills the gap with the same bytes.
     ok(study(&[smoke().as_os_str(), "--out".as_ref(), one.as_os_str(), "--cell".as_ref(), "1".as_ref()]));
     assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), before);
-}
-
-/// A one-cell study long enough to be interrupted (150 episodes of 30
-/// steps, no periodic checkpoint).
-fn long_study(dir: &Path) -> PathBuf {
-    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim1_priority.ron");
-    let text = format!(
-        r#"(name: "long", specs: [{spec:?}], seeds: [4], variants: [(name: "printed")],
-            set: ["episode.steps=30", "episode.checkpoint_every=0", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
-            scale: Some((episodes: Some(150), warmup: Some(64))))"#,
-    );
-    let p = dir.join("long.ron");
-    std::fs::write(&p, text).unwrap();
-    p
 }
 
 #[test]

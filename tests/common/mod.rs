@@ -124,3 +124,18 @@ pub fn assert_same_file(a: &Path, b: &Path, what: &str) {
     let at = x.iter().zip(&y).position(|(p, q)| p != q).unwrap_or(x.len().min(y.len()));
     panic!("{what} differs first at byte {at}");
 }
+
+/// A one-cell study long enough to be interrupted: Sim I priority, seed 4,
+/// 150 episodes of 30 steps, no periodic checkpoint (cell directory
+/// `cells/sim1_priority-printed-s4`).
+pub fn long_study(dir: &Path) -> PathBuf {
+    let spec = repro("sim1_priority.ron");
+    let text = format!(
+        r#"(name: "long", specs: [{spec:?}], seeds: [4], variants: [(name: "printed")],
+            set: ["episode.steps=30", "episode.checkpoint_every=0", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
+            scale: Some((episodes: Some(150), warmup: Some(64))))"#,
+    );
+    let p = dir.join("long.ron");
+    std::fs::write(&p, text).unwrap();
+    p
+}
