@@ -423,6 +423,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result
 fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
     let mut differs = 0;
     for run in runs {
+        run_spec(run)?;
         // A reference run itself, or a directory of them named like the runs.
         let reference = if against.join("manifest.json").is_file() { against.to_path_buf() } else { against.join(run.file_name().unwrap_or_default()) };
         let v = crate::experiment::verify::verify(run, &reference)?;

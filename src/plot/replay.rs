@@ -126,6 +126,8 @@ pub fn replay(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, opts:
     check_episode(run, spec, opts.episode)?;
     let delay_cs = frame_delay(spec.world.dt, opts.stride, opts.fps)?;
     let out = opts.out.clone().unwrap_or_else(|| run.join(default_name(label, opts.episode, opts.with_baseline)));
+    // Writing into the run (and its manifest) takes the run's lock.
+    let _lock = if in_dir(&out, run) { Some(crate::experiment::lock::lock_run(run, "encircle replay")?) } else { None };
     let drivers: &[Driver] = if opts.with_baseline { &[Driver::Learned, Driver::Baseline] } else { &[Driver::Learned] };
     let episodes = record_eval_episode(run, spec, motion, opts.episode, drivers)?;
     let style = Style::new(spec, label);
