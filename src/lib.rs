@@ -12,6 +12,7 @@ pub mod nn;
 pub mod rl;
 pub mod rng;
 pub mod spec;
+pub mod stats;
 pub mod sim;
 pub mod formation;
 pub mod reward;

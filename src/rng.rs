@@ -14,10 +14,11 @@
 //! | `LearnerSampling` | learner | replay minibatch sampling of learner `index` |
 //! | `Eval` | episode | evaluation episode layouts (independent of training) |
 //! | `Baseline` | episode | baseline controller episodes |
+//! | `Bootstrap` | statistic | bootstrap resampling of seeds ([`crate::stats`]); one index per interval a report computes |
 //!
 //! Learner indices are robot indices `0..n`; the Sim III target learner is `n`.
 //! The functions below ([`learner_streams`], [`env_stream`], [`eval_stream`],
-//! [`baseline_stream`]) are the only place this table is applied; the
+//! [`baseline_stream`], [`bootstrap_stream`]) are the only place this table is applied; the
 //! learners, the world and the loops receive their streams ready-made.
 //! Samplers below use only integer draws, `libm` and fixed formulas, so the
 //! values are the same on every machine.
@@ -36,6 +37,7 @@ pub enum Purpose {
     LearnerSampling = 4,
     Eval = 5,
     Baseline = 6,
+    Bootstrap = 7,
 }
 
 /// The three streams of one DDPG learner.
@@ -71,6 +73,13 @@ pub fn eval_stream(seed: u64, episode: u32) -> Stream {
 /// The stream of baseline episode `episode`.
 pub fn baseline_stream(seed: u64, episode: u32) -> Stream {
     stream(seed, Purpose::Baseline, episode)
+}
+
+/// The stream of bootstrap interval `index` (statistics over seeds; see
+/// [`crate::stats::bootstrap`]). `seed` is the report's own seed, not a
+/// training seed, so an interval never depends on which runs drew what.
+pub fn bootstrap_stream(seed: u64, index: u32) -> Stream {
+    stream(seed, Purpose::Bootstrap, index)
 }
 
 /// The stream for `purpose` and `index` under `seed`.
