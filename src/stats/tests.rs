@@ -336,3 +336,46 @@ fn bootstrap_interval_covers_the_true_mean_about_95_percent() {
         assert!((0.90..=0.98).contains(&c), "{stat:?} over {mus:?}, n = {n}: coverage {c}");
     }
 }
+
+/// The module documentation's draw order and percentile rule, re-done by
+/// hand: the replicates drawn as documented, then `percentile` at 2.5 and
+/// 97.5 (numpy's `percentile(stats, [2.5, 97.5])`), give the same bits.
+#[test]
+fn bootstrap_follows_the_documented_draw_order_and_percentiles() {
+    let s = strata_example();
+    let cfg = BootstrapConfig { resamples: 300, confidence_pct: 95.0 };
+    let mut r = bootstrap_stream(8, 3);
+    let mut means = Vec::new();
+    let mut iqms = Vec::new();
+    for _ in 0..cfg.resamples {
+        let mut pooled = Vec::new();
+        for st in &s {
+            for _ in 0..st.len() {
+                pooled.push(st[rng::below(&mut r, st.len())]);
+            }
+        }
+        means.push(mean(&pooled).unwrap());
+        iqms.push(iqm(&pooled).unwrap());
+    }
+    let e = stratified_bootstrap(&s, Statistic::Mean, &cfg, &mut bootstrap_stream(8, 3)).unwrap();
+    assert_eq!(e.ci, Interval { lo: percentile(&means, 2.5).unwrap(), hi: percentile(&means, 97.5).unwrap() });
+    let e = stratified_bootstrap(&s, Statistic::Iqm, &cfg, &mut bootstrap_stream(8, 3)).unwrap();
+    assert_eq!(e.ci, Interval { lo: percentile(&iqms, 2.5).unwrap(), hi: percentile(&iqms, 97.5).unwrap() });
+
+    // Probability of improvement: per stratum, x drawn before y.
+    let (x, y) = (&s[..2], &s[1..]);
+    let mut r = bootstrap_stream(8, 4);
+    let mut pois = Vec::new();
+    let draw = |v: &[f64], r: &mut rng::Stream| -> Vec<f64> { (0..v.len()).map(|_| v[rng::below(r, v.len())]).collect() };
+    for _ in 0..cfg.resamples {
+        let mut total = 0.0;
+        for (a, b) in x.iter().zip(y) {
+            let ra = draw(a, &mut r);
+            let rb = draw(b, &mut r);
+            total += probability_of_improvement(&ra, &rb).unwrap();
+        }
+        pois.push(total / x.len() as f64);
+    }
+    let e = poi_bootstrap(x, y, &cfg, &mut bootstrap_stream(8, 4)).unwrap();
+    assert_eq!(e.ci, Interval { lo: percentile(&pois, 2.5).unwrap(), hi: percentile(&pois, 97.5).unwrap() });
+}
