@@ -81,6 +81,19 @@ fn eval_and_plot_run_on_a_tiny_training_run() {
     assert!(out.contains("learned") && out.contains("baseline") && out.contains("do_nothing"), "{out}");
     let csv = std::fs::read_to_string(d.join("eval_train.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "header + three controllers");
+    // Per-episode rows: 3 controllers x 2 paired episodes, whose means are
+    // the aggregate table's values.
+    let per = std::fs::read_to_string(d.join("eval_train_episodes.csv")).unwrap();
+    assert_eq!(per.lines().count(), 1 + 3 * 2, "{per}");
+    let header: Vec<&str> = per.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let rows: Vec<Vec<&str>> = per.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).filter(|r| r[0] == f[0]).collect();
+        assert_eq!(rows.iter().map(|r| r[col("episode")]).collect::<Vec<_>>(), ["0", "1"], "{} rows", f[0]);
+        let mean_rho = rows.iter().map(|r| r[col("final_abs_e_rho")].parse::<f64>().unwrap()).sum::<f64>() / 2.0;
+        assert!((mean_rho - f[2].parse::<f64>().unwrap()).abs() < 2e-6, "{}: per-episode mean {mean_rho} vs table {}", f[0], f[2]);
+    }
     assert!(std::fs::read_to_string(d.join("eval_train.md")).unwrap().contains("| baseline |"));
     // Three learned episodes of 60 steps: 61 states x (target + 3 robots),
     // plus 4 obstacles at step 0.

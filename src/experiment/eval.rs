@@ -116,6 +116,51 @@ impl EpisodeRecorder for TrajectoryRows<'_> {
     }
 }
 
+/// One row of `eval_<label>_episodes.csv`: one per controller and
+/// evaluation episode. Every controller meets the same seeded episodes, so
+/// rows with the same `episode` are paired. Errors are means over the robots.
+#[derive(serde::Serialize)]
+struct EpisodeRow {
+    controller: &'static str,
+    episode: usize,
+    steps: usize,
+    terminated: u8,
+    enclosed: u8,
+    success: u8,
+    final_abs_e_rho: F6,
+    final_abs_e_phi: F6,
+    final_abs_e_omega: F6,
+    mean_abs_e_rho: F6,
+    mean_abs_e_phi: F6,
+    mean_abs_e_omega: F6,
+    /// Safe-distance violations summed over robots and steps.
+    collisions: u32,
+    min_separation: F6,
+}
+
+impl EpisodeRow {
+    fn new(driver: Driver, episode: usize, s: &EpisodeSummary) -> Self {
+        let n = s.robots.len() as f64;
+        let mean = |f: fn(&super::RobotSummary) -> f64| Fixed(s.robots.iter().map(f).sum::<f64>() / n);
+        EpisodeRow {
+            controller: driver.name(),
+            episode,
+            steps: s.steps,
+            terminated: s.terminated as u8,
+            enclosed: s.enclosed as u8,
+            success: s.success as u8,
+            final_abs_e_rho: mean(|r| r.final_abs_e_rho),
+            final_abs_e_phi: mean(|r| r.final_abs_e_phi),
+            final_abs_e_omega: mean(|r| r.final_abs_e_omega),
+            mean_abs_e_rho: mean(|r| r.mean_abs_e_rho),
+            mean_abs_e_phi: mean(|r| r.mean_abs_e_phi),
+            mean_abs_e_omega: mean(|r| r.mean_abs_e_omega),
+            collisions: s.robots.iter().map(|r| r.collisions).sum(),
+            min_separation: Fixed(s.robots.iter().map(|r| r.min_separation).fold(f64::INFINITY, f64::min)),
+        }
+    }
+}
+
 /// One controller's aggregate over the evaluation episodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EvalRow {
@@ -193,6 +238,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     let mut learners = load_policies(run, spec)?;
     let steps = eval_steps(spec);
     let mut rows = Vec::new();
+    let mut per_episode = CsvSink::for_rows(&run.join(format!("eval_{label}_episodes.csv")))?;
     let mut trajectories = CsvSink::for_rows(&run.join(format!("trajectory_{label}.csv")))?;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
@@ -211,9 +257,13 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
             env_steps += summary.steps as u64;
             eps.push(summary);
         }
+        for (ep, summary) in eps.iter().enumerate() {
+            per_episode.record(&EpisodeRow::new(driver, ep, summary))?;
+        }
         rows.push(aggregate(driver, &eps));
     }
     trajectories.finish()?;
+    per_episode.finish()?;
     write_tables(run, label, spec, steps, &rows)?;
     let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;
