@@ -89,17 +89,74 @@ fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
     }
 }
 
+/// The acceleration a step applies is read back from the state it leaves
+/// (v1 = v0 + (a - (c/m) v0) dt, p1 = p0 + v1 dt, the model of Section 5),
+/// not from `integrate`'s return value: it agrees with the return value, is
+/// the command itself below a_max, and above a_max has exactly the norm
+/// a_max and the command's direction. Speeds never exceed v_max and, once
+/// the clamp acts, sit exactly on it.
 #[test]
-fn applied_acceleration_never_exceeds_a_max() {
+fn applied_acceleration_read_from_the_state_reaches_but_never_exceeds_a_max() {
     let sp = spec("sim2_moving.ron");
     let p = &sp.world.robot;
-    let mut b = encircle::sim::Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: 1.0 };
+    let (dt, k) = (0.1, p.damping / p.mass);
     let mut r = stream(5, Purpose::Eval, 0);
-    for _ in 0..10_000 {
-        let cmd = Vec2::new(uniform(&mut r, -50.0, 50.0), uniform(&mut r, -50.0, 50.0));
-        let a = encircle::sim::integrate(&mut b, cmd, p, 0.1);
-        assert!(a.norm() <= p.max_accel + 1e-12);
-        assert!(b.vel.norm() <= p.max_speed + 1e-12);
-        b.pos = Vec2::ZERO;
+    let (mut below, mut above, mut speed_clamped) = (0, 0, 0);
+    for n in 0..10_000 {
+        // Every other start is near v_max, where the speed clamp can act.
+        let lo = if n % 2 == 0 { 0.0 } else { 0.95 * p.max_speed };
+        let v0 = Vec2::from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, lo, p.max_speed);
+        let p0 = Vec2::new(uniform(&mut r, -1.0, 1.0), uniform(&mut r, -1.0, 1.0));
+        let cmd = Vec2::from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, 0.0, 2.0 * p.max_accel);
+        let mut b = encircle::sim::Body { pos: p0, vel: v0, radius: 0.05, safe_radius: 0.1, mass: p.mass };
+        let a = encircle::sim::integrate(&mut b, cmd, p, dt);
+        let speed = b.vel.norm();
+        assert!(speed <= p.max_speed * (1.0 + 1e-12), "speed {speed} > v_max {}", p.max_speed);
+        assert!((b.pos - p0 - b.vel * dt).norm() < 1e-12, "p1 = p0 + v1 dt");
+        if speed >= p.max_speed * (1.0 - 1e-12) {
+            // The speed clamp acted: the step's velocity change tells nothing
+            // about a, but the speed sits exactly on the limit.
+            speed_clamped += 1;
+            continue;
+        }
+        let applied = (b.vel - v0) / dt + v0 * k;
+        assert!((applied - a).norm() < 1e-9, "state says {applied:?}, integrate says {a:?}");
+        assert!(applied.norm() <= p.max_accel + 1e-9, "|a| {} > a_max {}", applied.norm(), p.max_accel);
+        if cmd.norm() <= p.max_accel {
+            below += 1;
+            assert!((applied - cmd).norm() < 1e-9, "below a_max the command is applied as is: {applied:?} vs {cmd:?}");
+        } else {
+            above += 1;
+            assert!((applied.norm() - p.max_accel).abs() < 1e-9, "above a_max the bound is reached: |a| = {}", applied.norm());
+            assert!(applied.cross(cmd).abs() < 1e-9 * cmd.norm() && applied.dot(cmd) > 0.0, "the clamp keeps the direction");
+        }
+    }
+    assert!(below > 1000 && above > 1000 && speed_clamped > 100, "every branch exercised: {below} {above} {speed_clamped}");
+}
+
+/// Limit cases of the damped point mass under constant full thrust from
+/// rest: without a speed limit the velocity converges to the terminal speed
+/// a_max m / c of dv/dt = a - (c/m) v, monotonically; with v_max below that
+/// (Table 1's robots: 0.3 / 0.1 = 3 m/s > 0.8 m/s) it rises monotonically to
+/// exactly v_max and stays there.
+#[test]
+fn full_thrust_reaches_the_terminal_speed_or_exactly_v_max() {
+    let sp = spec("sim2_moving.ron");
+    let p = sp.world.robot.clone();
+    let terminal = p.max_accel * p.mass / p.damping;
+    assert!(terminal > p.max_speed, "test setup: the speed limit binds");
+    let dir = Vec2::from_angle(0.7);
+    for (limit, want) in [(1e6, terminal), (p.max_speed, p.max_speed)] {
+        let params = encircle::spec::BodySpec { max_speed: limit, ..p.clone() };
+        let mut b = encircle::sim::Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: p.mass };
+        let mut last = 0.0;
+        for _ in 0..6000 {
+            encircle::sim::integrate(&mut b, dir * 10.0, &params, 0.1);
+            let s = b.vel.norm();
+            assert!(s >= last - 1e-12 && s <= want * (1.0 + 1e-12), "speed {s} after {last}, limit {want}");
+            assert!(b.vel.cross(dir).abs() < 1e-9, "thrust keeps the direction");
+            last = s;
+        }
+        assert!((last - want).abs() < 1e-9, "v_max {limit}: final speed {last}, expected {want}");
     }
 }
