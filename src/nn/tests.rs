@@ -165,11 +165,53 @@ fn actor_mlp_gradients() {
     check(&case(&[7, 16, 16, 2], Activation::Tanh, 4, 5));
 }
 
+/// Polyak averaging, t <- tau o + (1 - tau) t, by its properties: tau = 1
+/// copies the online network and tau = 0 keeps the target (bit for bit), a
+/// target equal to the online network stays put, hand values for tau = 1/4,
+/// and k repeated updates shrink the gap by exactly (1 - tau)^k without ever
+/// overshooting. The vectorised pass over a long slice gives the bits of
+/// one-element calls (its scalar tail).
 #[test]
-fn soft_update_formula() {
+fn soft_update_limits_fixed_point_contraction_and_hand_values() {
+    let mut r = rng::stream(3, Purpose::LearnerInit, 0);
+    let mut u = |k: usize| (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
+    let (online, t0) = (u(37), u(37));
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let mut t = t0.clone();
+    soft_update(&mut t, &online, 1.0);
+    assert_eq!(bits(&t), bits(&online), "tau = 1 copies");
+    let mut t = t0.clone();
+    soft_update(&mut t, &online, 0.0);
+    assert_eq!(bits(&t), bits(&t0), "tau = 0 keeps");
+    let mut t = online.clone();
+    soft_update(&mut t, &online, 0.3);
+    for (a, b) in t.iter().zip(&online) {
+        assert!((a - b).abs() <= 4e-7 * b.abs().max(1.0), "a target equal to the online net moved: {a} vs {b}");
+    }
+    // 1/4 of the way from 1 to 3 is 1.5; from 2 to -2 it is 1.
     let mut t = vec![1.0f32, 2.0];
     soft_update(&mut t, &[3.0, -2.0], 0.25);
-    assert_eq!(t, vec![0.25 * 3.0 + 0.75 * 1.0, 0.25 * -2.0 + 0.75 * 2.0]);
+    assert_eq!(t, vec![1.5, 1.0]);
+    // Contraction toward a fixed online net.
+    let tau = 0.05f32;
+    let mut t = t0.clone();
+    for k in 1..=60 {
+        soft_update(&mut t, &online, tau);
+        let shrink = (1.0 - tau as f64).powi(k);
+        for i in 0..t.len() {
+            let (gap0, gap) = (t0[i] as f64 - online[i] as f64, t[i] as f64 - online[i] as f64);
+            assert!((gap - shrink * gap0).abs() <= 1e-5, "step {k}, element {i}: gap {gap}, expected {}", shrink * gap0);
+            assert!(gap * gap0 >= 0.0, "step {k}, element {i}: overshot the online value");
+        }
+    }
+    // Wide pass versus one element at a time.
+    let mut wide = t0.clone();
+    soft_update(&mut wide, &online, 0.01);
+    let mut single = t0.clone();
+    for i in 0..single.len() {
+        soft_update(&mut single[i..i + 1], &online[i..i + 1], 0.01);
+    }
+    assert_eq!(bits(&wide), bits(&single));
 }
 
 /// The fused Adam + soft-update pass gives the bits of the two passes.
