@@ -109,6 +109,12 @@ pub fn normal(rng: &mut Stream) -> f64 {
 mod tests {
     use super::*;
 
+    /// First draws of four streams, computed outside this crate by a
+    /// from-scratch ChaCha (8 rounds; key = seed little-endian then zeros,
+    /// 64-bit block counter from 0, 64-bit nonce = `(purpose << 32) | index`;
+    /// a u64 is two consecutive output words, low first).
+    const GOLDEN: [u64; 4] = [18208016912531402678, 10169714446836754090, 6237164604156789343, 18029817026178674221];
+
     #[test]
     fn streams_differ_by_purpose_and_index_and_repeat_by_seed() {
         let a = stream(7, Purpose::Env, 0).next_u64();
@@ -118,16 +124,41 @@ mod tests {
         assert_ne!(a, stream(8, Purpose::Env, 0).next_u64());
     }
 
+    /// The documented key/stream layout against an independent ChaCha8: the
+    /// derivation (or the ChaCha8 implementation under it) cannot change
+    /// without changing these numbers, and with them every result.
     #[test]
-    fn known_first_draw_pins_the_derivation() {
-        // Pins the documented key/stream layout: changing it changes every result.
-        let mut r = stream(0, Purpose::Env, 0);
-        let v = r.next_u64();
-        let mut key = [0u8; 32];
-        key[..8].copy_from_slice(&0u64.to_le_bytes());
-        let mut manual = ChaCha8Rng::from_seed(key);
-        manual.set_stream(1u64 << 32);
-        assert_eq!(v, manual.next_u64());
+    fn known_first_draws_pin_the_derivation() {
+        let first = |seed, purpose, index| stream(seed, purpose, index).next_u64();
+        assert_eq!(first(0, Purpose::Env, 0), GOLDEN[0]);
+        assert_eq!(first(1, Purpose::LearnerInit, 3), GOLDEN[1]);
+        assert_eq!(first(u64::MAX, Purpose::Baseline, u32::MAX), GOLDEN[2]);
+        let mut s = stream(7, Purpose::Eval, 2);
+        s.next_u64();
+        assert_eq!(s.next_u64(), GOLDEN[3], "the second draw");
+    }
+
+    /// Every bit of the seed and of the index reaches the stream, and the
+    /// index never spills into the purpose: the last index of one purpose
+    /// and the first of the next are different streams.
+    #[test]
+    fn seed_bits_and_index_bits_all_matter_and_purposes_never_overlap() {
+        let first = |seed, purpose, index| stream(seed, purpose, index).next_u64();
+        let a = first(0, Purpose::Env, 0);
+        for bit in [0, 31, 32, 63] {
+            assert_ne!(first(1u64 << bit, Purpose::Env, 0), a, "seed bit {bit}");
+        }
+        for bit in [0, 16, 31] {
+            assert_ne!(first(0, Purpose::Env, 1u32 << bit), a, "index bit {bit}");
+        }
+        let purposes = [Purpose::Env, Purpose::LearnerInit, Purpose::LearnerNoise, Purpose::LearnerSampling, Purpose::Eval, Purpose::Baseline];
+        for w in purposes.windows(2) {
+            assert_ne!(first(3, w[0], u32::MAX), first(3, w[1], 0), "{:?} / {:?}", w[0], w[1]);
+        }
+        let mut all: Vec<u64> = purposes.iter().flat_map(|&p| (0..4).map(move |i| first(3, p, i))).collect();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), purposes.len() * 4, "24 streams, 24 different first draws");
     }
 
     #[test]
