@@ -413,7 +413,11 @@ mod tests {
         }
         assert!(frame_delay(0.1, 0, None).unwrap_err().is::<BadArgument>());
         assert!(frame_delay(0.1, 10_000, None).unwrap_err().to_string().contains("--stride 10000"));
-        assert_eq!(ReplayOptions::default().stride, 1);
+        // The defaults are real time: one frame lasts one step of world.dt.
+        let d = ReplayOptions::default();
+        for (dt, cs) in [(0.1, 10), (0.05, 5), (0.25, 25)] {
+            assert_eq!(frame_delay(dt, d.stride, d.fps).unwrap(), cs, "world.dt {dt} s");
+        }
     }
 
     #[test]
