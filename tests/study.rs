@@ -60,26 +60,37 @@ fn the_aggregate_does_not_depend_on_the_schedule_and_cells_are_idempotent() {
     assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), before);
 }
 
-#[test]
-fn a_cell_stopped_by_sigterm_exits_3_and_resumes_to_identical_bytes() {
-    let d = tmp("study-sigterm");
-    let file = long_study(&d);
-    let reference = d.join("reference");
-    ok(study(&[file.as_os_str(), "--out".as_ref(), reference.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
-    let out = d.join("interrupted");
-    let child = bin().arg("study").arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+/// Runs the long study's cell, sends `signal` a few episodes in, and checks
+/// that it checkpoints, exits 3, logs plain progress lines, and resumes to
+/// the bytes of `reference` (an uninterrupted run of the same cell).
+fn interrupt_and_resume(file: &Path, reference: &Path, out: &Path, signal: &str) {
+    let child = bin().arg("study").arg(file).arg("--out").arg(out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let log = out.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
     let t0 = Instant::now();
     while std::fs::metadata(&log).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }
-    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
     let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(3), "SIGTERM: checkpoint and exit 3: {}", stderr(&o));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "SIG{signal}: checkpoint and exit 3: {err}");
+    assert!(err.contains("interrupted after episode") && err.contains("--resume"), "{err}");
+    // stderr is a pipe, not a terminal: plain progress lines, not a bar.
+    assert!(err.lines().any(|l| l.starts_with("episode ") && l.contains("env-steps/s") && l.contains("ETA")), "no progress line: {err}");
     assert!(out.join("cells/sim1_priority-printed-s4/checkpoints/latest.ckpt").is_file());
     let again = ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
     assert!(again.contains("resumed and finished"), "{again}");
-    common::assert_identical(&reference.join("cells/sim1_priority-printed-s4"), &out.join("cells/sim1_priority-printed-s4"), "cell resumed after SIGTERM");
+    common::assert_identical(&reference.join("cells/sim1_priority-printed-s4"), &out.join("cells/sim1_priority-printed-s4"), &format!("cell resumed after SIG{signal}"));
+}
+
+#[test]
+fn a_cell_stopped_by_sigterm_or_sighup_exits_3_and_resumes_to_identical_bytes() {
+    let d = tmp("study-sigterm");
+    let file = long_study(&d);
+    let reference = d.join("reference");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), reference.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    interrupt_and_resume(&file, &reference, &d.join("term"), "TERM");
+    interrupt_and_resume(&file, &reference, &d.join("hup"), "HUP");
 }
 
 #[test]
