@@ -390,10 +390,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result
         }
         StudyAction::Cell(k) => {
             let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
-            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1).map_err(|error| {
-                let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
-                Failure { code, error }
-            })?;
+            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1).map_err(training_failure)?;
             match outcome {
                 crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
                 crate::study::CellOutcome::Ran { resumed } => {
@@ -401,7 +398,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), j)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
@@ -578,13 +575,16 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
+/// A failed training as a [`Failure`]: exit 3 when a signal stopped it
+/// after a checkpoint (resumable), 1 otherwise.
+fn training_failure(error: anyhow::Error) -> Failure {
+    let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
+    Failure { code, error }
+}
+
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
-    let spec = spec.clone();
     let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force };
-    let r = crate::experiment::train(&spec, &opts).map_err(|error| {
-        let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
-        Failure { code, error }
-    })?;
+    let r = crate::experiment::train(spec, &opts).map_err(training_failure)?;
     let last = &r.last.robots[0];
     println!(
         "trained {} for {} episodes ({} env steps) in {:.1} s = {:.0} env-steps/s; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}; wrote {}",

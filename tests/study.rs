@@ -44,6 +44,9 @@ fn the_aggregate_does_not_depend_on_the_schedule_and_cells_are_idempotent() {
     for f in ["cells.csv", "evals.csv", "variants.csv", "variants.md", "training_sim1_priority.png", "training_sim1_no_priority.png"] {
         assert!(one.join("aggregate").join(f).is_file(), "aggregate/{f}");
     }
+    // A finished study is not started again.
+    let o = study(&[smoke().as_os_str(), "--out".as_ref(), one.as_os_str(), "--jobs".as_ref(), "2".as_ref()]);
+    assert!(o.status.success() && stderr(&o).matches("already finished").count() == 8 && !stderr(&o).contains("done in"), "{}", stderr(&o));
     // A finished cell is skipped and keeps its bytes.
     let cell = one.join("cells/sim1_priority-step_gate-s2");
     let before = std::fs::read(cell.join("episodes.csv")).unwrap();

@@ -8,7 +8,7 @@
 //! than its moving parts.
 
 use anyhow::{Context, Result};
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -17,13 +17,15 @@ use std::path::{Path, PathBuf};
 /// is the transparent one, which no drawn pixel maps to.
 pub(crate) struct Palette {
     colours: Vec<[u8; 3]>,
-    nearest: HashMap<[u8; 3], u8>,
+    /// Cache of nearest-colour lookups (an ordered map: never iterated, but
+    /// the project keeps hash maps out of every output path).
+    nearest: BTreeMap<[u8; 3], u8>,
 }
 
 impl Palette {
     pub fn new(colours: Vec<[u8; 3]>) -> Self {
         assert!(!colours.is_empty() && colours.len() < 256, "a GIF palette holds at most 255 colours and the transparent index");
-        Palette { colours, nearest: HashMap::new() }
+        Palette { colours, nearest: BTreeMap::new() }
     }
 
     /// The index no drawn pixel uses.

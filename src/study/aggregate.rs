@@ -163,10 +163,6 @@ fn learned_eval(path: &Path) -> Result<[f64; 5]> {
     bail!("{}: no row for the learned controller", path.display())
 }
 
-fn spec_stem(c: &Cell) -> String {
-    c.spec_file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-}
-
 fn write_cells(cells: &[Cell], values: &[[f64; 10]], dir: &Path) -> Result<PathBuf> {
     let path = dir.join("cells.csv");
     let mut csv = CsvSink::for_rows(&path)?;
@@ -175,7 +171,7 @@ fn write_cells(cells: &[Cell], values: &[[f64; 10]], dir: &Path) -> Result<PathB
         csv.record(&CellRow {
             cell: c.index,
             name: &c.name,
-            spec: spec_stem(c),
+            spec: c.spec_stem(),
             variant: &c.variant,
             seed: c.seed,
             episodes: c.spec.episode.episodes,
@@ -290,11 +286,11 @@ fn mean_series(runs: &[crate::plot::TrainingSeries]) -> crate::plot::TrainingSer
 
 fn write_figures(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    let mut specs: Vec<String> = cells.iter().map(spec_stem).collect();
+    let mut specs: Vec<String> = cells.iter().map(Cell::spec_stem).collect();
     specs.dedup();
     for spec in specs {
         let mut lines = Vec::new();
-        for (group, members) in groups(cells).into_iter().filter(|(_, m)| spec_stem(&cells[m[0]]) == spec) {
+        for (group, members) in groups(cells).into_iter().filter(|(_, m)| cells[m[0]].spec_stem() == spec) {
             let runs: Vec<_> = members.iter().map(|&i| crate::plot::read_training_csv(&cells[i].dir(out).join("episodes.csv"), "0")).collect::<Result<_>>()?;
             lines.push((format!("{} ({} seeds)", group, runs.len()), mean_series(&runs)));
         }

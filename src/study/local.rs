@@ -4,7 +4,8 @@
 //! `DIR/logs/<cell>.log`. The parent prints one line per finished cell with
 //! an overall ETA.
 
-use super::plan::Cell;
+use super::cell::{cell_state, CellState};
+use super::plan::{Cell, EvalPlan};
 use crate::experiment::clock;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
@@ -20,16 +21,26 @@ struct Running {
 /// Runs every cell of the study at `study` (already expanded into `cells`)
 /// into `out`, `jobs` child processes at a time; fails after all cells
 /// have run if any failed, naming them and their logs.
-pub fn run_all(study: &Path, cells: &[Cell], out: &Path, jobs: usize) -> Result<()> {
+/// Cells already finished (by the state of their directories) are reported
+/// and not started again.
+pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the encircle executable to run cells")?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let start = Instant::now();
-    let mut queue = cells.iter().map(|c| c.index).collect::<std::collections::VecDeque<_>>();
-    let mut running: Vec<Running> = Vec::new();
+    let mut queue = std::collections::VecDeque::new();
     let (mut done, mut ran_seconds, mut ran) = (0usize, 0.0f64, 0usize);
-    let mut failed = Vec::new();
     eprintln!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
+    for c in cells {
+        if cell_state(c, out, plan)? == CellState::Finished {
+            done += 1;
+            eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
+        } else {
+            queue.push_back(c.index);
+        }
+    }
+    let mut running: Vec<Running> = Vec::new();
+    let mut failed = Vec::new();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < jobs.max(1)
             && let Some(k) = queue.pop_front()
@@ -60,19 +71,14 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, jobs: usize) -> Result<
             let secs = r.started.elapsed().as_secs_f64();
             done += 1;
             let log = logs.join(format!("{}.log", c.name));
-            let skipped = std::fs::read_to_string(&log).map(|t| t.contains("already finished")).unwrap_or(false);
-            if !skipped {
-                ran += 1;
-                ran_seconds += secs;
-            }
+            ran += 1;
+            ran_seconds += secs;
             let left = cells.len() - done;
             // Cells still to run take, on average, what the cells run so far took.
             let eta = if ran > 0 { ran_seconds / ran as f64 * left as f64 / jobs.max(1) as f64 } else { 0.0 };
             let what = if !status.success() {
                 failed.push(format!("cell {} ({}): exit {:?}, see {}", c.index, c.name, status.code(), log.display()));
                 "FAILED".to_string()
-            } else if skipped {
-                "already finished".to_string()
             } else {
                 format!("done in {}", clock(secs))
             };

@@ -98,9 +98,14 @@ impl Cell {
         out.join("cells").join(&self.name)
     }
 
+    /// The base spec's file stem, e.g. `sim1_priority`.
+    pub fn spec_stem(&self) -> String {
+        stem(&self.spec_file)
+    }
+
     /// The (spec, variant) group this cell's seed belongs to.
     pub fn group(&self) -> String {
-        format!("{}-{}", stem(&self.spec_file), self.variant)
+        format!("{}-{}", self.spec_stem(), self.variant)
     }
 }
 
