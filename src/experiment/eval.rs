@@ -7,6 +7,7 @@ use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, S
 use super::learners::Learners;
 use super::recording::{RecordedEpisode, StepRecorder};
 use super::output::{write_atomic, CsvSink, Fixed, F6};
+use super::probe::{Both, EpisodeProbe};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
@@ -136,10 +137,21 @@ struct EpisodeRow {
     /// Safe-distance violations summed over robots and steps.
     collisions: u32,
     min_separation: F6,
+    /// Pairs of touching surfaces summed over steps 1.. (see [`super::probe`]).
+    contacts: u32,
+    /// Touching pairs at step 0, as spawned (not in `contacts`).
+    spawn_contacts: u32,
+    /// Mean angular gap the moving target heads into, rad (empty: it stood).
+    gap_ahead: Option<F6>,
+    /// Mean angular gap behind the moving target, rad.
+    gap_behind: Option<F6>,
+    /// Mean distance of the target to the nearest obstacle, m (empty: none).
+    target_obstacle_distance: Option<F6>,
 }
 
 impl EpisodeRow {
-    fn new(driver: Driver, episode: usize, s: &EpisodeSummary) -> Self {
+    fn new(driver: Driver, episode: usize, s: &EpisodeSummary, probe: &EpisodeProbe) -> Self {
+        let gaps = probe.mean_gaps();
         let n = s.robots.len() as f64;
         let mean = |f: fn(&super::RobotSummary) -> f64| Fixed(s.robots.iter().map(f).sum::<f64>() / n);
         EpisodeRow {
@@ -157,6 +169,11 @@ impl EpisodeRow {
             mean_abs_e_omega: mean(|r| r.mean_abs_e_omega),
             collisions: s.robots.iter().map(|r| r.collisions).sum(),
             min_separation: Fixed(s.robots.iter().map(|r| r.min_separation).fold(f64::INFINITY, f64::min)),
+            contacts: probe.contacts,
+            spawn_contacts: probe.spawn_contacts,
+            gap_ahead: gaps.map(|g| Fixed(g.0)),
+            gap_behind: gaps.map(|g| Fixed(g.1)),
+            target_obstacle_distance: probe.mean_obstacle_distance().map(Fixed),
         }
     }
 }
@@ -243,22 +260,25 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
+        let mut probes = Vec::with_capacity(episodes);
         for ep in 0..episodes {
+            let mut probe = EpisodeProbe::default();
             let summary = if driver == Driver::Learned && ep < TRAJECTORY_EPISODES {
                 let mut rec = TrajectoryRows { sink: &mut trajectories, episode: ep, err: None };
-                let summary = eval_episode(spec, motion, ep, &mut ctl, &mut rec)?;
+                let summary = eval_episode(spec, motion, ep, &mut ctl, &mut Both(&mut rec, &mut probe))?;
                 if let Some(e) = rec.err {
                     return Err(e);
                 }
                 summary
             } else {
-                eval_episode(spec, motion, ep, &mut ctl, &mut ())?
+                eval_episode(spec, motion, ep, &mut ctl, &mut probe)?
             };
             env_steps += summary.steps as u64;
             eps.push(summary);
+            probes.push(probe);
         }
-        for (ep, summary) in eps.iter().enumerate() {
-            per_episode.record(&EpisodeRow::new(driver, ep, summary))?;
+        for (ep, (summary, probe)) in eps.iter().zip(&probes).enumerate() {
+            per_episode.record(&EpisodeRow::new(driver, ep, summary, probe))?;
         }
         rows.push(aggregate(driver, &eps));
     }
@@ -268,6 +288,65 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;
     Ok(rows)
+}
+
+/// One row of `eval_snapshots_episodes.csv`.
+#[derive(serde::Serialize)]
+struct SnapshotRow {
+    /// Training episodes behind the robots' policies.
+    robots_at: usize,
+    /// Training episodes behind the target's policy (0: untrained).
+    target_at: usize,
+    episode: usize,
+    enclosed: u8,
+    final_abs_e_rho: F6,
+    target_obstacle_distance: Option<F6>,
+}
+
+/// Sim III: what the learned target learned over training. Evaluates, on
+/// the same seeded episodes as `evaluate` (learned robots only), every
+/// policy snapshot of `episode.policy_snapshot_every` (robots and target of
+/// the same point of training), and the final robots against the untrained
+/// target (snapshot 0). Writes `run/eval_snapshots_episodes.csv`.
+pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()> {
+    let _lock = super::lock::lock_run(run, "encircle eval")?;
+    let every = spec.episode.policy_snapshot_every;
+    if every == 0 || !matches!(spec.target_motion, TargetMotion::Learned) {
+        anyhow::bail!("{}: snapshots are evaluated for a learned target with episode.policy_snapshot_every > 0", run.display());
+    }
+    let start = std::time::Instant::now();
+    let total = spec.episode.episodes;
+    let mut matchups: Vec<(usize, usize)> = (0..=total).step_by(every).map(|k| (k, k)).collect();
+    let last = matchups.last().map(|m| m.0).unwrap_or(0);
+    matchups.push((last, 0));
+    let mut sink = CsvSink::for_rows(&run.join("eval_snapshots_episodes.csv"))?;
+    let mut env_steps = 0u64;
+    for (robots_at, target_at) in matchups {
+        let mut learners = Learners::new(spec, 1);
+        let robots_dir = super::train::policy_snapshot_dir(run, robots_at);
+        learners.load(&robots_dir).with_context(|| format!("cannot load the policy snapshot {}", robots_dir.display()))?;
+        learners.load_target(&super::train::policy_snapshot_dir(run, target_at))?;
+        learners.set_training(false);
+        let mut ctl = EvalController { driver: Driver::Learned, learners: &mut learners, spec, gains: BaselineGains::default() };
+        for ep in 0..episodes {
+            let mut probe = EpisodeProbe::default();
+            let s = eval_episode(spec, &spec.target_motion, ep, &mut ctl, &mut probe)?;
+            env_steps += s.steps as u64;
+            let n = s.robots.len() as f64;
+            sink.record(&SnapshotRow {
+                robots_at,
+                target_at,
+                episode: ep,
+                enclosed: s.enclosed as u8,
+                final_abs_e_rho: Fixed(s.robots.iter().map(|r| r.final_abs_e_rho).sum::<f64>() / n),
+                target_obstacle_distance: probe.mean_obstacle_distance().map(Fixed),
+            })?;
+        }
+    }
+    sink.finish()?;
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
+    super::manifest::record_stage(run, "eval_snapshots", stage)?;
+    Ok(())
 }
 
 fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[EvalRow]) -> Result<()> {

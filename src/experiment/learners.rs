@@ -176,6 +176,16 @@ impl Learners {
         }
         Ok(())
     }
+
+    /// Replaces the learned target's policy by the one saved under `dir`
+    /// (the robots keep theirs). Errors if this run has no learned target.
+    pub fn load_target(&mut self, dir: &Path) -> Result<()> {
+        let n = self.n;
+        match self.agents.get_mut(n) {
+            Some(a) if self.learned_target => Ok(a.load(&dir.join(policy_file(n, n)))?),
+            _ => anyhow::bail!("this run has no learned target"),
+        }
+    }
 }
 
 /// `robot_<i>.bin`, or `target.bin` for the Sim III target learner.

@@ -111,7 +111,26 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Files and folders a training run writes into its directory.
-const RUN_OUTPUTS: [&str; 6] = ["spec.ron", "episodes.csv", "episodes.csv.partial", "policies", "manifest.json", super::checkpoint::CHECKPOINT_DIR];
+const RUN_OUTPUTS: [&str; 7] =
+    ["spec.ron", "episodes.csv", "episodes.csv.partial", "policies", POLICY_SNAPSHOTS, "manifest.json", super::checkpoint::CHECKPOINT_DIR];
+
+/// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.
+pub const POLICY_SNAPSHOTS: &str = "policies_at";
+
+/// The snapshot directory of the policies after `episode` training episodes.
+pub fn policy_snapshot_dir(run: &Path, episode: usize) -> PathBuf {
+    run.join(POLICY_SNAPSHOTS).join(format!("ep{episode:07}"))
+}
+
+/// Saves the policies after `done` episodes if the spec asks for a snapshot
+/// then (episode 0 included: the untrained policies).
+fn snapshot_if_due(spec: &Spec, out: &Path, done: usize, learners: &Learners) -> Result<()> {
+    let every = spec.episode.policy_snapshot_every;
+    if every > 0 && done % every == 0 {
+        learners.save(&policy_snapshot_dir(out, done))?;
+    }
+    Ok(())
+}
 
 /// Whether a file of a run directory was written by `eval` or `plot`.
 fn is_derived_output(name: &str) -> bool {
@@ -211,6 +230,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
         super::checkpoint::write(out, &bytes, &faults, p.episodes_done)
     };
+    if progress.episodes_done == 0 {
+        snapshot_if_due(&spec, out, 0, &learners)?;
+    }
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
         faults.before_episode(ep, &mut learners);
@@ -232,6 +254,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         progress.env_steps += s.steps as u64;
         write_rows(&mut csv, ep, &s, &learners, learned_target)?;
         progress.episodes_done = ep + 1;
+        snapshot_if_due(&spec, out, ep + 1, &learners)?;
         faults.after_episode(ep + 1, &mut csv);
         avg_reward.push(s.robots[0].cumulative_reward);
         let rate = || (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);

@@ -14,11 +14,17 @@ pub struct EpisodeSpec {
     /// (and on Ctrl-C); 0 = only on Ctrl-C. Default 1000. Never changes
     /// results: a resumed run is byte-identical to an uninterrupted one.
     pub checkpoint_every: usize,
+    /// Keep a copy of the policies, as `policies_at/ep<episode>/`, before
+    /// the first episode and after every this many episodes (0 = none, the
+    /// default). Claims about what a policy
+    /// learned over training (Sim III's target) evaluate these snapshots.
+    /// Never changes the training itself.
+    pub policy_snapshot_every: usize,
 }
 
 impl Default for EpisodeSpec {
     fn default() -> Self {
-        EpisodeSpec { episodes: 40_000, steps: 60, terminate: TerminationSpec::default(), checkpoint_every: 1000 }
+        EpisodeSpec { episodes: 40_000, steps: 60, terminate: TerminationSpec::default(), checkpoint_every: 1000, policy_snapshot_every: 0 }
     }
 }
 

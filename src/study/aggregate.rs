@@ -198,7 +198,7 @@ fn write_evals(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Result<
     let path = dir.join("evals.csv");
     let mut sink: Option<CsvSink> = None;
     for c in cells {
-        for label in eval_labels(&study.eval) {
+        for label in eval_labels(&study.eval, c) {
             let file = c.dir(out).join(format!("eval_{label}.csv"));
             let mut r = csv::Reader::from_path(&file).with_context(|| format!("cannot read {}", file.display()))?;
             if sink.is_none() {

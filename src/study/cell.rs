@@ -3,7 +3,7 @@
 //! checkpoint to the bytes an uninterrupted run would have written.
 
 use super::plan::{Cell, EvalPlan};
-use crate::experiment::{evaluate, train, TrainOptions};
+use crate::experiment::{evaluate, evaluate_snapshots, train, TrainOptions};
 use crate::spec::TargetMotion;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
@@ -28,10 +28,19 @@ pub enum CellOutcome {
     Ran { resumed: bool },
 }
 
-/// Labels of the evaluations a cell carries: the training motion, then the
-/// plan's paths.
-pub fn eval_labels(plan: &EvalPlan) -> Vec<String> {
-    std::iter::once("train".to_string()).chain(plan.paths.iter().cloned()).collect()
+/// Labels of the evaluations `cell` carries: the training motion, then the
+/// plan's paths that its spec defines.
+pub fn eval_labels(plan: &EvalPlan, cell: &Cell) -> Vec<String> {
+    let defined = |p: &&String| cell.spec.eval.paths.iter().any(|q| &q.name == *p);
+    std::iter::once("train".to_string()).chain(plan.paths.iter().filter(defined).cloned()).collect()
+}
+
+/// The evaluation of the policy snapshots (see [`evaluate_snapshots`]).
+pub const SNAPSHOT_EVAL: &str = "eval_snapshots_episodes.csv";
+
+/// Whether `cell` keeps policy snapshots of a learned target to evaluate.
+pub fn has_snapshots(cell: &Cell) -> bool {
+    cell.spec.episode.policy_snapshot_every > 0 && matches!(cell.spec.target_motion, TargetMotion::Learned)
 }
 
 /// The state of `cell`'s directory under `out`.
@@ -43,7 +52,8 @@ pub fn cell_state(cell: &Cell, out: &Path, plan: &EvalPlan) -> Result<CellState>
     if !(dir.join("episodes.csv").is_file() && dir.join("policies").is_dir()) {
         return Ok(CellState::Fresh);
     }
-    let all_evals = eval_labels(plan).iter().all(|l| dir.join(format!("eval_{l}.csv")).is_file());
+    let all_evals = eval_labels(plan, cell).iter().all(|l| dir.join(format!("eval_{l}.csv")).is_file())
+        && (!has_snapshots(cell) || dir.join(SNAPSHOT_EVAL).is_file());
     Ok(if all_evals { CellState::Finished } else { CellState::Trained })
 }
 
@@ -83,7 +93,7 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize) -> Res
         train(&cell.spec, &opts).with_context(|| format!("cell {} ({})", cell.index, cell.name))?;
     }
     let episodes = plan.episodes.unwrap_or(cell.spec.eval.episodes);
-    for label in eval_labels(plan) {
+    for label in eval_labels(plan, cell) {
         if dir.join(format!("eval_{label}.csv")).is_file() {
             continue;
         }
@@ -93,6 +103,9 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize) -> Res
             &cell.spec.eval.paths.iter().find(|p| p.name == label).expect("checked when the study was loaded").motion
         };
         evaluate(&dir, &cell.spec, motion, &label, episodes).with_context(|| format!("cell {} ({}): eval {label}", cell.index, cell.name))?;
+    }
+    if has_snapshots(cell) && !dir.join(SNAPSHOT_EVAL).is_file() {
+        evaluate_snapshots(&dir, &cell.spec, episodes).with_context(|| format!("cell {} ({}): eval of the policy snapshots", cell.index, cell.name))?;
     }
     Ok(CellOutcome::Ran { resumed })
 }

@@ -6,20 +6,25 @@
 //!     specs: ["../sim1_priority.ron", "../sim1_no_priority.ron"], // relative to this file
 //!     seeds: [1, 2, 3],
 //!     set: ["eval.episodes=20"],                 // overrides for every cell
+//!     spec_set: [(specs: ["sim1_priority"], set: ["eval.steps=Some(60)"])],
 //!     variants: [
 //!         (name: "printed", set: []),
-//!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"]),
+//!         // only for the specs named (file stems; default: every spec)
+//!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"], specs: ["sim1_priority"]),
 //!     ],
 //!     scale: Some((episodes: Some(5000), warmup: None)),
 //!     eval: (episodes: None, paths: ["circle"]), // the training motion is always evaluated
 //! )
 //! ```
 //!
-//! Cells are numbered spec-major, then variant, then seed, in file order:
-//! cell `k` of a study is the same cell wherever and whenever it runs. A
-//! cell's overrides apply in this order: its seed, the scale, the study's
-//! `set`, the variant's `set`; the result is validated once, like a spec
-//! file, and errors name the cell and the override.
+//! Cells are numbered spec-major, then variant, then seed, in file order
+//! (a variant restricted to other specs is skipped for a spec): cell `k` of
+//! a study is the same cell wherever and whenever it runs. A cell's
+//! overrides apply in this order: its seed, the scale, the study's `set`,
+//! the `spec_set` entries naming its spec, the variant's `set`; the result
+//! is validated once, like a spec file, and errors name the cell and the
+//! override. Each cell evaluates the training motion and those of the
+//! plan's `eval.paths` its spec defines.
 
 use crate::spec::{parse_with_overrides, Override, Spec, SpecError};
 use serde::{Deserialize, Serialize};
@@ -38,6 +43,9 @@ pub struct Study {
     /// Overrides (`PATH=VALUE`, as `--set` takes them) for every cell.
     #[serde(default)]
     pub set: Vec<String>,
+    /// Overrides for the cells of some specs only (after `set`).
+    #[serde(default)]
+    pub spec_set: Vec<SpecSet>,
     /// Named variants, each a list of overrides; at least one.
     pub variants: Vec<VariantSpec>,
     /// Training length for every cell (default: each spec's own).
@@ -54,6 +62,24 @@ pub struct Study {
 pub struct VariantSpec {
     pub name: String,
     #[serde(default)]
+    pub set: Vec<String>,
+    /// Spec file stems this variant runs on (empty: every spec).
+    #[serde(default)]
+    pub specs: Vec<String>,
+}
+
+impl VariantSpec {
+    /// Whether this variant runs on the spec with file stem `stem`.
+    pub fn applies_to(&self, stem: &str) -> bool {
+        self.specs.is_empty() || self.specs.iter().any(|s| s == stem)
+    }
+}
+
+/// Overrides for the cells of the specs named (file stems).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpecSet {
+    pub specs: Vec<String>,
     pub set: Vec<String>,
 }
 
@@ -74,7 +100,8 @@ pub struct EvalPlan {
     /// Episodes per controller (default: the spec's `eval.episodes`).
     #[serde(default)]
     pub episodes: Option<usize>,
-    /// Eval paths of the spec to evaluate besides the training motion.
+    /// Eval paths to evaluate besides the training motion, in every cell
+    /// whose spec defines them (each must be defined by some spec).
     #[serde(default)]
     pub paths: Vec<String>,
 }
@@ -149,30 +176,44 @@ pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), SpecError> {
         }
     }
     let base = path.parent().unwrap_or(Path::new("."));
+    let stems: Vec<String> = study.specs.iter().map(|s| stem(Path::new(s))).collect();
+    let unknown_stem = |field: String, names: &[String]| -> Result<(), SpecError> {
+        match names.iter().find(|n| !stems.contains(n)) {
+            Some(n) => Err(fail(&field, format!("{n:?} names no spec of this study (its specs' file stems: {})", stems.join(", ")))),
+            None => Ok(()),
+        }
+    };
+    for (i, v) in study.variants.iter().enumerate() {
+        unknown_stem(format!("variants[{i}].specs"), &v.specs)?;
+    }
+    for (i, s) in study.spec_set.iter().enumerate() {
+        unknown_stem(format!("spec_set[{i}].specs"), &s.specs)?;
+    }
     let mut cells = Vec::new();
     for spec_name in &study.specs {
         let spec_file = base.join(spec_name);
+        let spec_stem = stem(&spec_file);
         let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| fail("specs", format!("{}: cannot read the spec file: {e}", spec_file.display())))?;
-        for variant in &study.variants {
+        for variant in study.variants.iter().filter(|v| v.applies_to(&spec_stem)) {
             for &seed in &study.seeds {
                 let index = cells.len();
-                let name = format!("{}-{}-s{seed}", stem(&spec_file), variant.name);
-                let overrides = cell_overrides(&study, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
+                let name = format!("{spec_stem}-{}-s{seed}", variant.name);
+                let overrides = cell_overrides(&study, &spec_stem, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
                 let spec = parse_with_overrides(&spec_text, &format!("{} (cell {index}, {name})", spec_file.display()), &overrides)?;
                 cells.push(Cell { index, name, spec_file: spec_file.clone(), variant: variant.name.clone(), seed, spec });
             }
         }
     }
     for p in &study.eval.paths {
-        if let Some(c) = cells.iter().find(|c| !c.spec.eval.paths.iter().any(|q| &q.name == p)) {
-            return Err(fail("eval.paths", format!("cell {} ({}) has no eval path {p:?}", c.index, c.name)));
+        if !cells.iter().any(|c| c.spec.eval.paths.iter().any(|q| &q.name == p)) {
+            return Err(fail("eval.paths", format!("no cell's spec has an eval path {p:?}")));
         }
     }
     Ok((study, cells))
 }
 
 /// A cell's overrides in the order they apply.
-fn cell_overrides(study: &Study, variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
+fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
     let mut v = vec![Override::flag("seed", "seed", seed.to_string())];
     if let Some(s) = &study.scale {
         if let Some(e) = s.episodes {
@@ -184,7 +225,8 @@ fn cell_overrides(study: &Study, variant: &VariantSpec, seed: u64) -> Result<Vec
             v.push(o);
         }
     }
-    for s in study.set.iter().chain(&variant.set) {
+    let spec_sets = study.spec_set.iter().filter(|s| s.specs.iter().any(|n| n == spec_stem)).flat_map(|s| &s.set);
+    for s in study.set.iter().chain(spec_sets).chain(&variant.set) {
         v.push(Override::parse_set(s)?);
     }
     Ok(v)
@@ -226,6 +268,20 @@ mod tests {
     }
 
     #[test]
+    fn spec_sets_and_restricted_variants_apply_to_their_specs_only() {
+        let d = scratch("restrict");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [1], set: ["episode.steps=17"],
+            spec_set: [(specs: ["b"], set: ["episode.steps=23"])],
+            variants: [(name: "x"), (name: "y", set: ["learner.batch_size=16"], specs: ["a"])])"#);
+        let (_, cells) = load_study(&study).unwrap();
+        let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["a-x-s1", "a-y-s1", "b-x-s1"]);
+        let steps: Vec<usize> = cells.iter().map(|c| c.spec.episode.steps).collect();
+        assert_eq!(steps, [17, 17, 23], "spec_set overrides the study's set for b only");
+        assert_eq!(cells[1].spec.learner.batch_size, 16);
+    }
+
+    #[test]
     fn bad_studies_are_refused_naming_the_field_or_cell() {
         let d = scratch("bad");
         let cases = [
@@ -236,7 +292,9 @@ mod tests {
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.bach=1"])])"#, "bach"),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", set: ["learner.batch_size=0"])])"#, "cell 0, a-x-s1"),
             (r#"(name: "t", specs: ["missing.ron"], seeds: [1], variants: [(name: "x")])"#, "missing.ron"),
-            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], eval: (paths: ["circle"]))"#, "no eval path \"circle\""),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], eval: (paths: ["circle"]))"#, "eval path \"circle\""),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", specs: ["c"])])"#, "variants[0].specs"),
+            (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], spec_set: [(specs: ["b"], set: [])])"#, "spec_set[0].specs"),
             (r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")], typo: 1)"#, "typo"),
         ];
         for (text, expect) in cases {
