@@ -212,6 +212,29 @@ pub enum Command {
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,
     },
+    /// Decide the paper's claims (a claims file, default
+    /// reproductions/claims.ron) over the seeds of a study: compacts every
+    /// finished cell of STUDY_DIR into OUT/cells/, then writes OUT/REPORT.md
+    /// (verdict table, sensitivity, per-seed values, contacts), verdicts.csv,
+    /// summary.md (the README's table), compute.md and the figures. Cells
+    /// already in OUT/cells/ are used as they are: `encircle report
+    /// results/claims` regenerates the committed report from its cells.
+    ///
+    /// Example: encircle report runs/claims --out results/claims
+    Report {
+        /// The study's output directory (encircle study --out), or OUT itself.
+        study_dir: PathBuf,
+        /// The claims file.
+        #[arg(long, default_value = "reproductions/claims.ron")]
+        claims: PathBuf,
+        /// Use this study file instead of the one the claims file names
+        /// (e.g. reproductions/studies/claims_smoke.ron).
+        #[arg(long, value_name = "FILE")]
+        study: Option<PathBuf>,
+        /// Where the report and the compact cells go.
+        #[arg(long, default_value = "results/claims")]
+        out: PathBuf,
+    },
     /// Check a reproduced run against a committed one: every file listed in
     /// REFERENCE/manifest.json must be in RUN with the same sha256 (spec.ron
     /// may differ in bytes if it resolves to the same spec). Prints one
@@ -289,6 +312,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
+        Command::Report { study_dir, claims, study, out } => report(crate::report::ReportOptions { study_dir, claims, study, out }),
         Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
@@ -413,6 +437,28 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result
             }
             println!("submit with: {}", files[2].display());
         }
+    }
+    Ok(())
+}
+
+fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
+    if !opts.study_dir.is_dir() {
+        return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
+    }
+    let r = crate::report::report(&opts)?;
+    println!("{} of {} cells have data ({} compacted from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
+    let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();
+    println!(
+        "{} rows: {} hold, {} fail, {} inconclusive, {} pending, {} undecided",
+        r.rows.len(),
+        count("holds"),
+        count("fails"),
+        count("inconclusive"),
+        count("pending"),
+        count("undecided")
+    );
+    for f in r.files {
+        println!("wrote {}", f.display());
     }
     Ok(())
 }

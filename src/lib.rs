@@ -20,5 +20,6 @@ pub mod baseline;
 pub mod check;
 pub mod experiment;
 pub mod study;
+pub mod report;
 pub mod cli;
 pub mod plot;

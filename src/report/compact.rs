@@ -1,0 +1,226 @@
+//! A cell's compact outputs: what the report needs and what is committed,
+//! instead of the full run (tens of MB of per-episode CSV and policies).
+//!
+//! `cells/<cell>/` holds
+//! - `curves.csv`: the training log in blocks of `block` episodes, each
+//!   column the mean over the robots and the block's episodes;
+//! - `eval_<label>_episodes.csv` and (Sim III) `eval_snapshots_episodes.csv`,
+//!   copied: one row per controller and seeded evaluation episode;
+//! - `spec.ron` and `manifest.json`, copied: the manifest holds the sha256 of
+//!   every full output (`episodes.csv`, the policies), so whoever re-runs a
+//!   cell can check its bytes against these.
+
+use crate::experiment::{write_atomic, CsvSink, F6, Fixed};
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The training-log columns kept in `curves.csv`, robots averaged.
+pub const CURVE_COLUMNS: [&str; 6] = ["final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "collisions", "reward", "enclosed"];
+
+/// One block of `curves.csv`.
+#[derive(serde::Serialize)]
+struct CurveRow {
+    block_start: usize,
+    episodes: usize,
+    final_abs_e_rho: F6,
+    final_abs_e_phi: F6,
+    final_abs_e_omega: F6,
+    collisions: F6,
+    reward: F6,
+    enclosed: F6,
+}
+
+/// Block means of a training log.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Curves {
+    pub block_start: Vec<usize>,
+    pub episodes: Vec<usize>,
+    /// Column name -> one value per block.
+    pub columns: BTreeMap<String, Vec<f64>>,
+}
+
+impl Curves {
+    /// Training episodes in all.
+    pub fn total(&self) -> usize {
+        self.episodes.iter().sum()
+    }
+
+    pub fn column(&self, name: &str) -> Result<&[f64]> {
+        self.columns.get(name).map(|v| v.as_slice()).with_context(|| format!("curves.csv has no column {name:?} (it has {})", CURVE_COLUMNS.join(", ")))
+    }
+}
+
+/// Block means of the robots' rows of a training log `episodes.csv`
+/// (the learned target's rows are left out).
+pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let headers = r.headers()?.clone();
+    let col = |name: &str| headers.iter().position(|h| h == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let episode = col("episode")?;
+    let learner = col("learner")?;
+    let idx: Vec<usize> = CURVE_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
+    let mut curves = Curves::default();
+    let mut sums = [0.0f64; CURVE_COLUMNS.len()];
+    let (mut rows, mut episodes, mut current) = (0usize, 0usize, usize::MAX);
+    let mut last_episode = usize::MAX;
+    let flush = |curves: &mut Curves, sums: &mut [f64; CURVE_COLUMNS.len()], rows: &mut usize, episodes: &mut usize, start: usize| {
+        if *rows == 0 {
+            return;
+        }
+        curves.block_start.push(start);
+        curves.episodes.push(*episodes);
+        for (k, c) in CURVE_COLUMNS.iter().enumerate() {
+            curves.columns.entry(c.to_string()).or_default().push(sums[k] / *rows as f64);
+        }
+        *sums = [0.0; CURVE_COLUMNS.len()];
+        *rows = 0;
+        *episodes = 0;
+    };
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
+        if rec[learner].parse::<usize>().is_err() {
+            continue; // the learned target
+        }
+        let ep: usize = rec[episode].parse().with_context(|| format!("{}: row {}: episode", path.display(), line + 2))?;
+        let b = ep / block * block;
+        if b != current {
+            flush(&mut curves, &mut sums, &mut rows, &mut episodes, current);
+            current = b;
+        }
+        if ep != last_episode {
+            episodes += 1;
+            last_episode = ep;
+        }
+        for (k, &i) in idx.iter().enumerate() {
+            sums[k] += rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, CURVE_COLUMNS[k]))?;
+        }
+        rows += 1;
+    }
+    flush(&mut curves, &mut sums, &mut rows, &mut episodes, current);
+    if curves.block_start.is_empty() {
+        bail!("{} has no robot rows", path.display());
+    }
+    Ok(curves)
+}
+
+fn write_curves(curves: &Curves, path: &Path) -> Result<()> {
+    let mut sink = CsvSink::for_rows(path)?;
+    let c = |name: &str, i: usize| Fixed(curves.columns[name][i]);
+    for i in 0..curves.block_start.len() {
+        sink.record(&CurveRow {
+            block_start: curves.block_start[i],
+            episodes: curves.episodes[i],
+            final_abs_e_rho: c("final_abs_e_rho", i),
+            final_abs_e_phi: c("final_abs_e_phi", i),
+            final_abs_e_omega: c("final_abs_e_omega", i),
+            collisions: c("collisions", i),
+            reward: c("reward", i),
+            enclosed: c("enclosed", i),
+        })?;
+    }
+    sink.finish()
+}
+
+/// Reads a `curves.csv`.
+pub fn read_curves(path: &Path) -> Result<Curves> {
+    let t = Table::read(path)?;
+    let mut curves = Curves::default();
+    for row in 0..t.rows.len() {
+        curves.block_start.push(t.get(row, "block_start")?.parse()?);
+        curves.episodes.push(t.get(row, "episodes")?.parse()?);
+    }
+    for c in CURVE_COLUMNS {
+        curves.columns.insert(c.to_string(), (0..t.rows.len()).map(|row| t.number(row, c)).collect::<Result<_>>()?);
+    }
+    Ok(curves)
+}
+
+/// A CSV file held as text, by header name.
+#[derive(Clone, Debug, Default)]
+pub struct Table {
+    pub file: String,
+    pub headers: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    pub fn read(path: &Path) -> Result<Table> {
+        let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let headers = r.headers()?.iter().map(str::to_string).collect();
+        let rows = r.records().map(|rec| rec.map(|r| r.iter().map(str::to_string).collect())).collect::<Result<_, _>>().with_context(|| format!("cannot read {}", path.display()))?;
+        Ok(Table { file: path.display().to_string(), headers, rows })
+    }
+
+    fn index(&self, column: &str) -> Result<usize> {
+        self.headers.iter().position(|h| h == column).with_context(|| format!("{} has no column {column:?}", self.file))
+    }
+
+    pub fn get(&self, row: usize, column: &str) -> Result<&str> {
+        Ok(&self.rows[row][self.index(column)?])
+    }
+
+    /// The column's value in `row` as a number; empty is an error.
+    pub fn number(&self, row: usize, column: &str) -> Result<f64> {
+        let v = self.get(row, column)?;
+        v.parse().with_context(|| format!("{}: row {}, column {column}: {v:?} is not a number", self.file, row + 2))
+    }
+
+    /// Rows whose `column` equals `value`.
+    pub fn rows_where<'a>(&'a self, column: &str, value: &'a str) -> Result<impl Iterator<Item = usize> + 'a> {
+        let i = self.index(column)?;
+        Ok((0..self.rows.len()).filter(move |&r| self.rows[r][i] == value))
+    }
+}
+
+/// Files copied from a full cell into its compact directory.
+fn copied_files(run: &Path) -> Result<Vec<String>> {
+    let mut names: Vec<String> = std::fs::read_dir(run)
+        .with_context(|| format!("cannot list {}", run.display()))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.starts_with("eval_") && n.ends_with("_episodes.csv") || n == "spec.ron" || n == "manifest.json")
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// Writes the compact outputs of the finished run `run` into `out`.
+pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let curves = curves_from_log(&run.join("episodes.csv"), block)?;
+    write_curves(&curves, &out.join("curves.csv"))?;
+    for name in copied_files(run)? {
+        let bytes = std::fs::read(run.join(&name)).with_context(|| format!("cannot read {}", run.join(&name).display()))?;
+        write_atomic(&out.join(&name), &bytes)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_average_the_robots_and_skip_the_target() {
+        let dir = std::env::temp_dir().join(format!("encircle-compact-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("episodes.csv");
+        let mut text = String::from("episode,learner,final_abs_e_rho,final_abs_e_phi,final_abs_e_omega,collisions,reward,enclosed\n");
+        for ep in 0..5 {
+            for (l, rho) in [("0", 1.0), ("1", 3.0), ("target", 100.0)] {
+                text.push_str(&format!("{ep},{l},{},{ep},0,1,-2,1\n", rho * (ep + 1) as f64));
+            }
+        }
+        std::fs::write(&log, text).unwrap();
+        let c = curves_from_log(&log, 2).unwrap();
+        assert_eq!(c.block_start, [0, 2, 4]);
+        assert_eq!(c.episodes, [2, 2, 1]);
+        // Block 0: episodes 0, 1; robots' rho 1, 3 then 2, 6 -> mean 3.
+        assert_eq!(c.column("final_abs_e_rho").unwrap(), [3.0, 7.0, 10.0]);
+        assert_eq!(c.column("final_abs_e_phi").unwrap(), [0.5, 2.5, 4.0]);
+        assert_eq!(c.total(), 5);
+        write_curves(&c, &dir.join("curves.csv")).unwrap();
+        assert_eq!(read_curves(&dir.join("curves.csv")).unwrap(), c);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

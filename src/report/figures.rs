@@ -1,0 +1,268 @@
+//! The report's figures, from the compact cells alone:
+//! - `curves_<group>.png`: the paper's five training panels (Figs. 7, 8, 10,
+//!   13 a-e), every seed thin, the mean over seeds bold, and the pointwise
+//!   95 % bootstrap interval of the mean as a band;
+//! - `compare_<group>_vs_<other>.png`: the mean curves and bands of the two
+//!   sides of a group comparison (C2: priority against flat);
+//! - `target_obstacles_<group>.png` (Sim III): the target's mean distance to
+//!   the nearest obstacle at each policy snapshot, against its co-trained
+//!   robots, per seed and mean.
+
+use super::claims::Against;
+use super::compact::Curves;
+use super::measure::{snapshot_curve, CellData};
+use super::render::Context;
+use crate::plot::{err, render_png, Canvas};
+use crate::rng::bootstrap_stream;
+use crate::stats::{stratified_bootstrap, BootstrapConfig, Statistic};
+use anyhow::Result;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+const W: u32 = 1500;
+const H: u32 = 900;
+/// Resamples of the pointwise bands (each block of each panel).
+const BAND_RESAMPLES: usize = 1000;
+/// Stream indices of the bands start here (the table's rows use 0..).
+const BAND_STREAM: u32 = 1 << 20;
+
+const PANELS: [(&str, &str, &str); 5] = [
+    ("final_abs_e_rho", "(a) |rho - rho*| at episode end", "m"),
+    ("final_abs_e_phi", "(b) |phi - phi*| at episode end", "rad"),
+    ("final_abs_e_omega", "(c) |omega - omega*| at episode end", "rad/s"),
+    ("collisions", "(d) safe-distance violations per episode", "count"),
+    ("reward", "(e) cumulative reward per episode", "reward"),
+];
+
+const COLOURS: [RGBColor; 2] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
+
+/// One group's curves: x (block start), per-seed values, mean and band per panel.
+struct GroupCurves {
+    name: String,
+    x: Vec<f64>,
+    /// Panel -> seed -> block.
+    seeds: Vec<Vec<Vec<f64>>>,
+    /// Panel -> block: (mean, lo, hi).
+    band: Vec<Vec<(f64, f64, f64)>>,
+}
+
+fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> Result<GroupCurves> {
+    let blocks = curves.iter().map(|c| c.block_start.len()).min().unwrap_or(0);
+    let x: Vec<f64> = curves[0].block_start[..blocks].iter().map(|&b| b as f64).collect();
+    let cfg = BootstrapConfig { resamples: BAND_RESAMPLES, confidence_pct: 95.0 };
+    let mut rng = bootstrap_stream(seed, stream_index);
+    let mut seeds = Vec::new();
+    let mut band = Vec::new();
+    for (col, _, _) in PANELS {
+        let per_seed: Vec<Vec<f64>> = curves.iter().map(|c| c.column(col).map(|v| v[..blocks].to_vec())).collect::<Result<_>>()?;
+        let mut b = Vec::with_capacity(blocks);
+        for i in 0..blocks {
+            let at: Vec<f64> = per_seed.iter().map(|s| s[i]).collect();
+            let e = stratified_bootstrap(&[at], Statistic::Mean, &cfg, &mut rng)?;
+            b.push((e.point, e.ci.lo, e.ci.hi));
+        }
+        seeds.push(per_seed);
+        band.push(b);
+    }
+    Ok(GroupCurves { name: name.to_string(), x, seeds, band })
+}
+
+fn range(groups: &[&GroupCurves], panel: usize) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for g in groups {
+        for s in &g.seeds[panel] {
+            for &v in s {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    (lo - pad, hi + pad)
+}
+
+fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_seeds: bool) -> Result<()> {
+    let (top, body) = root.split_vertically(50);
+    top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 24).into_font())).map_err(err)?;
+    let (row1, row2) = body.split_vertically((H - 50) / 2);
+    let mut areas = row1.split_evenly((1, 3));
+    areas.extend(row2.split_evenly((1, 2)));
+    for (p, area) in areas.iter().enumerate() {
+        let (lo, hi) = range(groups, p);
+        let x_max = groups.iter().filter_map(|g| g.x.last().copied()).fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(area)
+            .caption(PANELS[p].1, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x_max, lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_desc(PANELS[p].2)
+            .x_labels(6)
+            .y_labels(6)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(err)?;
+        for (k, g) in groups.iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            let band = &g.band[p];
+            let mut poly: Vec<(f64, f64)> = g.x.iter().zip(band).map(|(&x, b)| (x, b.2)).collect();
+            poly.extend(g.x.iter().zip(band).rev().map(|(&x, b)| (x, b.1)));
+            chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled()))).map_err(err)?;
+            if show_seeds {
+                for s in &g.seeds[p] {
+                    chart.draw_series(LineSeries::new(g.x.iter().copied().zip(s.iter().copied()), c.mix(0.35))).map_err(err)?;
+                }
+            }
+            let line = chart.draw_series(LineSeries::new(g.x.iter().copied().zip(band.iter().map(|b| b.0)), c.stroke_width(3))).map_err(err)?;
+            if groups.len() > 1 {
+                let name = g.name.clone();
+                line.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+        }
+        if groups.len() > 1 {
+            chart.configure_series_labels().label_font(("sans-serif", 14)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        }
+    }
+    Ok(())
+}
+
+fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: &[f64], title: &str) -> Result<()> {
+    let (top, body) = root.split_vertically(50);
+    top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 22).into_font())).map_err(err)?;
+    let all: Vec<f64> = per_seed.iter().flatten().map(|p| p.1).chain(untrained.iter().copied()).collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.1).max(1e-3);
+    let x_max = per_seed.iter().flatten().map(|p| p.0 as f64).fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(&body)
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_max * 1.02, (lo - pad)..(hi + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("training episodes behind both policies")
+        .y_desc("target's mean distance to the nearest obstacle (m)")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(err)?;
+    let c = COLOURS[0];
+    for s in per_seed {
+        chart.draw_series(LineSeries::new(s.iter().map(|&(x, y)| (x as f64, y)), c.mix(0.4))).map_err(err)?;
+    }
+    let n = per_seed.len() as f64;
+    let points = per_seed.first().map(|s| s.len()).unwrap_or(0);
+    let mean: Vec<(f64, f64)> = (0..points).map(|i| (per_seed[0][i].0 as f64, per_seed.iter().map(|s| s[i].1).sum::<f64>() / n)).collect();
+    chart.draw_series(LineSeries::new(mean, c.stroke_width(3))).map_err(err)?.label("co-trained robots and target (mean over seeds)").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    let red = COLOURS[1];
+    chart
+        .draw_series(untrained.iter().map(|&y| Circle::new((x_max, y), 6, red.filled())))
+        .map_err(err)?
+        .label("final robots against the untrained target (per seed)")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 6, red.filled()));
+    chart.configure_series_labels().label_font(("sans-serif", 16)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    Ok(())
+}
+
+/// Groups with data, in name order.
+fn groups_with_data(ctx: &Context<'_>, data: &BTreeMap<String, CellData>) -> Vec<String> {
+    ctx.groups.iter().filter(|(_, cells)| cells.iter().any(|c| data.contains_key(&c.name))).map(|(g, _)| g.clone()).collect()
+}
+
+/// Pairs (group, other) of the group comparisons with data on both sides.
+fn comparisons(ctx: &Context<'_>, with_data: &[String]) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = Vec::new();
+    for r in ctx.rows {
+        if let Some(Against::Group(o)) = &r.against {
+            let pair = (r.group.clone(), o.clone());
+            if with_data.contains(&pair.0) && with_data.contains(&pair.1) && !v.contains(&pair) {
+                v.push(pair);
+            }
+        }
+    }
+    v
+}
+
+fn snapshot_groups(ctx: &Context<'_>, data: &BTreeMap<String, CellData>) -> Vec<String> {
+    groups_with_data(ctx, data)
+        .into_iter()
+        .filter(|g| ctx.groups[g].iter().any(|c| data.get(&c.name).is_some_and(|d| d.dir.join("eval_snapshots_episodes.csv").is_file())))
+        .collect()
+}
+
+/// The figure file names the report will hold, in order.
+pub fn names(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<String>> {
+    let with = groups_with_data(ctx, data);
+    let mut v: Vec<String> = with.iter().map(|g| format!("curves_{g}.png")).collect();
+    v.extend(comparisons(ctx, &with).iter().map(|(a, b)| format!("compare_{a}_vs_{b}.png")));
+    v.extend(snapshot_groups(ctx, data).iter().map(|g| format!("target_obstacles_{g}.png")));
+    Ok(v)
+}
+
+fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str, index: u32) -> Result<GroupCurves> {
+    let mut curves = Vec::new();
+    for c in &ctx.groups[g] {
+        if let Some(d) = data.get_mut(&c.name) {
+            curves.push(d.curves()?.clone());
+        }
+    }
+    group_curves(g, &curves, BAND_STREAM + index, ctx.claims.bootstrap.seed)
+}
+
+/// Draws every figure of [`names`]; returns their paths.
+pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
+    let with = groups_with_data(ctx, data);
+    let mut loaded: BTreeMap<String, GroupCurves> = BTreeMap::new();
+    for (i, g) in with.iter().enumerate() {
+        loaded.insert(g.clone(), load_group(ctx, data, g, i as u32)?);
+    }
+    let mut files = Vec::new();
+    for g in &with {
+        let out = ctx.out.join(format!("curves_{g}.png"));
+        let gc = &loaded[g];
+        let title = format!("{g}: {} seeds (thin), mean (bold) and 95 % interval of the mean", gc.seeds[0].len());
+        render_png(&out, (W, H), |root| draw_curves(root, &[gc], &title, true))?;
+        files.push(out);
+    }
+    for (a, b) in comparisons(ctx, &with) {
+        let out = ctx.out.join(format!("compare_{a}_vs_{b}.png"));
+        let title = format!("{a} vs {b}: mean over seeds and 95 % interval");
+        render_png(&out, (W, H), |root| draw_curves(root, &[&loaded[&a], &loaded[&b]], &title, false))?;
+        files.push(out);
+    }
+    for g in snapshot_groups(ctx, data) {
+        let mut per_seed = Vec::new();
+        let mut untrained = Vec::new();
+        for c in &ctx.groups[&g] {
+            let Some(d) = data.get_mut(&c.name) else { continue };
+            if !d.dir.join("eval_snapshots_episodes.csv").is_file() {
+                continue;
+            }
+            let t = d.eval("snapshots")?;
+            let curve = snapshot_curve(t)?;
+            let last = curve.last().map(|p| p.1).unwrap_or(0.0);
+            let gain = super::measure::measure(&super::claims::Measure::TargetLearned, d, None)?[0];
+            untrained.push(last + gain);
+            per_seed.push(curve);
+        }
+        let out = ctx.out.join(format!("target_obstacles_{g}.png"));
+        let title = format!("{g}: does the escaping target learn to seek obstacles? ({} seeds)", per_seed.len());
+        render_png(&out, (1200, 800), |root| draw_snapshots(root, &per_seed, &untrained, &title))?;
+        files.push(out);
+    }
+    Ok(files)
+}

@@ -1,0 +1,227 @@
+//! A test's measure on one cell: one value per stratum (per evaluation
+//! label; one stratum for training-log measures), from the compact outputs.
+
+use super::claims::{Measure, Reduce};
+use super::compact::{read_curves, Curves, Table};
+use crate::spec::Spec;
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A cell's compact outputs, read once.
+pub struct CellData {
+    pub dir: PathBuf,
+    pub spec: Spec,
+    curves: Option<Curves>,
+    tables: BTreeMap<String, Table>,
+}
+
+impl CellData {
+    pub fn new(dir: &Path, spec: &Spec) -> CellData {
+        CellData { dir: dir.to_path_buf(), spec: spec.clone(), curves: None, tables: BTreeMap::new() }
+    }
+
+    pub fn curves(&mut self) -> Result<&Curves> {
+        if self.curves.is_none() {
+            self.curves = Some(read_curves(&self.dir.join("curves.csv"))?);
+        }
+        Ok(self.curves.as_ref().expect("just read"))
+    }
+
+    /// `eval_<label>_episodes.csv` (label `snapshots`: the snapshot evaluation).
+    pub fn eval(&mut self, label: &str) -> Result<&Table> {
+        if !self.tables.contains_key(label) {
+            let t = Table::read(&self.dir.join(format!("eval_{label}_episodes.csv")))?;
+            self.tables.insert(label.to_string(), t);
+        }
+        Ok(&self.tables[label])
+    }
+}
+
+/// The measure's value on `cell`, one per stratum. `controller` replaces
+/// the measure's controller (for comparisons against another controller).
+pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Result<Vec<f64>> {
+    match m {
+        Measure::Training { column, from, to, per } => {
+            let div = per.of(&cell.spec);
+            let c = cell.curves()?;
+            Ok(vec![window_mean(c, column, *from, *to)? / div])
+        }
+        Measure::Settling { column, level, per } => {
+            let bound = level * per.of(&cell.spec);
+            Ok(vec![settling_episode(cell.curves()?, column, bound)? as f64])
+        }
+        Measure::Oscillation { column, reference, from } => {
+            let c = cell.curves()?;
+            let (a, b) = (spread(c, column, *from)?, spread(c, reference, *from)?);
+            if !(b > 0.0) {
+                bail!("{}: the reference column {reference} does not vary over the window, the ratio is undefined", cell.dir.display());
+            }
+            Ok(vec![a / b])
+        }
+        Measure::Eval { labels, controller: ctl, column, per, reduce } => {
+            let div = per.of(&cell.spec);
+            let ctl = controller.unwrap_or(ctl);
+            labels.iter().map(|l| eval_value(cell.eval(l)?, ctl, column, *reduce).map(|v| v / div)).collect()
+        }
+        Measure::EvalGap { labels, controller: ctl } => {
+            let ctl = controller.unwrap_or(ctl);
+            labels.iter().map(|l| gap_difference(cell.eval(l)?, ctl)).collect()
+        }
+        Measure::TargetLearned => Ok(vec![target_learned(cell.eval("snapshots")?)?]),
+    }
+}
+
+/// Episode-weighted mean of the blocks whose middle lies in `[from, to)`
+/// of training.
+pub fn window_mean(c: &Curves, column: &str, from: f64, to: f64) -> Result<f64> {
+    let values = c.column(column)?;
+    let n = c.total() as f64;
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for (i, &start) in c.block_start.iter().enumerate() {
+        let s = start as f64 + c.episodes[i] as f64 / 2.0;
+        if s >= from * n && s < to * n {
+            sum += values[i] * c.episodes[i] as f64;
+            weight += c.episodes[i] as f64;
+        }
+    }
+    if weight == 0.0 {
+        bail!("no training block lies within [{from}, {to}) of {n} episodes");
+    }
+    Ok(sum / weight)
+}
+
+/// The first episode from which every block mean of `column` is <= `bound`;
+/// the number of training episodes if the last block is above it.
+pub fn settling_episode(c: &Curves, column: &str, bound: f64) -> Result<usize> {
+    let values = c.column(column)?;
+    match values.iter().rposition(|&v| v > bound) {
+        None => Ok(0),
+        Some(i) if i + 1 == values.len() => Ok(c.total()),
+        Some(i) => Ok(c.block_start[i + 1]),
+    }
+}
+
+/// Coefficient of variation (sample sd / mean) of the block means from
+/// `from` of training on.
+pub fn spread(c: &Curves, column: &str, from: f64) -> Result<f64> {
+    let values = c.column(column)?;
+    let n = c.total() as f64;
+    let middle = |i: usize| c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0;
+    let xs: Vec<f64> = (0..values.len()).filter(|&i| middle(i) >= from * n).map(|i| values[i]).collect();
+    if xs.len() < 2 {
+        bail!("fewer than 2 training blocks from {from} of training on");
+    }
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (xs.len() - 1) as f64;
+    Ok(var.sqrt() / mean.abs())
+}
+
+fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
+    let rows: Vec<usize> = t.rows_where("controller", controller)?.collect();
+    if rows.is_empty() {
+        bail!("{} has no rows of controller {controller:?}", t.file);
+    }
+    let values: Vec<f64> = rows.iter().map(|&r| t.number(r, column)).collect::<Result<_>>()?;
+    let n = values.len() as f64;
+    Ok(match reduce {
+        Reduce::Mean => values.iter().sum::<f64>() / n,
+        Reduce::ZeroRate => values.iter().filter(|&&v| v == 0.0).count() as f64 / n,
+    })
+}
+
+fn gap_difference(t: &Table, controller: &str) -> Result<f64> {
+    let mut diffs = Vec::new();
+    for r in t.rows_where("controller", controller)? {
+        let (a, b) = (t.get(r, "gap_ahead")?, t.get(r, "gap_behind")?);
+        if !a.is_empty() && !b.is_empty() {
+            diffs.push(t.number(r, "gap_ahead")? - t.number(r, "gap_behind")?);
+        }
+    }
+    if diffs.is_empty() {
+        bail!("{}: the target never moved in the episodes of {controller:?}; no gap ahead of it", t.file);
+    }
+    Ok(diffs.iter().sum::<f64>() / diffs.len() as f64)
+}
+
+/// Mean obstacle distance of the untrained target minus the trained one,
+/// both against the final robots.
+fn target_learned(t: &Table) -> Result<f64> {
+    let robots_at: Vec<usize> = (0..t.rows.len()).map(|r| t.get(r, "robots_at").and_then(|v| v.parse().context("robots_at"))).collect::<Result<_>>()?;
+    let last = robots_at.iter().copied().max().with_context(|| format!("{} is empty", t.file))?;
+    let mean_at = |target_at: usize| -> Result<f64> {
+        let mut xs = Vec::new();
+        for r in 0..t.rows.len() {
+            if robots_at[r] == last && t.get(r, "target_at")?.parse::<usize>()? == target_at {
+                xs.push(t.number(r, "target_obstacle_distance")?);
+            }
+        }
+        if xs.is_empty() {
+            bail!("{} has no rows of the final robots against the target of episode {target_at}", t.file);
+        }
+        Ok(xs.iter().sum::<f64>() / xs.len() as f64)
+    };
+    Ok(mean_at(0)? - mean_at(last)?)
+}
+
+/// The snapshot curve: (training episode, mean target-obstacle distance) of
+/// the co-trained pairs.
+pub fn snapshot_curve(t: &Table) -> Result<Vec<(usize, f64)>> {
+    let mut by: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
+    for r in 0..t.rows.len() {
+        let (a, b): (usize, usize) = (t.get(r, "robots_at")?.parse()?, t.get(r, "target_at")?.parse()?);
+        if a == b {
+            let e = by.entry(a).or_insert((0.0, 0));
+            e.0 += t.number(r, "target_obstacle_distance")?;
+            e.1 += 1;
+        }
+    }
+    Ok(by.into_iter().map(|(k, (s, n))| (k, s / n as f64)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curves(values: &[f64], block: usize) -> Curves {
+        let mut c = Curves::default();
+        for (i, &v) in values.iter().enumerate() {
+            c.block_start.push(i * block);
+            c.episodes.push(block);
+            c.columns.entry("x".into()).or_default().push(v);
+            c.columns.entry("y".into()).or_default().push(1.0 + (i % 2) as f64 * 0.1);
+        }
+        c
+    }
+
+    #[test]
+    fn windows_settling_and_spread_by_hand() {
+        let c = curves(&[5.0, 3.0, 1.0, 0.5, 2.0, 0.4, 0.3, 0.2, 0.1, 0.1], 10);
+        assert_eq!(window_mean(&c, "x", 0.9, 1.0).unwrap(), 0.1);
+        assert_eq!(window_mean(&c, "x", 0.0, 0.2).unwrap(), 4.0);
+        // The last block above 1.0 is block 4 (2.0): settled from episode 50.
+        assert_eq!(settling_episode(&c, "x", 1.0).unwrap(), 50);
+        assert_eq!(settling_episode(&c, "x", 10.0).unwrap(), 0);
+        assert_eq!(settling_episode(&c, "x", 0.05).unwrap(), 100, "never settles: the run's length");
+        // y alternates 1.0, 1.1 -> cv = sd/mean over blocks 5..9 (1.1, 1.0, 1.1, 1.0, 1.1).
+        let ys = [1.1, 1.0, 1.1, 1.0, 1.1];
+        let m = ys.iter().sum::<f64>() / 5.0;
+        let sd = (ys.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / 4.0).sqrt();
+        assert!((spread(&c, "y", 0.5).unwrap() - sd / m).abs() < 1e-15);
+    }
+
+    #[test]
+    fn eval_reductions_and_the_gap() {
+        let t = Table {
+            file: "t".into(),
+            headers: ["controller", "contacts", "gap_ahead", "gap_behind"].map(String::from).to_vec(),
+            rows: [["learned", "0", "2.0", "1.0"], ["learned", "3", "", ""], ["learned", "0", "1.0", "1.5"], ["baseline", "1", "1", "1"]]
+                .map(|r| r.map(String::from).to_vec())
+                .to_vec(),
+        };
+        assert_eq!(eval_value(&t, "learned", "contacts", Reduce::Mean).unwrap(), 1.0);
+        assert_eq!(eval_value(&t, "learned", "contacts", Reduce::ZeroRate).unwrap(), 2.0 / 3.0);
+        assert_eq!(gap_difference(&t, "learned").unwrap(), 0.25, "episodes without a heading are skipped");
+        assert!(eval_value(&t, "do_nothing", "contacts", Reduce::Mean).is_err());
+    }
+}

@@ -1,0 +1,274 @@
+//! `encircle report`: the claims of `reproductions/claims.ron` decided over
+//! the seeds of a study, with bootstrap intervals, into `REPORT.md`.
+//!
+//! 1. Every finished cell of the study directory is compacted into
+//!    `OUT/cells/<cell>/` ([`compact`]); cells already compacted there (the
+//!    committed ones) are used as they are, so a study can be run and
+//!    committed in several sittings, and `encircle report OUT` regenerates
+//!    the report from the committed cells alone.
+//! 2. Each test row gets one value per seed ([`measure`]), then the mean
+//!    and IQM over seeds with stratified-bootstrap intervals and, for
+//!    comparisons, the probability of improvement ([`crate::stats`]); the
+//!    bootstrap of row `k` draws from `rng::bootstrap_stream(seed, k)`.
+//! 3. `OUT/REPORT.md`, `verdicts.csv`, `summary.md` (the README's table) and
+//!    the figures are written from those numbers alone: their bytes depend on
+//!    the compact cells and the claims file, not on when or where cells ran.
+//!    Wall times go to `compute.md`, which a re-run changes.
+
+pub mod claims;
+pub mod compact;
+mod figures;
+pub mod measure;
+mod render;
+
+pub use render::verdict_word;
+
+use crate::rng::bootstrap_stream;
+use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
+use crate::study::{cell_state, load_study, Cell, CellState, Study};
+use anyhow::{Context, Result};
+use claims::{Against, ClaimsFile, Decide, Test};
+use measure::CellData;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What `encircle report` reads and where it writes.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    /// The study's output directory (`encircle study --out`), or a report
+    /// directory holding compact cells.
+    pub study_dir: PathBuf,
+    pub claims: PathBuf,
+    /// Replaces the study file the claims file names (e.g. a smoke study).
+    pub study: Option<PathBuf>,
+    pub out: PathBuf,
+}
+
+/// The outcome of one test on one reading.
+#[derive(Clone, Debug)]
+pub struct RowResult {
+    pub claim: String,
+    pub test: String,
+    pub statement: String,
+    pub reading: String,
+    pub group: String,
+    pub decide: Decide,
+    pub against: Option<Against>,
+    pub unit: &'static str,
+    /// Seeds with data / seeds in the study.
+    pub seeds: (usize, usize),
+    /// Per seed, one value per stratum.
+    pub values: Vec<Vec<f64>>,
+    pub mean: Option<Estimate>,
+    pub iqm: Option<Estimate>,
+    /// The compared side's IQM (comparisons).
+    pub other_iqm: Option<f64>,
+    /// Probability of improvement (comparisons).
+    pub poi: Option<Estimate>,
+    pub verdict: Option<Verdict>,
+    /// Why the row could not be decided.
+    pub note: Option<String>,
+}
+
+/// What the report wrote.
+#[derive(Clone, Debug)]
+pub struct ReportSummary {
+    pub files: Vec<PathBuf>,
+    pub compacted: usize,
+    pub cells_with_data: usize,
+    pub cells: usize,
+    pub rows: Vec<RowResult>,
+}
+
+/// The cells of each (spec, variant) group, in seed order.
+pub(crate) fn groups(cells: &[Cell]) -> BTreeMap<String, Vec<&Cell>> {
+    let mut g: BTreeMap<String, Vec<&Cell>> = BTreeMap::new();
+    for c in cells {
+        g.entry(c.group()).or_default().push(c);
+    }
+    g
+}
+
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Compacts every finished cell of `study_dir` into `out/cells/`; returns
+/// how many it compacted.
+fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path, block: usize) -> Result<usize> {
+    if same_dir(study_dir, out) {
+        return Ok(0);
+    }
+    let mut n = 0;
+    for c in cells {
+        if cell_state(c, study_dir, &study.eval)? == CellState::Finished {
+            compact::compact_cell(&c.dir(study_dir), &c.dir(out), block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+/// Episodes per block of a run of `episodes` episodes: the claims file's
+/// `block`, smaller for short runs so that every curve has 20 blocks.
+pub fn block_for(block: usize, episodes: usize) -> usize {
+    block.min(episodes / 20).max(1)
+}
+
+/// Runs the report (see the module doc).
+pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
+    let (claims, named_study) = claims::load_claims(&opts.claims)?;
+    let study_file = opts.study.clone().unwrap_or(named_study);
+    let (study, cells) = load_study(&study_file)?;
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
+    let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
+    let mut data: BTreeMap<String, CellData> = BTreeMap::new();
+    for c in &cells {
+        let dir = c.dir(&opts.out);
+        if dir.join("curves.csv").is_file() {
+            data.insert(c.name.clone(), CellData::new(&dir, &c.spec));
+        }
+    }
+    let groups = groups(&cells);
+    let mut rows = Vec::new();
+    for claim in &claims.claims {
+        for test in &claim.tests {
+            for row in &test.rows {
+                let index = rows.len() as u32;
+                rows.push(decide_row(&claims, claim.id.as_str(), test, row, &groups, &mut data, index));
+            }
+        }
+    }
+    let ctx = render::Context { claims: &claims, study: &study, study_file: &study_file, cells: &cells, groups: &groups, rows: &rows, out: &opts.out };
+    let mut files = render::write_all(&ctx, &mut data)?;
+    files.extend(figures::write_all(&ctx, &mut data)?);
+    Ok(ReportSummary { files, compacted, cells_with_data: data.len(), cells: cells.len(), rows })
+}
+
+/// Per-seed values of `test` on `group` (seeds without data are skipped;
+/// a seed whose measure fails is an error naming the cell).
+fn group_values(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, CellData>, controller: Option<&str>) -> Result<Vec<Vec<f64>>> {
+    let mut out = Vec::new();
+    for c in group {
+        if let Some(d) = data.get_mut(&c.name) {
+            out.push(measure::measure(&test.measure, d, controller).with_context(|| format!("test {} on cell {}", test.id, c.name))?);
+        }
+    }
+    Ok(out)
+}
+
+/// Per-seed values as strata (one list over seeds per stratum).
+fn strata(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let k = values.first().map(|v| v.len()).unwrap_or(0);
+    (0..k).map(|s| values.iter().map(|v| v[s]).collect()).collect()
+}
+
+fn decide_row(
+    claims: &ClaimsFile,
+    claim: &str,
+    test: &Test,
+    row: &claims::Row,
+    groups: &BTreeMap<String, Vec<&Cell>>,
+    data: &mut BTreeMap<String, CellData>,
+    index: u32,
+) -> RowResult {
+    let unit = match &test.measure {
+        claims::Measure::Training { per, .. } | claims::Measure::Eval { per, .. } => per.unit(),
+        _ => "",
+    };
+    let group = groups.get(&row.group).map(|g| g.as_slice()).unwrap_or(&[]);
+    let mut r = RowResult {
+        claim: claim.to_string(),
+        test: test.id.clone(),
+        statement: test.statement.clone(),
+        reading: row.reading.clone(),
+        group: row.group.clone(),
+        decide: test.decide,
+        against: row.against.clone(),
+        unit,
+        seeds: (0, group.len()),
+        values: Vec::new(),
+        mean: None,
+        iqm: None,
+        other_iqm: None,
+        poi: None,
+        verdict: None,
+        note: None,
+    };
+    if group.is_empty() {
+        r.note = Some(format!("the study has no group {:?}", row.group));
+        return r;
+    }
+    if let Err(e) = fill_row(&mut r, claims, test, row, group, groups, data, index) {
+        r.note = Some(format!("{e:#}"));
+        r.verdict = None;
+    }
+    r
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fill_row(
+    r: &mut RowResult,
+    claims: &ClaimsFile,
+    test: &Test,
+    row: &claims::Row,
+    group: &[&Cell],
+    groups: &BTreeMap<String, Vec<&Cell>>,
+    data: &mut BTreeMap<String, CellData>,
+    index: u32,
+) -> Result<()> {
+    r.values = group_values(test, group, data, None)?;
+    r.seeds.0 = r.values.len();
+    if r.values.is_empty() {
+        r.note = Some("pending: no cell of this group has run yet".into());
+        return Ok(());
+    }
+    let b = &claims.bootstrap;
+    let cfg = BootstrapConfig { resamples: b.resamples, confidence_pct: b.confidence_pct };
+    let mut rng = bootstrap_stream(b.seed, index);
+    let this = strata(&r.values);
+    r.mean = Some(stats::stratified_bootstrap(&this, Statistic::Mean, &cfg, &mut rng)?);
+    let iqm = stats::stratified_bootstrap(&this, Statistic::Iqm, &cfg, &mut rng)?;
+    r.iqm = Some(iqm);
+    r.verdict = Some(match test.decide {
+        Decide::AtMost(x) => stats::verdict(iqm.ci, x, Direction::AtMost),
+        Decide::AtLeast(x) => stats::verdict(iqm.ci, x, Direction::AtLeast),
+        Decide::Lower | Decide::Higher => {
+            let other = match row.against.as_ref().expect("checked when the claims were loaded") {
+                Against::Group(g) => {
+                    let cells = groups.get(g).with_context(|| format!("the study has no group {g:?} to compare with"))?;
+                    group_values(test, cells, data, None)?
+                }
+                Against::Controller(c) => group_values(test, group, data, Some(c))?,
+            };
+            if other.is_empty() {
+                r.note = Some("pending: the compared group has not run yet".into());
+                return Ok(());
+            }
+            let other = strata(&other);
+            r.other_iqm = Some(stats::stratified_bootstrap(&other, Statistic::Iqm, &cfg, &mut rng)?.point);
+            let poi = match test.decide {
+                Decide::Lower => stats::poi_bootstrap(&other, &this, &cfg, &mut rng)?,
+                _ => stats::poi_bootstrap(&this, &other, &cfg, &mut rng)?,
+            };
+            r.poi = Some(poi);
+            poi_verdict(poi)
+        }
+    });
+    Ok(())
+}
+
+/// A comparison holds when the probability of improvement's interval lies
+/// above 1/2, fails when it lies below.
+pub fn poi_verdict(poi: Estimate) -> Verdict {
+    if poi.ci.lo > 0.5 {
+        Verdict::Holds
+    } else if poi.ci.hi < 0.5 {
+        Verdict::Fails
+    } else {
+        Verdict::Inconclusive
+    }
+}

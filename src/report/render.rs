@@ -1,0 +1,347 @@
+//! The report's text files: `REPORT.md`, `verdicts.csv`, `summary.md` (the
+//! README's verdict table) and `compute.md` (wall times and core-hours).
+
+use super::claims::{Against, ClaimsFile, Decide};
+use super::compact::Table;
+use super::measure::CellData;
+use super::RowResult;
+use crate::experiment::{write_atomic, CsvSink};
+use crate::stats::Verdict;
+use crate::study::{Cell, Study};
+use anyhow::Result;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Everything the writers need.
+pub struct Context<'a> {
+    pub claims: &'a ClaimsFile,
+    pub study: &'a Study,
+    pub study_file: &'a Path,
+    pub cells: &'a [Cell],
+    pub groups: &'a BTreeMap<String, Vec<&'a Cell>>,
+    pub rows: &'a [RowResult],
+    pub out: &'a Path,
+}
+
+/// A number with as many digits as its size needs.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+pub fn verdict_word(r: &RowResult) -> String {
+    match r.verdict {
+        Some(Verdict::Holds) => "holds".into(),
+        Some(Verdict::Fails) => "fails".into(),
+        Some(Verdict::Inconclusive) => "inconclusive".into(),
+        None if r.note.as_deref().is_some_and(|n| !n.starts_with("pending")) => "undecided".into(),
+        None => "pending".into(),
+    }
+}
+
+/// The verdict with the seed count when some seeds are missing.
+fn verdict_cell(r: &RowResult) -> String {
+    let w = verdict_word(r);
+    let bold = if r.verdict.is_some() { format!("**{w}**") } else { w };
+    if r.seeds.0 > 0 && r.seeds.0 < r.seeds.1 {
+        format!("{bold} ({} of {} seeds)", r.seeds.0, r.seeds.1)
+    } else {
+        bold
+    }
+}
+
+fn against_name(a: &Against) -> String {
+    match a {
+        Against::Group(g) => format!("`{g}`"),
+        Against::Controller(c) => format!("the {c} controller"),
+    }
+}
+
+fn criterion(r: &RowResult) -> String {
+    match (r.decide, &r.against) {
+        (Decide::AtMost(x), _) => format!("IQM <= {}{}", num(x), r.unit),
+        (Decide::AtLeast(x), _) => format!("IQM >= {}{}", num(x), r.unit),
+        (Decide::Lower, Some(a)) | (Decide::Higher, Some(a)) => {
+            let word = if r.decide == Decide::Lower { "lower" } else { "higher" };
+            let other = r.other_iqm.map(|v| format!(" (IQM {})", num(v))).unwrap_or_default();
+            format!("{word} than {}{other}", against_name(a))
+        }
+        _ => String::new(),
+    }
+}
+
+fn value_cells(r: &RowResult) -> (String, String) {
+    let mean = r.mean.map(|m| num(m.point)).unwrap_or_else(|| "-".into());
+    let iqm = r.iqm.map(|e| format!("{} [{}, {}]", num(e.point), num(e.ci.lo), num(e.ci.hi))).unwrap_or_else(|| "-".into());
+    let poi = r.poi.map(|p| format!("; P = {:.2} [{:.2}, {:.2}]", p.point, p.ci.lo, p.ci.hi)).unwrap_or_default();
+    (mean, format!("{iqm}{poi}"))
+}
+
+/// Per-seed values, strata separated by `/`.
+fn per_seed(r: &RowResult) -> String {
+    r.values.iter().map(|v| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(" / ")).collect::<Vec<_>>().join(", ")
+}
+
+fn md_escape(s: &str) -> String {
+    s.replace('|', "\\|")
+}
+
+fn verdict_table(ctx: &Context<'_>) -> String {
+    let mut s = String::from("| test | statement | reading | seeds | mean | IQM [95 % CI] | criterion | verdict |\n|---|---|---|---|---|---|---|---|\n");
+    for r in ctx.rows {
+        let (mean, iqm) = value_cells(r);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {}/{} | {mean} | {iqm} | {} | {} |",
+            r.test,
+            md_escape(&r.statement),
+            r.reading,
+            r.seeds.0,
+            r.seeds.1,
+            md_escape(&criterion(r)),
+            verdict_cell(r)
+        );
+    }
+    s
+}
+
+/// The reading a sensitivity row varies: "printed, steep slopes" -> "printed".
+fn base_reading(reading: &str) -> Option<&str> {
+    reading.split_once(", ").map(|(base, _)| base).filter(|b| *b == "printed" || *b == "feasible")
+}
+
+fn sensitivity_table(ctx: &Context<'_>) -> String {
+    let mut s = String::from("| test | variant | verdict | verdict under the base reading | flips? |\n|---|---|---|---|---|\n");
+    let mut any = false;
+    for r in ctx.rows {
+        let Some(base) = base_reading(&r.reading) else { continue };
+        // Only variant rows of the same test whose base reading is a row too.
+        let Some(b) = ctx.rows.iter().find(|b| b.test == r.test && b.reading == base) else { continue };
+        any = true;
+        let flips = match (r.verdict, b.verdict) {
+            (Some(x), Some(y)) if x == y => "no".to_string(),
+            (Some(_), Some(_)) => "**yes**".to_string(),
+            _ => "-".to_string(),
+        };
+        let _ = writeln!(s, "| {} {} | {} | {} | {} | {flips} |", r.test, md_escape(&r.statement), r.reading, verdict_cell(r), verdict_cell(b));
+    }
+    if any { s } else { String::new() }
+}
+
+/// Per group and controller: physical contacts, contact-free episodes,
+/// safe-distance violations, spawn contacts (means over the seeds' cells).
+fn contact_table(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<String> {
+    let mut s = String::from(
+        "| group | controller | contacts / episode | contact-free episodes | safe-distance violations / episode | contacts at spawn (all episodes) | seeds |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (g, cells) in ctx.groups {
+        for ctl in ["learned", "baseline", "do_nothing"] {
+            let (mut contacts, mut free, mut viol, mut spawn, mut seeds) = (0.0, 0.0, 0.0, 0.0, 0usize);
+            for c in cells {
+                let Some(d) = data.get_mut(&c.name) else { continue };
+                let t: &Table = d.eval("train")?;
+                let rows: Vec<usize> = t.rows_where("controller", ctl)?.collect();
+                let n = rows.len() as f64;
+                let (mut a, mut f, mut v, mut sp) = (0.0, 0.0, 0.0, 0.0);
+                for &r in &rows {
+                    let k = t.number(r, "contacts")?;
+                    a += k;
+                    f += (k == 0.0) as u8 as f64;
+                    v += t.number(r, "collisions")?;
+                    sp += t.number(r, "spawn_contacts")?;
+                }
+                contacts += a / n;
+                free += f / n;
+                viol += v / n;
+                spawn += sp;
+                seeds += 1;
+            }
+            if seeds == 0 {
+                continue;
+            }
+            let k = seeds as f64;
+            let _ = writeln!(s, "| `{g}` | {ctl} | {} | {:.0} % | {} | {spawn:.0} | {seeds} |", num(contacts / k), 100.0 * free / k, num(viol / k));
+        }
+    }
+    Ok(s)
+}
+
+fn scale_text(ctx: &Context<'_>) -> String {
+    let st = ctx.study;
+    let episodes = st.scale.as_ref().and_then(|s| s.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into());
+    let warmup = st.scale.as_ref().and_then(|s| s.warmup).map(|w| format!("; updates start after {w} transitions per learner")).unwrap_or_default();
+    let eval = st.eval.episodes.map(|e| e.to_string()).unwrap_or_else(|| "each spec's number of".into());
+    format!(
+        "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` says why). {} seeds per group ({}). After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
+        ctx.study_file.display(),
+        st.seeds.len(),
+        st.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
+    )
+}
+
+fn statistics_text(ctx: &Context<'_>) -> String {
+    let b = &ctx.claims.bootstrap;
+    format!(
+        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM; for 5 seeds the mean of the middle 3), each with a {}% stratified-bootstrap percentile interval ({} resamples; strata are the evaluation paths where a test pools several; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this group does better than a seed of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold.",
+        b.confidence_pct, b.resamples, b.seed
+    )
+}
+
+fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: &[String]) -> Result<String> {
+    let done = ctx.cells.iter().filter(|c| ctx.out.join("cells").join(&c.name).join("curves.csv").is_file()).count();
+    let mut s = String::new();
+    let _ = writeln!(s, "# The paper's claims, decided over seeds\n");
+    let _ = writeln!(
+        s,
+        "Generated by `encircle report` from `reproductions/claims.ron` and the cells of study `{}`: {done} of {} cells have run. Every number below comes from the compact cell outputs in `cells/` (training curves in blocks of {} episodes (fewer for runs under 1,000 episodes: 20 blocks a run), per-episode evaluation rows, and each cell's manifest with the sha256 of its full logs).\n",
+        ctx.study.name,
+        ctx.cells.len(),
+        ctx.claims.block
+    );
+    let _ = writeln!(s, "**Readings.** (a) *printed*: the specs of `reproductions/`, Table 1 as printed, where omega* = 1.5 rad/s is out of reach. (b) *feasible*: `reproductions/feasible/`, omega* = 0.5 rad/s with the omega termination threshold and r_omega's slope scaled with it, so that every `encircle check` line passes (`reproductions/PAPER.md`, \"The feasible reading\"). Sensitivity rows (*printed, ...*) change one unstated choice of the printed reading.\n");
+    let _ = writeln!(s, "{}\n", scale_text(ctx));
+    let _ = writeln!(s, "{}\n", statistics_text(ctx));
+    let _ = writeln!(s, "## Verdicts\n\n{}", verdict_table(ctx));
+    let sens = sensitivity_table(ctx);
+    if !sens.is_empty() {
+        let _ = writeln!(s, "## Sensitivity: does a verdict flip?\n\n{sens}");
+    }
+    let _ = writeln!(s, "## The claims, their tests and the per-seed values\n");
+    for claim in &ctx.claims.claims {
+        let _ = writeln!(s, "### {}: {}\n\n> {}\n", claim.id, claim.title, claim.quote);
+        for t in &claim.tests {
+            let _ = writeln!(s, "- **{}** {}. {}", t.id, t.statement, t.why);
+            for r in ctx.rows.iter().filter(|r| r.test == t.id) {
+                let values = if r.values.is_empty() { "none yet".to_string() } else { per_seed(r) };
+                let note = r.note.as_ref().map(|n| format!(" ({n})")).unwrap_or_default();
+                let _ = writeln!(s, "  - {}: {} per seed: {values}{note}", r.reading, verdict_word(r));
+            }
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "## Physical contacts and safe-distance violations (C6)\n\nOn the training motion's evaluation episodes, means over each group's seeds. A *contact* is a pair of surfaces touching (within 1 micrometre) after a step; a *violation* is eq. 16's count of safe radii overlapping, summed over robots and steps, which the spawn can force (robots start as close as 0.15 m to the target, inside the 0.2 m of the two safe radii).\n\n{}", contact_table(ctx, data)?);
+    if !figures.is_empty() {
+        let _ = writeln!(s, "## Figures\n");
+        for f in figures {
+            let _ = writeln!(s, "![{f}]({f})\n");
+        }
+    }
+    Ok(s)
+}
+
+/// The README's verdict table: one row per test, one column per reading.
+fn summary_md(ctx: &Context<'_>) -> String {
+    let mut s = String::from("| test | statement | printed (a) | feasible (b) | sensitivity |\n|---|---|---|---|---|\n");
+    let mut tests: Vec<&str> = Vec::new();
+    for r in ctx.rows {
+        if !tests.contains(&r.test.as_str()) {
+            tests.push(&r.test);
+        }
+    }
+    let short = |r: &RowResult| {
+        let v = r.iqm.map(|e| format!(" ({})", num(e.point))).unwrap_or_default();
+        let p = r.poi.map(|p| format!(" (P = {:.2})", p.point)).unwrap_or_default();
+        let seeds = if r.seeds.0 > 0 && r.seeds.0 < r.seeds.1 { format!(", {}/{} seeds", r.seeds.0, r.seeds.1) } else { String::new() };
+        format!("{}{}{seeds}", verdict_word(r), if r.poi.is_some() { p } else { v })
+    };
+    for t in tests {
+        let rows: Vec<&RowResult> = ctx.rows.iter().filter(|r| r.test == t).collect();
+        let pick = |reading_ends: &str| -> String {
+            rows.iter().filter(|r| r.reading == reading_ends || r.reading.ends_with(&format!(", {reading_ends}"))).map(|r| {
+                let prefix = r.reading.strip_suffix(reading_ends).map(|p| p.trim_end_matches(", ")).filter(|p| !p.is_empty()).map(|p| format!("{p}: ")).unwrap_or_default();
+                format!("{prefix}{}", short(r))
+            }).collect::<Vec<_>>().join("; ")
+        };
+        let sens: Vec<String> = rows.iter().filter(|r| base_reading(&r.reading).is_some()).map(|r| format!("{}: {}", r.reading.split_once(", ").map(|x| x.1).unwrap_or(""), short(r))).collect();
+        let _ = writeln!(s, "| {t} | {} | {} | {} | {} |", md_escape(&rows[0].statement), pick("printed"), pick("feasible"), sens.join("; "));
+    }
+    s
+}
+
+/// One row of `verdicts.csv`.
+#[derive(serde::Serialize)]
+struct VerdictRow<'a> {
+    claim: &'a str,
+    test: &'a str,
+    reading: &'a str,
+    group: &'a str,
+    seeds: usize,
+    mean: Option<String>,
+    iqm: Option<String>,
+    iqm_lo: Option<String>,
+    iqm_hi: Option<String>,
+    poi: Option<String>,
+    poi_lo: Option<String>,
+    poi_hi: Option<String>,
+    verdict: String,
+}
+
+fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
+    let f = |v: f64| format!("{v:.6}");
+    let mut sink = CsvSink::for_rows(path)?;
+    for r in ctx.rows {
+        sink.record(&VerdictRow {
+            claim: &r.claim,
+            test: &r.test,
+            reading: &r.reading,
+            group: &r.group,
+            seeds: r.seeds.0,
+            mean: r.mean.map(|e| f(e.point)),
+            iqm: r.iqm.map(|e| f(e.point)),
+            iqm_lo: r.iqm.map(|e| f(e.ci.lo)),
+            iqm_hi: r.iqm.map(|e| f(e.ci.hi)),
+            poi: r.poi.map(|e| f(e.point)),
+            poi_lo: r.poi.map(|e| f(e.ci.lo)),
+            poi_hi: r.poi.map(|e| f(e.ci.hi)),
+            verdict: verdict_word(r),
+        })?;
+    }
+    sink.finish()
+}
+
+/// Wall time and core-hours per simulation, from the cells' manifests.
+fn compute_md(ctx: &Context<'_>) -> String {
+    let mut by_sim: BTreeMap<String, (f64, u64, usize)> = BTreeMap::new();
+    for c in ctx.cells {
+        let m = ctx.out.join("cells").join(&c.name).join("manifest.json");
+        let Ok(text) = std::fs::read_to_string(&m) else { continue };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
+        let stages = v["stages"].as_object().cloned().unwrap_or_default();
+        let seconds: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0) * s["threads"].as_f64().unwrap_or(1.0)).sum();
+        let steps = stages.get("train").and_then(|s| s["env_steps"].as_u64()).unwrap_or(0);
+        let sim = c.spec_stem().split('_').next().unwrap_or("").to_string();
+        let e = by_sim.entry(sim).or_default();
+        e.0 += seconds;
+        e.1 += steps;
+        e.2 += 1;
+    }
+    let mut s = String::from("# Compute of the claims study\n\nCore-seconds are wall seconds x threads of every stage (training and evaluation) recorded in the cells' manifests, on the machines that ran them.\n\n| simulation | cells | training env-steps | core-hours |\n|---|---|---|---|\n");
+    let mut total = 0.0;
+    for (sim, (sec, steps, n)) in &by_sim {
+        total += sec;
+        let _ = writeln!(s, "| {sim} | {n} | {steps} | {:.2} |", sec / 3600.0);
+    }
+    let _ = writeln!(s, "| all | {} | | {:.2} |", by_sim.values().map(|v| v.2).sum::<usize>(), total / 3600.0);
+    s
+}
+
+/// Writes the text files; returns their paths.
+pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
+    let figures = super::figures::names(ctx, data)?;
+    let report = ctx.out.join("REPORT.md");
+    write_atomic(&report, report_md(ctx, data, &figures)?.as_bytes())?;
+    let summary = ctx.out.join("summary.md");
+    write_atomic(&summary, summary_md(ctx).as_bytes())?;
+    let verdicts = ctx.out.join("verdicts.csv");
+    verdicts_csv(ctx, &verdicts)?;
+    let compute = ctx.out.join("compute.md");
+    write_atomic(&compute, compute_md(ctx).as_bytes())?;
+    Ok(vec![report, summary, verdicts, compute])
+}
