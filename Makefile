@@ -43,7 +43,7 @@ define verify
 	$(BIN) verify $(1) --against $(REF)
 endef
 
-.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all figures store-results clean
+.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims claims-readme figures store-results clean
 
 build:
 	$(CARGO) build --release --locked
@@ -96,6 +96,43 @@ reproduce-sim3: build
 	@$(call verify,$(OUT)/sim3_escaping)
 
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
+
+# The paper's claims decided over seeds (reproductions/claims.ron): every
+# cell of the claims study (50 cells of 5,000 episodes, about 3 hours on two
+# cores; a finished cell is skipped, an interrupted one resumed), then the
+# report. The full run compacts its cells into results/claims/ and rewrites
+# REPORT.md there: `git diff results/claims` shows any difference from the
+# committed cells. QUICK=1 runs the smoke study (2 seeds, tiny cells, under a
+# minute) into $(CLAIMS_OUT) and checks its REPORT.md against results/quick/claims/.
+ifeq ($(QUICK),1)
+  CLAIMS_STUDY := reproductions/studies/claims_smoke.ron
+  CLAIMS_RUNS := runs/claims-quick
+  CLAIMS_OUT := runs/claims-quick/report
+else
+  CLAIMS_STUDY := reproductions/studies/claims.ron
+  CLAIMS_RUNS := runs/claims
+  CLAIMS_OUT := results/claims
+endif
+
+reproduce-claims: build
+	@echo "== claims study $(CLAIMS_STUDY): $$($(BIN) study $(CLAIMS_STUDY) --list | wc -l) cells, $(THREADS) at a time"
+	$(BIN) study $(CLAIMS_STUDY) --out $(CLAIMS_RUNS) --jobs $(THREADS)
+	$(BIN) report $(CLAIMS_RUNS) --study $(CLAIMS_STUDY) --out $(CLAIMS_OUT)
+ifeq ($(QUICK),1)
+	@if cmp -s $(CLAIMS_OUT)/REPORT.md results/quick/claims/REPORT.md; then \
+	  echo "VERIFIED $(CLAIMS_OUT)/REPORT.md: identical to results/quick/claims/REPORT.md"; \
+	else echo "DIFFERS  $(CLAIMS_OUT)/REPORT.md: not identical to results/quick/claims/REPORT.md"; exit 1; fi
+else
+	@if git diff --quiet -- results/claims; then echo "VERIFIED results/claims: identical to the committed cells and report"; \
+	else echo "DIFFERS  results/claims: see git diff --stat results/claims"; exit 1; fi
+endif
+
+# Copy the verdict table of results/claims/summary.md into README.md,
+# between the claims markers (tests/claims.rs checks that they match).
+claims-readme:
+	@awk 'BEGIN { while ((getline l < "results/claims/summary.md") > 0) t = t l "\n" } \
+	  /<!-- claims:begin/ { print; printf "%s", t; skip = 1; next } /<!-- claims:end/ { skip = 0 } !skip' README.md > README.md.tmp && mv README.md.tmp README.md
+	@echo "README.md: verdict table from results/claims/summary.md"
 
 # Re-plot every figure of the committed results from their CSV files alone
 # (seconds; no training). `make test` checks they come out byte-identical.

@@ -211,6 +211,11 @@ pub enum Command {
         /// With --emit-slurm: an extra #SBATCH line (repeatable), e.g. --sbatch=--partition=debug.
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,
+        /// Ignore the study's `scale`: every cell trains as long as its spec
+        /// says (the paper's 40,000-60,000 episodes), with the spec's warm-up
+        /// and noise schedule. Use a separate --out directory.
+        #[arg(long)]
+        paper_scale: bool,
     },
     /// Decide the paper's claims (a claims file, default
     /// reproductions/claims.ron) over the seeds of a study: compacts every
@@ -234,6 +239,9 @@ pub enum Command {
         /// Where the report and the compact cells go.
         #[arg(long, default_value = "results/claims")]
         out: PathBuf,
+        /// The cells ran with `encircle study --paper-scale`.
+        #[arg(long)]
+        paper_scale: bool,
     },
     /// Check a reproduced run against a committed one: every file listed in
     /// REFERENCE/manifest.json must be in RUN with the same sha256 (spec.ron
@@ -312,17 +320,17 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
-        Command::Report { study_dir, claims, study, out } => report(crate::report::ReportOptions { study_dir, claims, study, out }),
-        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch } => {
+        Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, paper_scale } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, extra: sbatch }),
+                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, extra: sbatch }),
                 _ => unreachable!("clap requires one action"),
             };
-            study_command(&study, out.as_deref(), action)
+            study_command(&study, out.as_deref(), action, paper_scale)
         }
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Replay { run, path, episode, out, fps, stride, with_baseline } => {
@@ -403,8 +411,8 @@ enum StudyAction {
     Slurm(PathBuf, crate::study::SlurmOptions),
 }
 
-fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result<(), Failure> {
-    let (study, cells) = crate::study::load_study(file)?;
+fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_scale: bool) -> Result<(), Failure> {
+    let (study, cells) = crate::study::load_study_at(file, paper_scale)?;
     let out = || out.expect("clap requires --out unless --list");
     match action {
         StudyAction::List => {
@@ -422,7 +430,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction) -> Result
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
@@ -445,6 +453,9 @@ fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
     if !opts.study_dir.is_dir() {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
+    // Bad input (the claims or the study file) is a usage error, exit 2.
+    let (_, named) = crate::report::claims::load_claims(&opts.claims)?;
+    crate::study::load_study_at(opts.study.as_deref().unwrap_or(&named), opts.paper_scale)?;
     let r = crate::report::report(&opts)?;
     println!("{} of {} cells have data ({} compacted from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
     let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();

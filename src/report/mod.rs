@@ -25,7 +25,7 @@ pub use render::verdict_word;
 
 use crate::rng::bootstrap_stream;
 use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
-use crate::study::{cell_state, load_study, Cell, CellState, Study};
+use crate::study::{cell_state, load_study_at, Cell, CellState, Study};
 use anyhow::{Context, Result};
 use claims::{Against, ClaimsFile, Decide, Test};
 use measure::CellData;
@@ -42,6 +42,8 @@ pub struct ReportOptions {
     /// Replaces the study file the claims file names (e.g. a smoke study).
     pub study: Option<PathBuf>,
     pub out: PathBuf,
+    /// The cells ran at the paper's scale (the study's `scale` dropped).
+    pub paper_scale: bool,
 }
 
 /// The outcome of one test on one reading.
@@ -122,7 +124,7 @@ pub fn block_for(block: usize, episodes: usize) -> usize {
 pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     let (claims, named_study) = claims::load_claims(&opts.claims)?;
     let study_file = opts.study.clone().unwrap_or(named_study);
-    let (study, cells) = load_study(&study_file)?;
+    let (study, cells) = load_study_at(&study_file, opts.paper_scale)?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();

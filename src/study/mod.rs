@@ -12,5 +12,5 @@ mod slurm;
 pub use aggregate::{aggregate, AggregateReport};
 pub use cell::{cell_state, eval_labels, has_snapshots, run_cell, CellOutcome, CellState, SNAPSHOT_EVAL};
 pub use local::run_all;
-pub use plan::{load_study, Cell, EvalPlan, Scale, SpecSet, Study, VariantSpec};
+pub use plan::{load_study, load_study_at, Cell, EvalPlan, Scale, SpecSet, Study, VariantSpec};
 pub use slurm::{emit_slurm, SlurmOptions};

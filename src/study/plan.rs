@@ -12,7 +12,7 @@
 //!         // only for the specs named (file stems; default: every spec)
 //!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"], specs: ["sim1_priority"]),
 //!     ],
-//!     scale: Some((episodes: Some(5000), warmup: None)),
+//!     scale: Some((episodes: Some(5000), warmup: None, noise_decay_steps: Some(150000))),
 //!     eval: (episodes: None, paths: ["circle"]), // the training motion is always evaluated
 //! )
 //! ```
@@ -83,7 +83,9 @@ pub struct SpecSet {
     pub set: Vec<String>,
 }
 
-/// Scale overrides: `episode.episodes` and `learner.warmup`.
+/// Scale overrides: `episode.episodes`, `learner.warmup` and the
+/// exploration noise's `decay_steps`: everything a shorter run shrinks, so
+/// that `--paper-scale` (which drops the scale) runs each spec as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scale {
@@ -91,6 +93,8 @@ pub struct Scale {
     pub episodes: Option<usize>,
     #[serde(default)]
     pub warmup: Option<usize>,
+    #[serde(default)]
+    pub noise_decay_steps: Option<u64>,
 }
 
 /// Evaluation of each cell: the training motion, and the named eval paths.
@@ -143,15 +147,24 @@ fn stem(p: &Path) -> String {
 /// Reads a study file and expands it into its cells, each spec resolved and
 /// validated; errors name the study file (and the cell).
 pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), SpecError> {
+    load_study_at(path, false)
+}
+
+/// [`load_study`]; with `paper_scale` the study's `scale` is dropped, so
+/// every cell trains as long as its spec says (the paper's scale).
+pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>), SpecError> {
     let file = path.display().to_string();
     let fail = |field: &str, message: String| SpecError { file: file.clone(), position: None, field: field.to_string(), message };
     let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the study file: {e}")))?;
-    let study: Study = ron::from_str(&text).map_err(|e| SpecError {
+    let mut study: Study = ron::from_str(&text).map_err(|e| SpecError {
         file: file.clone(),
         position: Some((e.span.start.line, e.span.start.col)),
         field: String::new(),
         message: e.code.to_string(),
     })?;
+    if paper_scale {
+        study.scale = None;
+    }
     if study.specs.is_empty() {
         return Err(fail("specs", "names no spec file".into()));
     }
@@ -224,6 +237,9 @@ fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u
             o.origin = format!("scale.warmup {w}");
             v.push(o);
         }
+        if let Some(d) = s.noise_decay_steps {
+            v.push(Override::flag("scale.noise_decay_steps", "learner.noise.decay_steps", d.to_string()));
+        }
     }
     let spec_sets = study.spec_set.iter().filter(|s| s.specs.iter().any(|n| n == spec_stem)).flat_map(|s| &s.set);
     for s in study.set.iter().chain(spec_sets).chain(&variant.set) {
@@ -279,6 +295,21 @@ mod tests {
         let steps: Vec<usize> = cells.iter().map(|c| c.spec.episode.steps).collect();
         assert_eq!(steps, [17, 17, 23], "spec_set overrides the study's set for b only");
         assert_eq!(cells[1].spec.learner.batch_size, 16);
+    }
+
+    #[test]
+    fn the_scale_shrinks_the_run_and_paper_scale_drops_it() {
+        let d = scratch("paper");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x")],
+            scale: Some((episodes: Some(30), warmup: Some(200), noise_decay_steps: Some(900))))"#);
+        let (_, short) = load_study(&study).unwrap();
+        let (_, paper) = load_study_at(&study, true).unwrap();
+        let s = &short[0].spec;
+        assert_eq!((s.episode.episodes, s.learner.warmup), (30, Some(200)));
+        assert!(matches!(s.learner.noise, crate::spec::NoiseSpec::Gaussian { decay_steps: 900, .. }), "{:?}", s.learner.noise);
+        let base = crate::spec::parse_with_overrides("(name: \"a\", world: (robots: 3))", "a.ron", &[Override::flag("seed", "seed", "1".into())]).unwrap();
+        assert_eq!(paper[0].spec, base, "--paper-scale: the spec as written");
+        assert_eq!(paper[0].name, short[0].name, "the same cell");
     }
 
     #[test]

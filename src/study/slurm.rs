@@ -22,6 +22,8 @@ pub struct SlurmOptions {
     /// Directory searched for run manifests (`*/manifest.json`) whose
     /// training stage gives the env-steps/s of each experiment.
     pub rates_from: PathBuf,
+    /// Cells run at the paper's scale (`encircle study --paper-scale`).
+    pub paper_scale: bool,
     /// Extra `#SBATCH` lines (e.g. `--partition=debug`).
     pub extra: Vec<String>,
 }
@@ -100,7 +102,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          {extra}\
          # exec: the signals Slurm sends on preemption or cancellation reach encircle,\n\
          # which checkpoints and exits 3; the requeued task resumes the cell.\n\
-         exec {exe} study {study} --out {out} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
+         exec {exe} study {study}{scale} --out {out} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
         n = cells.len(),
         last = cells.len() - 1,
         time = slurm_time(minutes),
@@ -108,6 +110,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
         exe = q(&exe),
         study = q(&study),
         out = q(&out),
+        scale = if opts.paper_scale { " --paper-scale" } else { "" },
     );
     let aggregate = format!(
         "#!/bin/bash\n\
@@ -118,11 +121,12 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          #SBATCH --time=00:30:00\n\
          #SBATCH --output={logs}/slurm-aggregate-%j.log\n\
          {extra}\
-         exec {exe} study {study} --out {out} --aggregate\n",
+         exec {exe} study {study}{scale} --out {out} --aggregate\n",
         logs = logs.display(),
         exe = q(&exe),
         study = q(&study),
         out = q(&out),
+        scale = if opts.paper_scale { " --paper-scale" } else { "" },
     );
     let agg_file = with_suffix(file, ".aggregate");
     let submit_file = with_suffix(file, ".submit");
