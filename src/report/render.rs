@@ -178,8 +178,9 @@ fn scale_text(ctx: &Context<'_>) -> String {
     let episodes = st.scale.as_ref().and_then(|s| s.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into());
     let warmup = st.scale.as_ref().and_then(|s| s.warmup).map(|w| format!("; updates start after {w} transitions per learner")).unwrap_or_default();
     let eval = st.eval.episodes.map(|e| e.to_string()).unwrap_or_else(|| "each spec's number of".into());
+    let note = if st.note.is_empty() { String::new() } else { format!(" {}", st.note.trim()) };
     format!(
-        "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `reproductions/studies/` says why). {} seeds per group ({}). After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
+        "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `reproductions/studies/`).{note} {} seeds per group ({}). After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
         ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
         st.seeds.len(),
         st.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),

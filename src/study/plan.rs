@@ -36,6 +36,9 @@ use std::path::{Path, PathBuf};
 pub struct Study {
     /// Name, used in figure titles.
     pub name: String,
+    /// Why the study is sized as it is (printed by `encircle report`).
+    #[serde(default)]
+    pub note: String,
     /// Base spec files, relative to the study file's directory.
     pub specs: Vec<String>,
     /// Seeds; every (spec, variant) runs once per seed.
