@@ -50,6 +50,16 @@ fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
     insta::assert_snapshot!("claims_smoke_report", text);
     // `make reproduce-claims QUICK=1` checks against this committed copy.
     assert_reports_identical(&root().join("results/quick/claims"), &out, "smoke report vs results/quick/claims");
+    // A re-run cell checks its full logs against the compact cell's manifest.
+    let cell = "sim1_priority-base-s1";
+    let v = ok(bin()
+        .args(["verify", &dir.join("study/cells").join(cell).display().to_string(), "--against", &out.join("cells").join(cell).display().to_string()])
+        .output()
+        .unwrap());
+    assert!(v.starts_with("VERIFIED"), "{v}");
+    std::fs::write(dir.join("study/cells").join(cell).join("episodes.csv"), "tampered\n").unwrap();
+    let bad = bin().args(["verify", &dir.join("study/cells").join(cell).display().to_string(), "--against", &out.join("cells").join(cell).display().to_string()]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(1), "a changed log must not verify: {}", String::from_utf8_lossy(&bad.stdout));
     // Reported again from its own compact cells alone: the same bytes.
     let again = report(&out, &study, &out);
     assert!(again.contains("(0 compacted"), "{again}");
