@@ -161,3 +161,20 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
     drop(cluster);
     let _ = Stdio::null();
 }
+
+#[test]
+fn paper_scale_scripts_run_every_cell_without_the_study_scale() {
+    // No Slurm needed: only the emitted text.
+    let d = tmp("slurm-paper-scale");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/studies/claims.ron");
+    let (short, paper) = (d.join("short.sbatch"), d.join("paper.sbatch"));
+    emit(&study, &d.join("short"), &short, &[]);
+    emit(&study, &d.join("paper"), &paper, &["--paper-scale"]);
+    let (s, p) = (std::fs::read_to_string(&short).unwrap(), std::fs::read_to_string(&paper).unwrap());
+    assert!(!s.contains("--paper-scale"), "{s}");
+    let exec: Vec<&str> = p.lines().filter(|l| l.starts_with("exec ")).collect();
+    assert!(exec.len() == 1 && exec[0].contains(" --paper-scale --out ") && exec[0].contains("--cell"), "{p}");
+    assert!(std::fs::read_to_string(d.join("paper.sbatch.aggregate")).unwrap().contains(" --paper-scale --out "));
+    let time = |t: &str| t.lines().find_map(|l| l.strip_prefix("#SBATCH --time=")).unwrap().to_string();
+    assert!(time(&p) > time(&s), "a 60,000-episode cell needs longer than a 5,000-episode one: {} vs {}", time(&p), time(&s));
+}
