@@ -206,6 +206,15 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
         ctx.cells.len(),
         ctx.claims.block
     );
+    let pending: Vec<String> = ctx.cells.iter().filter(|c| !ctx.out.join("cells").join(&c.name).join("curves.csv").is_file()).map(|c| c.index.to_string()).collect();
+    if !pending.is_empty() {
+        let _ = writeln!(
+            s,
+            "**Cells still to run** (their rows are *pending* or count fewer seeds): {}. Run each with `encircle study reproductions/studies/{} --out runs/claims --cell K` (the committed cells need not run again), then `encircle report runs/claims`, which adds them to the committed ones.\n",
+            pending.join(", "),
+            ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()
+        );
+    }
     let _ = writeln!(s, "**Readings.** (a) *printed*: the specs of `reproductions/`, Table 1 as printed, where omega* = 1.5 rad/s is out of reach. (b) *feasible*: `reproductions/feasible/`, omega* = 0.5 rad/s with the omega termination threshold and r_omega's slope scaled with it, so that every `encircle check` line passes (`reproductions/PAPER.md`, \"The feasible reading\"). Sensitivity rows (*printed, ...*) change one unstated choice of the printed reading.\n");
     let _ = writeln!(s, "{}\n", scale_text(ctx));
     let _ = writeln!(s, "{}\n", statistics_text(ctx));
