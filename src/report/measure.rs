@@ -224,4 +224,17 @@ mod tests {
         assert_eq!(gap_difference(&t, "learned").unwrap(), 0.25, "episodes without a heading are skipped");
         assert!(eval_value(&t, "do_nothing", "contacts", Reduce::Mean).is_err());
     }
+
+    #[test]
+    fn the_target_gain_compares_untrained_and_final_target_against_the_final_robots() {
+        let rows = [["0", "0", "9.0"], ["10", "10", "0.2"], ["10", "10", "0.4"], ["10", "0", "0.5"], ["10", "0", "0.7"], ["5", "5", "1.0"]];
+        let t = Table {
+            file: "s".into(),
+            headers: ["robots_at", "target_at", "target_obstacle_distance"].map(String::from).to_vec(),
+            rows: rows.map(|r| r.map(String::from).to_vec()).to_vec(),
+        };
+        // Untrained target 0.6 m from obstacles on average, trained 0.3 m.
+        assert!((target_learned(&t).unwrap() - 0.3).abs() < 1e-12);
+        assert_eq!(snapshot_curve(&t).unwrap(), [(0, 9.0), (5, 1.0), (10, 0.30000000000000004)]);
+    }
 }

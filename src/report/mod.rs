@@ -274,3 +274,20 @@ pub fn poi_verdict(poi: Estimate) -> Verdict {
         Verdict::Inconclusive
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stats::Interval;
+
+    #[test]
+    fn comparisons_hold_above_one_half_and_fail_below() {
+        let p = |lo, hi| Estimate { point: (lo + hi) / 2.0, ci: Interval { lo, hi } };
+        assert_eq!(poi_verdict(p(0.6, 1.0)), Verdict::Holds);
+        assert_eq!(poi_verdict(p(0.5, 1.0)), Verdict::Inconclusive, "an interval touching 1/2 is no evidence");
+        assert_eq!(poi_verdict(p(0.0, 0.4)), Verdict::Fails);
+        assert_eq!(block_for(50, 5000), 50);
+        assert_eq!(block_for(50, 20), 1);
+        assert_eq!(block_for(50, 400), 20, "at least 20 blocks a run");
+    }
+}
