@@ -154,6 +154,7 @@ fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: 
     chart
         .configure_mesh()
         .x_desc("training episodes behind both policies")
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc("target's mean distance to the nearest obstacle (m)")
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
@@ -227,8 +228,11 @@ fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str,
 pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
     let with = groups_with_data(ctx, data);
     let mut loaded: BTreeMap<String, GroupCurves> = BTreeMap::new();
-    for (i, g) in with.iter().enumerate() {
-        loaded.insert(g.clone(), load_group(ctx, data, g, i as u32)?);
+    for g in &with {
+        // The band's stream is fixed by the group's place among all of the
+        // study's groups, so a figure does not change when other groups run.
+        let index = ctx.groups.keys().position(|k| k == g).expect("a group of the study") as u32;
+        loaded.insert(g.clone(), load_group(ctx, data, g, index)?);
     }
     let mut files = Vec::new();
     for g in &with {
