@@ -33,7 +33,8 @@ const PANELS: [Panel<'static>; 5] = [
     Panel { label: "(e) cumulative reward per episode", y_desc: "reward", pick: |s| &s.reward },
 ];
 
-fn range(series: &[&[f64]]) -> (f64, f64) {
+/// The y range of `series` with 5 % padding ((0, 1) when empty).
+pub(crate) fn range(series: &[&[f64]]) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for s in series {

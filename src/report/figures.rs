@@ -68,21 +68,10 @@ fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> 
     Ok(GroupCurves { name: name.to_string(), x, seeds, band })
 }
 
+/// The y range of every seed's curve of `panel` in `groups`.
 fn range(groups: &[&GroupCurves], panel: usize) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for g in groups {
-        for s in &g.seeds[panel] {
-            for &v in s {
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-        }
-    }
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-6);
-    (lo - pad, hi + pad)
+    let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.seeds[panel].iter().map(|s| s.as_slice())).collect();
+    crate::plot::range(&series)
 }
 
 fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_seeds: bool) -> Result<()> {
