@@ -100,32 +100,35 @@ reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 # The paper's claims decided over seeds (reproductions/claims.ron): every
 # cell of the claims study (50 cells of 5,000 episodes, about 3 hours on two
 # cores; a finished cell is skipped, an interrupted one resumed), then the
-# report. The full run compacts its cells into results/claims/ and rewrites
-# REPORT.md there: `git diff results/claims` shows any difference from the
-# committed cells. QUICK=1 runs the smoke study (2 seeds, tiny cells, under a
-# minute) into $(CLAIMS_OUT) and checks its REPORT.md against results/quick/claims/.
+# report into a git-ignored $(CLAIMS_OUT). The check: every cell's full
+# outputs against the sha256 digests of its committed compact cell, and the
+# report's deterministic files (REPORT.md, verdicts.csv, summary.md) against
+# results/claims/ (compute.md holds wall times and differs by design).
+# QUICK=1 runs the smoke study (2 seeds, tiny cells, under a minute) and
+# checks its REPORT.md against results/quick/claims/. To add finished cells
+# to the committed report instead, run `encircle report runs/claims`.
 ifeq ($(QUICK),1)
   CLAIMS_STUDY := reproductions/studies/claims_smoke.ron
   CLAIMS_RUNS := runs/claims-quick
   CLAIMS_OUT := runs/claims-quick/report
+  CLAIMS_REF := results/quick/claims
+  CLAIMS_FILES := REPORT.md
 else
   CLAIMS_STUDY := reproductions/studies/claims.ron
   CLAIMS_RUNS := runs/claims
-  CLAIMS_OUT := results/claims
+  CLAIMS_OUT := runs/claims/report
+  CLAIMS_REF := results/claims
+  CLAIMS_FILES := REPORT.md verdicts.csv summary.md
 endif
 
 reproduce-claims: build
 	@echo "== claims study $(CLAIMS_STUDY): $$($(BIN) study $(CLAIMS_STUDY) --list | wc -l) cells, $(THREADS) at a time"
 	$(BIN) study $(CLAIMS_STUDY) --out $(CLAIMS_RUNS) --jobs $(THREADS)
 	$(BIN) report $(CLAIMS_RUNS) --study $(CLAIMS_STUDY) --out $(CLAIMS_OUT)
-ifeq ($(QUICK),1)
-	@if cmp -s $(CLAIMS_OUT)/REPORT.md results/quick/claims/REPORT.md; then \
-	  echo "VERIFIED $(CLAIMS_OUT)/REPORT.md: identical to results/quick/claims/REPORT.md"; \
-	else echo "DIFFERS  $(CLAIMS_OUT)/REPORT.md: not identical to results/quick/claims/REPORT.md"; exit 1; fi
-else
-	@if git diff --quiet -- results/claims; then echo "VERIFIED results/claims: identical to the committed cells and report"; \
-	else echo "DIFFERS  results/claims: see git diff --stat results/claims"; exit 1; fi
+ifneq ($(QUICK),1)
+	@$(BIN) verify $(CLAIMS_RUNS)/cells/* --against $(CLAIMS_REF)/cells
 endif
+	@status=0; for f in $(CLAIMS_FILES); do 	  if cmp -s $(CLAIMS_OUT)/$$f $(CLAIMS_REF)/$$f; then echo "VERIFIED $(CLAIMS_OUT)/$$f: identical to $(CLAIMS_REF)/$$f"; 	  else echo "DIFFERS  $(CLAIMS_OUT)/$$f: not identical to $(CLAIMS_REF)/$$f"; status=1; fi; 	done; exit $$status
 
 # Copy the verdict table of results/claims/summary.md into README.md,
 # between the claims markers (tests/claims.rs checks that they match).
