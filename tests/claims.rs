@@ -77,6 +77,34 @@ fn committed_claims_report_regenerates_byte_for_byte() {
 }
 
 #[test]
+fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
+    let dir = tmp("claims-stale");
+    let copy = dir.join("claims");
+    copy_dir(&root().join("results/quick/claims"), &copy);
+    let study = root().join("reproductions/studies/claims_smoke.ron").display().to_string();
+    let before = std::fs::read(copy.join("REPORT.md")).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["report".to_string(), copy.display().to_string(), "--study".into(), study.clone(), "--out".into(), copy.display().to_string()];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        bin().current_dir(root()).args(&args).output().unwrap()
+    };
+    // Cells trained at the study's reduced scale are not the paper-scale cells.
+    let out = run(&["--paper-scale"]);
+    assert!(!out.status.success(), "reduced-scale cells must not make a paper-scale report");
+    assert!(stderr(&out).contains("was run under another spec than cell 0"), "{}", stderr(&out));
+    // A cell whose spec changed since it ran (an edited study file).
+    let spec = copy.join("cells/sim1_priority-base-s1/spec.ron");
+    let text = std::fs::read_to_string(&spec).unwrap();
+    let edited = text.replacen("rho_star: 0.25", "rho_star: 0.3", 1);
+    assert_ne!(text, edited, "the spec names rho_star");
+    std::fs::write(&spec, edited).unwrap();
+    let out = run(&[]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("sim1_priority-base-s1 was run under another spec"), "{}", stderr(&out));
+    assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "a refused report leaves the old one intact");
+}
+
+#[test]
 fn readme_verdict_table_is_the_committed_summary() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let begin = "<!-- claims:begin (generated from results/claims/summary.md) -->\n";

@@ -84,9 +84,10 @@ pub enum Measure {
     /// stays at or below `level` x `per` (the run's length if it never does).
     Settling { column: String, level: f64, per: Per },
     /// Over the blocks from the fraction `from` of training on: the
-    /// coefficient of variation (sd / mean) of the column's block means,
-    /// divided by the same of `reference`.
-    Oscillation { column: String, reference: String, from: f64 },
+    /// episode-to-episode spread of the column (the within-block sd,
+    /// `<column>_sd`) in the unit `relative_to`, divided by the same of
+    /// `reference`.
+    Oscillation { column: String, reference: String, from: f64, relative_to: Relative },
     /// An evaluation column of one controller over the episodes of each
     /// label (each label one stratum of the bootstrap), divided by `per`.
     Eval { labels: Vec<String>, controller: String, column: String, per: Per, reduce: Reduce },
@@ -95,6 +96,16 @@ pub enum Measure {
     /// The final robots against the untrained and the trained target: the
     /// mean target-obstacle distance of the former minus the latter, m.
     TargetLearned,
+}
+
+/// The unit an oscillation is measured in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Relative {
+    /// The column's own early-termination threshold (|e_rho|, |e_phi|,
+    /// |e_omega| only): the spread in units of the error the paper accepts.
+    Threshold,
+    /// The block's own mean: the within-block coefficient of variation.
+    Level,
 }
 
 /// How the per-episode values of an evaluation are reduced per seed.

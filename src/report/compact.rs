@@ -3,7 +3,10 @@
 //!
 //! `cells/<cell>/` holds
 //! - `curves.csv`: the training log in blocks of `block` episodes, each
-//!   column the mean over the robots and the block's episodes;
+//!   column the mean over the robots and the block's episodes, and its
+//!   `<column>_sd`: the population sd, over the block's episodes, of the
+//!   episode's robot mean (the episode-to-episode spread a per-episode
+//!   curve shows, which the block mean averages away);
 //! - `eval_<label>_episodes.csv` and (Sim III) `eval_snapshots_episodes.csv`,
 //!   copied: one row per controller and seeded evaluation episode;
 //! - `spec.ron` and `manifest.json`, copied: the manifest holds the sha256 of
@@ -29,6 +32,24 @@ struct CurveRow {
     collisions: F6,
     reward: F6,
     enclosed: F6,
+    final_abs_e_rho_sd: F6,
+    final_abs_e_phi_sd: F6,
+    final_abs_e_omega_sd: F6,
+    collisions_sd: F6,
+    reward_sd: F6,
+    enclosed_sd: F6,
+}
+
+/// The name of a curve column's within-block spread.
+pub fn sd_column(column: &str) -> String {
+    format!("{column}_sd")
+}
+
+/// Population sd of `xs` (two passes, in order).
+fn population_sd(xs: &[f64]) -> f64 {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    (xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt()
 }
 
 /// Block means of a training log.
@@ -61,47 +82,84 @@ pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
     let learner = col("learner")?;
     let idx: Vec<usize> = CURVE_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
     let mut curves = Curves::default();
-    let mut sums = [0.0f64; CURVE_COLUMNS.len()];
-    let (mut rows, mut episodes, mut current) = (0usize, 0usize, usize::MAX);
-    let mut last_episode = usize::MAX;
-    let flush = |curves: &mut Curves, sums: &mut [f64; CURVE_COLUMNS.len()], rows: &mut usize, episodes: &mut usize, start: usize| {
-        if *rows == 0 {
-            return;
-        }
-        curves.block_start.push(start);
-        curves.episodes.push(*episodes);
-        for (k, c) in CURVE_COLUMNS.iter().enumerate() {
-            curves.columns.entry(c.to_string()).or_default().push(sums[k] / *rows as f64);
-        }
-        *sums = [0.0; CURVE_COLUMNS.len()];
-        *rows = 0;
-        *episodes = 0;
-    };
+    let mut block_acc = BlockAcc::default();
+    let mut episode_acc = EpisodeAcc::default();
+    let (mut current, mut last_episode) = (usize::MAX, usize::MAX);
     for (line, rec) in r.records().enumerate() {
         let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
         if rec[learner].parse::<usize>().is_err() {
             continue; // the learned target
         }
         let ep: usize = rec[episode].parse().with_context(|| format!("{}: row {}: episode", path.display(), line + 2))?;
-        let b = ep / block * block;
-        if b != current {
-            flush(&mut curves, &mut sums, &mut rows, &mut episodes, current);
-            current = b;
-        }
         if ep != last_episode {
-            episodes += 1;
+            episode_acc.flush_into(&mut block_acc);
             last_episode = ep;
         }
-        for (k, &i) in idx.iter().enumerate() {
-            sums[k] += rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, CURVE_COLUMNS[k]))?;
+        let b = ep / block * block;
+        if b != current {
+            block_acc.flush_into(&mut curves, current);
+            current = b;
         }
-        rows += 1;
+        for (k, &i) in idx.iter().enumerate() {
+            let v = rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, CURVE_COLUMNS[k]))?;
+            block_acc.sums[k] += v;
+            episode_acc.sums[k] += v;
+        }
+        block_acc.rows += 1;
+        episode_acc.rows += 1;
     }
-    flush(&mut curves, &mut sums, &mut rows, &mut episodes, current);
+    episode_acc.flush_into(&mut block_acc);
+    block_acc.flush_into(&mut curves, current);
     if curves.block_start.is_empty() {
         bail!("{} has no robot rows", path.display());
     }
     Ok(curves)
+}
+
+/// The robot rows of the current episode.
+#[derive(Default)]
+struct EpisodeAcc {
+    sums: [f64; CURVE_COLUMNS.len()],
+    rows: usize,
+}
+
+impl EpisodeAcc {
+    /// Adds the episode's robot means to the block and starts a new episode.
+    fn flush_into(&mut self, block: &mut BlockAcc) {
+        if self.rows == 0 {
+            return;
+        }
+        for (k, s) in self.sums.iter().enumerate() {
+            block.episode_means[k].push(s / self.rows as f64);
+        }
+        *self = EpisodeAcc::default();
+    }
+}
+
+/// The robot rows and episode means of the current block.
+#[derive(Default)]
+struct BlockAcc {
+    sums: [f64; CURVE_COLUMNS.len()],
+    rows: usize,
+    episode_means: [Vec<f64>; CURVE_COLUMNS.len()],
+}
+
+impl BlockAcc {
+    /// Appends the block starting at `start` to `curves` and starts a new one.
+    /// The mean is over the block's robot rows (every episode has the same
+    /// robots, so it equals the mean of the episode means).
+    fn flush_into(&mut self, curves: &mut Curves, start: usize) {
+        if self.rows == 0 {
+            return;
+        }
+        curves.block_start.push(start);
+        curves.episodes.push(self.episode_means[0].len());
+        for (k, c) in CURVE_COLUMNS.iter().enumerate() {
+            curves.columns.entry(c.to_string()).or_default().push(self.sums[k] / self.rows as f64);
+            curves.columns.entry(sd_column(c)).or_default().push(population_sd(&self.episode_means[k]));
+        }
+        *self = BlockAcc::default();
+    }
 }
 
 fn write_curves(curves: &Curves, path: &Path) -> Result<()> {
@@ -117,6 +175,12 @@ fn write_curves(curves: &Curves, path: &Path) -> Result<()> {
             collisions: c("collisions", i),
             reward: c("reward", i),
             enclosed: c("enclosed", i),
+            final_abs_e_rho_sd: c("final_abs_e_rho_sd", i),
+            final_abs_e_phi_sd: c("final_abs_e_phi_sd", i),
+            final_abs_e_omega_sd: c("final_abs_e_omega_sd", i),
+            collisions_sd: c("collisions_sd", i),
+            reward_sd: c("reward_sd", i),
+            enclosed_sd: c("enclosed_sd", i),
         })?;
     }
     sink.finish()
@@ -130,8 +194,9 @@ pub fn read_curves(path: &Path) -> Result<Curves> {
         curves.block_start.push(t.get(row, "block_start")?.parse()?);
         curves.episodes.push(t.get(row, "episodes")?.parse()?);
     }
-    for c in CURVE_COLUMNS {
-        curves.columns.insert(c.to_string(), (0..t.rows.len()).map(|row| t.number(row, c)).collect::<Result<_>>()?);
+    for c in CURVE_COLUMNS.iter().map(|c| c.to_string()).chain(CURVE_COLUMNS.iter().map(|c| sd_column(c))) {
+        let values = (0..t.rows.len()).map(|row| t.number(row, &c)).collect::<Result<_>>()?;
+        curves.columns.insert(c, values);
     }
     Ok(curves)
 }
@@ -218,6 +283,9 @@ mod tests {
         // Block 0: episodes 0, 1; robots' rho 1, 3 then 2, 6 -> mean 3.
         assert_eq!(c.column("final_abs_e_rho").unwrap(), [3.0, 7.0, 10.0]);
         assert_eq!(c.column("final_abs_e_phi").unwrap(), [0.5, 2.5, 4.0]);
+        // Episode means of rho: 2, 4 | 6, 8 | 10 -> population sd 1, 1, 0.
+        assert_eq!(c.column("final_abs_e_rho_sd").unwrap(), [1.0, 1.0, 0.0]);
+        assert_eq!(c.column("collisions_sd").unwrap(), [0.0, 0.0, 0.0]);
         assert_eq!(c.total(), 5);
         write_curves(&c, &dir.join("curves.csv")).unwrap();
         assert_eq!(read_curves(&dir.join("curves.csv")).unwrap(), c);

@@ -1,8 +1,8 @@
 //! A test's measure on one cell: one value per stratum (per evaluation
 //! label; one stratum for training-log measures), from the compact outputs.
 
-use super::claims::{Measure, Reduce};
-use super::compact::{read_curves, Curves, Table};
+use super::claims::{Measure, Per, Reduce, Relative};
+use super::compact::{read_curves, sd_column, Curves, Table};
 use crate::spec::Spec;
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -51,9 +51,10 @@ pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Re
             let bound = level * per.of(&cell.spec);
             Ok(vec![settling_episode(cell.curves()?, column, bound)? as f64])
         }
-        Measure::Oscillation { column, reference, from } => {
+        Measure::Oscillation { column, reference, from, relative_to } => {
+            let spec = cell.spec.clone();
             let c = cell.curves()?;
-            let (a, b) = (spread(c, column, *from)?, spread(c, reference, *from)?);
+            let (a, b) = (oscillation(c, column, *from, *relative_to, &spec)?, oscillation(c, reference, *from, *relative_to, &spec)?);
             if !(b > 0.0) {
                 bail!("{}: the reference column {reference} does not vary over the window, the ratio is undefined", cell.dir.display());
             }
@@ -102,19 +103,34 @@ pub fn settling_episode(c: &Curves, column: &str, bound: f64) -> Result<usize> {
     }
 }
 
-/// Coefficient of variation (sample sd / mean) of the block means from
-/// `from` of training on.
-pub fn spread(c: &Curves, column: &str, from: f64) -> Result<f64> {
-    let values = c.column(column)?;
-    let n = c.total() as f64;
-    let middle = |i: usize| c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0;
-    let xs: Vec<f64> = (0..values.len()).filter(|&i| middle(i) >= from * n).map(|i| values[i]).collect();
-    if xs.len() < 2 {
-        bail!("fewer than 2 training blocks from {from} of training on");
+/// The episode-to-episode spread of `column` from the fraction `from` of
+/// training on: the episode-weighted mean of its within-block sd, divided
+/// by the column's termination threshold ([`Relative::Threshold`]), or the
+/// mean over those blocks of sd / block mean ([`Relative::Level`]).
+pub fn oscillation(c: &Curves, column: &str, from: f64, relative_to: Relative, spec: &crate::spec::Spec) -> Result<f64> {
+    match relative_to {
+        Relative::Threshold => {
+            let per = match column {
+                "final_abs_e_rho" => Per::TerminateRho,
+                "final_abs_e_phi" => Per::TerminatePhi,
+                "final_abs_e_omega" => Per::TerminateOmega,
+                _ => bail!("column {column:?} has no termination threshold: measure its oscillation relative_to: Level"),
+            };
+            Ok(window_mean(c, &sd_column(column), from, 1.0)? / per.of(spec))
+        }
+        Relative::Level => {
+            let (sd, mean) = (c.column(&sd_column(column))?, c.column(column)?);
+            let n = c.total() as f64;
+            let blocks: Vec<usize> = (0..mean.len()).filter(|&i| c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0 >= from * n).collect();
+            if blocks.is_empty() {
+                bail!("no training blocks from {from} of training on");
+            }
+            if let Some(&i) = blocks.iter().find(|&&i| !(mean[i] > 0.0)) {
+                bail!("{column}: block from episode {} has mean {}, its coefficient of variation is undefined", c.block_start[i], mean[i]);
+            }
+            Ok(blocks.iter().map(|&i| sd[i] / mean[i]).sum::<f64>() / blocks.len() as f64)
+        }
     }
-    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
-    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (xs.len() - 1) as f64;
-    Ok(var.sqrt() / mean.abs())
 }
 
 fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
@@ -190,6 +206,9 @@ mod tests {
             c.episodes.push(block);
             c.columns.entry("x".into()).or_default().push(v);
             c.columns.entry("y".into()).or_default().push(1.0 + (i % 2) as f64 * 0.1);
+            c.columns.entry("x_sd".into()).or_default().push(v / 2.0);
+            c.columns.entry("final_abs_e_phi".into()).or_default().push(1.0);
+            c.columns.entry("final_abs_e_phi_sd".into()).or_default().push(0.1 * i as f64);
         }
         c
     }
@@ -203,11 +222,20 @@ mod tests {
         assert_eq!(settling_episode(&c, "x", 1.0).unwrap(), 50);
         assert_eq!(settling_episode(&c, "x", 10.0).unwrap(), 0);
         assert_eq!(settling_episode(&c, "x", 0.05).unwrap(), 100, "never settles: the run's length");
-        // y alternates 1.0, 1.1 -> cv = sd/mean over blocks 5..9 (1.1, 1.0, 1.1, 1.0, 1.1).
-        let ys = [1.1, 1.0, 1.1, 1.0, 1.1];
-        let m = ys.iter().sum::<f64>() / 5.0;
-        let sd = (ys.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / 4.0).sqrt();
-        assert!((spread(&c, "y", 0.5).unwrap() - sd / m).abs() < 1e-15);
+    }
+
+    #[test]
+    fn oscillation_is_the_within_block_spread_in_threshold_or_level_units() {
+        let c = curves(&[5.0, 3.0, 1.0, 0.5, 2.0, 0.4, 0.3, 0.2, 0.1, 0.1], 10);
+        let spec = crate::spec::load_file(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/reproductions/sim1_no_priority.ron"))).unwrap();
+        // x_sd = x / 2 in every block: coefficient of variation 1/2 throughout.
+        assert_eq!(oscillation(&c, "x", 0.5, Relative::Level, &spec).unwrap(), 0.5);
+        // phi's sd over blocks 5..9 is 0.5..0.9, mean 0.7, in units of the phi threshold.
+        let expected = (0.5 + 0.6000000000000001 + 0.7000000000000001 + 0.8 + 0.9) / 5.0 / spec.episode.terminate.phi;
+        assert!((oscillation(&c, "final_abs_e_phi", 0.5, Relative::Threshold, &spec).unwrap() - expected).abs() < 1e-12);
+        let e = oscillation(&c, "x", 0.5, Relative::Threshold, &spec).unwrap_err().to_string();
+        assert!(e.contains("no termination threshold"), "{e}");
+        assert!(oscillation(&c, "y", 0.5, Relative::Level, &spec).is_err(), "y has no sd column");
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub use render::verdict_word;
 
 use crate::rng::bootstrap_stream;
 use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
-use crate::study::{cell_state, load_study_at, Cell, CellState, Study};
+use crate::study::{cell_state, ensure_same_spec, load_study_at, Cell, CellState, Study};
 use anyhow::{Context, Result};
 use claims::{Against, ClaimsFile, Decide, Test};
 use measure::CellData;
@@ -107,6 +107,7 @@ fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path,
     let mut n = 0;
     for c in cells {
         if cell_state(c, study_dir, &study.eval)? == CellState::Finished {
+            ensure_same_spec(c, &c.dir(study_dir))?;
             compact::compact_cell(&c.dir(study_dir), &c.dir(out), block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
             n += 1;
         }
@@ -115,9 +116,10 @@ fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path,
 }
 
 /// Episodes per block of a run of `episodes` episodes: the claims file's
-/// `block`, smaller for short runs so that every curve has 20 blocks.
+/// `block`, smaller for short runs so that every curve has 20 blocks, but
+/// at least 2 (unless `block` is 1), so that every block has a spread.
 pub fn block_for(block: usize, episodes: usize) -> usize {
-    block.min(episodes / 20).max(1)
+    block.min(episodes / 20).max(block.min(2))
 }
 
 /// Runs the report (see the module doc).
@@ -131,6 +133,9 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     for c in &cells {
         let dir = c.dir(&opts.out);
         if dir.join("curves.csv").is_file() {
+            // A compact cell of an earlier study file or another scale is
+            // refused, not mixed in.
+            ensure_same_spec(c, &dir)?;
             data.insert(c.name.clone(), CellData::new(&dir, &c.spec));
         }
     }
@@ -239,23 +244,26 @@ fn fill_row(
         Decide::AtMost(x) => stats::verdict(iqm.ci, x, Direction::AtMost),
         Decide::AtLeast(x) => stats::verdict(iqm.ci, x, Direction::AtLeast),
         Decide::Lower | Decide::Higher => {
-            let other = match row.against.as_ref().expect("checked when the claims were loaded") {
+            let against = row.against.as_ref().expect("checked when the claims were loaded");
+            let other = match against {
                 Against::Group(g) => {
                     let cells = groups.get(g).with_context(|| format!("the study has no group {g:?} to compare with"))?;
                     group_values(test, cells, data, None)?
                 }
                 Against::Controller(c) => group_values(test, group, data, Some(c))?,
             };
+            // Two controllers ran on the same cells and episodes: seed j of
+            // one side is seed j of the other, so the comparison is paired.
+            let paired = matches!(against, Against::Controller(_));
             if other.is_empty() {
                 r.note = Some("pending: the compared group has not run yet".into());
                 return Ok(());
             }
             let other = strata(&other);
             r.other_iqm = Some(stats::stratified_bootstrap(&other, Statistic::Iqm, &cfg, &mut rng)?.point);
-            let poi = match test.decide {
-                Decide::Lower => stats::poi_bootstrap(&other, &this, &cfg, &mut rng)?,
-                _ => stats::poi_bootstrap(&this, &other, &cfg, &mut rng)?,
-            };
+            // P(X > Y): X is the side the claim says is larger.
+            let (x, y) = if test.decide == Decide::Lower { (&other, &this) } else { (&this, &other) };
+            let poi = if paired { stats::paired_poi_bootstrap(x, y, &cfg, &mut rng)? } else { stats::poi_bootstrap(x, y, &cfg, &mut rng)? };
             r.poi = Some(poi);
             poi_verdict(poi)
         }
@@ -287,7 +295,8 @@ mod tests {
         assert_eq!(poi_verdict(p(0.5, 1.0)), Verdict::Inconclusive, "an interval touching 1/2 is no evidence");
         assert_eq!(poi_verdict(p(0.0, 0.4)), Verdict::Fails);
         assert_eq!(block_for(50, 5000), 50);
-        assert_eq!(block_for(50, 20), 1);
+        assert_eq!(block_for(50, 20), 2, "a block has at least 2 episodes");
+        assert_eq!(block_for(1, 20), 1);
         assert_eq!(block_for(50, 400), 20, "at least 20 blocks a run");
     }
 }

@@ -78,7 +78,7 @@ fn criterion(r: &RowResult) -> String {
 }
 
 fn value_cells(r: &RowResult) -> (String, String) {
-    let mean = r.mean.map(|m| num(m.point)).unwrap_or_else(|| "-".into());
+    let mean = r.mean.map(|m| format!("{} [{}, {}]", num(m.point), num(m.ci.lo), num(m.ci.hi))).unwrap_or_else(|| "-".into());
     let iqm = r.iqm.map(|e| format!("{} [{}, {}]", num(e.point), num(e.ci.lo), num(e.ci.hi))).unwrap_or_else(|| "-".into());
     let poi = r.poi.map(|p| format!("; P = {:.2} [{:.2}, {:.2}]", p.point, p.ci.lo, p.ci.hi)).unwrap_or_default();
     (mean, format!("{iqm}{poi}"))
@@ -94,7 +94,7 @@ fn md_escape(s: &str) -> String {
 }
 
 fn verdict_table(ctx: &Context<'_>) -> String {
-    let mut s = String::from("| test | statement | reading | seeds | mean | IQM [95 % CI] | criterion | verdict |\n|---|---|---|---|---|---|---|---|\n");
+    let mut s = String::from("| test | statement | reading | seeds | mean [95 % CI] | IQM [95 % CI] | criterion | verdict |\n|---|---|---|---|---|---|---|---|\n");
     for r in ctx.rows {
         let (mean, iqm) = value_cells(r);
         let _ = writeln!(
@@ -118,17 +118,20 @@ fn base_reading(reading: &str) -> Option<&str> {
 }
 
 fn sensitivity_table(ctx: &Context<'_>) -> String {
-    let mut s = String::from("| test | variant | verdict | verdict under the base reading | flips? |\n|---|---|---|---|---|\n");
+    let mut s = String::from("| test | variant | verdict | verdict under the base reading | does the verdict change? |\n|---|---|---|---|---|\n");
     let mut any = false;
     for r in ctx.rows {
         let Some(base) = base_reading(&r.reading) else { continue };
         // Only variant rows of the same test whose base reading is a row too.
         let Some(b) = ctx.rows.iter().find(|b| b.test == r.test && b.reading == base) else { continue };
         any = true;
+        use crate::stats::Verdict::{Fails, Holds, Inconclusive};
         let flips = match (r.verdict, b.verdict) {
-            (Some(x), Some(y)) if x == y => "no".to_string(),
-            (Some(_), Some(_)) => "**yes**".to_string(),
-            _ => "-".to_string(),
+            (Some(x), Some(y)) if x == y => "no",
+            (Some(Holds), Some(Fails)) | (Some(Fails), Some(Holds)) => "**reversed**",
+            (Some(Inconclusive), Some(_)) => "undecided under the variant",
+            (Some(_), Some(Inconclusive)) => "decided under the variant",
+            _ => "-",
         };
         let _ = writeln!(s, "| {} {} | {} | {} | {} | {flips} |", r.test, md_escape(&r.statement), r.reading, verdict_cell(r), verdict_cell(b));
     }
@@ -190,7 +193,7 @@ fn scale_text(ctx: &Context<'_>) -> String {
 fn statistics_text(ctx: &Context<'_>) -> String {
     let b = &ctx.claims.bootstrap;
     format!(
-        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM; for 5 seeds the mean of the middle 3), each with a {}% stratified-bootstrap percentile interval ({} resamples; strata are the evaluation paths where a test pools several; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this group does better than a seed of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold.",
+        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM: the mean of the middle half of the sorted values, for 5 seeds the middle 3; a test that pools several evaluation paths takes it over every seed's value on every path, for 5 seeds and 2 paths the middle 6 of 10), each with a {}% stratified-bootstrap percentile interval ({} resamples; strata are the evaluation paths where a test pools several; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this side does better than one of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold; the IQM's value is robust to one such seed, but its interval is not: a resample that draws the outlying seed twice or more (about a quarter of resamples for 5 seeds) moves the IQM towards it, so one outlier can widen the interval across the threshold and leave a test inconclusive (the per-seed values are listed under each test). Threshold tests count the threshold itself as holding (`AtMost`: hi <= threshold); comparisons need P strictly above or below 1/2. Between two groups, P compares every seed of one with every seed of the other (unpaired); between two controllers, which ran on the same cells and episodes, it is paired: the fraction of seeds on which this controller does better than the other on the same cell, with seeds (not values) resampled.",
         b.confidence_pct, b.resamples, b.seed
     )
 }
@@ -201,7 +204,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
     let _ = writeln!(s, "# The paper's claims, decided over seeds\n");
     let _ = writeln!(
         s,
-        "Generated by `encircle report` from `reproductions/claims.ron` and the cells of study `{}`: {done} of {} cells have run. Every number below comes from the compact cell outputs in `cells/` (training curves in blocks of {} episodes (fewer for runs under 1,000 episodes: 20 blocks a run), per-episode evaluation rows, and each cell's manifest with the sha256 of its full logs).\n",
+        "Generated by `encircle report` from `reproductions/claims.ron` and the cells of study `{}`: {done} of {} cells have run. Every number below comes from the compact cell outputs in `cells/` (training curves in blocks of {} episodes (fewer for runs under 1,000 episodes: 20 blocks a run, with at least 2 episodes a block), per-episode evaluation rows, and each cell's manifest with the sha256 of its full logs).\n",
         ctx.study.name,
         ctx.cells.len(),
         ctx.claims.block
@@ -272,6 +275,10 @@ fn summary_md(ctx: &Context<'_>) -> String {
         let sens: Vec<String> = rows.iter().filter(|r| base_reading(&r.reading).is_some()).map(|r| format!("{}: {}", r.reading.split_once(", ").map(|x| x.1).unwrap_or(""), short(r))).collect();
         let _ = writeln!(s, "| {t} | {} | {} | {} | {} |", md_escape(&rows[0].statement), pick("printed"), pick("feasible"), sens.join("; "));
     }
+    // The table travels alone (into the README): it carries the study's
+    // note on what its training length can judge.
+    let episodes = ctx.study.scale.as_ref().and_then(|sc| sc.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into());
+    let _ = write!(s, "\n**Scale.** {episodes} training episodes per cell. {}\n", ctx.study.note.trim());
     s
 }
 
@@ -318,28 +325,55 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
 
 /// Wall time and core-hours per simulation, from the cells' manifests.
 fn compute_md(ctx: &Context<'_>) -> String {
-    let mut by_sim: BTreeMap<String, (f64, u64, usize)> = BTreeMap::new();
+    // Per simulation: (cell wall seconds, core-seconds, training env-steps).
+    let mut by_sim: BTreeMap<String, (Vec<f64>, f64, u64)> = BTreeMap::new();
     for c in ctx.cells {
         let m = ctx.out.join("cells").join(&c.name).join("manifest.json");
         let Ok(text) = std::fs::read_to_string(&m) else { continue };
         let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
         let stages = v["stages"].as_object().cloned().unwrap_or_default();
-        let seconds: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0) * s["threads"].as_f64().unwrap_or(1.0)).sum();
+        let wall: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0)).sum();
+        let core: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0) * s["threads"].as_f64().unwrap_or(1.0)).sum();
         let steps = stages.get("train").and_then(|s| s["env_steps"].as_u64()).unwrap_or(0);
         let sim = c.spec_stem().split('_').next().unwrap_or("").to_string();
         let e = by_sim.entry(sim).or_default();
-        e.0 += seconds;
-        e.1 += steps;
-        e.2 += 1;
+        e.0.push(wall);
+        e.1 += core;
+        e.2 += steps;
     }
-    let mut s = String::from("# Compute of the claims study\n\nCore-seconds are wall seconds x threads of every stage (training and evaluation) recorded in the cells' manifests, on the machines that ran them.\n\n| simulation | cells | training env-steps | core-hours |\n|---|---|---|---|\n");
-    let mut total = 0.0;
-    for (sim, (sec, steps, n)) in &by_sim {
-        total += sec;
-        let _ = writeln!(s, "| {sim} | {n} | {steps} | {:.2} |", sec / 3600.0);
+    let mut s = String::from(
+        "# Compute of the claims study\n\n\
+         Wall seconds and core-seconds (wall seconds x threads) of every stage (training and evaluation) recorded in the cells' manifests, \
+         on the machines that ran them; a resumed cell counts its training up to its last checkpoint once. \
+         The study's own wall time is the wall-hours divided by the number of cells run at a time.\n\n\
+         | simulation | cells | training env-steps | wall-hours | core-hours | wall per cell, min / median / max (minutes) |\n|---|---|---|---|---|---|\n",
+    );
+    let (mut wall_total, mut core_total, mut cells) = (0.0, 0.0, 0);
+    for (sim, (walls, core, steps)) in &mut by_sim {
+        walls.sort_by(f64::total_cmp);
+        let wall: f64 = walls.iter().sum();
+        let _ = writeln!(
+            s,
+            "| {sim} | {} | {steps} | {:.2} | {:.2} | {:.1} / {:.1} / {:.1} |",
+            walls.len(),
+            wall / 3600.0,
+            *core / 3600.0,
+            walls[0] / 60.0,
+            median_sorted(walls) / 60.0,
+            walls[walls.len() - 1] / 60.0
+        );
+        wall_total += wall;
+        core_total += *core;
+        cells += walls.len();
     }
-    let _ = writeln!(s, "| all | {} | | {:.2} |", by_sim.values().map(|v| v.2).sum::<usize>(), total / 3600.0);
+    let _ = writeln!(s, "| all | {cells} | | {:.2} | {:.2} | |", wall_total / 3600.0, core_total / 3600.0);
     s
+}
+
+/// The median of a sorted, non-empty slice.
+fn median_sorted(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 /// Writes the text files; returns their paths.

@@ -15,12 +15,13 @@
 //! stratum in the order given, for each of its `n` positions, one index
 //! `crate::rng::below(rng, n)` (one `u64` each, also when `n = 1`). For
 //! [`poi_bootstrap`], within each stratum the `x` side is drawn before the
-//! `y` side. Pass a fresh [`crate::rng::bootstrap_stream`] per interval, so
+//! `y` side; [`paired_poi_bootstrap`] draws one index per position and
+//! takes both sides' values at it. Pass a fresh [`crate::rng::bootstrap_stream`] per interval, so
 //! intervals do not depend on each other or on their order.
 
 use super::{
-    Estimate, Interval, StatsError, check_stratum, iqm_sorted, poi_unchecked, quantile_sorted,
-    sum,
+    Estimate, Interval, StatsError, check_stratum, iqm_sorted, paired_poi_unchecked,
+    poi_unchecked, quantile_sorted, sum,
 };
 use crate::rng::{self, Stream};
 use serde::{Deserialize, Serialize};
@@ -173,6 +174,53 @@ pub fn poi_bootstrap<S: AsRef<[f64]>>(
             resample_into(a.as_ref(), rng, &mut bx);
             resample_into(b.as_ref(), rng, &mut by);
             poi_unchecked(&bx, &by)
+        });
+        stats.push(poi_of(per_stratum));
+    }
+    Ok(Estimate { point, ci: cfg.interval(&mut stats) })
+}
+
+/// Checks a paired comparison: as many strata on each side, each pair of
+/// strata of equal length.
+fn check_paired<S: AsRef<[f64]>>(x: &[S], y: &[S]) -> Result<(), StatsError> {
+    check_pairs(x, y)?;
+    for (i, (a, b)) in x.iter().zip(y).enumerate() {
+        if a.as_ref().len() != b.as_ref().len() {
+            return Err(StatsError::PairMismatch { stratum: i, x: a.as_ref().len(), y: b.as_ref().len() });
+        }
+    }
+    Ok(())
+}
+
+/// Stratified-bootstrap estimate of the paired probability of improvement:
+/// the mean over strata of [`super::paired_probability_of_improvement`].
+///
+/// `x[i][j]` and `y[i][j]` are measured on the same seed `j`, so a resample
+/// draws seeds, not values: within each stratum one index per position
+/// (`crate::rng::below`), taking both sides at it (rliable's
+/// `StratifiedBootstrap` over the pairs).
+pub fn paired_poi_bootstrap<S: AsRef<[f64]>>(
+    x: &[S],
+    y: &[S],
+    cfg: &BootstrapConfig,
+    rng: &mut Stream,
+) -> Result<Estimate, StatsError> {
+    check_paired(x, y)?;
+    cfg.check()?;
+    let point = poi_of(x.iter().zip(y).map(|(a, b)| paired_poi_unchecked(a.as_ref(), b.as_ref())));
+    let (mut bx, mut by) = (Vec::new(), Vec::new());
+    let mut stats = Vec::with_capacity(cfg.resamples);
+    for _ in 0..cfg.resamples {
+        let per_stratum = x.iter().zip(y).map(|(a, b)| {
+            let (a, b) = (a.as_ref(), b.as_ref());
+            bx.clear();
+            by.clear();
+            for _ in 0..a.len() {
+                let j = rng::below(rng, a.len());
+                bx.push(a[j]);
+                by.push(b[j]);
+            }
+            paired_poi_unchecked(&bx, &by)
         });
         stats.push(poi_of(per_stratum));
     }

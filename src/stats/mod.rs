@@ -21,6 +21,7 @@
 //! | [`quantile`] | linear interpolation between order statistics at `h = (n - 1) q` (Hyndman & Fan type 7) | `numpy.quantile(x, q)`, default `method="linear"` |
 //! | [`percentile`] | `quantile(x, p / 100)` | `numpy.percentile(x, p)` |
 //! | [`probability_of_improvement`] | fraction of pairs `(x_i, y_j)` with `x_i > y_j`, ties counting 1/2 | `scipy.stats.mannwhitneyu(x, y).statistic / (n m)`, rliable's `probability_of_improvement` |
+//! | [`paired_probability_of_improvement`] | fraction of positions `i` with `x_i > y_i`, ties counting 1/2 (the two sides measured on the same seeds) | `numpy.mean((x > y) + 0.5 (x == y))` |
 //!
 //! Every function is deterministic: sorting uses `f64::total_cmp`, sums run
 //! in a fixed order, no transcendental function is called, and the only
@@ -33,7 +34,8 @@ pub mod bootstrap;
 mod tests;
 
 pub use bootstrap::{
-    BootstrapConfig, Statistic, poi_bootstrap, stratified_bootstrap, stratified_poi,
+    BootstrapConfig, Statistic, paired_poi_bootstrap, poi_bootstrap, stratified_bootstrap,
+    stratified_poi,
 };
 
 use serde::{Deserialize, Serialize};
@@ -62,6 +64,9 @@ pub enum StatsError {
     /// The two sides of a comparison have different numbers of strata.
     #[error("x has {x} strata but y has {y}")]
     StrataMismatch { x: usize, y: usize },
+    /// A paired comparison whose two sides differ in length (in this stratum).
+    #[error("stratum {stratum}: x has {x} values but y has {y}, so they cannot be paired")]
+    PairMismatch { stratum: usize, x: usize, y: usize },
 }
 
 /// A closed interval `[lo, hi]`.
@@ -231,6 +236,26 @@ pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> Result<f64, StatsErro
     check(x)?;
     check(y)?;
     Ok(poi_unchecked(x, y))
+}
+
+/// P(X > Y) for paired scores: the fraction of positions `i` with
+/// `x[i] > y[i]`, ties counting 1/2, for two measures taken on the same
+/// seeds (e.g. two controllers on the same cells and episodes).
+///
+/// Counted exactly in integers (twice the statistic), then divided once.
+pub fn paired_probability_of_improvement(x: &[f64], y: &[f64]) -> Result<f64, StatsError> {
+    check(x)?;
+    check(y)?;
+    if x.len() != y.len() {
+        return Err(StatsError::PairMismatch { stratum: 0, x: x.len(), y: y.len() });
+    }
+    Ok(paired_poi_unchecked(x, y))
+}
+
+/// [`paired_probability_of_improvement`] of checked inputs of equal length.
+fn paired_poi_unchecked(x: &[f64], y: &[f64]) -> f64 {
+    let twice: u64 = x.iter().zip(y).map(|(&a, &b)| if a > b { 2 } else if a == b { 1 } else { 0 }).sum();
+    twice as f64 / (2 * x.len() as u64) as f64
 }
 
 /// [`probability_of_improvement`] of checked inputs.

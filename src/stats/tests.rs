@@ -12,6 +12,7 @@ use serde::Deserialize;
 struct Fixtures {
     arrays: Vec<ArrayCase>,
     poi: Vec<PoiCase>,
+    paired_poi: Vec<PoiCase>,
 }
 
 #[derive(Deserialize)]
@@ -100,6 +101,42 @@ fn poi_matches_scipy_mann_whitney_bit_for_bit() {
         let (x, y) = (floats(&c.x_bits), floats(&c.y_bits));
         exact(&format!("poi {}", c.name), probability_of_improvement(&x, &y).unwrap(), c.poi_bits);
     }
+}
+
+#[test]
+fn paired_poi_matches_numpy_bit_for_bit() {
+    let cases = fixtures().paired_poi;
+    assert!(cases.len() >= 5);
+    for c in cases {
+        let (x, y) = (floats(&c.x_bits), floats(&c.y_bits));
+        exact(&format!("paired poi {}", c.name), paired_probability_of_improvement(&x, &y).unwrap(), c.poi_bits);
+    }
+}
+
+#[test]
+fn paired_poi_bootstrap_resamples_seeds_not_values() {
+    let cfg = BootstrapConfig { resamples: 500, confidence_pct: 95.0 };
+    // x beats y on every seed although the sets overlap: pairing sees it
+    // (P = 1, and every resample of seeds keeps it), the unpaired P does not.
+    let x = [vec![1.0, 2.0, 3.0, 4.0, 5.0]];
+    let y = [vec![0.5, 1.5, 2.5, 3.5, 4.5]];
+    let e = paired_poi_bootstrap(&x, &y, &cfg, &mut bootstrap_stream(7, 0)).unwrap();
+    assert_eq!((e.point, e.ci.lo, e.ci.hi), (1.0, 1.0, 1.0));
+    assert!(stratified_poi(&x, &y).unwrap() < 0.7);
+    // Reproducible from the stream; strata averaged in order.
+    let x2 = [vec![1.0, 0.0, 1.0], vec![2.0]];
+    let y2 = [vec![0.0, 1.0, 1.0], vec![3.0]];
+    let a = paired_poi_bootstrap(&x2, &y2, &cfg, &mut bootstrap_stream(7, 1)).unwrap();
+    let b = paired_poi_bootstrap(&x2, &y2, &cfg, &mut bootstrap_stream(7, 1)).unwrap();
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a.point, 0.25, "(1/2 + 0) / 2");
+    assert!(a.ci.lo >= 0.0 && a.ci.hi <= 0.5 && a.ci.lo < a.ci.hi);
+    // Sides that cannot be paired are refused.
+    assert_eq!(
+        paired_poi_bootstrap(&[vec![1.0, 2.0]], &[vec![1.0]], &cfg, &mut bootstrap_stream(7, 2)),
+        Err(StatsError::PairMismatch { stratum: 0, x: 2, y: 1 })
+    );
+    assert_eq!(paired_probability_of_improvement(&[1.0], &[1.0, 2.0]), Err(StatsError::PairMismatch { stratum: 0, x: 1, y: 2 }));
 }
 
 // ---- conventions by hand ----

@@ -59,7 +59,7 @@ pub fn cell_state(cell: &Cell, out: &Path, plan: &EvalPlan) -> Result<CellState>
 
 /// A cell directory that holds a run of another spec (the study file was
 /// edited after the cell ran) is refused rather than mixed in.
-fn ensure_same_spec(cell: &Cell, dir: &Path) -> Result<()> {
+pub fn ensure_same_spec(cell: &Cell, dir: &Path) -> Result<()> {
     let file = dir.join("spec.ron");
     if !file.is_file() {
         return Ok(());

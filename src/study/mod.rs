@@ -10,7 +10,7 @@ mod plan;
 mod slurm;
 
 pub use aggregate::{aggregate, AggregateReport};
-pub use cell::{cell_state, eval_labels, has_snapshots, run_cell, CellOutcome, CellState, SNAPSHOT_EVAL};
+pub use cell::{cell_state, ensure_same_spec, eval_labels, has_snapshots, run_cell, CellOutcome, CellState, SNAPSHOT_EVAL};
 pub use local::run_all;
 pub use plan::{load_study, load_study_at, Cell, EvalPlan, Scale, SpecSet, Study, VariantSpec};
 pub use slurm::{emit_slurm, SlurmOptions};
