@@ -211,6 +211,10 @@ pub enum Command {
         /// With --emit-slurm: an extra #SBATCH line (repeatable), e.g. --sbatch=--partition=debug.
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,
+        /// With --emit-slurm: the aggregate job also decides the claims of
+        /// CLAIMS over the cells (`encircle report OUT --out OUT/report`).
+        #[arg(long, value_name = "CLAIMS", requires = "emit_slurm", num_args = 0..=1, default_missing_value = "reproductions/claims.ron")]
+        with_report: Option<PathBuf>,
         /// Ignore the study's `scale`: every cell trains as long as its spec
         /// says (the paper's 40,000-60,000 episodes), with the spec's warm-up
         /// and noise schedule. Use a separate --out directory.
@@ -321,13 +325,13 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
         Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
-        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, paper_scale } => {
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, extra: sbatch }),
+                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, extra: sbatch, report: with_report }),
                 _ => unreachable!("clap requires one action"),
             };
             study_command(&study, out.as_deref(), action, paper_scale)

@@ -178,3 +178,30 @@ fn paper_scale_scripts_run_every_cell_without_the_study_scale() {
     let time = |t: &str| t.lines().find_map(|l| l.strip_prefix("#SBATCH --time=")).unwrap().to_string();
     assert!(time(&p) > time(&s), "a 60,000-episode cell needs longer than a 5,000-episode one: {} vs {}", time(&p), time(&s));
 }
+
+#[test]
+fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
+    // No Slurm needed: the cells run locally, then the emitted aggregate
+    // script runs under bash, as the dependent job would.
+    let d = tmp("slurm-with-report");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/studies/claims_smoke.ron");
+    let claims = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/claims.ron");
+    let out = d.join("study");
+    let script = d.join("claims.sbatch");
+    emit(&study, &out, &script, &["--with-report", &claims.display().to_string()]);
+    let agg = std::fs::read_to_string(d.join("claims.sbatch.aggregate")).unwrap();
+    assert!(agg.contains(" --aggregate\n") && agg.contains("exec ") && agg.contains(" report "), "{agg}");
+    ok(bin().arg("study").arg(&study).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
+    let run = Command::new("bash").arg(d.join("claims.sbatch.aggregate")).current_dir(&d).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(out.join("aggregate/variants.csv").is_file());
+    common::assert_same_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("results/quick/claims/REPORT.md"),
+        &out.join("report/REPORT.md"),
+        "the aggregate job's claims report vs results/quick/claims",
+    );
+    // A claims file that cannot be read is refused when the scripts are written.
+    let o = bin().arg("study").arg(&study).arg("--out").arg(&out).arg("--emit-slurm").arg(d.join("bad.sbatch")).args(["--with-report", "no/such/claims.ron"]).output().unwrap();
+    assert!(!o.status.success() && stderr(&o).contains("no/such/claims.ron"), "{}", stderr(&o));
+    assert!(!d.join("bad.sbatch").exists(), "nothing written for a bad claims file");
+}

@@ -26,6 +26,9 @@ pub struct SlurmOptions {
     pub paper_scale: bool,
     /// Extra `#SBATCH` lines (e.g. `--partition=debug`).
     pub extra: Vec<String>,
+    /// A claims file: the aggregate job then also runs `encircle report`
+    /// into `OUT/report/`.
+    pub report: Option<PathBuf>,
 }
 
 /// Training throughput per experiment name, from the manifests under `dir`.
@@ -112,6 +115,23 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
         out = q(&out),
         scale = if opts.paper_scale { " --paper-scale" } else { "" },
     );
+    let scale = if opts.paper_scale { " --paper-scale" } else { "" };
+    let aggregate_cmd = format!("{exe} study {study}{scale} --out {out} --aggregate", exe = q(&exe), study = q(&study), out = q(&out));
+    let commands = match &opts.report {
+        None => format!("exec {aggregate_cmd}\n"),
+        Some(claims) => {
+            // Refuse a bad claims file now, not hours later in the last job.
+            crate::report::claims::load_claims(claims)?;
+            format!(
+                "set -e\n{aggregate_cmd}\n# The claims decided over the cells' seeds (encircle report).\nexec {exe} report {out} --claims {claims} --study {study}{scale} --out {report}\n",
+                exe = q(&exe),
+                out = q(&out),
+                claims = q(&absolute(claims)?),
+                study = q(&study),
+                report = q(&out.join("report")),
+            )
+        }
+    };
     let aggregate = format!(
         "#!/bin/bash\n\
          # encircle study {study_name}: the aggregate, after every array task succeeded.\n\
@@ -121,12 +141,8 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          #SBATCH --time=00:30:00\n\
          #SBATCH --output={logs}/slurm-aggregate-%j.log\n\
          {extra}\
-         exec {exe} study {study}{scale} --out {out} --aggregate\n",
+         {commands}",
         logs = logs.display(),
-        exe = q(&exe),
-        study = q(&study),
-        out = q(&out),
-        scale = if opts.paper_scale { " --paper-scale" } else { "" },
     );
     let agg_file = with_suffix(file, ".aggregate");
     let submit_file = with_suffix(file, ".submit");
