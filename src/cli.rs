@@ -461,7 +461,7 @@ fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
     let (_, named) = crate::report::claims::load_claims(&opts.claims)?;
     crate::study::load_study_at(opts.study.as_deref().unwrap_or(&named), opts.paper_scale)?;
     let r = crate::report::report(&opts)?;
-    println!("{} of {} cells have data ({} compacted from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
+    println!("{} of {} cells have data ({} compacted or copied from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
     let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();
     println!(
         "{} rows: {} hold, {} fail, {} inconclusive, {} pending, {} undecided",

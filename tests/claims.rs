@@ -74,6 +74,12 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     report(&copy, &root().join("reproductions/studies/claims.ron"), &copy);
     assert_reports_identical(&root().join("results/claims"), &copy, "results/claims regenerated");
     assert_same_file(&root().join("results/claims/compute.md"), &copy.join("compute.md"), "compute.md from the committed manifests");
+    // Reported into another directory, the committed compact cells are
+    // copied over: the same report, not one of pending rows.
+    let elsewhere = dir.join("elsewhere");
+    let log = report(&copy, &root().join("reproductions/studies/claims.ron"), &elsewhere);
+    assert!(log.contains("50 of 50 cells have data (50 compacted or copied"), "{log}");
+    assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims reported into another directory");
 }
 
 #[test]

@@ -249,6 +249,21 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
     Ok(names)
 }
 
+/// Whether `dir` holds a compact cell (its curves, without the full log).
+pub fn is_compact(dir: &Path) -> bool {
+    dir.join("curves.csv").is_file() && !dir.join("episodes.csv").exists()
+}
+
+/// Copies the compact cell `from` into `to`, file by file.
+pub fn copy_compact(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
+    for name in std::iter::once("curves.csv".to_string()).chain(copied_files(from)?) {
+        let bytes = std::fs::read(from.join(&name)).with_context(|| format!("cannot read {}", from.join(&name).display()))?;
+        write_atomic(&to.join(&name), &bytes)?;
+    }
+    Ok(())
+}
+
 /// Writes the compact outputs of the finished run `run` into `out`.
 pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;

@@ -98,17 +98,23 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Compacts every finished cell of `study_dir` into `out/cells/`; returns
-/// how many it compacted.
+/// Compacts every finished cell of `study_dir` into `out/cells/`, and
+/// copies the cells `study_dir` already holds in compact form (a committed
+/// report used as the study directory); returns how many cells it wrote.
 fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path, block: usize) -> Result<usize> {
     if same_dir(study_dir, out) {
         return Ok(0);
     }
     let mut n = 0;
     for c in cells {
+        let from = c.dir(study_dir);
         if cell_state(c, study_dir, &study.eval)? == CellState::Finished {
-            ensure_same_spec(c, &c.dir(study_dir))?;
-            compact::compact_cell(&c.dir(study_dir), &c.dir(out), block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
+            ensure_same_spec(c, &from)?;
+            compact::compact_cell(&from, &c.dir(out), block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
+            n += 1;
+        } else if compact::is_compact(&from) {
+            ensure_same_spec(c, &from)?;
+            compact::copy_compact(&from, &c.dir(out)).with_context(|| format!("copying compact cell {} ({})", c.index, c.name))?;
             n += 1;
         }
     }
