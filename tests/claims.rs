@@ -29,12 +29,19 @@ fn assert_reports_identical(reference: &Path, other: &Path, what: &str) {
     }
 }
 
-fn report(study_dir: &Path, study: &Path, out: &Path) -> String {
-    ok(bin()
+/// `encircle report STUDY_DIR --study STUDY --out OUT EXTRA...`, as run.
+fn report_output(study_dir: &Path, study: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
         .current_dir(root())
         .args(["report", &study_dir.display().to_string(), "--study", &study.display().to_string(), "--out", &out.display().to_string()])
+        .args(extra)
         .output()
-        .unwrap())
+        .unwrap()
+}
+
+/// The same, which must succeed; its stdout.
+fn report(study_dir: &Path, study: &Path, out: &Path) -> String {
+    ok(report_output(study_dir, study, out, &[]))
 }
 
 #[test]
@@ -87,13 +94,9 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     let dir = tmp("claims-stale");
     let copy = dir.join("claims");
     copy_dir(&root().join("results/quick/claims"), &copy);
-    let study = root().join("reproductions/studies/claims_smoke.ron").display().to_string();
+    let study = root().join("reproductions/studies/claims_smoke.ron");
     let before = std::fs::read(copy.join("REPORT.md")).unwrap();
-    let run = |extra: &[&str]| {
-        let mut args = vec!["report".to_string(), copy.display().to_string(), "--study".into(), study.clone(), "--out".into(), copy.display().to_string()];
-        args.extend(extra.iter().map(|s| s.to_string()));
-        bin().current_dir(root()).args(&args).output().unwrap()
-    };
+    let run = |extra: &[&str]| report_output(&copy, &study, &copy, extra);
     // Cells trained at the study's reduced scale are not the paper-scale cells.
     let out = run(&["--paper-scale"]);
     assert!(!out.status.success(), "reduced-scale cells must not make a paper-scale report");

@@ -52,9 +52,9 @@ pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Re
             Ok(vec![settling_episode(cell.curves()?, column, bound)? as f64])
         }
         Measure::Oscillation { column, reference, from, relative_to } => {
-            let spec = cell.spec.clone();
+            let (unit_a, unit_b) = (oscillation_unit(column, *relative_to, &cell.spec)?, oscillation_unit(reference, *relative_to, &cell.spec)?);
             let c = cell.curves()?;
-            let (a, b) = (oscillation(c, column, *from, *relative_to, &spec)?, oscillation(c, reference, *from, *relative_to, &spec)?);
+            let (a, b) = (oscillation(c, column, *from, *relative_to)? / unit_a, oscillation(c, reference, *from, *relative_to)? / unit_b);
             if !(b > 0.0) {
                 bail!("{}: the reference column {reference} does not vary over the window, the ratio is undefined", cell.dir.display());
             }
@@ -77,12 +77,18 @@ pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Re
 /// of training.
 pub fn window_mean(c: &Curves, column: &str, from: f64, to: f64) -> Result<f64> {
     let values = c.column(column)?;
+    window_mean_by(c, from, to, |i| Ok(values[i]))
+}
+
+/// Episode-weighted mean of `value(block)` over the blocks whose middle
+/// lies in `[from, to)` of training.
+fn window_mean_by(c: &Curves, from: f64, to: f64, value: impl Fn(usize) -> Result<f64>) -> Result<f64> {
     let n = c.total() as f64;
     let (mut sum, mut weight) = (0.0, 0.0);
     for (i, &start) in c.block_start.iter().enumerate() {
         let s = start as f64 + c.episodes[i] as f64 / 2.0;
         if s >= from * n && s < to * n {
-            sum += values[i] * c.episodes[i] as f64;
+            sum += value(i)? * c.episodes[i] as f64;
             weight += c.episodes[i] as f64;
         }
     }
@@ -104,33 +110,37 @@ pub fn settling_episode(c: &Curves, column: &str, bound: f64) -> Result<usize> {
 }
 
 /// The episode-to-episode spread of `column` from the fraction `from` of
-/// training on: the episode-weighted mean of its within-block sd, divided
-/// by the column's termination threshold ([`Relative::Threshold`]), or the
-/// mean over those blocks of sd / block mean ([`Relative::Level`]).
-pub fn oscillation(c: &Curves, column: &str, from: f64, relative_to: Relative, spec: &crate::spec::Spec) -> Result<f64> {
+/// training on, episode-weighted over the blocks: the within-block sd
+/// ([`Relative::Threshold`]; divide by [`oscillation_unit`]), or the
+/// within-block sd / block mean ([`Relative::Level`]).
+pub fn oscillation(c: &Curves, column: &str, from: f64, relative_to: Relative) -> Result<f64> {
+    let sd = c.column(&sd_column(column))?;
     match relative_to {
-        Relative::Threshold => {
-            let per = match column {
-                "final_abs_e_rho" => Per::TerminateRho,
-                "final_abs_e_phi" => Per::TerminatePhi,
-                "final_abs_e_omega" => Per::TerminateOmega,
-                _ => bail!("column {column:?} has no termination threshold: measure its oscillation relative_to: Level"),
-            };
-            Ok(window_mean(c, &sd_column(column), from, 1.0)? / per.of(spec))
-        }
+        Relative::Threshold => window_mean_by(c, from, 1.0, |i| Ok(sd[i])),
         Relative::Level => {
-            let (sd, mean) = (c.column(&sd_column(column))?, c.column(column)?);
-            let n = c.total() as f64;
-            let blocks: Vec<usize> = (0..mean.len()).filter(|&i| c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0 >= from * n).collect();
-            if blocks.is_empty() {
-                bail!("no training blocks from {from} of training on");
-            }
-            if let Some(&i) = blocks.iter().find(|&&i| !(mean[i] > 0.0)) {
-                bail!("{column}: block from episode {} has mean {}, its coefficient of variation is undefined", c.block_start[i], mean[i]);
-            }
-            Ok(blocks.iter().map(|&i| sd[i] / mean[i]).sum::<f64>() / blocks.len() as f64)
+            let mean = c.column(column)?;
+            window_mean_by(c, from, 1.0, |i| {
+                if !(mean[i] > 0.0) {
+                    bail!("{column}: block from episode {} has mean {}, its coefficient of variation is undefined", c.block_start[i], mean[i]);
+                }
+                Ok(sd[i] / mean[i])
+            })
         }
     }
+}
+
+/// What [`oscillation`] of `column` is divided by: the column's own
+/// termination threshold ([`Relative::Threshold`]; the three errors only),
+/// or 1 ([`Relative::Level`], already relative).
+pub fn oscillation_unit(column: &str, relative_to: Relative, spec: &Spec) -> Result<f64> {
+    let per = match (relative_to, column) {
+        (Relative::Level, _) => Per::One,
+        (Relative::Threshold, "final_abs_e_rho") => Per::TerminateRho,
+        (Relative::Threshold, "final_abs_e_phi") => Per::TerminatePhi,
+        (Relative::Threshold, "final_abs_e_omega") => Per::TerminateOmega,
+        (Relative::Threshold, _) => bail!("column {column:?} has no termination threshold: measure its oscillation relative_to: Level"),
+    };
+    Ok(per.of(spec))
 }
 
 fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
@@ -229,13 +239,15 @@ mod tests {
         let c = curves(&[5.0, 3.0, 1.0, 0.5, 2.0, 0.4, 0.3, 0.2, 0.1, 0.1], 10);
         let spec = crate::spec::load_file(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/reproductions/sim1_no_priority.ron"))).unwrap();
         // x_sd = x / 2 in every block: coefficient of variation 1/2 throughout.
-        assert_eq!(oscillation(&c, "x", 0.5, Relative::Level, &spec).unwrap(), 0.5);
+        assert_eq!(oscillation(&c, "x", 0.5, Relative::Level).unwrap(), 0.5);
+        assert_eq!(oscillation_unit("x", Relative::Level, &spec).unwrap(), 1.0);
         // phi's sd over blocks 5..9 is 0.5..0.9, mean 0.7, in units of the phi threshold.
         let expected = (0.5 + 0.6000000000000001 + 0.7000000000000001 + 0.8 + 0.9) / 5.0 / spec.episode.terminate.phi;
-        assert!((oscillation(&c, "final_abs_e_phi", 0.5, Relative::Threshold, &spec).unwrap() - expected).abs() < 1e-12);
-        let e = oscillation(&c, "x", 0.5, Relative::Threshold, &spec).unwrap_err().to_string();
+        let phi = oscillation(&c, "final_abs_e_phi", 0.5, Relative::Threshold).unwrap() / oscillation_unit("final_abs_e_phi", Relative::Threshold, &spec).unwrap();
+        assert!((phi - expected).abs() < 1e-12);
+        let e = oscillation_unit("x", Relative::Threshold, &spec).unwrap_err().to_string();
         assert!(e.contains("no termination threshold"), "{e}");
-        assert!(oscillation(&c, "y", 0.5, Relative::Level, &spec).is_err(), "y has no sd column");
+        assert!(oscillation(&c, "y", 0.5, Relative::Level).is_err(), "y has no sd column");
     }
 
     #[test]

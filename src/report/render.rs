@@ -176,15 +176,25 @@ fn contact_table(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
     Ok(s)
 }
 
+/// The study's training episodes per cell, as the report words it.
+fn episodes_per_cell(study: &Study) -> String {
+    study.scale.as_ref().and_then(|s| s.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into())
+}
+
+/// The study file's name (the report lives elsewhere than the study file).
+fn study_file_name(ctx: &Context<'_>) -> String {
+    ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
 fn scale_text(ctx: &Context<'_>) -> String {
     let st = ctx.study;
-    let episodes = st.scale.as_ref().and_then(|s| s.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into());
+    let episodes = episodes_per_cell(st);
     let warmup = st.scale.as_ref().and_then(|s| s.warmup).map(|w| format!("; updates start after {w} transitions per learner")).unwrap_or_default();
     let eval = st.eval.episodes.map(|e| e.to_string()).unwrap_or_else(|| "each spec's number of".into());
     let note = if st.note.is_empty() { String::new() } else { format!(" {}", st.note.trim()) };
     format!(
         "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `reproductions/studies/`).{note} {} seeds per group ({}). After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
-        ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+        study_file_name(ctx),
         st.seeds.len(),
         st.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
     )
@@ -215,7 +225,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
             s,
             "**Cells still to run** (their rows are *pending* or count fewer seeds): {}. Run each with `encircle study reproductions/studies/{} --out runs/claims --cell K` (the committed cells need not run again), then `encircle report runs/claims`, which adds them to the committed ones.\n",
             pending.join(", "),
-            ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()
+            study_file_name(ctx)
         );
     }
     let _ = writeln!(s, "**Readings.** (a) *printed*: the specs of `reproductions/`, Table 1 as printed, where omega* = 1.5 rad/s is out of reach. (b) *feasible*: `reproductions/feasible/`, omega* = 0.5 rad/s with the omega termination threshold and r_omega's slope scaled with it, so that every `encircle check` line passes (`reproductions/PAPER.md`, \"The feasible reading\"). Sensitivity rows (*printed, ...*) change one unstated choice of the printed reading.\n");
@@ -277,8 +287,7 @@ fn summary_md(ctx: &Context<'_>) -> String {
     }
     // The table travels alone (into the README): it carries the study's
     // note on what its training length can judge.
-    let episodes = ctx.study.scale.as_ref().and_then(|sc| sc.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into());
-    let _ = write!(s, "\n**Scale.** {episodes} training episodes per cell. {}\n", ctx.study.note.trim());
+    let _ = write!(s, "\n**Scale.** {} training episodes per cell. {}\n", episodes_per_cell(ctx.study), ctx.study.note.trim());
     s
 }
 
@@ -359,7 +368,7 @@ fn compute_md(ctx: &Context<'_>) -> String {
             wall / 3600.0,
             *core / 3600.0,
             walls[0] / 60.0,
-            median_sorted(walls) / 60.0,
+            crate::stats::quantile(walls, 0.5).unwrap_or(f64::NAN) / 60.0,
             walls[walls.len() - 1] / 60.0
         );
         wall_total += wall;
@@ -368,12 +377,6 @@ fn compute_md(ctx: &Context<'_>) -> String {
     }
     let _ = writeln!(s, "| all | {cells} | | {:.2} | {:.2} | |", wall_total / 3600.0, core_total / 3600.0);
     s
-}
-
-/// The median of a sorted, non-empty slice.
-fn median_sorted(v: &[f64]) -> f64 {
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 /// Writes the text files; returns their paths.

@@ -90,6 +90,9 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
     let extra: String = opts.extra.iter().map(|l| format!("#SBATCH {l}\n")).collect();
     let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
+    let report_dir = out.join("report");
+    let (exe, study, out) = (q(&exe), q(&study), q(&out));
+    let scale = if opts.paper_scale { " --paper-scale" } else { "" };
     let array = format!(
         "#!/bin/bash\n\
          # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`).\n\
@@ -110,13 +113,8 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
         last = cells.len() - 1,
         time = slurm_time(minutes),
         logs = logs.display(),
-        exe = q(&exe),
-        study = q(&study),
-        out = q(&out),
-        scale = if opts.paper_scale { " --paper-scale" } else { "" },
     );
-    let scale = if opts.paper_scale { " --paper-scale" } else { "" };
-    let aggregate_cmd = format!("{exe} study {study}{scale} --out {out} --aggregate", exe = q(&exe), study = q(&study), out = q(&out));
+    let aggregate_cmd = format!("{exe} study {study}{scale} --out {out} --aggregate");
     let commands = match &opts.report {
         None => format!("exec {aggregate_cmd}\n"),
         Some(claims) => {
@@ -124,11 +122,8 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
             crate::report::claims::load_claims(claims)?;
             format!(
                 "set -e\n{aggregate_cmd}\n# The claims decided over the cells' seeds (encircle report).\nexec {exe} report {out} --claims {claims} --study {study}{scale} --out {report}\n",
-                exe = q(&exe),
-                out = q(&out),
                 claims = q(&absolute(claims)?),
-                study = q(&study),
-                report = q(&out.join("report")),
+                report = q(&report_dir),
             )
         }
     };
