@@ -164,7 +164,9 @@ fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: 
         .map_err(err)?
         .label("final robots against the untrained target (per seed)")
         .legend(move |(x, y)| Circle::new((x + 10, y), 6, red.filled()));
-    chart.configure_series_labels().label_font(("sans-serif", 16)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    // Lower left: the per-seed markers sit on the right edge, where the
+    // default (middle right) legend hid one.
+    chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).label_font(("sans-serif", 16)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
     Ok(())
 }
 
