@@ -111,6 +111,16 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     assert!(!out.status.success());
     assert!(stderr(&out).contains("sim1_priority-base-s1 was run under another spec"), "{}", stderr(&out));
     assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "a refused report leaves the old one intact");
+    // The smoke cells reported into a directory holding the full study's
+    // cells of the same names: refused, and no committed cell overwritten.
+    let full = dir.join("full");
+    copy_dir(&root().join("results/claims"), &full);
+    let smoke = dir.join("smoke");
+    copy_dir(&root().join("results/quick/claims"), &smoke);
+    let out = report_output(&smoke, &study, &full, &[]);
+    assert!(!out.status.success(), "smoke cells must not overwrite the full study's cells");
+    assert!(stderr(&out).contains("was run under another spec"), "{}", stderr(&out));
+    assert_reports_identical(&root().join("results/claims"), &full, "the full study's report after the refused smoke report");
 }
 
 #[test]

@@ -107,16 +107,21 @@ fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path,
     }
     let mut n = 0;
     for c in cells {
-        let from = c.dir(study_dir);
-        if cell_state(c, study_dir, &study.eval)? == CellState::Finished {
-            ensure_same_spec(c, &from)?;
-            compact::compact_cell(&from, &c.dir(out), block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
-            n += 1;
-        } else if compact::is_compact(&from) {
-            ensure_same_spec(c, &from)?;
-            compact::copy_compact(&from, &c.dir(out)).with_context(|| format!("copying compact cell {} ({})", c.index, c.name))?;
-            n += 1;
+        let (from, to) = (c.dir(study_dir), c.dir(out));
+        let finished = cell_state(c, study_dir, &study.eval)? == CellState::Finished;
+        if !finished && !compact::is_compact(&from) {
+            continue;
         }
+        // Both ends must be this cell under this study: neither a stale run
+        // nor a committed cell of another study is mixed in or overwritten.
+        ensure_same_spec(c, &from)?;
+        ensure_same_spec(c, &to).context("the report directory holds this cell under another spec: delete it there to replace it")?;
+        if finished {
+            compact::compact_cell(&from, &to, block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
+        } else {
+            compact::copy_compact(&from, &to).with_context(|| format!("copying compact cell {} ({})", c.index, c.name))?;
+        }
+        n += 1;
     }
     Ok(n)
 }
