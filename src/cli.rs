@@ -220,6 +220,12 @@ pub enum Command {
         /// and noise schedule. Use a separate --out directory.
         #[arg(long)]
         paper_scale: bool,
+        /// Run cells (--cell, --jobs, --emit-slurm) with a binary built from
+        /// a tree with uncommitted changes; refused without it, because
+        /// such a cell cannot be re-run from the same code. The cells'
+        /// manifests record the `-dirty` commit.
+        #[arg(long)]
+        allow_dirty: bool,
     },
     /// Decide the paper's claims (a claims file, default
     /// reproductions/claims.ron) over the seeds of a study: compacts every
@@ -325,16 +331,16 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
         Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
-        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale } => {
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, extra: sbatch, report: with_report }),
+                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, report: with_report }),
                 _ => unreachable!("clap requires one action"),
             };
-            study_command(&study, out.as_deref(), action, paper_scale)
+            study_command(&study, out.as_deref(), action, paper_scale, allow_dirty)
         }
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Replay { run, path, episode, out, fps, stride, with_baseline } => {
@@ -415,8 +421,11 @@ enum StudyAction {
     Slurm(PathBuf, crate::study::SlurmOptions),
 }
 
-fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_scale: bool) -> Result<(), Failure> {
+fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_scale: bool, allow_dirty: bool) -> Result<(), Failure> {
     let (study, cells) = crate::study::load_study_at(file, paper_scale)?;
+    if matches!(action, StudyAction::Cell(_) | StudyAction::Jobs(_) | StudyAction::Slurm(..)) {
+        crate::study::provenance::ensure_clean_build(allow_dirty).map_err(|e| usage(e.to_string()))?;
+    }
     let out = || out.expect("clap requires --out unless --list");
     match action {
         StudyAction::List => {
@@ -434,7 +443,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {

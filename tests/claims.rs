@@ -48,7 +48,7 @@ fn report(study_dir: &Path, study: &Path, out: &Path) -> String {
 fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
     let dir = tmp("claims-smoke");
     let study = root().join("reproductions/studies/claims_smoke.ron");
-    ok(bin().args(["study", &study.display().to_string(), "--out", &dir.join("study").display().to_string(), "--jobs", "2"]).output().unwrap());
+    ok(bin().args(["study", "--allow-dirty", &study.display().to_string(), "--out", &dir.join("study").display().to_string(), "--jobs", "2"]).output().unwrap());
     let out = dir.join("report");
     let log = report(&dir.join("study"), &study, &out);
     assert!(log.contains("20 of 20 cells have data (20 compacted"), "{log}");

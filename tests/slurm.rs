@@ -100,7 +100,7 @@ fn smoke() -> PathBuf {
 }
 
 fn emit(study: &Path, out: &Path, script: &Path, extra: &[&str]) {
-    let o = bin().arg("study").arg(study).arg("--out").arg(out).arg("--emit-slurm").arg(script).args(extra).output().unwrap();
+    let o = bin().args(["study", "--allow-dirty"]).arg(study).arg("--out").arg(out).arg("--emit-slurm").arg(script).args(extra).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -127,8 +127,8 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
     cluster.wait_idle(Duration::from_secs(300));
     assert!(out.join("aggregate/variants.csv").is_file(), "the dependent aggregate job ran: logs in {}", out.join("logs").display());
     let local = d.join("local");
-    ok(bin().arg("study").arg(smoke()).arg("--out").arg(&local).args(["--jobs", "2"]).output().unwrap());
-    ok(bin().arg("study").arg(smoke()).arg("--out").arg(&local).arg("--aggregate").output().unwrap());
+    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).args(["--jobs", "2"]).output().unwrap());
+    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).arg("--aggregate").output().unwrap());
     common::assert_identical(&local.join("aggregate"), &out.join("aggregate"), "Slurm array aggregate vs --jobs 2");
     eprintln!("array and aggregate done after {:.1} s", started.elapsed().as_secs_f64());
 
@@ -155,7 +155,7 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
     let logs = std::fs::read_dir(pre.join("logs")).unwrap().flatten().map(|e| std::fs::read_to_string(e.path()).unwrap_or_default()).collect::<String>();
     assert!(logs.contains("interrupted after episode") && logs.contains("resumed and finished"), "task logs:\n{logs}");
     let reference = d.join("uninterrupted");
-    ok(bin().arg("study").arg(&long).arg("--out").arg(&reference).args(["--cell", "0"]).output().unwrap());
+    ok(bin().args(["study", "--allow-dirty"]).arg(&long).arg("--out").arg(&reference).args(["--cell", "0"]).output().unwrap());
     common::assert_identical(&reference.join("cells/sim1_priority-printed-s4"), &pre.join("cells/sim1_priority-printed-s4"), "cell preempted under Slurm and requeued");
     eprintln!("slurm test done after {:.1} s", started.elapsed().as_secs_f64());
     drop(cluster);
@@ -191,7 +191,7 @@ fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
     emit(&study, &out, &script, &["--with-report", &claims.display().to_string()]);
     let agg = std::fs::read_to_string(d.join("claims.sbatch.aggregate")).unwrap();
     assert!(agg.contains(" --aggregate\n") && agg.contains("exec ") && agg.contains(" report "), "{agg}");
-    ok(bin().arg("study").arg(&study).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
+    ok(bin().args(["study", "--allow-dirty"]).arg(&study).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
     let run = Command::new("bash").arg(d.join("claims.sbatch.aggregate")).current_dir(&d).output().unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(out.join("aggregate/variants.csv").is_file());
@@ -201,7 +201,7 @@ fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
         "the aggregate job's claims report vs results/quick/claims",
     );
     // A claims file that cannot be read is refused when the scripts are written.
-    let o = bin().arg("study").arg(&study).arg("--out").arg(&out).arg("--emit-slurm").arg(d.join("bad.sbatch")).args(["--with-report", "no/such/claims.ron"]).output().unwrap();
+    let o = bin().args(["study", "--allow-dirty"]).arg(&study).arg("--out").arg(&out).arg("--emit-slurm").arg(d.join("bad.sbatch")).args(["--with-report", "no/such/claims.ron"]).output().unwrap();
     assert!(!o.status.success() && stderr(&o).contains("no/such/claims.ron"), "{}", stderr(&o));
     assert!(!d.join("bad.sbatch").exists(), "nothing written for a bad claims file");
 }

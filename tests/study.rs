@@ -15,7 +15,7 @@ fn smoke() -> PathBuf {
 }
 
 fn study(args: &[&std::ffi::OsStr]) -> std::process::Output {
-    bin().arg("study").args(args).output().unwrap()
+    bin().args(["study", "--allow-dirty"]).args(args).output().unwrap()
 }
 
 #[test]
@@ -67,7 +67,7 @@ fn the_aggregate_does_not_depend_on_the_schedule_and_cells_are_idempotent() {
 /// that it checkpoints, exits 3, logs plain progress lines, and resumes to
 /// the bytes of `reference` (an uninterrupted run of the same cell).
 fn interrupt_and_resume(file: &Path, reference: &Path, out: &Path, signal: &str) {
-    let child = bin().arg("study").arg(file).arg("--out").arg(out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let child = bin().args(["study", "--allow-dirty"]).arg(file).arg("--out").arg(out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let log = out.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
     let t0 = Instant::now();
     while std::fs::metadata(&log).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
@@ -101,7 +101,7 @@ fn a_second_writer_on_a_running_cell_is_refused() {
     let d = tmp("study-lock");
     let file = long_study(&d);
     let out = d.join("out");
-    let mut child = bin().arg("study").arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).spawn().unwrap();
+    let mut child = bin().args(["study", "--allow-dirty"]).arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).spawn().unwrap();
     let log = out.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
     let t0 = Instant::now();
     while !log.exists() && t0.elapsed() < Duration::from_secs(60) {
@@ -112,4 +112,48 @@ fn a_second_writer_on_a_running_cell_is_refused() {
     let _ = child.wait();
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("in use by another encircle process"), "{}", stderr(&o));
+}
+
+/// The stage record of `manifest.json` in `cell`.
+fn stage_commit(cell: &Path, stage: &str) -> String {
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(cell.join("manifest.json")).unwrap()).unwrap();
+    m["stages"][stage]["git_commit"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn a_cell_refuses_a_dirty_build_unless_allowed_and_the_manifest_records_the_commit() {
+    let d = tmp("study-provenance");
+    let out = d.join("out");
+    let dirty = "0123456789abcdef0123456789abcdef01234567-dirty";
+    let run = |commit: &str, allow: bool| {
+        let mut c = bin();
+        c.env("ENCIRCLE_FAKE_BUILD_COMMIT", commit).arg("study").arg(smoke()).arg("--out").arg(&out).args(["--cell", "0"]);
+        if allow {
+            c.arg("--allow-dirty");
+        }
+        c.output().unwrap()
+    };
+    // Refused before anything is written, for a cell, a local study and Slurm.
+    for (commit, why) in [(dirty, "uncommitted changes"), ("unknown", "outside a git checkout")] {
+        let o = run(commit, false);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(why) && stderr(&o).contains("--allow-dirty"), "{}", stderr(&o));
+        assert!(!out.join("cells").exists(), "a refused cell writes nothing");
+    }
+    for action in [vec!["--jobs", "1"], vec!["--emit-slurm", "x.sbatch"]] {
+        let o = bin().env("ENCIRCLE_FAKE_BUILD_COMMIT", dirty).arg("study").arg(smoke()).arg("--out").arg(&out).args(&action).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{action:?}: {}", stderr(&o));
+    }
+    assert!(!out.exists(), "nothing written by the refused runs");
+    // Allowed, the cell runs and every stage records the dirty commit.
+    ok(run(dirty, true));
+    let cell = out.join("cells/sim1_priority-step_gate-s1");
+    assert_eq!(stage_commit(&cell, "train"), dirty);
+    assert_eq!(stage_commit(&cell, "eval_train"), dirty);
+    // A clean build needs no flag.
+    let clean = d.join("clean");
+    let o = bin().env("ENCIRCLE_FAKE_BUILD_COMMIT", "0123456789abcdef0123456789abcdef01234567").arg("study").arg(smoke()).arg("--out").arg(&clean).args(["--cell", "0"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stage_commit(&clean.join("cells/sim1_priority-step_gate-s1"), "train"), "0123456789abcdef0123456789abcdef01234567");
+    common::assert_same_file(&cell.join("episodes.csv"), &clean.join("cells/sim1_priority-step_gate-s1/episodes.csv"), "the commit changes no result");
 }

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 pub const CHECKPOINT_DIR: &str = "checkpoints";
 const MAGIC: &[u8; 8] = b"ENCCKPT1";
-pub const FORMAT_VERSION: u64 = 1;
+pub const FORMAT_VERSION: u64 = 2;
 
 /// `run/checkpoints/latest.ckpt`.
 pub fn latest_path(run: &Path) -> PathBuf {
@@ -43,6 +43,8 @@ pub struct Progress {
     pub seconds: f64,
     /// Bytes of `episodes.csv.partial` that belong to `episodes_done`.
     pub csv_len: u64,
+    /// Bytes of `learner_diagnostics.csv.partial` that belong to it.
+    pub diagnostics_len: u64,
 }
 
 pub fn encode(spec_sha256: &str, p: &Progress, world: &World, learners: &Learners) -> Vec<u8> {
@@ -54,6 +56,7 @@ pub fn encode(spec_sha256: &str, p: &Progress, world: &World, learners: &Learner
     w.u64(p.env_steps);
     w.f64(p.seconds);
     w.u64(p.csv_len);
+    w.u64(p.diagnostics_len);
     w.tag(b"WRLD");
     w.stream(world.env_stream());
     w.tag(b"LRNS");
@@ -113,6 +116,7 @@ pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut
             env_steps: r.u64("env steps")?,
             seconds: r.f64("wall time")?,
             csv_len: r.u64("episodes.csv length")?,
+            diagnostics_len: r.u64("learner_diagnostics.csv length")?,
         };
         r.tag(b"WRLD")?;
         r.stream_into("environment stream", world.env_stream_mut())?;

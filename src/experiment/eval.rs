@@ -178,6 +178,39 @@ impl EpisodeRow {
     }
 }
 
+/// One row of `eval_<label>_robots.csv`: one per controller, evaluation
+/// episode and robot (the per-robot evidence behind [`EpisodeRow`]'s means:
+/// a robot that left the ring stands out here, not there).
+#[derive(serde::Serialize)]
+struct RobotRow {
+    controller: &'static str,
+    episode: usize,
+    robot: usize,
+    final_abs_e_rho: F6,
+    final_abs_e_phi: F6,
+    final_abs_e_omega: F6,
+    mean_abs_e_rho: F6,
+    collisions: u32,
+    min_separation: F6,
+}
+
+fn record_robot_rows(sink: &mut CsvSink, driver: Driver, episode: usize, s: &EpisodeSummary) -> Result<()> {
+    for (robot, r) in s.robots.iter().enumerate() {
+        sink.record(&RobotRow {
+            controller: driver.name(),
+            episode,
+            robot,
+            final_abs_e_rho: Fixed(r.final_abs_e_rho),
+            final_abs_e_phi: Fixed(r.final_abs_e_phi),
+            final_abs_e_omega: Fixed(r.final_abs_e_omega),
+            mean_abs_e_rho: Fixed(r.mean_abs_e_rho),
+            collisions: r.collisions,
+            min_separation: Fixed(r.min_separation),
+        })?;
+    }
+    Ok(())
+}
+
 /// One controller's aggregate over the evaluation episodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EvalRow {
@@ -256,6 +289,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     let steps = eval_steps(spec);
     let mut rows = Vec::new();
     let mut per_episode = CsvSink::for_rows(&run.join(format!("eval_{label}_episodes.csv")))?;
+    let mut per_robot = CsvSink::for_rows(&run.join(format!("eval_{label}_robots.csv")))?;
     let mut trajectories = CsvSink::for_rows(&run.join(format!("trajectory_{label}.csv")))?;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
@@ -279,11 +313,13 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
         }
         for (ep, (summary, probe)) in eps.iter().zip(&probes).enumerate() {
             per_episode.record(&EpisodeRow::new(driver, ep, summary, probe))?;
+            record_robot_rows(&mut per_robot, driver, ep, summary)?;
         }
         rows.push(aggregate(driver, &eps));
     }
     trajectories.finish()?;
     per_episode.finish()?;
+    per_robot.finish()?;
     write_tables(run, label, spec, steps, &rows)?;
     let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;

@@ -81,6 +81,11 @@ impl Learners {
         }
     }
 
+    /// Number of robots (learners `0..robots()`; a learned target follows).
+    pub fn robots(&self) -> usize {
+        self.n
+    }
+
     /// Switches between training (noisy actions, storing, updating) and
     /// evaluation (deterministic policies, no learning).
     pub fn set_training(&mut self, training: bool) {

@@ -19,6 +19,18 @@ pub const MANIFEST: &str = "manifest.json";
 /// The commit this binary was built from (see build.rs).
 pub const BUILD_COMMIT: &str = env!("ENCIRCLE_GIT_COMMIT");
 
+/// The commit stages record and the study's provenance check reads:
+/// [`BUILD_COMMIT`]; builds with the `fault-injection` feature (tests only)
+/// take `ENCIRCLE_FAKE_BUILD_COMMIT` instead when it is set, so a test can
+/// play a dirty or a clean build.
+pub fn build_commit() -> String {
+    #[cfg(feature = "fault-injection")]
+    if let Ok(fake) = std::env::var("ENCIRCLE_FAKE_BUILD_COMMIT") {
+        return fake;
+    }
+    BUILD_COMMIT.to_string()
+}
+
 /// One command that wrote into the run.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Stage {
@@ -113,7 +125,7 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
                 .with_context(|| format!("{} is not a manifest; move it away to record a new one", path.display()))?;
             (old.git_commit, old.stages)
         }
-        Err(_) => (BUILD_COMMIT.to_string(), BTreeMap::new()),
+        Err(_) => (build_commit(), BTreeMap::new()),
     };
     stages.insert(name.to_string(), stage);
     let mut files = BTreeMap::new();
@@ -144,7 +156,7 @@ pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage
         threads,
         kernels: crate::nn::KernelPath::current().name().to_string(),
         env_steps,
-        git_commit: Some(BUILD_COMMIT.to_string()),
+        git_commit: Some(build_commit()),
     }
 }
 

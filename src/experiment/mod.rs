@@ -4,6 +4,7 @@ mod episode;
 mod output;
 mod baseline_run;
 pub mod checkpoint;
+pub mod diagnostics;
 mod eval;
 mod faults;
 mod learners;

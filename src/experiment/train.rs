@@ -2,6 +2,7 @@
 
 use super::episode::{run_episode, EpisodeSummary};
 use super::learners::Learners;
+use super::diagnostics::{self, DIAGNOSTICS_FILE};
 use super::manifest::{record_stage, stage};
 use super::output::{write_atomic, CsvSink, Fixed, F6};
 use crate::rng::env_stream;
@@ -111,8 +112,17 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Files and folders a training run writes into its directory.
-const RUN_OUTPUTS: [&str; 7] =
-    ["spec.ron", "episodes.csv", "episodes.csv.partial", "policies", POLICY_SNAPSHOTS, "manifest.json", super::checkpoint::CHECKPOINT_DIR];
+const RUN_OUTPUTS: [&str; 9] = [
+    "spec.ron",
+    "episodes.csv",
+    "episodes.csv.partial",
+    DIAGNOSTICS_FILE,
+    "learner_diagnostics.csv.partial",
+    "policies",
+    POLICY_SNAPSHOTS,
+    "manifest.json",
+    super::checkpoint::CHECKPOINT_DIR,
+];
 
 /// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.
 pub const POLICY_SNAPSHOTS: &str = "policies_at";
@@ -204,11 +214,13 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let mut learners = Learners::new(&spec, opts.threads);
     let mut world = World::new(&spec.world, &spec.target_motion, env_stream(spec.seed));
     let csv_path = out.join("episodes.csv");
-    let (mut progress, mut csv) = if opts.resume {
+    let diagnostics_path = out.join(DIAGNOSTICS_FILE);
+    let (mut progress, mut csv, mut diagnostics) = if opts.resume {
         let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, &mut world, &mut learners)?;
-        (p, CsvSink::resume(&csv_path, p.csv_len)?)
+        (p, CsvSink::resume(&csv_path, p.csv_len)?, CsvSink::resume(&diagnostics_path, p.diagnostics_len)?)
     } else {
-        (Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0 }, CsvSink::for_rows(&csv_path)?)
+        let p = Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0, diagnostics_len: 0 };
+        (p, CsvSink::for_rows(&csv_path)?, CsvSink::for_rows(&diagnostics_path)?)
     };
     install_ctrl_c_handler();
     let faults = Faults::from_env();
@@ -223,8 +235,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let mut avg_reward = MovingAverage::new(100);
     let mut log_line = ProgressLog::new(progress.episodes_done, episodes);
     let mut last = EpisodeSummary::default();
-    let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
+    let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, diagnostics: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
         progress.csv_len = csv.sync()?;
+        progress.diagnostics_len = diagnostics.sync()?;
         let mut p = *progress;
         p.seconds += start.elapsed().as_secs_f64();
         let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
@@ -243,6 +256,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             Err(e) => {
                 // Keep what was logged so far (and the last checkpoint), then report.
                 let _ = csv.sync();
+                let _ = diagnostics.sync();
                 return Err(e.context(format!(
                     "training {} stopped in episode {ep}; {} holds episodes 0..{ep}{}",
                     spec.name,
@@ -253,6 +267,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         };
         progress.env_steps += s.steps as u64;
         write_rows(&mut csv, ep, &s, &learners, learned_target)?;
+        if diagnostics::is_due(ep + 1, episodes) {
+            diagnostics::write_rows(&mut diagnostics, ep + 1, &learners)?;
+        }
         progress.episodes_done = ep + 1;
         snapshot_if_due(&spec, out, ep + 1, &learners)?;
         faults.after_episode(ep + 1, &mut csv);
@@ -271,17 +288,18 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         last = s;
         let done = ep + 1 == episodes;
         if INTERRUPTED.load(Ordering::SeqCst) && !done {
-            checkpoint(&mut progress, &mut csv, &world, &learners)?;
+            checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
             if let Some(b) = &bar {
                 b.abandon();
             }
             return Err(Interrupted { episodes_done: ep + 1, run: out.clone() }.into());
         }
         if every > 0 && (ep + 1) % every == 0 && !done {
-            checkpoint(&mut progress, &mut csv, &world, &learners)?;
+            checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
         }
     }
     csv.finish()?;
+    diagnostics.finish()?;
     learners.save(&out.join("policies"))?;
     if let Some(b) = bar {
         b.finish();

@@ -268,6 +268,7 @@ impl Mlp {
     /// Runs every layer; layer 0 reads `x`, or the cache's input copy.
     fn forward_from<'c>(&self, x: Option<Rows<'_>>, batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
         let nl = self.n_layers();
+        cache.pre_out_is_out = self.out_act != Activation::Tanh;
         for l in 0..nl {
             let (lo, hi) = cache.acts.split_at_mut(l + 1);
             let xin = match x {
@@ -280,6 +281,11 @@ impl Mlp {
                 Activation::Relu => self.layer(l).forward(xin, batch, y, Epilogue::Relu),
                 act => {
                     self.layer(l).forward(xin, batch, y, Epilogue::Store);
+                    if act == Activation::Tanh {
+                        // Kept for the saturation diagnostics and the
+                        // pre-activation penalty: tanh(z) = 1 loses z.
+                        cache.pre_out[..y.len()].copy_from_slice(y);
+                    }
                     act.apply(y);
                 }
             }
@@ -306,7 +312,16 @@ impl Mlp {
     pub fn backward_rows(&self, cache: &MlpCache, x: Rows<'_>, dy: &[f32], grads: &mut MlpGrads, dx: Option<&mut [f32]>) {
         assert!(x.ld >= self.in_dim(), "backward_rows: row stride {} < input width {}", x.ld, self.in_dim());
         let cols = 0..self.in_dim();
-        self.backward_impl(cache, x, dy, grads, true, dx.map(|d| (cols, d)));
+        self.backward_impl(cache, x, dy, None, grads, true, dx.map(|d| (cols, d)));
+    }
+
+    /// [`backward_rows`](Self::backward_rows) with `dz_extra` (`batch x
+    /// out_dim`) added to the gradient at the output layer's
+    /// pre-activation, after the output activation's derivative: the
+    /// gradient of a loss term on the pre-activation itself.
+    pub fn backward_rows_with_preact(&self, cache: &MlpCache, x: Rows<'_>, dy: &[f32], dz_extra: &[f32], grads: &mut MlpGrads) {
+        assert!(x.ld >= self.in_dim(), "backward_rows: row stride {} < input width {}", x.ld, self.in_dim());
+        self.backward_impl(cache, x, dy, Some(dz_extra), grads, true, None);
     }
 
     /// Only the input gradient for input columns `cols`
@@ -314,7 +329,7 @@ impl Mlp {
     /// untouched (only its scratch buffers are used). Works after either
     /// forward pass: the input itself is not needed.
     pub fn backward_input(&self, cache: &MlpCache, dy: &[f32], scratch: &mut MlpGrads, cols: Range<usize>, dx: &mut [f32]) {
-        self.backward_impl(cache, self.kept_input(cache), dy, scratch, false, Some((cols, dx)));
+        self.backward_impl(cache, self.kept_input(cache), dy, None, scratch, false, Some((cols, dx)));
     }
 
     fn backward_impl(
@@ -322,6 +337,7 @@ impl Mlp {
         cache: &MlpCache,
         x: Rows<'_>,
         dy: &[f32],
+        dz_extra: Option<&[f32]>,
         grads: &mut MlpGrads,
         param_grads: bool,
         mut dx: Option<(Range<usize>, &mut [f32])>,
@@ -335,6 +351,11 @@ impl Mlp {
         let out = self.out_dim();
         cur[..batch * out].copy_from_slice(&dy[..batch * out]);
         self.out_act.backprop(&cache.acts[nl][..batch * out], &mut cur[..batch * out]);
+        if let Some(extra) = dz_extra {
+            for (d, &e) in cur[..batch * out].iter_mut().zip(&extra[..batch * out]) {
+                *d += e;
+            }
+        }
         for l in (0..nl).rev() {
             let layer = self.layer(l);
             let (n_in, n_out) = (layer.n_in, layer.n_out);
@@ -390,6 +411,10 @@ pub struct MlpCache {
     /// `acts[0]` holds the last pass's input ([`Mlp::forward`], not
     /// [`Mlp::forward_rows`]).
     input_kept: bool,
+    /// The output layer's pre-activation of the last pass, when the output
+    /// activation is Tanh (otherwise the output itself is it).
+    pre_out: Vec<f32>,
+    pre_out_is_out: bool,
 }
 
 impl MlpCache {
@@ -410,6 +435,10 @@ impl MlpCache {
                 a.resize(s * batch, 0.0);
             }
         }
+        let out = sizes[sizes.len() - 1] * batch;
+        if self.pre_out.len() < out {
+            self.pre_out.resize(out, 0.0);
+        }
         self.batch = batch;
     }
 
@@ -421,6 +450,12 @@ impl MlpCache {
     /// Output of the last forward pass.
     pub fn output(&self) -> &[f32] {
         &self.acts[self.acts.len() - 1][..self.sizes[self.sizes.len() - 1] * self.batch]
+    }
+
+    /// The output layer's pre-activation `z` of the last forward pass
+    /// (`output = act(z)`).
+    pub fn pre_activation(&self) -> &[f32] {
+        if self.pre_out_is_out { self.output() } else { &self.pre_out[..self.sizes[self.sizes.len() - 1] * self.batch] }
     }
 }
 

@@ -13,6 +13,7 @@
 //!   every full output (`episodes.csv`, the policies), so whoever re-runs a
 //!   cell can check its bytes against these.
 
+use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
 use crate::experiment::{write_atomic, CsvSink, F6, Fixed};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -20,6 +21,107 @@ use std::path::Path;
 
 /// The training-log columns kept in `curves.csv`, robots averaged.
 pub const CURVE_COLUMNS: [&str; 6] = ["final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "collisions", "reward", "enclosed"];
+
+/// The training-log columns kept per robot in `robot_curves.csv`.
+pub const ROBOT_CURVE_COLUMNS: [&str; 4] = ["final_abs_e_rho", "final_abs_e_phi", "final_abs_e_omega", "collisions"];
+
+/// The per-robot training curves of a cell.
+pub const ROBOT_CURVES: &str = "robot_curves.csv";
+
+/// One block of one robot in `robot_curves.csv`.
+#[derive(serde::Serialize)]
+struct RobotCurveRow {
+    block_start: usize,
+    episodes: usize,
+    robot: usize,
+    final_abs_e_rho: F6,
+    final_abs_e_phi: F6,
+    final_abs_e_omega: F6,
+    collisions: F6,
+}
+
+/// Block means per robot: `robot -> Curves` with [`ROBOT_CURVE_COLUMNS`]
+/// (no `_sd` columns).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotCurves {
+    pub robots: Vec<Curves>,
+}
+
+/// Block means of each robot's rows of a training log `episodes.csv`, in
+/// the same blocks as [`curves_from_log`].
+pub fn robot_curves_from_log(path: &Path, block: usize) -> Result<RobotCurves> {
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let headers = r.headers()?.clone();
+    let col = |name: &str| headers.iter().position(|h| h == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let (episode, learner) = (col("episode")?, col("learner")?);
+    let idx: Vec<usize> = ROBOT_CURVE_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
+    // (robot, block start) -> column sums and rows, in a fixed order.
+    let mut sums: BTreeMap<(usize, usize), ([f64; ROBOT_CURVE_COLUMNS.len()], usize)> = BTreeMap::new();
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
+        let Ok(robot) = rec[learner].parse::<usize>() else { continue };
+        let ep: usize = rec[episode].parse().with_context(|| format!("{}: row {}: episode", path.display(), line + 2))?;
+        let entry = sums.entry((robot, ep / block * block)).or_insert(([0.0; ROBOT_CURVE_COLUMNS.len()], 0));
+        for (k, &i) in idx.iter().enumerate() {
+            entry.0[k] += rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, ROBOT_CURVE_COLUMNS[k]))?;
+        }
+        entry.1 += 1;
+    }
+    let mut out = RobotCurves::default();
+    for ((robot, start), (s, rows)) in sums {
+        if out.robots.len() <= robot {
+            out.robots.resize(robot + 1, Curves::default());
+        }
+        let c = &mut out.robots[robot];
+        c.block_start.push(start);
+        c.episodes.push(rows);
+        for (k, name) in ROBOT_CURVE_COLUMNS.iter().enumerate() {
+            c.columns.entry(name.to_string()).or_default().push(s[k] / rows as f64);
+        }
+    }
+    if out.robots.is_empty() {
+        bail!("{} has no robot rows", path.display());
+    }
+    Ok(out)
+}
+
+fn write_robot_curves(curves: &RobotCurves, path: &Path) -> Result<()> {
+    let mut sink = CsvSink::for_rows(path)?;
+    for (robot, c) in curves.robots.iter().enumerate() {
+        let v = |name: &str, i: usize| Fixed(c.columns[name][i]);
+        for i in 0..c.block_start.len() {
+            sink.record(&RobotCurveRow {
+                block_start: c.block_start[i],
+                episodes: c.episodes[i],
+                robot,
+                final_abs_e_rho: v("final_abs_e_rho", i),
+                final_abs_e_phi: v("final_abs_e_phi", i),
+                final_abs_e_omega: v("final_abs_e_omega", i),
+                collisions: v("collisions", i),
+            })?;
+        }
+    }
+    sink.finish()
+}
+
+/// Reads a `robot_curves.csv`.
+pub fn read_robot_curves(path: &Path) -> Result<RobotCurves> {
+    let t = Table::read(path)?;
+    let mut out = RobotCurves::default();
+    for row in 0..t.rows.len() {
+        let robot: usize = t.get(row, "robot")?.parse().with_context(|| format!("{}: row {}: robot", t.file, row + 2))?;
+        if out.robots.len() <= robot {
+            out.robots.resize(robot + 1, Curves::default());
+        }
+        let c = &mut out.robots[robot];
+        c.block_start.push(t.get(row, "block_start")?.parse()?);
+        c.episodes.push(t.get(row, "episodes")?.parse()?);
+        for name in ROBOT_CURVE_COLUMNS {
+            c.columns.entry(name.to_string()).or_default().push(t.number(row, name)?);
+        }
+    }
+    Ok(out)
+}
 
 /// One block of `curves.csv`.
 #[derive(serde::Serialize)]
@@ -243,7 +345,10 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
     let mut names: Vec<String> = std::fs::read_dir(run)
         .with_context(|| format!("cannot list {}", run.display()))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
-        .filter(|n| n.starts_with("eval_") && n.ends_with("_episodes.csv") || n == "spec.ron" || n == "manifest.json")
+        .filter(|n| {
+            n.starts_with("eval_") && (n.ends_with("_episodes.csv") || n.ends_with("_robots.csv"))
+                || [DIAGNOSTICS_FILE, "spec.ron", "manifest.json"].contains(&n.as_str())
+        })
         .collect();
     names.sort();
     Ok(names)
@@ -257,7 +362,8 @@ pub fn is_compact(dir: &Path) -> bool {
 /// Copies the compact cell `from` into `to`, file by file.
 pub fn copy_compact(from: &Path, to: &Path) -> Result<()> {
     std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
-    for name in std::iter::once("curves.csv".to_string()).chain(copied_files(from)?) {
+    let robot_curves = from.join(ROBOT_CURVES).is_file().then(|| ROBOT_CURVES.to_string());
+    for name in std::iter::once("curves.csv".to_string()).chain(robot_curves).chain(copied_files(from)?) {
         let bytes = std::fs::read(from.join(&name)).with_context(|| format!("cannot read {}", from.join(&name).display()))?;
         write_atomic(&to.join(&name), &bytes)?;
     }
@@ -269,6 +375,7 @@ pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let curves = curves_from_log(&run.join("episodes.csv"), block)?;
     write_curves(&curves, &out.join("curves.csv"))?;
+    write_robot_curves(&robot_curves_from_log(&run.join("episodes.csv"), block)?, &out.join(ROBOT_CURVES))?;
     for name in copied_files(run)? {
         let bytes = std::fs::read(run.join(&name)).with_context(|| format!("cannot read {}", run.join(&name).display()))?;
         write_atomic(&out.join(&name), &bytes)?;
@@ -304,6 +411,14 @@ mod tests {
         assert_eq!(c.total(), 5);
         write_curves(&c, &dir.join("curves.csv")).unwrap();
         assert_eq!(read_curves(&dir.join("curves.csv")).unwrap(), c);
+        // Per robot: robot 0's rho is ep + 1, robot 1's 3 (ep + 1).
+        let rc = robot_curves_from_log(&log, 2).unwrap();
+        assert_eq!(rc.robots.len(), 2, "the target has no robot curve");
+        assert_eq!(rc.robots[0].column("final_abs_e_rho").unwrap(), [1.5, 3.5, 5.0]);
+        assert_eq!(rc.robots[1].column("final_abs_e_rho").unwrap(), [4.5, 10.5, 15.0]);
+        assert_eq!(rc.robots[1].episodes, [2, 2, 1]);
+        write_robot_curves(&rc, &dir.join(ROBOT_CURVES)).unwrap();
+        assert_eq!(read_robot_curves(&dir.join(ROBOT_CURVES)).unwrap(), rc);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

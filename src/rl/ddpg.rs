@@ -18,7 +18,7 @@ use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{LearnerStreams, Stream};
-use crate::spec::{LearnerSpec, NoiseSpec};
+use crate::spec::{ActorOutput, LearnerSpec, NoiseSpec};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -59,6 +59,10 @@ pub struct DdpgConfig {
     pub warmup: Option<usize>,
     /// Exploration noise.
     pub noise: NoiseConfig,
+    /// The actor's output bound (tanh, or linear with inverted gradients).
+    pub actor_output: ActorOutput,
+    /// Weight of the penalty on the actor's squared pre-activation output.
+    pub actor_preact_l2: f32,
 }
 
 impl DdpgConfig {
@@ -67,10 +71,10 @@ impl DdpgConfig {
     pub fn from_learner_spec(l: &LearnerSpec, dt: f64) -> Self {
         let noise = match l.noise {
             NoiseSpec::Gaussian { sigma_start, sigma_end, decay_steps } => {
-                NoiseConfig { process: NoiseProcess::Gaussian, sigma_start, sigma_end, decay_steps }
+                NoiseConfig { process: NoiseProcess::Gaussian, sigma_start, sigma_end, decay_steps, bound: l.noise_bound }
             }
             NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, sigma_end, decay_steps } => {
-                NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta, dt }, sigma_start, sigma_end, decay_steps }
+                NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta, dt }, sigma_start, sigma_end, decay_steps, bound: l.noise_bound }
             }
         };
         DdpgConfig {
@@ -83,6 +87,8 @@ impl DdpgConfig {
             buffer_capacity: l.buffer_capacity,
             warmup: l.warmup,
             noise,
+            actor_output: l.actor_output,
+            actor_preact_l2: l.actor_preact_l2 as f32,
         }
     }
 
@@ -116,13 +122,62 @@ pub enum DdpgError {
 }
 
 /// Writes `actions` (`rows x ad`) into columns `od..od + ad` of the
-/// `rows x cin` matrix `m`.
-fn set_action_columns(m: &mut [f32], cin: usize, od: usize, actions: &[f32], ad: usize) {
+/// `rows x cin` matrix `m`, clipped to [-1, 1] if `clip`.
+fn set_action_columns(m: &mut [f32], cin: usize, od: usize, actions: &[f32], ad: usize, clip: bool) {
     for (row, a) in m.chunks_exact_mut(cin).zip(actions.chunks_exact(ad)) {
         for (d, &v) in row[od..od + ad].iter_mut().zip(a) {
-            *d = v;
+            *d = if clip { v.clamp(-1.0, 1.0) } else { v };
         }
     }
+}
+
+/// Inverting gradients (Hausknecht & Stone 2016, eq. 5) on `d = dLoss/da`
+/// of a loss that is *minimised* (`-Q`): a step that raises `a` (`d < 0`)
+/// is scaled by `(1 - a) / 2`, one that lowers it by `(a + 1) / 2`. Inside
+/// the box both factors lie in [0, 1] and vanish at the bound the step
+/// heads for; beyond a bound the factor turns negative and the step points
+/// back into the box.
+pub fn invert_gradients(d: &mut [f32], a: &[f32]) {
+    for (d, &a) in d.iter_mut().zip(a) {
+        let factor = if *d < 0.0 { (1.0 - a) * 0.5 } else { (a + 1.0) * 0.5 };
+        *d *= factor;
+    }
+}
+
+/// Saturation bound on the pre-activation output: `|z| >= 3` means
+/// `1 - tanh(z)^2 < 0.01`, a gradient factor below 1 %. For a linear actor
+/// `|z| >= 1` (at or beyond the bound) counts as saturated.
+pub const SATURATION_PREACT: f32 = 3.0;
+
+/// How far a learner's actor is from the action box's bounds and how its
+/// networks stand, measured on the most recent stored observations
+/// ([`DdpgAgent::diagnostics`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LearnerDiagnostics {
+    /// Observations probed.
+    pub rows: usize,
+    /// Share of action components whose pre-activation is saturated
+    /// (`|z| >= SATURATION_PREACT` under tanh, `|z| >= 1` linear).
+    pub saturated_share: f64,
+    /// Mean `|z|` of the actor's pre-activation output.
+    pub mean_abs_preact: f64,
+    /// Mean action per component (in [-1, 1]); a collapsed actor sits at
+    /// one corner, e.g. (1, 1).
+    pub mean_action: [f64; 2],
+    /// L2 norm of all actor parameters.
+    pub actor_norm: f64,
+    /// L2 norm of all critic parameters.
+    pub critic_norm: f64,
+    /// `mean((Q(s, a) - y)^2)` on the probed transitions, `y` from the
+    /// target networks as in an update.
+    pub critic_loss: f64,
+    /// Mean `Q(s, a)` on the probed transitions.
+    pub mean_q: f64,
+}
+
+/// L2 norm of `params`, summed in order in f64.
+fn l2_norm(params: &[f32]) -> f64 {
+    params.iter().map(|&p| (p as f64) * (p as f64)).sum::<f64>().sqrt()
 }
 
 /// Preallocated per-update buffers.
@@ -138,6 +193,8 @@ struct Scratch {
     y: Vec<f32>,
     dq: Vec<f32>,
     dqda: Vec<f32>,
+    /// Gradient of the pre-activation penalty (`batch x act_dim`).
+    dz_penalty: Vec<f32>,
     actor_cache: MlpCache,
     critic_cache: MlpCache,
     actor_grads: MlpGrads,
@@ -180,7 +237,11 @@ impl DdpgAgent {
         let mut csz = vec![cin];
         csz.extend_from_slice(&config.hidden);
         csz.push(1);
-        let actor = Mlp::new(&asz, Activation::Tanh, &mut init);
+        let out_act = match config.actor_output {
+            ActorOutput::Tanh => Activation::Tanh,
+            ActorOutput::LinearInvertingGradients => Activation::Identity,
+        };
+        let actor = Mlp::new(&asz, out_act, &mut init);
         let critic = Mlp::new(&csz, Activation::Identity, &mut init);
         let b = config.batch_size;
         let s = Scratch {
@@ -192,6 +253,7 @@ impl DdpgAgent {
             y: vec![0.0; b],
             dq: vec![0.0; b],
             dqda: vec![0.0; b * dims.act_dim],
+            dz_penalty: vec![0.0; b * dims.act_dim],
             actor_cache: MlpCache::new(&actor, b),
             critic_cache: MlpCache::new(&critic, b),
             actor_grads: MlpGrads::new(&actor, b),
@@ -257,6 +319,21 @@ impl DdpgAgent {
         assert_eq!(rows * self.dims.obs_dim, obs.len(), "obs length not a multiple of obs_dim");
         let y = self.actor.forward(obs, rows, scratch);
         out[..y.len()].copy_from_slice(y);
+        self.bound_actions(&mut out[..y.len()]);
+    }
+
+    /// Whether the actor's raw output needs clipping to [-1, 1].
+    fn linear_actor(&self) -> bool {
+        self.config.actor_output == ActorOutput::LinearInvertingGradients
+    }
+
+    /// Clips a linear actor's output to the action box (tanh is bounded).
+    fn bound_actions(&self, a: &mut [f32]) {
+        if self.linear_actor() {
+            for v in a {
+                *v = v.clamp(-1.0, 1.0);
+            }
+        }
     }
 
     /// `mu(obs)` plus exploration noise, clipped to [-1, 1] (one row).
@@ -264,6 +341,7 @@ impl DdpgAgent {
         assert_eq!(obs.len(), self.dims.obs_dim);
         let y = self.actor.forward(obs, 1, &mut self.s.act_cache);
         out[..self.dims.act_dim].copy_from_slice(y);
+        self.bound_actions(&mut out[..self.dims.act_dim]);
         self.noise.perturb(&mut out[..self.dims.act_dim]);
     }
 
@@ -320,7 +398,8 @@ impl DdpgAgent {
         // overwrite them, and a smaller working set keeps two learners per
         // core in cache.
         let a_next = self.actor_target.forward_rows(next_obs, b, &mut s.actor_cache);
-        set_action_columns(&mut s.next_critic_in, cin, od, a_next, ad);
+        let linear = self.config.actor_output == ActorOutput::LinearInvertingGradients;
+        set_action_columns(&mut s.next_critic_in, cin, od, a_next, ad, linear);
         let q_next = self.critic_target.forward_rows(Rows { data: &s.next_critic_in, ld: cin }, b, &mut s.critic_cache);
         let mut sum_y = 0.0f64;
         for r in 0..b {
@@ -357,7 +436,9 @@ impl DdpgAgent {
         // 4. actor step through the updated critic. The actor reads the obs
         // prefix of `critic_in`; only the action columns change here.
         let a_pi = self.actor.forward_rows(obs, b, &mut s.actor_cache);
-        set_action_columns(&mut s.critic_in, cin, od, a_pi, ad);
+        // A linear actor's raw output goes to the critic: the inverted
+        // gradients below need to see where it stands, in or beyond the box.
+        set_action_columns(&mut s.critic_in, cin, od, a_pi, ad, false);
         let q_pi = self.critic.forward_rows(Rows { data: &s.critic_in, ld: cin }, b, &mut s.critic_cache);
         let mut sum_qpi = 0.0f64;
         for &v in q_pi.iter() {
@@ -369,14 +450,86 @@ impl DdpgAgent {
         }
         s.dq.fill(-1.0 / b as f32);
         self.critic.backward_input(&s.critic_cache, &s.dq, &mut s.critic_grads, od..od + ad, &mut s.dqda);
+        if linear {
+            invert_gradients(&mut s.dqda, s.actor_cache.output());
+        }
         let obs = Rows { data: &s.critic_in, ld: cin };
-        self.actor.backward_rows(&s.actor_cache, obs, &s.dqda, &mut s.actor_grads, None);
+        let l2 = self.config.actor_preact_l2;
+        if l2 > 0.0 {
+            // d/dz of l2 * mean_rows(sum_j z_j^2).
+            let scale = 2.0 * l2 / b as f32;
+            for (d, &z) in s.dz_penalty.iter_mut().zip(s.actor_cache.pre_activation()) {
+                *d = scale * z;
+            }
+            self.actor.backward_rows_with_preact(&s.actor_cache, obs, &s.dqda, &s.dz_penalty, &mut s.actor_grads);
+        } else {
+            self.actor.backward_rows(&s.actor_cache, obs, &s.dqda, &mut s.actor_grads, None);
+        }
         self.actor_opt.step_with_target(self.actor.params_mut(), &s.actor_grads.g, self.actor_target.params_mut(), tau);
 
         self.updates += 1;
         let st = UpdateStats { critic_loss: stats_q.0, mean_q: stats_q.1, mean_target: stats_q.2, actor_loss };
         self.last_stats = Some(st);
         Ok(Some(st))
+    }
+
+    /// [`LearnerDiagnostics`] on the `rows` most recently stored
+    /// transitions (fewer if the buffer holds fewer; `None` if empty). Reads
+    /// the networks and the buffer only: no stream is drawn and nothing
+    /// changes, so probing never alters training.
+    pub fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+        let k = rows.min(self.buffer.len());
+        if k == 0 {
+            return None;
+        }
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let cin = od + ad + kd;
+        let (mut cur, mut next) = (Vec::with_capacity(k * cin), Vec::with_capacity(k * cin));
+        let mut reward_terminated = Vec::with_capacity(k);
+        for i in self.buffer.recent(k) {
+            let (c, n) = self.buffer.critic_rows(i);
+            cur.extend_from_slice(c);
+            next.extend_from_slice(n);
+            reward_terminated.push(self.buffer.reward_terminated(i));
+        }
+        let linear = self.linear_actor();
+        let mut actor_cache = MlpCache::new(&self.actor, k);
+        let mut critic_cache = MlpCache::new(&self.critic, k);
+        // The actor on the stored observations.
+        self.actor.forward_rows(Rows { data: &cur, ld: cin }, k, &mut actor_cache);
+        let bound = if linear { 1.0 } else { SATURATION_PREACT };
+        let z = actor_cache.pre_activation();
+        let components = z.len();
+        let saturated = z.iter().filter(|v| v.abs() >= bound).count();
+        let mean_abs_preact = z.iter().map(|v| v.abs() as f64).sum::<f64>() / components as f64;
+        let mut mean_action = [0.0f64; 2];
+        for row in actor_cache.output().chunks_exact(ad) {
+            for (m, &a) in mean_action.iter_mut().zip(row) {
+                *m += if linear { a.clamp(-1.0, 1.0) } else { a } as f64 / k as f64;
+            }
+        }
+        // The TD error of the stored actions, as in an update.
+        let a_next = self.actor_target.forward_rows(Rows { data: &next, ld: cin }, k, &mut actor_cache);
+        set_action_columns(&mut next, cin, od, a_next, ad, linear);
+        let q_next = self.critic_target.forward_rows(Rows { data: &next, ld: cin }, k, &mut critic_cache).to_vec();
+        let q = self.critic.forward_rows(Rows { data: &cur, ld: cin }, k, &mut critic_cache);
+        let gamma = self.config.gamma;
+        let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
+        for ((&q, &qn), &(r, terminated)) in q.iter().zip(&q_next).zip(&reward_terminated) {
+            let y = if terminated { r } else { r + gamma * qn };
+            loss += ((q - y) as f64) * ((q - y) as f64);
+            sum_q += q as f64;
+        }
+        Some(LearnerDiagnostics {
+            rows: k,
+            saturated_share: saturated as f64 / components as f64,
+            mean_abs_preact,
+            mean_action,
+            actor_norm: l2_norm(self.actor.params()),
+            critic_norm: l2_norm(self.critic.params()),
+            critic_loss: loss / k as f64,
+            mean_q: sum_q / k as f64,
+        })
     }
 
     fn nets(&self) -> [&Mlp; 4] {

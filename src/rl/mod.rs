@@ -10,7 +10,7 @@ pub mod replay;
 #[cfg(test)]
 mod tests;
 
-pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, DdpgError, UpdateStats, update_all};
+pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, DdpgError, LearnerDiagnostics, UpdateStats, update_all};
 pub use pool::UpdatePool;
 pub use noise::{Noise, NoiseConfig, NoiseProcess};
 pub use replay::{ReplayBuffer, Transition};

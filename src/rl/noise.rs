@@ -2,6 +2,7 @@
 //! decaying scale.
 
 use crate::rng::{self, Stream};
+pub use crate::spec::NoiseBound;
 
 /// Which noise process is added to the actor's action.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,6 +33,8 @@ pub struct NoiseConfig {
     /// Number of noisy actions (per learner) over which sigma moves linearly
     /// from `sigma_start` to `sigma_end`; 0 means `sigma_end` from the start.
     pub decay_steps: u64,
+    /// What happens to a noisy action outside [-1, 1].
+    pub bound: NoiseBound,
 }
 
 impl NoiseConfig {
@@ -43,6 +46,19 @@ impl NoiseConfig {
             let f = step as f64 / self.decay_steps as f64;
             self.sigma_start + (self.sigma_end - self.sigma_start) * f
         }
+    }
+}
+
+impl NoiseBound {
+    /// Brings the noisy action `v` into [-1, 1].
+    pub fn apply(self, v: f64) -> f64 {
+        let v = match self {
+            NoiseBound::Clip => v,
+            NoiseBound::Reflect if v > 1.0 => 2.0 - v,
+            NoiseBound::Reflect if v < -1.0 => -2.0 - v,
+            NoiseBound::Reflect => v,
+        };
+        v.clamp(-1.0, 1.0)
     }
 }
 
@@ -89,7 +105,7 @@ impl Noise {
                     *x
                 }
             };
-            *a = (*a as f64 + e).clamp(-1.0, 1.0) as f32;
+            *a = self.config.bound.apply(*a as f64 + e) as f32;
         }
     }
 
@@ -122,7 +138,27 @@ mod tests {
     use super::*;
 
     fn config(process: NoiseProcess, sigma_start: f64, sigma_end: f64, decay_steps: u64) -> NoiseConfig {
-        NoiseConfig { process, sigma_start, sigma_end, decay_steps }
+        NoiseConfig { process, sigma_start, sigma_end, decay_steps, bound: NoiseBound::Clip }
+    }
+
+    #[test]
+    fn reflect_keeps_a_spread_at_the_bound_and_clip_piles_up_on_it() {
+        assert_eq!(NoiseBound::Reflect.apply(1.25), 0.75);
+        assert_eq!(NoiseBound::Reflect.apply(-1.5), -0.5);
+        assert_eq!(NoiseBound::Reflect.apply(0.5), 0.5);
+        assert_eq!(NoiseBound::Reflect.apply(3.5), -1.0, "beyond the reflection: clipped");
+        assert_eq!(NoiseBound::Clip.apply(1.25), 1.0);
+        // An actor at the bound: half its clipped noisy actions sit at 1,
+        // none of its reflected ones do.
+        let mut rng = crate::rng::stream(0, crate::rng::Purpose::LearnerNoise, 0);
+        let (mut at_bound_clip, mut at_bound_reflect) = (0, 0);
+        for _ in 0..1000 {
+            let v = 1.0 + 0.3 * rng::normal(&mut rng);
+            at_bound_clip += (NoiseBound::Clip.apply(v) == 1.0) as u32;
+            at_bound_reflect += (NoiseBound::Reflect.apply(v) == 1.0) as u32;
+        }
+        assert!((400..600).contains(&at_bound_clip), "{at_bound_clip}");
+        assert_eq!(at_bound_reflect, 0);
     }
 
     #[test]

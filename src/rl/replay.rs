@@ -249,6 +249,12 @@ impl ReplayBuffer {
         self.record(i).split_at(self.row_len())
     }
 
+    /// The slots of the `k` most recently stored transitions, newest first.
+    pub fn recent(&self, k: usize) -> impl Iterator<Item = usize> + '_ {
+        let cap = self.capacity();
+        (1..=k.min(self.len)).map(move |back| (self.pos + cap - back) % cap)
+    }
+
     /// Fills `idx` with uniform slot indices in `0..len` (with replacement),
     /// one `rng::below` draw each, in order.
     pub fn sample_indices(&self, rng: &mut Stream, idx: &mut [usize]) {

@@ -25,6 +25,18 @@ pub struct LearnerSpec {
     pub critic_input: CriticInput,
     /// Exploration noise added to the actor's output during training.
     pub noise: NoiseSpec,
+    /// How the actor's output is bounded to the action box [-1, 1]^2.
+    /// Default `Tanh` (the DDPG paper's actor). A remedy for the actor
+    /// collapse (PAPER.md, "Learner collapse"); not in the paper.
+    pub actor_output: ActorOutput,
+    /// Weight of a penalty `mean over the minibatch of sum_j z_j^2` on the
+    /// actor's pre-activation output `z` (before tanh), added to the actor
+    /// loss `-mean Q`. Default 0 (none). A remedy for the actor collapse:
+    /// unlike a penalty on the action `tanh(z)` (OpenAI baselines' HER
+    /// `action_l2`), its gradient `2 z` does not vanish where tanh saturates.
+    pub actor_preact_l2: f64,
+    /// What happens to a noisy action outside [-1, 1]. Default `Clip`.
+    pub noise_bound: NoiseBound,
 }
 
 impl Default for LearnerSpec {
@@ -40,6 +52,9 @@ impl Default for LearnerSpec {
             warmup: None,
             critic_input: CriticInput::OwnAction,
             noise: NoiseSpec::default(),
+            actor_output: ActorOutput::Tanh,
+            actor_preact_l2: 0.0,
+            noise_bound: NoiseBound::Clip,
         }
     }
 }
@@ -69,4 +84,31 @@ impl Default for NoiseSpec {
     fn default() -> Self {
         NoiseSpec::Gaussian { sigma_start: 0.5, sigma_end: 0.05, decay_steps: 1_200_000 }
     }
+}
+
+/// The actor's output layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ActorOutput {
+    /// `a = tanh(z)`: bounded, but `da/dz = 1 - a^2` is exactly 0 in f32
+    /// once `|z|` exceeds about 9, so a saturated actor gets no gradient.
+    Tanh,
+    /// `a = z`, clipped to [-1, 1] when acted on, with the critic's gradient
+    /// `dQ/da` inverted at the bounds (Hausknecht & Stone 2016, "Deep
+    /// reinforcement learning in parameterized action space", eq. 5):
+    /// scaled by `(1 - a)/2` where it pushes `a` up and by `(a + 1)/2` where
+    /// it pushes down, so outputs approaching a bound slow down, and outputs
+    /// beyond it are pushed back.
+    LinearInvertingGradients,
+}
+
+/// Handling of a noisy action `a + e` outside [-1, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NoiseBound {
+    /// Clipped to the bound: an actor at a bound only ever explores inward,
+    /// and half of its noisy actions equal the bound.
+    Clip,
+    /// Reflected at the bound (`1 + d` becomes `1 - d`), then clipped if the
+    /// noise exceeded the box: the perturbed action keeps a spread on the
+    /// bound's side instead of a point mass at it.
+    Reflect,
 }

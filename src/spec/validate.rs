@@ -210,6 +210,7 @@ fn validate_learner(s: &Spec) -> Check {
             format!("must lie in [batch_size, buffer_capacity] = [{}, {}], got {w}", l.batch_size, l.buffer_capacity)
         })?;
     }
+    non_negative(l.actor_preact_l2, "learner.actor_preact_l2")?;
     match l.noise {
         NoiseSpec::Gaussian { sigma_start, sigma_end, .. } => {
             non_negative(sigma_start, "learner.noise.sigma_start")?;

@@ -23,7 +23,7 @@ struct Running {
 /// have run if any failed, naming them and their logs.
 /// Cells already finished (by the state of their directories) are reported
 /// and not started again.
-pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize, paper_scale: bool) -> Result<()> {
+pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize, paper_scale: bool, allow_dirty: bool) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the encircle executable to run cells")?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
@@ -53,6 +53,7 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
                 .arg(out)
                 .args(["--cell", &k.to_string()])
                 .args(paper_scale.then_some("--paper-scale"))
+                .args(allow_dirty.then_some("--allow-dirty"))
                 .stdin(Stdio::null())
                 .stdout(log.try_clone()?)
                 .stderr(log)

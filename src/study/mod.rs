@@ -7,6 +7,7 @@ mod aggregate;
 mod cell;
 mod local;
 mod plan;
+pub mod provenance;
 mod slurm;
 
 pub use aggregate::{aggregate, AggregateReport};

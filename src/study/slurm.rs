@@ -24,6 +24,8 @@ pub struct SlurmOptions {
     pub rates_from: PathBuf,
     /// Cells run at the paper's scale (`encircle study --paper-scale`).
     pub paper_scale: bool,
+    /// Tasks run `--allow-dirty` (given when the scripts were emitted).
+    pub allow_dirty: bool,
     /// Extra `#SBATCH` lines (e.g. `--partition=debug`).
     pub extra: Vec<String>,
     /// A claims file: the aggregate job then also runs `encircle report`
@@ -93,6 +95,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let report_dir = out.join("report");
     let (exe, study, out) = (q(&exe), q(&study), q(&out));
     let scale = if opts.paper_scale { " --paper-scale" } else { "" };
+    let dirty = if opts.allow_dirty { " --allow-dirty" } else { "" };
     let array = format!(
         "#!/bin/bash\n\
          # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`).\n\
@@ -108,7 +111,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          {extra}\
          # exec: the signals Slurm sends on preemption or cancellation reach encircle,\n\
          # which checkpoints and exits 3; the requeued task resumes the cell.\n\
-         exec {exe} study {study}{scale} --out {out} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
+         exec {exe} study {study}{scale} --out {out}{dirty} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
         n = cells.len(),
         last = cells.len() - 1,
         time = slurm_time(minutes),
