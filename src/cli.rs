@@ -253,6 +253,29 @@ pub enum Command {
         #[arg(long)]
         paper_scale: bool,
     },
+    /// Count learner collapses over a study's cells (PAPER.md, "Learner
+    /// collapse"): compacts every finished cell of STUDY_DIR into
+    /// OUT/cells/ and writes OUT/COLLAPSE.md (rate per group with a Wilson
+    /// 95 % interval, every collapsed robot with its onset and saturation)
+    /// and OUT/collapse_cells.csv.
+    ///
+    /// Example: encircle collapse runs/remedies --study reproductions/studies/remedies.ron --out results/remedies
+    Collapse {
+        /// The study's output directory (encircle study --out), or OUT itself.
+        study_dir: PathBuf,
+        /// The study file.
+        #[arg(long, value_name = "FILE")]
+        study: PathBuf,
+        /// Where the tables and the compact cells go.
+        #[arg(long)]
+        out: PathBuf,
+        /// A robot has collapsed above this many |e_rho| thresholds.
+        #[arg(long, default_value_t = 10.0)]
+        factor: f64,
+        /// over this final share of training.
+        #[arg(long, default_value_t = 0.1)]
+        window: f64,
+    },
     /// Check a reproduced run against a committed one: every file listed in
     /// REFERENCE/manifest.json must be in RUN with the same sha256 (spec.ron
     /// may differ in bytes if it resolves to the same spec). Prints one
@@ -330,6 +353,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
+        Command::Collapse { study_dir, study, out, factor, window } => {
+            collapse(crate::report::collapse::CollapseOptions { study_dir, study, out, rule: crate::report::collapse::CollapseRule { factor, window } })
+        }
         Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
         Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
@@ -458,6 +484,26 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
             }
             println!("submit with: {}", files[2].display());
         }
+    }
+    Ok(())
+}
+
+fn collapse(opts: crate::report::collapse::CollapseOptions) -> Result<(), Failure> {
+    if !(opts.rule.factor.is_finite() && opts.rule.factor > 0.0) {
+        return Err(usage(format!("--factor must be a finite number > 0, got {}", opts.rule.factor)));
+    }
+    if !(opts.rule.window > 0.0 && opts.rule.window <= 1.0) {
+        return Err(usage(format!("--window must lie in (0, 1], got {}", opts.rule.window)));
+    }
+    if !opts.study_dir.is_dir() {
+        return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
+    }
+    crate::study::load_study(&opts.study)?;
+    let (compacted, groups, files) = crate::report::collapse::collapse_report(&opts)?;
+    let (cells, collapsed): (usize, usize) = groups.iter().fold((0, 0), |(n, k), g| (n + g.cells.len(), k + g.collapsed()));
+    println!("{cells} cells with data ({compacted} compacted or copied from {}), {collapsed} collapsed", opts.study_dir.display());
+    for f in files {
+        println!("wrote {}", f.display());
     }
     Ok(())
 }

@@ -274,3 +274,48 @@ fn backward_after_forward_rows_is_refused() {
     cs.net.backward(&c, &cs.c, &mut MlpGrads::new(&cs.net, 2), None);
 }
 
+
+/// f64 reference of the output layer's pre-activation (the last layer
+/// without its activation).
+fn ref_preact(net: &Mlp, p: &[f64], x: &[f64], batch: usize) -> Vec<f64> {
+    let mut lin = Mlp::zeros(net.sizes(), Activation::Identity);
+    lin.params_mut().copy_from_slice(net.params());
+    ref_forward(&lin, p, x, batch)
+}
+
+#[test]
+fn preactivation_penalty_gradient_matches_finite_differences() {
+    // Loss = sum c * tanh(z) + lam * sum z^2 on a Tanh network; the penalty
+    // enters backward as dz_extra = 2 lam z after tanh's derivative.
+    let Case { net, x, c, batch } = case(&[3, 6, 2], Activation::Tanh, 4, 11);
+    let lam = 0.3f64;
+    let mut cache = MlpCache::new(&net, batch);
+    net.forward_rows(Rows { data: &x, ld: 3 }, batch, &mut cache);
+    let z = cache.pre_activation().to_vec();
+    let p64: Vec<f64> = net.params().iter().map(|&v| v as f64).collect();
+    let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
+    let c64: Vec<f64> = c.iter().map(|&v| v as f64).collect();
+    for (a, b) in z.iter().zip(ref_preact(&net, &p64, &x64, batch)) {
+        assert!((*a as f64 - b).abs() < 1e-5, "kept pre-activation {a} vs {b}");
+    }
+    let extra: Vec<f32> = z.iter().map(|&z| (2.0 * lam) as f32 * z).collect();
+    let mut grads = MlpGrads::new(&net, batch);
+    net.backward_rows_with_preact(&cache, Rows { data: &x, ld: 3 }, &c, &extra, &mut grads);
+    let loss = |p: &[f64]| ref_loss(&net, p, &x64, batch, &c64) + lam * ref_preact(&net, p, &x64, batch).iter().map(|z| z * z).sum::<f64>();
+    let gscale = grads.g.iter().fold(0.0f64, |m, &g| m.max((g as f64).abs()));
+    let h = 1e-6;
+    for i in 0..p64.len() {
+        let mut pp = p64.clone();
+        pp[i] += h;
+        let lp = loss(&pp);
+        pp[i] -= 2.0 * h;
+        let num = (lp - loss(&pp)) / (2.0 * h);
+        assert!(close(grads.g[i] as f64, num, gscale), "param {i}: analytic {} numeric {num}", grads.g[i]);
+    }
+    // Without the extra term, backward_rows_with_preact is backward_rows.
+    let mut plain = MlpGrads::new(&net, batch);
+    net.backward_rows(&cache, Rows { data: &x, ld: 3 }, &c, &mut plain, None);
+    let mut zero = MlpGrads::new(&net, batch);
+    net.backward_rows_with_preact(&cache, Rows { data: &x, ld: 3 }, &c, &vec![0.0; z.len()], &mut zero);
+    assert_eq!(plain.g, zero.g);
+}

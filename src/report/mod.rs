@@ -16,6 +16,7 @@
 //!    Wall times go to `compute.md`, which a re-run changes.
 
 pub mod claims;
+pub mod collapse;
 pub mod compact;
 mod figures;
 pub mod measure;
@@ -101,7 +102,7 @@ fn same_dir(a: &Path, b: &Path) -> bool {
 /// Compacts every finished cell of `study_dir` into `out/cells/`, and
 /// copies the cells `study_dir` already holds in compact form (a committed
 /// report used as the study directory); returns how many cells it wrote.
-fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path, block: usize) -> Result<usize> {
+pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path, block: usize) -> Result<usize> {
     if same_dir(study_dir, out) {
         return Ok(0);
     }
@@ -125,6 +126,10 @@ fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, out: &Path,
     }
     Ok(n)
 }
+
+/// Episodes per block of the compact curves when no claims file says
+/// (`encircle collapse`); the claims file's `block` is the same.
+pub const DEFAULT_BLOCK: usize = 50;
 
 /// Episodes per block of a run of `episodes` episodes: the claims file's
 /// `block`, smaller for short runs so that every curve has 20 blocks, but

@@ -680,6 +680,16 @@ impl DdpgAgent {
         Ok(())
     }
 
+    /// Sets the output bias of the actor and its target (unit tests: a
+    /// saturated actor).
+    #[cfg(test)]
+    pub(super) fn set_actor_output_bias(&mut self, bias: &[f32]) {
+        for net in [&mut self.actor, &mut self.actor_target] {
+            let n = net.n_params();
+            net.params_mut()[n - bias.len()..].copy_from_slice(bias);
+        }
+    }
+
     /// Sets the actor's first weight to NaN (fault-injection tests only).
     #[cfg(feature = "fault-injection")]
     pub fn poison_actor(&mut self) {

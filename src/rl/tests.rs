@@ -223,8 +223,92 @@ fn config_carries_every_value_of_the_spec_learner_section() {
     let c = DdpgConfig::from_learner_spec(&l, 0.05);
     assert_eq!((c.hidden.as_slice(), c.batch_size, c.buffer_capacity, c.warmup), (&[7, 9][..], 16, 123, Some(77)));
     assert_eq!((c.actor_lr, c.critic_lr, c.gamma, c.tau), (2e-3, 3e-3, 0.95, 0.02));
-    assert_eq!(c.noise, NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.05 }, sigma_start: 0.4, sigma_end: 0.1, decay_steps: 9 });
+    assert_eq!(c.noise, NoiseConfig { process: NoiseProcess::OrnsteinUhlenbeck { theta: 0.15, dt: 0.05 }, sigma_start: 0.4, sigma_end: 0.1, decay_steps: 9, bound: crate::spec::NoiseBound::Clip });
     // The one source of defaults: the spec's (sigma 0.5 decaying to 0.05).
     let d = DdpgConfig::from_learner_spec(&LearnerSpec::default(), 0.1);
     assert_eq!((d.noise.sigma_start, d.noise.sigma_end, d.noise.decay_steps), (0.5, 0.05, 1_200_000));
+}
+
+#[test]
+fn inverting_gradients_slow_toward_a_bound_and_push_back_beyond_it() {
+    // d < 0 raises a: factor (1 - a) / 2; d > 0 lowers it: (a + 1) / 2.
+    let mut d = [-1.0f32, -1.0, 1.0, 1.0, -1.0, 1.0];
+    let a = [0.0f32, 0.9, 0.9, -0.9, 1.5, -1.5];
+    ddpg::invert_gradients(&mut d, &a);
+    assert_eq!(d, [-0.5, -0.050000012, 0.95, 0.050000012, 0.25, -0.25]);
+    // Beyond +1 a step up turns into a step down (d > 0); below -1 a step
+    // down turns into a step up (d < 0): both point back into the box.
+}
+
+/// A learner of `cfg()` with `edit` applied, whose actor's output bias is
+/// set to +12 on both components: every output saturated (tanh(12) is 1
+/// in f32, so 1 - y^2 is exactly 0), as a collapsed actor is.
+fn saturated(edit: impl Fn(&mut crate::spec::LearnerSpec)) -> DdpgAgent {
+    let mut l = crate::spec::LearnerSpec { hidden: vec![16, 16], batch_size: 8, buffer_capacity: 50, warmup: Some(20), ..Default::default() };
+    edit(&mut l);
+    let c = DdpgConfig::from_learner_spec(&l, 0.1);
+    let mut a = agent(dims(), &c, 3, 0);
+    a.set_actor_output_bias(&[12.0, 12.0]);
+    let donor = filled(3, 0, 50);
+    for i in 0..50 {
+        a.remember(&donor.buffer().get(i));
+    }
+    a
+}
+
+#[test]
+fn a_saturated_tanh_actor_stays_saturated_and_the_remedies_bring_it_back() {
+    let run = |mut a: DdpgAgent| {
+        let before = a.diagnostics(50).unwrap();
+        for _ in 0..1500 {
+            a.update().unwrap();
+        }
+        (before, a.diagnostics(50).unwrap())
+    };
+    // The printed learner: no gradient reaches the actor, ever.
+    let (before, after) = run(saturated(|_| {}));
+    assert_eq!(before.saturated_share, 1.0);
+    assert_eq!(after.saturated_share, 1.0, "a saturated tanh actor gets no gradient");
+    assert!(after.mean_action.iter().all(|m| (m - 1.0).abs() < 1e-12), "it stays at the corner of the action box: {:?}", after.mean_action);
+    // The pre-activation penalty and the inverted gradients pull it back.
+    for (name, edit) in [
+        ("preact_l2", Box::new(|l: &mut crate::spec::LearnerSpec| l.actor_preact_l2 = 0.01) as Box<dyn Fn(&mut crate::spec::LearnerSpec)>),
+        ("inverting gradients", Box::new(|l: &mut crate::spec::LearnerSpec| l.actor_output = crate::spec::ActorOutput::LinearInvertingGradients)),
+    ] {
+        let (before, after) = run(saturated(edit));
+        assert_eq!(before.saturated_share, 1.0, "{name}");
+        assert!(after.saturated_share < 0.5 && after.mean_abs_preact < before.mean_abs_preact / 4.0, "{name}: {before:?} -> {after:?}");
+    }
+}
+
+#[test]
+fn a_linear_actor_acts_inside_the_box() {
+    let l = crate::spec::LearnerSpec { hidden: vec![16, 16], batch_size: 8, buffer_capacity: 50, warmup: Some(20), actor_output: crate::spec::ActorOutput::LinearInvertingGradients, ..Default::default() };
+    let mut a = agent(dims(), &DdpgConfig::from_learner_spec(&l, 0.1), 3, 0);
+    a.set_actor_output_bias(&[5.0, -5.0]);
+    let mut out = [0.0f32; 2];
+    let mut cache = a.act_scratch();
+    a.act(&[0.1; 5], &mut out, &mut cache);
+    assert_eq!(out, [1.0, -1.0]);
+    for _ in 0..100 {
+        a.act_noisy(&[0.1; 5], &mut out);
+        assert!(out.iter().all(|v| v.abs() <= 1.0), "{out:?}");
+    }
+}
+
+#[test]
+fn probing_diagnostics_never_changes_training() {
+    let (mut a, mut b) = (filled(5, 1, 50), filled(5, 1, 50));
+    for k in 0..60 {
+        a.update().unwrap();
+        b.update().unwrap();
+        if k % 7 == 0 {
+            let d = b.diagnostics(256).unwrap();
+            assert_eq!(d.rows, 50, "at most the buffer's transitions");
+            assert!(d.critic_loss.is_finite() && d.actor_norm > 0.0);
+        }
+    }
+    assert_eq!(a.params_checksum(), b.params_checksum());
+    let empty = agent(dims(), &cfg(), 5, 1);
+    assert!(empty.diagnostics(256).is_none(), "nothing stored, nothing probed");
 }
