@@ -48,12 +48,27 @@ fn report(study_dir: &Path, study: &Path, out: &Path) -> String {
 fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
     let dir = tmp("claims-smoke");
     let study = root().join("reproductions/studies/claims_smoke.ron");
-    ok(bin().args(["study", "--allow-dirty", &study.display().to_string(), "--out", &dir.join("study").display().to_string(), "--jobs", "2"]).output().unwrap());
+    // A fixed clean commit, so that REPORT.md's provenance section (which
+    // marks cells built from a dirty tree) does not depend on the tree the
+    // test binary was built from.
+    ok(bin()
+        .env("ENCIRCLE_FAKE_BUILD_COMMIT", "0000000000000000000000000000000000000000")
+        .args(["study", &study.display().to_string(), "--out", &dir.join("study").display().to_string(), "--jobs", "2"])
+        .output()
+        .unwrap());
     let out = dir.join("report");
     let log = report(&dir.join("study"), &study, &out);
     assert!(log.contains("20 of 20 cells have data (20 compacted"), "{log}");
     assert!(log.contains("86 rows:") && log.contains("0 pending, 0 undecided"), "every row is decided at smoke scale: {log}");
     let text = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    // Per-robot evidence decides collapse: six-episode cells leave every
+    // robot off the ring, so every cell collapses and every verdict row
+    // carries its secondary row over the (here: no) healthy seeds.
+    assert!(text.contains("## Learner collapse") && text.contains("| sim1_priority-base | 2 of 2 | 2 | 100 % [34, 100] |"), "{text}");
+    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 86, "one secondary row per verdict row");
+    assert!(text.contains("## Provenance") && text.contains("20 cells ran every stage on one clean commit"), "{text}");
+    let verdicts = std::fs::read_to_string(out.join("verdicts.csv")).unwrap();
+    assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 86, "{verdicts}");
     insta::assert_snapshot!("claims_smoke_report", text);
     // `make reproduce-claims QUICK=1` checks against this committed copy.
     assert_reports_identical(&root().join("results/quick/claims"), &out, "smoke report vs results/quick/claims");

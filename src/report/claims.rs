@@ -15,6 +15,9 @@ pub struct ClaimsFile {
     pub bootstrap: BootstrapSpec,
     /// Episodes per block of the compact training curves.
     pub block: usize,
+    /// When a robot counts as collapsed (PAPER.md, "Learner collapse").
+    #[serde(default)]
+    pub collapse: super::collapse::CollapseRule,
     pub claims: Vec<Claim>,
 }
 

@@ -203,6 +203,9 @@ pub struct GroupCollapse {
     /// Per healthy cell, the robot-mean window mean of each of
     /// [`HEALTHY_COLUMNS`] (`curves.csv`).
     pub healthy: Vec<[f64; HEALTHY_COLUMNS.len()]>,
+    /// Cells with data but no per-robot curves (compacted before they were
+    /// kept): not judged.
+    pub without_robot_curves: usize,
 }
 
 /// What a remedy does to the seeds that did not collapse.
@@ -226,9 +229,10 @@ pub struct CollapseOptions {
     pub rule: CollapseRule,
 }
 
-/// The collapse outcome of every group of `cells` whose compact cells are
-/// in `dir/cells/` (groups in study order; cells without data left out).
-pub fn collapse_groups(cells: &[Cell], dir: &Path, rule: &CollapseRule) -> Result<Vec<GroupCollapse>> {
+/// The collapse outcome of every group of `cells` (groups in study
+/// order) from the per-cell outcomes `by_cell`; the robot-mean curves of
+/// the healthy cells are read from `dir/cells/`.
+pub fn collapse_groups(cells: &[Cell], dir: &Path, rule: &CollapseRule, by_cell: &super::CollapseByCell) -> Result<Vec<GroupCollapse>> {
     let mut order: Vec<String> = Vec::new();
     for c in cells {
         if !order.contains(&c.group()) {
@@ -238,13 +242,13 @@ pub fn collapse_groups(cells: &[Cell], dir: &Path, rule: &CollapseRule) -> Resul
     let mut out = Vec::new();
     for g in order {
         let members: Vec<&Cell> = cells.iter().filter(|c| c.group() == g).collect();
-        let mut group = GroupCollapse { group: g, seeds: members.len(), cells: Vec::new(), healthy: Vec::new() };
+        let mut group = GroupCollapse { group: g, seeds: members.len(), cells: Vec::new(), healthy: Vec::new(), without_robot_curves: 0 };
         for c in members {
             let cell_dir = c.dir(dir);
-            if !cell_dir.join("curves.csv").is_file() {
+            let Some(outcome) = by_cell.get(&c.name) else {
+                group.without_robot_curves += cell_dir.join("curves.csv").is_file() as usize;
                 continue;
-            }
-            let outcome = cell_collapse(c, &cell_dir, rule).with_context(|| format!("cell {} ({})", c.index, c.name))?;
+            };
             if !outcome.is_collapsed() {
                 let curves = super::compact::read_curves(&cell_dir.join("curves.csv"))?;
                 let mut row = [0.0; HEALTHY_COLUMNS.len()];
@@ -253,9 +257,25 @@ pub fn collapse_groups(cells: &[Cell], dir: &Path, rule: &CollapseRule) -> Resul
                 }
                 group.healthy.push(row);
             }
-            group.cells.push(outcome);
+            group.cells.push(outcome.clone());
         }
         out.push(group);
+    }
+    Ok(out)
+}
+
+/// The collapse outcome of every cell of `cells` that has a compact cell
+/// in `dir/cells/`; one without per-robot curves is an error naming it,
+/// unless `allow_missing` (a report over cells compacted before they were
+/// kept), which leaves it out.
+pub fn cell_collapses(cells: &[Cell], dir: &Path, rule: &CollapseRule, allow_missing: bool) -> Result<super::CollapseByCell> {
+    let mut out = super::CollapseByCell::new();
+    for c in cells {
+        let cell_dir = c.dir(dir);
+        if !cell_dir.join("curves.csv").is_file() || (allow_missing && !cell_dir.join(ROBOT_CURVES).is_file()) {
+            continue;
+        }
+        out.insert(c.name.clone(), cell_collapse(c, &cell_dir, rule).with_context(|| format!("cell {} ({})", c.index, c.name))?);
     }
     Ok(out)
 }
@@ -291,7 +311,8 @@ pub fn render_collapse(groups: &[GroupCollapse], rule: &CollapseRule) -> String 
         };
         let robots: usize = g.cells.iter().map(|c| c.collapsed.len()).sum();
         let col = |k: usize| spread(g.healthy.iter().map(|h| h[k]).collect());
-        md.push_str(&format!("| {} | {n} of {} | {} | {rate} | {robots} | {} | {} | {} | {} |\n", g.group, g.seeds, g.collapsed(), col(0), col(1), col(2), col(3)));
+        let legacy = if g.without_robot_curves > 0 { format!(" ({} more without per-robot curves)", g.without_robot_curves) } else { String::new() };
+        md.push_str(&format!("| {} | {n} of {}{legacy} | {} | {rate} | {robots} | {} | {} | {} | {} |\n", g.group, g.seeds, g.collapsed(), col(0), col(1), col(2), col(3)));
     }
     let collapsed: Vec<(&GroupCollapse, &CellCollapse, &CollapsedRobot)> =
         groups.iter().flat_map(|g| g.cells.iter().flat_map(move |c| c.collapsed.iter().map(move |r| (g, c, r)))).collect();
@@ -339,7 +360,8 @@ pub fn collapse_report(opts: &CollapseOptions) -> Result<(usize, Vec<GroupCollap
     let (study, cells) = crate::study::load_study(&opts.study)?;
     let block = super::block_for(super::DEFAULT_BLOCK, cells.iter().map(|c| c.spec.episode.episodes).min().unwrap_or(1));
     let compacted = super::compact_finished(&study, &cells, &opts.study_dir, &opts.out, block)?;
-    let groups = collapse_groups(&cells, &opts.out, &opts.rule)?;
+    let by_cell = cell_collapses(&cells, &opts.out, &opts.rule, false)?;
+    let groups = collapse_groups(&cells, &opts.out, &opts.rule, &by_cell)?;
     let md = format!("# Learner collapse: {}\n\n{}\n\n{}", study.name, study.note, render_collapse(&groups, &opts.rule));
     let md_path = opts.out.join("COLLAPSE.md");
     crate::experiment::write_atomic(&md_path, md.as_bytes())?;

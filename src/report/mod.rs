@@ -71,7 +71,29 @@ pub struct RowResult {
     pub verdict: Option<Verdict>,
     /// Why the row could not be decided.
     pub note: Option<String>,
+    /// The collapsed cells among the seeds this row used (both sides of a
+    /// comparison), by name.
+    pub collapsed: Vec<String>,
+    /// The same test over the seeds that did not collapse: a labelled
+    /// secondary row beside this one, never in its place.
+    pub healthy: Option<Box<RowResult>>,
 }
+
+impl RowResult {
+    /// Whether the collapsed seeds decide this row: its verdict over the
+    /// healthy seeds differs.
+    pub fn decided_by_collapse(&self) -> bool {
+        self.healthy.as_ref().is_some_and(|h| h.verdict != self.verdict)
+    }
+}
+
+/// Bootstrap streams of the healthy-seeds rows: the primary row's index
+/// with this bit set, so that they never shift the primary rows' streams.
+const HEALTHY_STREAM: u32 = 1 << 31;
+
+/// Whether each cell with per-robot data collapsed (cells compacted before
+/// per-robot curves were kept have no entry).
+pub type CollapseByCell = BTreeMap<String, collapse::CellCollapse>;
 
 /// What the report wrote.
 #[derive(Clone, Debug)]
@@ -155,20 +177,47 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
             data.insert(c.name.clone(), CellData::new(&dir, &c.spec));
         }
     }
+    let collapses = collapse::cell_collapses(&cells, &opts.out, &claims.collapse, true)?;
     let groups = groups(&cells);
+    let is_collapsed = |c: &Cell| collapses.get(&c.name).is_some_and(|k| k.is_collapsed());
+    let healthy_groups: BTreeMap<String, Vec<&Cell>> = groups.iter().map(|(g, cs)| (g.clone(), cs.iter().copied().filter(|c| !is_collapsed(c)).collect())).collect();
     let mut rows = Vec::new();
     for claim in &claims.claims {
         for test in &claim.tests {
             for row in &test.rows {
                 let index = rows.len() as u32;
-                rows.push(decide_row(&claims, claim.id.as_str(), test, row, &groups, &mut data, index));
+                let mut r = decide_row(&claims, claim.id.as_str(), test, row, &groups, &mut data, index);
+                r.collapsed = row_cells(row, &groups).into_iter().filter(|c| data.contains_key(&c.name) && is_collapsed(c)).map(|c| c.name.clone()).collect();
+                if !r.collapsed.is_empty() {
+                    r.healthy = Some(Box::new(decide_row(&claims, claim.id.as_str(), test, row, &healthy_groups, &mut data, index | HEALTHY_STREAM)));
+                }
+                rows.push(r);
             }
         }
     }
-    let ctx = render::Context { claims: &claims, study: &study, study_file: &study_file, cells: &cells, groups: &groups, rows: &rows, out: &opts.out };
+    let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
+    let ctx = render::Context {
+        claims: &claims,
+        study: &study,
+        study_file: &study_file,
+        cells: &cells,
+        groups: &groups,
+        rows: &rows,
+        out: &opts.out,
+        collapse: &collapse_groups,
+    };
     let mut files = render::write_all(&ctx, &mut data)?;
     files.extend(figures::write_all(&ctx, &mut data)?);
     Ok(ReportSummary { files, compacted, cells_with_data: data.len(), cells: cells.len(), rows })
+}
+
+/// The cells a row reads: its group's, and the compared group's.
+fn row_cells<'a>(row: &claims::Row, groups: &BTreeMap<String, Vec<&'a Cell>>) -> Vec<&'a Cell> {
+    let mut out: Vec<&Cell> = groups.get(&row.group).cloned().unwrap_or_default();
+    if let Some(Against::Group(g)) = &row.against {
+        out.extend(groups.get(g).cloned().unwrap_or_default());
+    }
+    out
 }
 
 /// Per-seed values of `test` on `group` (seeds without data are skipped;
@@ -220,6 +269,8 @@ fn decide_row(
         poi: None,
         verdict: None,
         note: None,
+        collapsed: Vec::new(),
+        healthy: None,
     };
     if group.is_empty() {
         r.note = Some(format!("the study has no group {:?}", row.group));

@@ -22,6 +22,8 @@ pub struct Context<'a> {
     pub groups: &'a BTreeMap<String, Vec<&'a Cell>>,
     pub rows: &'a [RowResult],
     pub out: &'a Path,
+    /// The collapse outcome of every group.
+    pub collapse: &'a [super::collapse::GroupCollapse],
 }
 
 /// A number with as many digits as its size needs.
@@ -93,6 +95,21 @@ fn md_escape(s: &str) -> String {
     s.replace('|', "\\|")
 }
 
+/// The seeds of the collapsed cells a row used, e.g. "s2, s4".
+fn collapsed_seeds(r: &RowResult) -> String {
+    r.collapsed.iter().map(|c| c.rsplit('-').next().unwrap_or(c).to_string()).collect::<Vec<_>>().join(", ")
+}
+
+/// The primary verdict, marked when a collapsed seed took part, and more
+/// strongly when it decides the row (the healthy seeds' verdict differs).
+fn marked_verdict(r: &RowResult) -> String {
+    match (r.collapsed.is_empty(), r.decided_by_collapse()) {
+        (true, _) => verdict_cell(r),
+        (false, true) => format!("{} (decided by collapsed {})", verdict_cell(r), collapsed_seeds(r)),
+        (false, false) => format!("{} (collapsed {} included)", verdict_cell(r), collapsed_seeds(r)),
+    }
+}
+
 fn verdict_table(ctx: &Context<'_>) -> String {
     let mut s = String::from("| test | statement | reading | seeds | mean [95 % CI] | IQM [95 % CI] | criterion | verdict |\n|---|---|---|---|---|---|---|---|\n");
     for r in ctx.rows {
@@ -106,8 +123,96 @@ fn verdict_table(ctx: &Context<'_>) -> String {
             r.seeds.0,
             r.seeds.1,
             md_escape(&criterion(r)),
-            verdict_cell(r)
+            marked_verdict(r)
         );
+        if let Some(h) = &r.healthy {
+            let (mean, iqm) = value_cells(h);
+            let _ = writeln!(
+                s,
+                "| {} | (secondary) the same, healthy seeds only | {} | {}/{} | {mean} | {iqm} | {} | {} |",
+                r.test,
+                r.reading,
+                h.seeds.0,
+                h.seeds.1,
+                md_escape(&criterion(h)),
+                verdict_cell(h)
+            );
+        }
+    }
+    s
+}
+
+/// The learner-collapse section: the rule, the table per group, and what
+/// the collapsed seeds decide.
+fn collapse_section(ctx: &Context<'_>) -> String {
+    let judged: usize = ctx.collapse.iter().map(|g| g.cells.len()).sum();
+    let legacy: usize = ctx.collapse.iter().map(|g| g.without_robot_curves).sum();
+    let mut s = String::new();
+    if judged == 0 {
+        let _ = writeln!(
+            s,
+            "No cell here has per-robot training curves ({legacy} cells were compacted before they were kept), so no cell can be judged for learner collapse and no verdict carries a healthy-seeds row. Re-run the cells to judge them (PAPER.md, \"Learner collapse\")."
+        );
+        return s;
+    }
+    let _ = writeln!(s, "{}", super::collapse::render_collapse(ctx.collapse, &ctx.claims.collapse));
+    let decided: Vec<String> = ctx.rows.iter().filter(|r| r.decided_by_collapse()).map(|r| format!("{} ({})", r.test, r.reading)).collect();
+    let touched = ctx.rows.iter().filter(|r| !r.collapsed.is_empty()).count();
+    let _ = writeln!(
+        s,
+        "{touched} verdict rows include a collapsed seed; each has a secondary row over the healthy seeds below it in the verdict table (never in its place). Rows whose verdict the collapsed seeds decide (it differs over the healthy seeds): {}.",
+        if decided.is_empty() { "none".to_string() } else { decided.join(", ") }
+    );
+    s
+}
+
+/// The commits a compact cell's manifest records (the run's, then every
+/// stage's), sorted and deduplicated; `None` without a readable manifest.
+fn cell_commits(ctx: &Context<'_>, cell: &Cell) -> Option<Vec<String>> {
+    let manifest = ctx.out.join("cells").join(&cell.name).join(crate::experiment::manifest::MANIFEST);
+    let m: crate::experiment::manifest::Manifest = serde_json::from_slice(&std::fs::read(manifest).ok()?).ok()?;
+    let mut commits: Vec<String> = std::iter::once(m.git_commit.clone()).chain(m.stages.values().filter_map(|s| s.git_commit.clone())).collect();
+    commits.sort();
+    commits.dedup();
+    Some(commits)
+}
+
+/// A commit as 12 hex digits, keeping the `-dirty` mark.
+fn short_commit(k: &str) -> String {
+    k.chars().take(12).collect::<String>() + if k.ends_with("-dirty") { "-dirty" } else { "" }
+}
+
+/// Cells built from a dirty tree or whose stages ran on different commits,
+/// marked; every cell's commits are listed in `compute.md`.
+fn provenance_section(ctx: &Context<'_>) -> String {
+    let mut rows = Vec::new();
+    let mut clean = 0;
+    for c in ctx.cells.iter().filter(|c| ctx.out.join("cells").join(&c.name).join("curves.csv").is_file()) {
+        let Some(commits) = cell_commits(ctx, c) else {
+            rows.push(format!("| {} | (no readable manifest) | **unknown** |", c.name));
+            continue;
+        };
+        let dirty = commits.iter().any(|k| !crate::study::provenance::is_clean(k));
+        let mark = match (dirty, commits.len() > 1) {
+            (false, false) => {
+                clean += 1;
+                continue;
+            }
+            (true, false) => "**dirty**",
+            (false, true) => "**mixed commits**",
+            (true, true) => "**dirty, mixed commits**",
+        };
+        rows.push(format!("| {} | {} | {mark} |", c.name, commits.iter().map(|k| short_commit(k)).collect::<Vec<_>>().join(", ")));
+    }
+    let mut s = format!(
+        "{clean} cells ran every stage on one clean commit (each cell's commits are listed in `compute.md` and recorded in its `manifest.json`); {} are marked below: *dirty* cells were built from a tree with uncommitted changes, so their code cannot be checked out again, and *mixed* cells ran their stages on different commits.\n",
+        rows.len()
+    );
+    if !rows.is_empty() {
+        s.push_str("\n| cell | commits | mark |\n|---|---|---|\n");
+        for r in rows {
+            let _ = writeln!(s, "{r}");
+        }
     }
     s
 }
@@ -232,6 +337,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
     let _ = writeln!(s, "{}\n", scale_text(ctx));
     let _ = writeln!(s, "{}\n", statistics_text(ctx));
     let _ = writeln!(s, "## Verdicts\n\n{}", verdict_table(ctx));
+    let _ = writeln!(s, "## Learner collapse\n\n{}", collapse_section(ctx));
     let sens = sensitivity_table(ctx);
     if !sens.is_empty() {
         let _ = writeln!(s, "## Sensitivity: does a verdict flip?\n\n{sens}");
@@ -250,6 +356,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "## Physical contacts and safe-distance violations (C6)\n\nOn the training motion's evaluation episodes, means over each group's seeds. A *contact* is a pair of surfaces touching (within 1 micrometre) after a step; a *violation* is eq. 16's count of safe radii overlapping, summed over robots and steps, which the spawn can force (robots start as close as 0.15 m to the target, inside the 0.2 m of the two safe radii).\n\n{}", contact_table(ctx, data)?);
+    let _ = writeln!(s, "## Provenance\n\n{}", provenance_section(ctx));
     if !figures.is_empty() {
         let _ = writeln!(s, "## Figures\n");
         for f in figures {
@@ -307,27 +414,37 @@ struct VerdictRow<'a> {
     poi_lo: Option<String>,
     poi_hi: Option<String>,
     verdict: String,
+    /// `all` (the primary row) or `healthy` (the secondary row over the
+    /// seeds that did not collapse).
+    seeds_used: &'static str,
+    /// Collapsed cells among the seeds of the primary row, `;`-separated.
+    collapsed: String,
 }
 
 fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
     let f = |v: f64| format!("{v:.6}");
     let mut sink = CsvSink::for_rows(path)?;
-    for r in ctx.rows {
-        sink.record(&VerdictRow {
-            claim: &r.claim,
-            test: &r.test,
-            reading: &r.reading,
-            group: &r.group,
-            seeds: r.seeds.0,
-            mean: r.mean.map(|e| f(e.point)),
-            iqm: r.iqm.map(|e| f(e.point)),
-            iqm_lo: r.iqm.map(|e| f(e.ci.lo)),
-            iqm_hi: r.iqm.map(|e| f(e.ci.hi)),
-            poi: r.poi.map(|e| f(e.point)),
-            poi_lo: r.poi.map(|e| f(e.ci.lo)),
-            poi_hi: r.poi.map(|e| f(e.ci.hi)),
-            verdict: verdict_word(r),
-        })?;
+    for primary in ctx.rows {
+        let secondary = primary.healthy.as_deref().map(|h| (h, "healthy"));
+        for (r, seeds_used) in std::iter::once((primary, "all")).chain(secondary) {
+            sink.record(&VerdictRow {
+                claim: &r.claim,
+                test: &r.test,
+                reading: &r.reading,
+                group: &r.group,
+                seeds: r.seeds.0,
+                mean: r.mean.map(|e| f(e.point)),
+                iqm: r.iqm.map(|e| f(e.point)),
+                iqm_lo: r.iqm.map(|e| f(e.ci.lo)),
+                iqm_hi: r.iqm.map(|e| f(e.ci.hi)),
+                poi: r.poi.map(|e| f(e.point)),
+                poi_lo: r.poi.map(|e| f(e.ci.lo)),
+                poi_hi: r.poi.map(|e| f(e.ci.hi)),
+                verdict: verdict_word(r),
+                seeds_used,
+                collapsed: primary.collapsed.join(";"),
+            })?;
+        }
     }
     sink.finish()
 }
@@ -376,6 +493,12 @@ fn compute_md(ctx: &Context<'_>) -> String {
         cells += walls.len();
     }
     let _ = writeln!(s, "| all | {cells} | | {:.2} | {:.2} | |", wall_total / 3600.0, core_total / 3600.0);
+    let _ = writeln!(s, "\n## Commits\n\nThe commits each cell's manifest records (its training and every stage); `-dirty`: built from a tree with uncommitted changes.\n\n| cell | commits |\n|---|---|");
+    for c in ctx.cells {
+        if let Some(commits) = cell_commits(ctx, c) {
+            let _ = writeln!(s, "| {} | {} |", c.name, commits.iter().map(|k| short_commit(k)).collect::<Vec<_>>().join(", "));
+        }
+    }
     s
 }
 
