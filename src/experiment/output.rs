@@ -95,7 +95,9 @@ impl CsvSink {
         f.set_len(len)?;
         let mut f = f;
         std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
-        let w = csv::WriterBuilder::new().has_headers(false).from_writer(BufWriter::new(f));
+        // A typed file whose checkpoint saw no row yet has no header either:
+        // the csv crate then writes it with the first row, as for a fresh file.
+        let w = csv::WriterBuilder::new().has_headers(len == 0).from_writer(BufWriter::new(f));
         Ok(CsvSink { path: path.to_path_buf(), tmp, w })
     }
 
