@@ -61,7 +61,12 @@ fn outputs_are_identical_across_cpu_models_and_thread_counts() {
     let spec = tiny_spec(&dir);
     let native = dir.join("native-2-threads");
     pipeline(&[], &spec, &native, "2");
-    assert_eq!(outputs(&native).len(), 15, "spec, episodes, 5 policies, eval csv + md + per-episode csv, trajectory, 3 figures, replay GIF: {:?}", outputs(&native));
+    assert_eq!(
+        outputs(&native).len(),
+        17,
+        "spec, episodes, learner diagnostics, 5 policies, eval csv + md + per-episode csv + per-robot csv, trajectory, 3 figures, replay GIF: {:?}",
+        outputs(&native)
+    );
     let one = dir.join("native-1-thread");
     pipeline(&[], &spec, &one, "1");
     assert_identical(&native, &one, "1 thread");
