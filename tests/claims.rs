@@ -65,7 +65,8 @@ fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
     // robot off the ring, so every cell collapses and every verdict row
     // carries its secondary row over the (here: no) healthy seeds.
     assert!(text.contains("## Learner collapse") && text.contains("| sim1_priority-base | 2 of 2 | 2 | 100 % [34, 100] |"), "{text}");
-    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 86, "one secondary row per verdict row");
+    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 86 - 18, "one secondary row per verdict row (the 18 by-design rows have their own section)");
+    assert!(text.contains("## Rows that hold or fail by design"), "{text}");
     assert!(text.contains("## Provenance") && text.contains("20 cells ran every stage on one clean commit"), "{text}");
     let verdicts = std::fs::read_to_string(out.join("verdicts.csv")).unwrap();
     assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 86, "{verdicts}");

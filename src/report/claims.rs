@@ -65,6 +65,12 @@ pub struct Row {
     pub group: String,
     #[serde(default)]
     pub against: Option<Against>,
+    /// Why this row holds or fails by construction (the reward's design, a
+    /// target the baseline itself cannot reach, an effect robots that do
+    /// nothing show as well): it is decided and shown, but in its own
+    /// section, never in the verdict table or the README's.
+    #[serde(default)]
+    pub by_design: Option<String>,
 }
 
 /// What a `Lower` / `Higher` test compares a group with.

@@ -77,6 +77,8 @@ pub struct RowResult {
     /// The same test over the seeds that did not collapse: a labelled
     /// secondary row beside this one, never in its place.
     pub healthy: Option<Box<RowResult>>,
+    /// Why the row holds or fails by construction (see [`claims::Row`]).
+    pub by_design: Option<String>,
 }
 
 impl RowResult {
@@ -271,6 +273,7 @@ fn decide_row(
         note: None,
         collapsed: Vec::new(),
         healthy: None,
+        by_design: row.by_design.clone(),
     };
     if group.is_empty() {
         r.note = Some(format!("the study has no group {:?}", row.group));

@@ -112,7 +112,7 @@ fn marked_verdict(r: &RowResult) -> String {
 
 fn verdict_table(ctx: &Context<'_>) -> String {
     let mut s = String::from("| test | statement | reading | seeds | mean [95 % CI] | IQM [95 % CI] | criterion | verdict |\n|---|---|---|---|---|---|---|---|\n");
-    for r in ctx.rows {
+    for r in ctx.rows.iter().filter(|r| r.by_design.is_none()) {
         let (mean, iqm) = value_cells(r);
         let _ = writeln!(
             s,
@@ -138,6 +138,17 @@ fn verdict_table(ctx: &Context<'_>) -> String {
                 verdict_cell(h)
             );
         }
+    }
+    s
+}
+
+/// The rows that hold or fail by construction, with why.
+fn by_design_section(ctx: &Context<'_>) -> String {
+    let mut s = String::from("These rows are decided like the others, but their outcome follows from how the task or the test is built, not from what the robots learned, so they are evidence about the construction and stay out of the verdict table and the README's.\n\n| test | statement | reading | IQM [95 % CI] | criterion | verdict | why by design |\n|---|---|---|---|---|---|---|\n");
+    for r in ctx.rows {
+        let Some(why) = &r.by_design else { continue };
+        let (_, iqm) = value_cells(r);
+        let _ = writeln!(s, "| {} | {} | {} | {iqm} | {} | {} | {} |", r.test, md_escape(&r.statement), r.reading, md_escape(&criterion(r)), verdict_cell(r), md_escape(why));
     }
     s
 }
@@ -337,6 +348,9 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
     let _ = writeln!(s, "{}\n", scale_text(ctx));
     let _ = writeln!(s, "{}\n", statistics_text(ctx));
     let _ = writeln!(s, "## Verdicts\n\n{}", verdict_table(ctx));
+    if ctx.rows.iter().any(|r| r.by_design.is_some()) {
+        let _ = writeln!(s, "## Rows that hold or fail by design\n\n{}", by_design_section(ctx));
+    }
     let _ = writeln!(s, "## Learner collapse\n\n{}", collapse_section(ctx));
     let sens = sensitivity_table(ctx);
     if !sens.is_empty() {
@@ -382,7 +396,10 @@ fn summary_md(ctx: &Context<'_>) -> String {
         format!("{}{}{seeds}", verdict_word(r), if r.poi.is_some() { p } else { v })
     };
     for t in tests {
-        let rows: Vec<&RowResult> = ctx.rows.iter().filter(|r| r.test == t).collect();
+        let rows: Vec<&RowResult> = ctx.rows.iter().filter(|r| r.test == t && r.by_design.is_none()).collect();
+        if rows.is_empty() {
+            continue;
+        }
         let pick = |reading_ends: &str| -> String {
             rows.iter().filter(|r| r.reading == reading_ends || r.reading.ends_with(&format!(", {reading_ends}"))).map(|r| {
                 let prefix = r.reading.strip_suffix(reading_ends).map(|p| p.trim_end_matches(", ")).filter(|p| !p.is_empty()).map(|p| format!("{p}: ")).unwrap_or_default();
@@ -419,6 +436,8 @@ struct VerdictRow<'a> {
     seeds_used: &'static str,
     /// Collapsed cells among the seeds of the primary row, `;`-separated.
     collapsed: String,
+    /// 1: the row holds or fails by construction (REPORT.md's own section).
+    by_design: u8,
 }
 
 fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
@@ -443,6 +462,7 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
                 verdict: verdict_word(r),
                 seeds_used,
                 collapsed: primary.collapsed.join(";"),
+                by_design: primary.by_design.is_some() as u8,
             })?;
         }
     }
