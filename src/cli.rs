@@ -513,8 +513,7 @@ fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
     // Bad input (the claims or the study file) is a usage error, exit 2.
-    let (_, named) = crate::report::claims::load_claims(&opts.claims)?;
-    crate::study::load_study_at(opts.study.as_deref().unwrap_or(&named), opts.paper_scale)?;
+    crate::report::check_input(&opts)?;
     let r = crate::report::report(&opts)?;
     println!("{} of {} cells have data ({} compacted or copied from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
     let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();

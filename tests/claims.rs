@@ -58,18 +58,18 @@ fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
         .unwrap());
     let out = dir.join("report");
     let log = report(&dir.join("study"), &study, &out);
-    assert!(log.contains("20 of 20 cells have data (20 compacted"), "{log}");
-    assert!(log.contains("86 rows:") && log.contains("0 pending, 0 undecided"), "every row is decided at smoke scale: {log}");
+    assert!(log.contains("28 of 28 cells have data (28 compacted"), "{log}");
+    assert!(log.contains("163 rows:") && log.contains("0 pending, 0 undecided"), "every row is decided at smoke scale: {log}");
     let text = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     // Per-robot evidence decides collapse: six-episode cells leave every
     // robot off the ring, so every cell collapses and every verdict row
     // carries its secondary row over the (here: no) healthy seeds.
     assert!(text.contains("## Learner collapse") && text.contains("| sim1_priority-base | 2 of 2 | 2 | 100 % [34, 100] |"), "{text}");
-    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 86 - 18, "one secondary row per verdict row (the 18 by-design rows have their own section)");
+    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 163 - 25, "one secondary row per verdict row (the 25 by-design rows have their own section)");
     assert!(text.contains("## Rows that hold or fail by design"), "{text}");
-    assert!(text.contains("## Provenance") && text.contains("20 cells ran every stage on one clean commit"), "{text}");
+    assert!(text.contains("## Provenance") && text.contains("28 cells ran every stage on one clean commit"), "{text}");
     let verdicts = std::fs::read_to_string(out.join("verdicts.csv")).unwrap();
-    assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 86, "{verdicts}");
+    assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 163, "{verdicts}");
     insta::assert_snapshot!("claims_smoke_report", text);
     // `make reproduce-claims QUICK=1` checks against this committed copy.
     assert_reports_identical(&root().join("results/quick/claims"), &out, "smoke report vs results/quick/claims");
@@ -101,7 +101,7 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     // copied over: the same report, not one of pending rows.
     let elsewhere = dir.join("elsewhere");
     let log = report(&copy, &root().join("reproductions/studies/claims.ron"), &elsewhere);
-    assert!(log.contains("50 of 50 cells have data (50 compacted or copied"), "{log}");
+    assert!(log.contains("50 of 70 cells have data (50 compacted or copied"), "{log}");
     assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims reported into another directory");
 }
 
@@ -158,12 +158,26 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
     assert!(stderr(&missing).contains("is not a directory"), "{}", stderr(&missing));
     let claims = std::fs::read_to_string(root().join("reproductions/claims.ron")).unwrap();
     let study = root().join("reproductions/studies/claims_smoke.ron").display().to_string();
+    // The error names the line of the test's id.
+    let c12_line = claims[..claims.find("id: \"C1.2\"").unwrap()].matches('\n').count() + 1;
+    let c12 = format!("claims.ron:{c12_line}:1: field `claims[0].tests[1].measure.column`: test C1.2: \"final_abs_e_pih\" is not a training-curve column");
     let cases = [
         (claims.replacen("block: 50,", "block: 50, blok: 1,", 1), "blok"),
         (claims.replacen("block: 50,", "block: 0,", 1), "block"),
         (claims.replacen(", against: Some(Group(\"sim1_no_priority-base\"))", "", 1), "need `against`"),
         (claims.replacen("id: \"C1.2\"", "id: \"C1.1\"", 1), "used twice"),
         (claims.replacen("from: 0.9, to: 1.0", "from: 0.9, to: 0.5", 1), "0 <= from < to <= 1"),
+        (claims.replacen("against: Some(Group(\"sim1_priority-base\"))", "against: Some(Window(from: 0.0, to: 0.05))", 1), "Window compares two windows of a Training measure only"),
+        (claims.replacen("Window(from: 0.0, to: 0.05)", "Window(from: 0.5, to: 0.05)", 1), "rows[0].against"),
+        (claims.replacen("within: 0.5", "within: 0.0", 1), "within"),
+        (claims.replacen("Drift(column: \"reward\", from: 0.8)", "Drift(column: \"reward\", from: 1.0)", 1), "0 <= from < to <= 1"),
+        // Mistakes that used to surface only as undecided rows.
+        (claims.replacen("column: \"final_abs_e_phi\"", "column: \"final_abs_e_pih\"", 1), c12.as_str()),
+        (claims.replacen("column: \"contacts\"", "column: \"contact\"", 1), "is not a column of eval_<label>_episodes.csv"),
+        (claims.replacen("controller: \"learned\"", "controller: \"learnt\"", 1), "\"learnt\" is not a controller"),
+        (claims.replacen("decide: AtMost(1.0)", "decide: AtMost(NaN)", 1), "field `claims[0].tests[0].decide`: test C1.1: the threshold must be a finite number"),
+        (claims.replacen("group: \"sim1_no_priority-base\"", "group: \"sim1_no_priority-bsae\"", 1), "field `claims[0].tests[0].rows[0].group`: test C1.1: the study has no group \"sim1_no_priority-bsae\""),
+        (claims.replacen("Some(Group(\"sim1_no_priority-base\"))", "Some(Group(\"sim1-base\"))", 1), "rows[0].against`: test C2.1: the study has no group \"sim1-base\""),
     ];
     for (text, expect) in cases {
         assert_ne!(text, claims, "the edit for {expect:?} must apply");

@@ -13,7 +13,7 @@ pub use replay::{check_run_dir, replay, BadArgument, ReplayOptions, ReplayReport
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};
-pub(crate) use training::range;
+pub(crate) use training::{episode_panel, range};
 
 /// The embedded font (DejaVu Sans, see assets/fonts/DejaVu-LICENSE).
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");

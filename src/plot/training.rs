@@ -1,6 +1,7 @@
 use super::{err, moving_average, render_png, Canvas, TrainingSeries};
 use anyhow::Result;
 use plotters::prelude::*;
+use plotters::coord::types::RangedCoordf64;
 use std::path::Path;
 
 const W: u32 = 1500;
@@ -34,6 +35,37 @@ const PANELS: [Panel<'static>; 5] = [
 ];
 
 /// The y range of `series` with 5 % padding ((0, 1) when empty).
+/// A training-curve panel: episodes on x from 0 to `x_max`, `y` on y, its
+/// axes and light grid drawn; `caption` with its font size.
+pub(crate) fn episode_panel<'a, 'b>(
+    area: &'a Canvas<'b>,
+    caption: (&str, u32),
+    unit: &str,
+    x_max: f64,
+    y: (f64, f64),
+) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption.0, ("sans-serif", caption.1))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..x_max, y.0..y.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("episode")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_desc(unit)
+        .x_labels(6)
+        .y_labels(6)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 pub(crate) fn range(series: &[&[f64]]) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
@@ -67,25 +99,7 @@ fn draw_on(root: &Canvas<'_>, runs: &[(&str, &TrainingSeries)], title: &str) -> 
         let all: Vec<&[f64]> = runs.iter().map(|(_, s)| (panel.pick)(s)).collect();
         let (lo, hi) = range(&all);
         let x_max = runs.iter().map(|(_, s)| s.episode.last().copied().unwrap_or(1.0)).fold(1.0, f64::max);
-        let mut chart = ChartBuilder::on(area)
-            .caption(panel.label, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(0.0..x_max, lo..hi)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("episode")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_desc(panel.y_desc)
-            .x_labels(6)
-            .y_labels(6)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(err)?;
+        let mut chart = episode_panel(area, (panel.label, 20), panel.y_desc, x_max, (lo, hi))?;
         for (k, (_, s)) in runs.iter().enumerate() {
             // Raw values: every `stride`-th episode, faint, so that tens of
             // thousands of episodes do not paint the panel solid.

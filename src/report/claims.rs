@@ -81,6 +81,17 @@ pub enum Against {
     /// The same measure of another controller (`baseline`, `do_nothing`)
     /// on the same cells and episodes.
     Controller(String),
+    /// The same training measure over another window `[from, to)` of
+    /// training on the same cells (e.g. the reward late against early).
+    Window { from: f64, to: f64 },
+}
+
+impl Against {
+    /// Whether both sides are measured on the same cells, seed by seed, so
+    /// that the comparison is paired.
+    pub fn is_paired(&self) -> bool {
+        !matches!(self, Against::Group(_))
+    }
 }
 
 /// A value per seed (cell), computed from the cell's compact outputs.
@@ -102,6 +113,16 @@ pub enum Measure {
     Eval { labels: Vec<String>, controller: String, column: String, per: Per, reduce: Reduce },
     /// Mean over evaluation episodes of gap_ahead - gap_behind, rad.
     EvalGap { labels: Vec<String>, controller: String },
+    /// The fraction of evaluation episodes that end with the target inside
+    /// the robots' convex hull *and* every robot within `within` x `per` of
+    /// the ring (its own final |e_rho|, from `eval_<label>_robots.csv`): a
+    /// hull stretched by one robot far off the ring is no encirclement.
+    EvalEnclosed { labels: Vec<String>, controller: String, within: f64, per: Per },
+    /// How far the column still moves at the end of training: the change
+    /// of its least-squares line over the blocks from the fraction `from`
+    /// of training on, across that window, relative to the window's mean
+    /// magnitude (absolute value; 0.1 = it moves by a tenth of its level).
+    Drift { column: String, from: f64 },
     /// The final robots against the untrained and the trained target: the
     /// mean target-obstacle distance of the former minus the latter, m.
     TargetLearned,
@@ -178,6 +199,126 @@ impl Decide {
     }
 }
 
+/// The columns of `eval_<label>_episodes.csv` (see `experiment::eval`; a
+/// test checks this list against a written file).
+pub const EVAL_COLUMNS: [&str; 17] = [
+    "steps",
+    "terminated",
+    "enclosed",
+    "success",
+    "final_abs_e_rho",
+    "final_abs_e_phi",
+    "final_abs_e_omega",
+    "mean_abs_e_rho",
+    "mean_abs_e_phi",
+    "mean_abs_e_omega",
+    "collisions",
+    "min_separation",
+    "contacts",
+    "spawn_contacts",
+    "gap_ahead",
+    "gap_behind",
+    "target_obstacle_distance",
+];
+
+/// The evaluation's controllers (`experiment::eval::Driver::name`).
+pub const CONTROLLERS: [&str; 3] = ["learned", "baseline", "do_nothing"];
+
+/// The 1-based line of the first occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> Option<usize> {
+    text.find(needle).map(|at| text[..at].matches('\n').count() + 1)
+}
+
+/// A measure that names only columns and controllers the cells hold, and a
+/// finite threshold: such mistakes would otherwise only show up as
+/// undecided rows. Err: (field below the test, message).
+fn check_measure(m: &Measure, decide: &Decide) -> Result<(), (String, String)> {
+    let curve = |c: &str, field: &str| {
+        if super::compact::CURVE_COLUMNS.contains(&c) {
+            Ok(())
+        } else {
+            Err((field.to_string(), format!("{c:?} is not a training-curve column (one of {:?})", super::compact::CURVE_COLUMNS)))
+        }
+    };
+    let controller = |c: &str| {
+        if CONTROLLERS.contains(&c) {
+            Ok(())
+        } else {
+            Err(("measure.controller".to_string(), format!("{c:?} is not a controller of the evaluation (one of {CONTROLLERS:?})")))
+        }
+    };
+    if let Decide::AtMost(x) | Decide::AtLeast(x) = decide {
+        if !x.is_finite() {
+            return Err(("decide".into(), format!("the threshold must be a finite number (got {x})")));
+        }
+    }
+    match m {
+        Measure::Training { column, .. } | Measure::Drift { column, .. } => curve(column, "measure.column"),
+        Measure::Settling { column, level, .. } => {
+            curve(column, "measure.column")?;
+            if level.is_finite() && *level > 0.0 {
+                Ok(())
+            } else {
+                Err(("measure.level".into(), format!("must be a positive number (got {level})")))
+            }
+        }
+        Measure::Oscillation { column, reference, .. } => curve(column, "measure.column").and(curve(reference, "measure.reference")),
+        Measure::Eval { labels, controller: ctl, column, .. } => {
+            if !EVAL_COLUMNS.contains(&column.as_str()) {
+                return Err(("measure.column".into(), format!("{column:?} is not a column of eval_<label>_episodes.csv (one of {EVAL_COLUMNS:?})")));
+            }
+            no_labels(labels).and(controller(ctl))
+        }
+        Measure::EvalGap { labels, controller: ctl } | Measure::EvalEnclosed { labels, controller: ctl, .. } => no_labels(labels).and(controller(ctl)),
+        Measure::TargetLearned => Ok(()),
+    }
+}
+
+fn no_labels(labels: &[String]) -> Result<(), (String, String)> {
+    if labels.is_empty() {
+        Err(("measure.labels".into(), "names no evaluation label".into()))
+    } else {
+        Ok(())
+    }
+}
+
+/// Every group a claims file names (a row's group or the group it is
+/// compared with) must be one of the study's: a misspelt group would only
+/// show up as a row noted "the study has no group".
+pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) -> Result<(), SpecError> {
+    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+    for (i, c) in claims.claims.iter().enumerate() {
+        for (j, t) in c.tests.iter().enumerate() {
+            for (k, r) in t.rows.iter().enumerate() {
+                let named = std::iter::once(("group", &r.group)).chain(match &r.against {
+                    Some(Against::Group(g)) => Some(("against", g)),
+                    _ => None,
+                });
+                for (field, g) in named {
+                    if !groups.contains(g) {
+                        return Err(SpecError {
+                            file: claims_path.display().to_string(),
+                            position: line_of(&text, &format!("{g:?}")).map(|l| (l, 1)),
+                            field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
+                            message: format!("test {}: the study has no group {g:?} (its groups: {})", t.id, groups.join(", ")),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A window `[from, to)` of training: `0 <= from < to <= 1`.
+fn check_window(from: f64, to: f64) -> Result<(), String> {
+    if (0.0..1.0).contains(&from) && to > from && to <= 1.0 {
+        Ok(())
+    } else {
+        Err(format!("needs 0 <= from < to <= 1 (got {from}, {to})"))
+    }
+}
+
 /// Reads a claims file; the study path it names comes back resolved.
 pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
     let file = path.display().to_string();
@@ -200,6 +341,8 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
             let field = format!("claims[{i}].tests[{j}]");
+            let at = |e: SpecError| SpecError { position: line_of(&text, &format!("id: {:?}", t.id)).map(|l| (l, 1)), ..e };
+            check_measure(&t.measure, &t.decide).map_err(|(f, m)| at(fail(&format!("{field}.{f}"), format!("test {}: {m}", t.id))))?;
             if ids.contains(&t.id.as_str()) {
                 return Err(fail(&field, format!("test id {:?} is used twice", t.id)));
             }
@@ -213,12 +356,45 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
                 }
             }
             if let Measure::Training { from, to, .. } = t.measure {
-                if !(0.0..1.0).contains(&from) || !(to > from && to <= 1.0) {
-                    return Err(fail(&format!("{field}.measure"), format!("needs 0 <= from < to <= 1 (got {from}, {to})")));
+                check_window(from, to).map_err(|m| fail(&format!("{field}.measure"), m))?;
+            }
+            if let Measure::Drift { from, .. } = t.measure {
+                check_window(from, 1.0).map_err(|m| fail(&format!("{field}.measure"), m))?;
+            }
+            if let Measure::EvalEnclosed { within, .. } = t.measure {
+                if !(within.is_finite() && within > 0.0) {
+                    return Err(fail(&format!("{field}.measure.within"), format!("must be a positive number (got {within})")));
+                }
+            }
+            for (k, r) in t.rows.iter().enumerate() {
+                if let Some(Against::Window { from, to }) = r.against {
+                    if !matches!(t.measure, Measure::Training { .. }) {
+                        return Err(fail(&format!("{field}.rows[{k}].against"), "Window compares two windows of a Training measure only".into()));
+                    }
+                    check_window(from, to).map_err(|m| fail(&format!("{field}.rows[{k}].against"), m))?;
                 }
             }
         }
     }
     let study = path.parent().unwrap_or(Path::new(".")).join(&claims.study);
     Ok((claims, study))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_eval_columns_are_those_an_evaluation_writes() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/results/quick/claims/cells/sim1_no_priority-base-s1/eval_train_episodes.csv");
+        let header = std::fs::read_to_string(file).unwrap();
+        let written: Vec<&str> = header.lines().next().unwrap().split(',').filter(|c| !["controller", "episode"].contains(c)).collect();
+        assert_eq!(written, EVAL_COLUMNS);
+    }
+
+    #[test]
+    fn a_line_is_counted_from_one() {
+        assert_eq!(line_of("a\nb\nid: \"x\"\n", "id: \"x\""), Some(3));
+        assert_eq!(line_of("a", "b"), None);
+    }
 }

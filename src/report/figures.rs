@@ -1,18 +1,23 @@
 //! The report's figures, from the compact cells alone:
 //! - `curves_<group>.png`: the paper's five training panels (Figs. 7, 8, 10,
-//!   13 a-e), every seed thin, the mean over seeds bold, and the pointwise
-//!   95 % bootstrap interval of the mean as a band;
-//! - `compare_<group>_vs_<other>.png`: the mean curves and bands of the two
-//!   sides of a group comparison (C2: priority against flat);
+//!   13 a-e), every seed thin, the IQM over seeds bold (the statistic the
+//!   threshold tests decide on) with its pointwise 95 % bootstrap interval
+//!   as a band; on the error and violation panels the early-termination
+//!   threshold and the baseline and do-nothing controllers' evaluation
+//!   levels (mean over seeds) as horizontal lines; a sixth panel draws each
+//!   robot's |e_rho| per seed, collapsed robots bold, so that one robot in a
+//!   corner stands out instead of hiding in the robots' mean;
+//! - `compare_<group>_vs_<other>.png`: the same for the two sides of a group
+//!   comparison (C2: priority against flat), without the single seeds;
 //! - `target_obstacles_<group>.png` (Sim III): the target's mean distance to
 //!   the nearest obstacle at each policy snapshot, against its co-trained
 //!   robots, per seed and mean.
 
-use super::claims::Against;
+use super::claims::{Against, Per, Reduce};
 use super::compact::Curves;
-use super::measure::{snapshot_curve, CellData};
+use super::measure::{eval_value, snapshot_curve, CellData};
 use super::render::Context;
-use crate::plot::{err, render_png, Canvas};
+use crate::plot::{episode_panel, err, render_png, Canvas};
 use crate::rng::bootstrap_stream;
 use crate::stats::{stratified_bootstrap, BootstrapConfig, Statistic};
 use anyhow::Result;
@@ -37,15 +42,40 @@ const PANELS: [(&str, &str, &str); 5] = [
 
 const COLOURS: [RGBColor; 2] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
 
-/// One group's curves: x (block start), per-seed values, mean and band per panel.
+/// A horizontal reference line of a panel.
+struct Level {
+    value: f64,
+    label: String,
+    colour: RGBColor,
+}
+
+/// One robot's block means of |e_rho| in one seed.
+struct RobotLine {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    collapsed: bool,
+}
+
+/// One group's curves: x (block start), per-seed values, IQM and band per
+/// panel, reference levels per panel and per-robot lines.
 struct GroupCurves {
     name: String,
     x: Vec<f64>,
     /// Panel -> seed -> block.
     seeds: Vec<Vec<Vec<f64>>>,
-    /// Panel -> block: (mean, lo, hi).
+    /// Panel -> block: (IQM, lo, hi).
     band: Vec<Vec<(f64, f64, f64)>>,
+    /// Panel -> reference lines.
+    levels: Vec<Vec<Level>>,
+    robots: Vec<RobotLine>,
 }
+
+const THRESHOLD: RGBColor = RGBColor(0, 0, 0);
+const BASELINE: RGBColor = RGBColor(44, 160, 44);
+const DO_NOTHING: RGBColor = RGBColor(148, 103, 189);
+
+/// The unit of the early-termination threshold of each error panel.
+const PANEL_THRESHOLD: [Option<Per>; 5] = [Some(Per::TerminateRho), Some(Per::TerminatePhi), Some(Per::TerminateOmega), None, None];
 
 fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> Result<GroupCurves> {
     let blocks = curves.iter().map(|c| c.block_start.len()).min().unwrap_or(0);
@@ -59,18 +89,62 @@ fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> 
         let mut b = Vec::with_capacity(blocks);
         for i in 0..blocks {
             let at: Vec<f64> = per_seed.iter().map(|s| s[i]).collect();
-            let e = stratified_bootstrap(&[at], Statistic::Mean, &cfg, &mut rng)?;
+            let e = stratified_bootstrap(&[at], Statistic::Iqm, &cfg, &mut rng)?;
             b.push((e.point, e.ci.lo, e.ci.hi));
         }
         seeds.push(per_seed);
         band.push(b);
     }
-    Ok(GroupCurves { name: name.to_string(), x, seeds, band })
+    Ok(GroupCurves { name: name.to_string(), x, seeds, band, levels: Vec::new(), robots: Vec::new() })
 }
 
-/// The y range of every seed's curve of `panel` in `groups`.
+/// The reference lines of each panel: the threshold of the error panels
+/// (from the group's spec), and the baseline's and do-nothing's mean, over
+/// the seeds, of the same column in the training-motion evaluation.
+fn panel_levels(cells: &mut [&mut CellData]) -> Result<Vec<Vec<Level>>> {
+    let mut levels: Vec<Vec<Level>> = (0..PANELS.len()).map(|_| Vec::new()).collect();
+    let Some(first) = cells.first() else { return Ok(levels) };
+    for (p, per) in PANEL_THRESHOLD.iter().enumerate() {
+        if let Some(per) = per {
+            levels[p].push(Level { value: per.of(&first.spec), label: "early-termination threshold".into(), colour: THRESHOLD });
+        }
+    }
+    for (controller, colour) in [("baseline", BASELINE), ("do_nothing", DO_NOTHING)] {
+        for (p, (column, _, _)) in PANELS.iter().enumerate().take(4) {
+            let mut values = Vec::new();
+            for d in cells.iter_mut().filter(|d| d.dir.join("eval_train_episodes.csv").is_file()) {
+                values.push(eval_value(d.eval("train")?, controller, column, Reduce::Mean)?);
+            }
+            if !values.is_empty() {
+                let value = values.iter().sum::<f64>() / values.len() as f64;
+                levels[p].push(Level { value, label: format!("{controller} (evaluation, mean of {} seeds)", values.len()), colour });
+            }
+        }
+    }
+    Ok(levels)
+}
+
+/// Every robot's |e_rho| curve of every cell with per-robot curves, marked
+/// collapsed as the report's collapse rule found it.
+fn robot_lines(ctx: &Context<'_>, cells: &[(&str, &CellData)]) -> Result<Vec<RobotLine>> {
+    let mut out = Vec::new();
+    for (name, d) in cells {
+        let Some(rc) = d.robot_curves()? else { continue };
+        let collapsed: Vec<usize> = ctx.by_cell.get(*name).map(|k| k.collapsed.iter().map(|c| c.robot).collect()).unwrap_or_default();
+        for (robot, c) in rc.robots.iter().enumerate() {
+            let x = c.block_start.iter().map(|&b| b as f64).collect();
+            out.push(RobotLine { x, y: c.column("final_abs_e_rho")?.to_vec(), collapsed: collapsed.contains(&robot) });
+        }
+    }
+    Ok(out)
+}
+
+/// The y range of every seed's curve of `panel` in `groups`, widened to
+/// hold the threshold and the baseline's level (not do-nothing's, which can
+/// lie far off and would flatten the curves: its legend gives the value).
 fn range(groups: &[&GroupCurves], panel: usize) -> (f64, f64) {
-    let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.seeds[panel].iter().map(|s| s.as_slice())).collect();
+    let levels: Vec<Vec<f64>> = groups.iter().map(|g| g.levels[panel].iter().filter(|l| l.colour != DO_NOTHING).map(|l| l.value).collect()).collect();
+    let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.seeds[panel].iter().map(|s| s.as_slice())).chain(levels.iter().map(|l| l.as_slice())).collect();
     crate::plot::range(&series)
 }
 
@@ -79,29 +153,11 @@ fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_see
     top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 24).into_font())).map_err(err)?;
     let (row1, row2) = body.split_vertically((H - 50) / 2);
     let mut areas = row1.split_evenly((1, 3));
-    areas.extend(row2.split_evenly((1, 2)));
-    for (p, area) in areas.iter().enumerate() {
+    areas.extend(row2.split_evenly((1, 3)));
+    let x_max = groups.iter().filter_map(|g| g.x.last().copied()).fold(1.0, f64::max);
+    for (p, area) in areas.iter().take(PANELS.len()).enumerate() {
         let (lo, hi) = range(groups, p);
-        let x_max = groups.iter().filter_map(|g| g.x.last().copied()).fold(1.0, f64::max);
-        let mut chart = ChartBuilder::on(area)
-            .caption(PANELS[p].1, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(0.0..x_max, lo..hi)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("episode")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_desc(PANELS[p].2)
-            .x_labels(6)
-            .y_labels(6)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(err)?;
+        let mut chart = episode_panel(area, (PANELS[p].1, 18), PANELS[p].2, x_max, (lo, hi))?;
         for (k, g) in groups.iter().enumerate() {
             let c = COLOURS[k % COLOURS.len()];
             let band = &g.band[p];
@@ -114,13 +170,49 @@ fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_see
                 }
             }
             let line = chart.draw_series(LineSeries::new(g.x.iter().copied().zip(band.iter().map(|b| b.0)), c.stroke_width(3))).map_err(err)?;
-            if groups.len() > 1 {
-                let name = g.name.clone();
-                line.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            let name = if groups.len() > 1 { format!("{}: IQM", g.name) } else { "IQM over seeds".to_string() };
+            line.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            // The lines of the first group only: both sides of a comparison
+            // share the spec's threshold, and two sets of levels would clutter.
+            if k == 0 {
+                for l in &g.levels[p] {
+                    let colour = l.colour;
+                    // A level off the scale gets its legend entry and value, no line.
+                    let on = (lo..=hi).contains(&l.value);
+                    let label = if on { l.label.clone() } else { format!("{}: {} (off the scale)", l.label, super::render::num(l.value)) };
+                    let points = if on { vec![(0.0, l.value), (x_max, l.value)] } else { Vec::new() };
+                    chart
+                        .draw_series(DashedLineSeries::new(points, 8, 5, colour.stroke_width(2)))
+                        .map_err(err)?
+                        .label(label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+                }
             }
         }
-        if groups.len() > 1 {
-            chart.configure_series_labels().label_font(("sans-serif", 14)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        chart.configure_series_labels().position(SeriesLabelPosition::UpperRight).label_font(("sans-serif", 12)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    }
+    draw_robots(&areas[PANELS.len()], groups, x_max)
+}
+
+/// Panel (f): each robot's |e_rho| in each seed, thin; a collapsed robot
+/// bold and opaque.
+fn draw_robots(area: &Canvas<'_>, groups: &[&GroupCurves], x_max: f64) -> Result<()> {
+    let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.robots.iter().map(|r| r.y.as_slice())).collect();
+    if series.is_empty() {
+        area.draw(&Text::new("(f) no per-robot curves in these cells", (20, 30), ("sans-serif", 18).into_font())).map_err(err)?;
+        return Ok(());
+    }
+    let (lo, hi) = crate::plot::range(&series);
+    let collapsed = groups.iter().map(|g| g.robots.iter().filter(|r| r.collapsed).count()).sum::<usize>();
+    let caption = format!("(f) each robot's |rho - rho*|, {collapsed} collapsed (bold)");
+    let mut chart = episode_panel(area, (&caption, 18), "m", x_max, (lo, hi))?;
+    for (k, g) in groups.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        for r in g.robots.iter().filter(|r| !r.collapsed) {
+            chart.draw_series(LineSeries::new(r.x.iter().copied().zip(r.y.iter().copied()), c.mix(0.3))).map_err(err)?;
+        }
+        for r in g.robots.iter().filter(|r| r.collapsed) {
+            chart.draw_series(LineSeries::new(r.x.iter().copied().zip(r.y.iter().copied()), c.stroke_width(4))).map_err(err)?;
         }
     }
     Ok(())
@@ -212,7 +304,13 @@ fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str,
             curves.push(d.curves()?.clone());
         }
     }
-    group_curves(g, &curves, BAND_STREAM + index, ctx.claims.bootstrap.seed)
+    let mut gc = group_curves(g, &curves, BAND_STREAM + index, ctx.claims.bootstrap.seed)?;
+    let names: Vec<&str> = ctx.groups[g].iter().map(|c| c.name.as_str()).filter(|n| data.contains_key(*n)).collect();
+    let mut cells: Vec<&mut CellData> = data.iter_mut().filter(|(n, _)| names.contains(&n.as_str())).map(|(_, d)| d).collect();
+    gc.levels = panel_levels(&mut cells)?;
+    let with_names: Vec<(&str, &CellData)> = names.iter().map(|n| (*n, &data[*n])).collect();
+    gc.robots = robot_lines(ctx, &with_names)?;
+    Ok(gc)
 }
 
 /// Draws every figure of [`names`]; returns their paths.
@@ -229,13 +327,13 @@ pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
     for g in &with {
         let out = ctx.out.join(format!("curves_{g}.png"));
         let gc = &loaded[g];
-        let title = format!("{g}: {} seeds (thin), mean (bold) and 95 % interval of the mean", gc.seeds[0].len());
+        let title = format!("{g}: {} seeds (thin), IQM over seeds (bold) and its 95 % interval", gc.seeds[0].len());
         render_png(&out, (W, H), |root| draw_curves(root, &[gc], &title, true))?;
         files.push(out);
     }
     for (a, b) in comparisons(ctx, &with) {
         let out = ctx.out.join(format!("compare_{a}_vs_{b}.png"));
-        let title = format!("{a} vs {b}: mean over seeds and 95 % interval");
+        let title = format!("{a} vs {b}: IQM over seeds and its 95 % interval");
         render_png(&out, (W, H), |root| draw_curves(root, &[&loaded[&a], &loaded[&b]], &title, false))?;
         files.push(out);
     }

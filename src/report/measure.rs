@@ -1,8 +1,8 @@
 //! A test's measure on one cell: one value per stratum (per evaluation
 //! label; one stratum for training-log measures), from the compact outputs.
 
-use super::claims::{Measure, Per, Reduce, Relative};
-use super::compact::{read_curves, sd_column, Curves, Table};
+use super::claims::{Against, Measure, Per, Reduce, Relative};
+use super::compact::{read_curves, read_robot_curves, sd_column, Curves, RobotCurves, Table, ROBOT_CURVES};
 use crate::spec::Spec;
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -30,23 +30,59 @@ impl CellData {
 
     /// `eval_<label>_episodes.csv` (label `snapshots`: the snapshot evaluation).
     pub fn eval(&mut self, label: &str) -> Result<&Table> {
-        if !self.tables.contains_key(label) {
-            let t = Table::read(&self.dir.join(format!("eval_{label}_episodes.csv")))?;
-            self.tables.insert(label.to_string(), t);
+        self.table(&format!("eval_{label}_episodes.csv"))
+    }
+
+    /// `eval_<label>_robots.csv`: one row per controller, episode and robot.
+    pub fn eval_robots(&mut self, label: &str) -> Result<&Table> {
+        self.table(&format!("eval_{label}_robots.csv"))
+    }
+
+    /// `robot_curves.csv`, if the cell was compacted with per-robot curves.
+    pub fn robot_curves(&self) -> Result<Option<RobotCurves>> {
+        let path = self.dir.join(ROBOT_CURVES);
+        if path.is_file() {
+            Ok(Some(read_robot_curves(&path)?))
+        } else {
+            Ok(None)
         }
-        Ok(&self.tables[label])
+    }
+
+    fn table(&mut self, file: &str) -> Result<&Table> {
+        if !self.tables.contains_key(file) {
+            let path = self.dir.join(file);
+            // Named without the directory: the note lands in REPORT.md,
+            // which must not depend on where the cells were reported from.
+            if !path.is_file() {
+                bail!("the cell has no {file} (compacted before it was kept?)");
+            }
+            let t = Table::read(&path)?;
+            self.tables.insert(file.to_string(), t);
+        }
+        Ok(&self.tables[file])
     }
 }
 
-/// The measure's value on `cell`, one per stratum. `controller` replaces
-/// the measure's controller (for comparisons against another controller).
-pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Result<Vec<f64>> {
+/// The measure's value on `cell`, one per evaluation label (one for the
+/// training-log measures). `against` replaces the measure's controller
+/// ([`Against::Controller`]) or its window ([`Against::Window`]) for the
+/// compared side of a paired comparison; `None` or a group: as written.
+pub fn measure(m: &Measure, cell: &mut CellData, against: Option<&Against>) -> Result<Vec<f64>> {
+    let controller = match against {
+        Some(Against::Controller(c)) => Some(c.as_str()),
+        _ => None,
+    };
     match m {
         Measure::Training { column, from, to, per } => {
+            let (from, to) = match against {
+                Some(Against::Window { from, to }) => (from, to),
+                _ => (from, to),
+            };
             let div = per.of(&cell.spec);
             let c = cell.curves()?;
             Ok(vec![window_mean(c, column, *from, *to)? / div])
         }
+        Measure::Drift { column, from } => Ok(vec![drift(cell.curves()?, column, *from)?]),
         Measure::Settling { column, level, per } => {
             let bound = level * per.of(&cell.spec);
             Ok(vec![settling_episode(cell.curves()?, column, bound)? as f64])
@@ -69,8 +105,68 @@ pub fn measure(m: &Measure, cell: &mut CellData, controller: Option<&str>) -> Re
             let ctl = controller.unwrap_or(ctl);
             labels.iter().map(|l| gap_difference(cell.eval(l)?, ctl)).collect()
         }
+        Measure::EvalEnclosed { labels, controller: ctl, within, per } => {
+            let bound = within * per.of(&cell.spec);
+            let ctl = controller.unwrap_or(ctl);
+            labels.iter().map(|l| enclosed_within(cell, l, ctl, bound)).collect()
+        }
         Measure::TargetLearned => Ok(vec![target_learned(cell.eval("snapshots")?)?]),
     }
+}
+
+/// The change of the least-squares line through the block means whose
+/// middle lies in `[from, 1)` of training, across that window, relative to
+/// the mean magnitude there (absolute value).
+pub fn drift(c: &Curves, column: &str, from: f64) -> Result<f64> {
+    let values = c.column(column)?;
+    let n = c.total() as f64;
+    let points: Vec<(f64, f64)> = (0..values.len())
+        .map(|i| (c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0, values[i]))
+        .filter(|&(x, _)| x >= from * n)
+        .collect();
+    if points.len() < 2 {
+        bail!("{column}: fewer than 2 training blocks lie within [{from}, 1) of {n} episodes, no line to fit");
+    }
+    let k = points.len() as f64;
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / k;
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    let level = points.iter().map(|p| p.1.abs()).sum::<f64>() / k;
+    if !(level > 0.0) {
+        bail!("{column}: its mean magnitude over [{from}, 1) of training is {level}, a relative change is undefined");
+    }
+    Ok((sxy / sxx * n * (1.0 - from) / level).abs())
+}
+
+/// The fraction of `controller`'s evaluation episodes of `label` that end
+/// enclosed with every robot's final |e_rho| at most `bound`.
+fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f64) -> Result<f64> {
+    let robots = cell.eval_robots(label)?;
+    let mut off_ring: BTreeMap<usize, bool> = BTreeMap::new();
+    for r in robots.rows_where("controller", controller)? {
+        let episode: usize = robots.get(r, "episode")?.parse().with_context(|| format!("{}: episode", robots.file))?;
+        let far = robots.number(r, "final_abs_e_rho")? > bound;
+        *off_ring.entry(episode).or_insert(false) |= far;
+    }
+    let episodes = cell.eval(label)?;
+    let (mut good, mut total) = (0usize, 0usize);
+    for r in episodes.rows_where("controller", controller)? {
+        let episode: usize = episodes.get(r, "episode")?.parse().with_context(|| format!("{}: episode", episodes.file))?;
+        let far = *off_ring.get(&episode).with_context(|| format!("{} has no robot rows of {controller:?} episode {episode}", robots_file(label)))?;
+        total += 1;
+        if episodes.number(r, "enclosed")? == 1.0 && !far {
+            good += 1;
+        }
+    }
+    if total == 0 {
+        bail!("{} has no rows of controller {controller:?}", episodes.file);
+    }
+    Ok(good as f64 / total as f64)
+}
+
+fn robots_file(label: &str) -> String {
+    format!("eval_{label}_robots.csv")
 }
 
 /// Episode-weighted mean of the blocks whose middle lies in `[from, to)`
@@ -143,7 +239,7 @@ pub fn oscillation_unit(column: &str, relative_to: Relative, spec: &Spec) -> Res
     Ok(per.of(spec))
 }
 
-fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
+pub(crate) fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
     let rows: Vec<usize> = t.rows_where("controller", controller)?.collect();
     if rows.is_empty() {
         bail!("{} has no rows of controller {controller:?}", t.file);
@@ -208,6 +304,7 @@ pub fn snapshot_curve(t: &Table) -> Result<Vec<(usize, f64)>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::compact::CURVE_COLUMNS;
 
     fn curves(values: &[f64], block: usize) -> Curves {
         let mut c = Curves::default();
@@ -248,6 +345,67 @@ mod tests {
         let e = oscillation_unit("x", Relative::Threshold, &spec).unwrap_err().to_string();
         assert!(e.contains("no termination threshold"), "{e}");
         assert!(oscillation(&c, "y", 0.5, Relative::Level).is_err(), "y has no sd column");
+    }
+
+    #[test]
+    fn drift_is_the_fitted_change_across_the_window_relative_to_its_level() {
+        // Blocks of 10 episodes with middles 5, 15, ..., 95; the last 20 %
+        // holds the middles 85 and 95.
+        let c = curves(&[5.0, 3.0, 1.0, 0.5, 2.0, 0.4, 0.3, 0.2, 10.0, 12.0], 10);
+        // Slope 0.2 per episode, times 20 episodes, over the level 11.
+        assert!((drift(&c, "x", 0.8).unwrap() - 4.0 / 11.0).abs() < 1e-12);
+        let flat = curves(&[1.0; 10], 10);
+        assert_eq!(drift(&flat, "x", 0.5).unwrap(), 0.0);
+        let falling = curves(&[10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0], 10);
+        // A fall counts like a rise: slope -0.1, over 50 episodes, level 3.
+        assert!((drift(&falling, "x", 0.5).unwrap() - 5.0 / 3.0).abs() < 1e-12);
+        assert!(drift(&c, "x", 0.95).unwrap_err().to_string().contains("fewer than 2"));
+        let zero = curves(&[0.0; 10], 10);
+        assert!(drift(&zero, "x", 0.5).unwrap_err().to_string().contains("undefined"));
+    }
+
+    #[test]
+    fn a_target_counts_as_enclosed_only_with_every_robot_near_the_ring() {
+        let dir = std::env::temp_dir().join(format!("encircle-enclosed-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("eval_circle_episodes.csv"), "controller,episode,enclosed\nlearned,0,1\nlearned,1,1\nlearned,2,0\nlearned,3,1\nbaseline,0,1\n").unwrap();
+        // Episode 1: robot 1 is 0.3 m off the ring, so its hull is no encirclement.
+        let robots = "controller,episode,robot,final_abs_e_rho\nlearned,0,0,0.01\nlearned,0,1,0.02\nlearned,1,0,0.01\nlearned,1,1,0.3\nlearned,2,0,0.01\nlearned,2,1,0.01\nlearned,3,0,0.1\nlearned,3,1,0.0\nbaseline,0,0,0.0\nbaseline,0,1,0.0\n";
+        std::fs::write(dir.join("eval_circle_robots.csv"), robots).unwrap();
+        let spec = crate::spec::load_file(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/reproductions/sim2_moving.ron"))).unwrap();
+        let mut cell = CellData::new(&dir, &spec);
+        assert_eq!(enclosed_within(&mut cell, "circle", "learned", 0.125).unwrap(), 0.5);
+        assert_eq!(enclosed_within(&mut cell, "circle", "learned", 1.0).unwrap(), 0.75, "the hull alone");
+        let m = Measure::EvalEnclosed { labels: vec!["circle".into()], controller: "learned".into(), within: 0.5, per: Per::RhoStar };
+        assert_eq!(measure(&m, &mut cell, None).unwrap(), [0.5], "rho*/2 = 0.125 m");
+        assert_eq!(measure(&m, &mut cell, Some(&Against::Controller("baseline".into()))).unwrap(), [1.0]);
+        std::fs::write(dir.join("eval_circle_robots.csv"), "controller,episode,robot,final_abs_e_rho\nlearned,0,0,0.01\n").unwrap();
+        let mut cell = CellData::new(&dir, &spec);
+        let e = enclosed_within(&mut cell, "circle", "learned", 0.125).unwrap_err().to_string();
+        assert!(e.contains("eval_circle_robots.csv has no robot rows of \"learned\" episode 1"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_window_against_replaces_the_training_window() {
+        let dir = std::env::temp_dir().join(format!("encircle-window-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let c = curves(&[5.0, 3.0, 1.0, 0.5, 2.0, 0.4, 0.3, 0.2, 0.1, 0.1], 10);
+        // curves.csv with every column; the reward carries x, the rest 0.
+        let names: Vec<String> = CURVE_COLUMNS.iter().map(|c| c.to_string()).chain(CURVE_COLUMNS.iter().map(|c| sd_column(c))).collect();
+        let mut text = format!("block_start,episodes,{}\n", names.join(","));
+        for i in 0..10 {
+            let values: Vec<String> = names.iter().map(|n| if n == "reward" { c.columns["x"][i].to_string() } else { "0".into() }).collect();
+            text += &format!("{},{},{}\n", c.block_start[i], c.episodes[i], values.join(","));
+        }
+        std::fs::write(dir.join("curves.csv"), text).unwrap();
+        let spec = crate::spec::load_file(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/reproductions/sim1_no_priority.ron"))).unwrap();
+        let mut cell = CellData::new(&dir, &spec);
+        let m = Measure::Training { column: "reward".into(), from: 0.9, to: 1.0, per: Per::One };
+        assert_eq!(measure(&m, &mut cell, None).unwrap(), [0.1]);
+        assert_eq!(measure(&m, &mut cell, Some(&Against::Window { from: 0.0, to: 0.2 })).unwrap(), [4.0]);
+        assert_eq!(measure(&m, &mut cell, Some(&Against::Group("other".into()))).unwrap(), [0.1], "a group is measured as written");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

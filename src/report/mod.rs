@@ -25,6 +25,7 @@ mod render;
 pub use render::verdict_word;
 
 use crate::rng::bootstrap_stream;
+use crate::stats::power::{smallest_decidable_effect, Design, PowerConfig};
 use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
 use crate::study::{cell_state, ensure_same_spec, load_study_at, Cell, CellState, Study};
 use anyhow::{Context, Result};
@@ -60,6 +61,8 @@ pub struct RowResult {
     pub unit: &'static str,
     /// Seeds with data / seeds in the study.
     pub seeds: (usize, usize),
+    /// Seeds with data on the compared side (group comparisons).
+    pub other_seeds: usize,
     /// Per seed, one value per stratum.
     pub values: Vec<Vec<f64>>,
     pub mean: Option<Estimate>,
@@ -82,11 +85,55 @@ pub struct RowResult {
 }
 
 impl RowResult {
+    /// How the row decides, for [`stats::power`]; `None` before it has data.
+    pub fn design(&self) -> Option<Design> {
+        if self.verdict.is_none() {
+            return None;
+        }
+        let seeds = self.seeds.0;
+        Some(match (&self.decide, &self.against) {
+            (Decide::AtMost(_) | Decide::AtLeast(_), _) => Design::Threshold { seeds },
+            (_, Some(Against::Group(_))) => Design::Groups { seeds, other: self.other_seeds },
+            _ => Design::Paired { seeds },
+        })
+    }
+
     /// Whether the collapsed seeds decide this row: its verdict over the
     /// healthy seeds differs.
     pub fn decided_by_collapse(&self) -> bool {
         self.healthy.as_ref().is_some_and(|h| h.verdict != self.verdict)
     }
+}
+
+/// The smallest effect each design among `rows` decides (see
+/// [`stats::power`]): 80 % of 200 simulated studies, effects on a grid of
+/// 0.05 sd up to 5 sd, 1,000 resamples each (the report's intervals use
+/// the claims file's count; at 1,000 their bounds move in the second digit).
+pub const POWER: PowerConfig = PowerConfig {
+    studies: 200,
+    power: 0.8,
+    step: 0.05,
+    max: 5.0,
+    bootstrap: BootstrapConfig { resamples: 1000, confidence_pct: 95.0 },
+};
+
+/// Bootstrap streams of the power simulations: this bit and the design's
+/// place among the report's designs.
+const POWER_STREAM: u32 = 1 << 30;
+
+/// The smallest decidable effect of every design the rows use, in sd of
+/// the seeds (`None`: not within [`POWER`]'s grid).
+pub type Decidable = BTreeMap<Design, Option<f64>>;
+
+fn decidable_effects(claims: &ClaimsFile, rows: &[RowResult]) -> Result<Decidable> {
+    let designs: std::collections::BTreeSet<Design> = rows.iter().filter_map(|r| r.design()).collect();
+    let cfg = PowerConfig { bootstrap: BootstrapConfig { confidence_pct: claims.bootstrap.confidence_pct, ..POWER.bootstrap }, ..POWER };
+    let mut out = Decidable::new();
+    for (k, d) in designs.into_iter().enumerate() {
+        let mut rng = bootstrap_stream(claims.bootstrap.seed, POWER_STREAM | k as u32);
+        out.insert(d, smallest_decidable_effect(d, &cfg, &mut rng)?);
+    }
+    Ok(out)
 }
 
 /// Bootstrap streams of the healthy-seeds rows: the primary row's index
@@ -162,6 +209,16 @@ pub fn block_for(block: usize, episodes: usize) -> usize {
     block.min(episodes / 20).max(block.min(2))
 }
 
+/// Reads and checks the report's input files before anything runs: the
+/// claims file, the study file, and every group the claims name against
+/// the study's. A [`crate::spec::SpecError`] names the file, line and field.
+pub fn check_input(opts: &ReportOptions) -> Result<(), crate::spec::SpecError> {
+    let (claims, named) = claims::load_claims(&opts.claims)?;
+    let (_, cells) = load_study_at(opts.study.as_deref().unwrap_or(&named), opts.paper_scale)?;
+    let names: Vec<String> = groups(&cells).into_keys().collect();
+    claims::check_groups(&claims, &opts.claims, &names)
+}
+
 /// Runs the report (see the module doc).
 pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     let (claims, named_study) = claims::load_claims(&opts.claims)?;
@@ -198,6 +255,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
         }
     }
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
+    let power = decidable_effects(&claims, &rows)?;
     let ctx = render::Context {
         claims: &claims,
         study: &study,
@@ -207,6 +265,8 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
         rows: &rows,
         out: &opts.out,
         collapse: &collapse_groups,
+        by_cell: &collapses,
+        power: &power,
     };
     let mut files = render::write_all(&ctx, &mut data)?;
     files.extend(figures::write_all(&ctx, &mut data)?);
@@ -222,22 +282,25 @@ fn row_cells<'a>(row: &claims::Row, groups: &BTreeMap<String, Vec<&'a Cell>>) ->
     out
 }
 
-/// Per-seed values of `test` on `group` (seeds without data are skipped;
-/// a seed whose measure fails is an error naming the cell).
-fn group_values(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, CellData>, controller: Option<&str>) -> Result<Vec<Vec<f64>>> {
+/// Per-seed values of `test` on `group`, one per evaluation label (seeds
+/// without data are skipped; a seed whose measure fails is an error naming
+/// the cell). `against`: the compared side of a paired comparison.
+fn group_values(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, CellData>, against: Option<&Against>) -> Result<Vec<Vec<f64>>> {
     let mut out = Vec::new();
     for c in group {
         if let Some(d) = data.get_mut(&c.name) {
-            out.push(measure::measure(&test.measure, d, controller).with_context(|| format!("test {} on cell {}", test.id, c.name))?);
+            out.push(measure::measure(&test.measure, d, against).with_context(|| format!("test {} on cell {}", test.id, c.name))?);
         }
     }
     Ok(out)
 }
 
-/// Per-seed values as strata (one list over seeds per stratum).
-fn strata(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    let k = values.first().map(|v| v.len()).unwrap_or(0);
-    (0..k).map(|s| values.iter().map(|v| v[s]).collect()).collect()
+/// One value per seed, as the single stratum the bootstrap resamples: a
+/// test on several evaluation paths takes each seed's mean over its paths,
+/// because the same policies fly every path, so the paths of one seed are
+/// not independent draws; resampling whole seeds keeps them together.
+fn seed_stratum(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    vec![values.iter().map(|v| v.iter().sum::<f64>() / v.len() as f64).collect()]
 }
 
 fn decide_row(
@@ -264,6 +327,7 @@ fn decide_row(
         against: row.against.clone(),
         unit,
         seeds: (0, group.len()),
+        other_seeds: 0,
         values: Vec::new(),
         mean: None,
         iqm: None,
@@ -306,7 +370,7 @@ fn fill_row(
     let b = &claims.bootstrap;
     let cfg = BootstrapConfig { resamples: b.resamples, confidence_pct: b.confidence_pct };
     let mut rng = bootstrap_stream(b.seed, index);
-    let this = strata(&r.values);
+    let this = seed_stratum(&r.values);
     r.mean = Some(stats::stratified_bootstrap(&this, Statistic::Mean, &cfg, &mut rng)?);
     let iqm = stats::stratified_bootstrap(&this, Statistic::Iqm, &cfg, &mut rng)?;
     r.iqm = Some(iqm);
@@ -320,16 +384,17 @@ fn fill_row(
                     let cells = groups.get(g).with_context(|| format!("the study has no group {g:?} to compare with"))?;
                     group_values(test, cells, data, None)?
                 }
-                Against::Controller(c) => group_values(test, group, data, Some(c))?,
+                Against::Controller(_) | Against::Window { .. } => group_values(test, group, data, Some(against))?,
             };
-            // Two controllers ran on the same cells and episodes: seed j of
-            // one side is seed j of the other, so the comparison is paired.
-            let paired = matches!(against, Against::Controller(_));
+            // Another controller or window on the same cells: seed j of one
+            // side is seed j of the other, so the comparison is paired.
+            let paired = against.is_paired();
             if other.is_empty() {
                 r.note = Some("pending: the compared group has not run yet".into());
                 return Ok(());
             }
-            let other = strata(&other);
+            r.other_seeds = other.len();
+            let other = seed_stratum(&other);
             r.other_iqm = Some(stats::stratified_bootstrap(&other, Statistic::Iqm, &cfg, &mut rng)?.point);
             // P(X > Y): X is the side the claim says is larger.
             let (x, y) = if test.decide == Decide::Lower { (&other, &this) } else { (&this, &other) };

@@ -24,6 +24,10 @@ pub struct Context<'a> {
     pub out: &'a Path,
     /// The collapse outcome of every group.
     pub collapse: &'a [super::collapse::GroupCollapse],
+    /// Which robots of each cell with per-robot data collapsed.
+    pub by_cell: &'a super::CollapseByCell,
+    /// The smallest effect each design decides.
+    pub power: &'a super::Decidable,
 }
 
 /// A number with as many digits as its size needs.
@@ -63,6 +67,7 @@ fn against_name(a: &Against) -> String {
     match a {
         Against::Group(g) => format!("`{g}`"),
         Against::Controller(c) => format!("the {c} controller"),
+        Against::Window { from, to } => format!("the same seeds over {}-{} % of training", num(from * 100.0), num(to * 100.0)),
     }
 }
 
@@ -319,7 +324,7 @@ fn scale_text(ctx: &Context<'_>) -> String {
 fn statistics_text(ctx: &Context<'_>) -> String {
     let b = &ctx.claims.bootstrap;
     format!(
-        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM: the mean of the middle half of the sorted values, for 5 seeds the middle 3; a test that pools several evaluation paths takes it over every seed's value on every path, for 5 seeds and 2 paths the middle 6 of 10), each with a {}% stratified-bootstrap percentile interval ({} resamples; strata are the evaluation paths where a test pools several; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this side does better than one of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold; the IQM's value is robust to one such seed, but its interval is not: a resample that draws the outlying seed twice or more (about a quarter of resamples for 5 seeds) moves the IQM towards it, so one outlier can widen the interval across the threshold and leave a test inconclusive (the per-seed values are listed under each test). Threshold tests count the threshold itself as holding (`AtMost`: hi <= threshold); comparisons need P strictly above or below 1/2. Between two groups, P compares every seed of one with every seed of the other (unpaired); between two controllers, which ran on the same cells and episodes, it is paired: the fraction of seeds on which this controller does better than the other on the same cell, with seeds (not values) resampled.",
+        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM: the mean of the middle half of the sorted values, for 5 seeds the middle 3; a test on several evaluation paths first takes each seed's mean over its paths, because the same policies fly every path), each with a {}% bootstrap percentile interval over seeds ({} resamples of whole seeds; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this side does better than one of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold; the IQM's value is robust to one such seed, but its interval is not: a resample that draws the outlying seed twice or more (about a quarter of resamples for 5 seeds) moves the IQM towards it, so one outlier can widen the interval across the threshold and leave a test inconclusive (the per-seed values are listed under each test). Threshold tests count the threshold itself as holding (`AtMost`: hi <= threshold); comparisons need P strictly above or below 1/2. Between two groups, P compares every seed of one with every seed of the other (unpaired); between two controllers, which ran on the same cells and episodes, or two windows of the same training runs, it is paired: the fraction of seeds on which this side does better than the other on the same cell, with seeds (not values) resampled.",
         b.confidence_pct, b.resamples, b.seed
     )
 }
@@ -344,10 +349,11 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
             study_file_name(ctx)
         );
     }
-    let _ = writeln!(s, "**Readings.** (a) *printed*: the specs of `reproductions/`, Table 1 as printed, where omega* = 1.5 rad/s is out of reach. (b) *feasible*: `reproductions/feasible/`, omega* = 0.5 rad/s with the omega termination threshold and r_omega's slope scaled with it, so that every `encircle check` line passes (`reproductions/PAPER.md`, \"The feasible reading\"). Sensitivity rows (*printed, ...*) change one unstated choice of the printed reading.\n");
+    let _ = writeln!(s, "**Readings.** (a) *printed*: the specs of `reproductions/`, Table 1 as printed, where omega* = 1.5 rad/s is out of reach. (b) *feasible*: `reproductions/feasible/`, omega* = 0.5 rad/s with the omega termination threshold and r_omega's slope scaled with it, so that every `encircle check` line passes (`reproductions/PAPER.md`, \"The feasible reading\"). (c) *remedied*: the printed specs with the remedy for the learner collapse that the screening chose (the study's `remedied` variant; a deviation from the paper's learner, `reproductions/PAPER.md`, \"Learner collapse\"), so that a verdict of the paper's method can be told from one of a learner that breaks. Sensitivity rows (*printed, ...*) change one unstated choice of the printed reading.\n");
     let _ = writeln!(s, "{}\n", scale_text(ctx));
     let _ = writeln!(s, "{}\n", statistics_text(ctx));
     let _ = writeln!(s, "## Verdicts\n\n{}", verdict_table(ctx));
+    let _ = writeln!(s, "## What the seeds can decide\n\n{}", power_section(ctx));
     if ctx.rows.iter().any(|r| r.by_design.is_some()) {
         let _ = writeln!(s, "## Rows that hold or fail by design\n\n{}", by_design_section(ctx));
     }
@@ -364,7 +370,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
             for r in ctx.rows.iter().filter(|r| r.test == t.id) {
                 let values = if r.values.is_empty() { "none yet".to_string() } else { per_seed(r) };
                 let note = r.note.as_ref().map(|n| format!(" ({n})")).unwrap_or_default();
-                let _ = writeln!(s, "  - {}: {} per seed: {values}{note}", r.reading, verdict_word(r));
+                let _ = writeln!(s, "  - {}: {} per seed: {values}{note}{}", r.reading, verdict_word(r), decidable_note(ctx, r));
             }
         }
         let _ = writeln!(s);
@@ -380,9 +386,49 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
     Ok(s)
 }
 
+fn effect_text(e: Option<f64>) -> String {
+    e.map(|e| format!("{e:.2} sd")).unwrap_or_else(|| format!("more than {} sd", num(super::POWER.max)))
+}
+
+/// The smallest decidable effect of every design, and what it means.
+fn power_section(ctx: &Context<'_>) -> String {
+    let p = &super::POWER;
+    let mut s = format!(
+        "A verdict is only as sharp as its seeds: an effect smaller than its interval's width comes out inconclusive however real it is. Below, the smallest effect each kind of test decides in {} % of {} simulated studies at its seed count (seeds' values drawn from normal distributions shifted by the effect, decided by the same bootstrap, {} resamples; `stats::power`). The effect is in units of the seeds' own standard deviation: for a threshold test, the distance of the seeds' centre from the threshold; for two groups, the shift between them; for a paired comparison, the mean paired difference. Each row of the claims below repeats its own figure with its seeds' sd. An inconclusive row says that no effect of at least this size was there to find, not that there is none.\n\n| design | smallest decidable effect |\n|---|---|\n",
+        format!("{:.0}", p.power * 100.0),
+        p.studies,
+        p.bootstrap.resamples
+    );
+    for (d, e) in ctx.power {
+        let _ = writeln!(s, "| {} | {} |", d.describe(), effect_text(*e));
+    }
+    s
+}
+
+/// Population sd of a row's per-seed values (each seed's mean over paths).
+fn seed_sd(r: &RowResult) -> Option<f64> {
+    let v: Vec<f64> = r.values.iter().map(|x| x.iter().sum::<f64>() / x.len() as f64).collect();
+    if v.len() < 2 {
+        return None;
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    Some((v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt())
+}
+
+/// "; decidable from 1.20 sd (here 0.35)" for a row with data.
+fn decidable_note(ctx: &Context<'_>, r: &RowResult) -> String {
+    let Some(e) = r.design().and_then(|d| ctx.power.get(&d)) else { return String::new() };
+    let here = match (e, seed_sd(r)) {
+        (Some(_), Some(sd)) if r.decide.is_comparison() => format!(" (the seeds' sd here: {})", num(sd)),
+        (Some(e), Some(sd)) => format!(" (here {}{})", num(e * sd), r.unit),
+        _ => String::new(),
+    };
+    format!("; smallest decidable effect at these seeds: {}{here}", effect_text(*e))
+}
+
 /// The README's verdict table: one row per test, one column per reading.
 fn summary_md(ctx: &Context<'_>) -> String {
-    let mut s = String::from("| test | statement | printed (a) | feasible (b) | sensitivity |\n|---|---|---|---|---|\n");
+    let mut s = String::from("| test | statement | printed (a) | feasible (b) | remedied (c) | sensitivity |\n|---|---|---|---|---|---|\n");
     let mut tests: Vec<&str> = Vec::new();
     for r in ctx.rows {
         if !tests.contains(&r.test.as_str()) {
@@ -407,7 +453,7 @@ fn summary_md(ctx: &Context<'_>) -> String {
             }).collect::<Vec<_>>().join("; ")
         };
         let sens: Vec<String> = rows.iter().filter(|r| base_reading(&r.reading).is_some()).map(|r| format!("{}: {}", r.reading.split_once(", ").map(|x| x.1).unwrap_or(""), short(r))).collect();
-        let _ = writeln!(s, "| {t} | {} | {} | {} | {} |", md_escape(&rows[0].statement), pick("printed"), pick("feasible"), sens.join("; "));
+        let _ = writeln!(s, "| {t} | {} | {} | {} | {} | {} |", md_escape(&rows[0].statement), pick("printed"), pick("feasible"), pick("remedied"), sens.join("; "));
     }
     // The table travels alone (into the README): it carries the study's
     // note on what its training length can judge.

@@ -30,6 +30,7 @@
 //! ([`StatsError`]), never a panic.
 
 pub mod bootstrap;
+pub mod power;
 #[cfg(test)]
 mod tests;
 
