@@ -297,9 +297,32 @@ fn contact_table(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
     Ok(s)
 }
 
-/// The study's training episodes per cell, as the report words it.
-fn episodes_per_cell(study: &Study) -> String {
-    study.scale.as_ref().and_then(|s| s.episodes).map(|e| format!("{e}")).unwrap_or_else(|| "each spec's own number of".into())
+/// `value` of every group, worded once if all groups share it, else as
+/// "a (groups), b (groups)" in value order.
+fn per_group<T: Ord + Clone>(ctx: &Context<'_>, value: impl Fn(&Cell) -> T, word: impl Fn(&T) -> String) -> String {
+    let mut by: BTreeMap<T, Vec<String>> = BTreeMap::new();
+    for (g, cells) in ctx.groups {
+        if let Some(c) = cells.first() {
+            let names = by.entry(value(c)).or_default();
+            if !names.contains(g) {
+                names.push(g.clone());
+            }
+        }
+    }
+    if by.len() == 1 {
+        return by.keys().next().map(&word).unwrap_or_default();
+    }
+    by.iter().map(|(v, groups)| format!("{} ({})", word(v), groups.join(", "))).collect::<Vec<_>>().join(", ")
+}
+
+/// The seeds of `cell`'s group.
+fn seeds_of(ctx: &Context<'_>, cell: &Cell) -> Vec<u64> {
+    ctx.groups.get(&cell.group()).map(|cs| cs.iter().map(|c| c.seed).collect()).unwrap_or_default()
+}
+
+/// The cells' training episodes, as the report words it.
+fn episodes_per_cell(ctx: &Context<'_>) -> String {
+    per_group(ctx, |c| c.spec.episode.episodes, |e| e.to_string())
 }
 
 /// The study file's name (the report lives elsewhere than the study file).
@@ -309,15 +332,18 @@ fn study_file_name(ctx: &Context<'_>) -> String {
 
 fn scale_text(ctx: &Context<'_>) -> String {
     let st = ctx.study;
-    let episodes = episodes_per_cell(st);
-    let warmup = st.scale.as_ref().and_then(|s| s.warmup).map(|w| format!("; updates start after {w} transitions per learner")).unwrap_or_default();
+    let episodes = episodes_per_cell(ctx);
+    let warmup = if st.scale.is_some() || st.spec_set.iter().any(|s| s.scale.is_some()) {
+        format!("; updates start after {} transitions per learner", per_group(ctx, |c| c.spec.learner.warmup.unwrap_or(0), |w| w.to_string()))
+    } else {
+        String::new()
+    };
     let eval = st.eval.episodes.map(|e| e.to_string()).unwrap_or_else(|| "each spec's number of".into());
     let note = if st.note.is_empty() { String::new() } else { format!(" {}", st.note.trim()) };
     format!(
-        "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `reproductions/studies/`).{note} {} seeds per group ({}). After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
+        "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `reproductions/studies/`).{note} {} per group. After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
         study_file_name(ctx),
-        st.seeds.len(),
-        st.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
+        per_group(ctx, |c| seeds_of(ctx, c), |s| format!("{} seeds ({})", s.len(), s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", "))),
     )
 }
 
@@ -457,7 +483,7 @@ fn summary_md(ctx: &Context<'_>) -> String {
     }
     // The table travels alone (into the README): it carries the study's
     // note on what its training length can judge.
-    let _ = write!(s, "\n**Scale.** {} training episodes per cell. {}\n", episodes_per_cell(ctx.study), ctx.study.note.trim());
+    let _ = write!(s, "\n**Scale.** {} training episodes per cell. {}\n", episodes_per_cell(ctx), ctx.study.note.trim());
     s
 }
 

@@ -6,11 +6,16 @@
 //!     specs: ["../sim1_priority.ron", "../sim1_no_priority.ron"], // relative to this file
 //!     seeds: [1, 2, 3],
 //!     set: ["eval.episodes=20"],                 // overrides for every cell
-//!     spec_set: [(specs: ["sim1_priority"], set: ["eval.steps=Some(60)"])],
+//!     spec_set: [
+//!         (specs: ["sim1_priority"], set: ["eval.steps=Some(60)"]),
+//!         // these specs' own seeds and scale instead of the study's
+//!         (specs: ["sim1_no_priority"], seeds: [1, 2, 3, 4], scale: Some((episodes: Some(2500)))),
+//!     ],
 //!     variants: [
 //!         (name: "printed", set: []),
-//!         // only for the specs named (file stems; default: every spec)
-//!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"], specs: ["sim1_priority"]),
+//!         // only for the specs named (file stems; default: every spec), and
+//!         // its own seeds (default: the spec's)
+//!         (name: "episode_gate", set: ["reward.rho_gate_scope=Episode"], specs: ["sim1_priority"], seeds: [1, 2]),
 //!     ],
 //!     scale: Some((episodes: Some(5000), warmup: None, noise_decay_steps: Some(150000))),
 //!     eval: (episodes: None, paths: ["circle"]), // the training motion is always evaluated
@@ -69,6 +74,9 @@ pub struct VariantSpec {
     /// Spec file stems this variant runs on (empty: every spec).
     #[serde(default)]
     pub specs: Vec<String>,
+    /// This variant's seeds (empty: its specs' seeds, see [`Study::seeds_for`]).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
 }
 
 impl VariantSpec {
@@ -83,7 +91,46 @@ impl VariantSpec {
 #[serde(deny_unknown_fields)]
 pub struct SpecSet {
     pub specs: Vec<String>,
+    #[serde(default)]
     pub set: Vec<String>,
+    /// The training length of these specs' cells instead of the study's
+    /// `scale` (dropped with it by `--paper-scale`).
+    #[serde(default)]
+    pub scale: Option<Scale>,
+    /// These specs' seeds instead of the study's (empty: the study's).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
+}
+
+impl Study {
+    /// The spec sets naming the spec with file stem `stem`, in file order.
+    fn spec_sets_of<'a, 'b>(&'a self, stem: &'b str) -> impl Iterator<Item = &'a SpecSet> + 'b
+    where
+        'a: 'b,
+    {
+        self.spec_set.iter().filter(move |s| s.specs.iter().any(|n| n == stem))
+    }
+
+    /// The seeds of `variant` on spec `stem`: the variant's own, else the
+    /// last spec set naming the spec that gives seeds, else the study's.
+    pub fn seeds_for<'a>(&'a self, stem: &str, variant: &'a VariantSpec) -> &'a [u64] {
+        if !variant.seeds.is_empty() {
+            return &variant.seeds;
+        }
+        self.spec_sets_of(stem).filter(|s| !s.seeds.is_empty()).last().map(|s| s.seeds.as_slice()).unwrap_or(&self.seeds)
+    }
+
+    /// The scale of spec `stem`'s cells: the last spec set naming it that
+    /// gives one, else the study's.
+    pub fn scale_for(&self, stem: &str) -> Option<&Scale> {
+        let own: Option<&Scale> = self.spec_sets_of(stem).filter_map(|s| s.scale.as_ref()).last();
+        own.or(self.scale.as_ref())
+    }
+}
+
+/// The first seed listed twice in `seeds`, by position.
+fn repeated_seed(seeds: &[u64]) -> Option<(usize, u64)> {
+    seeds.iter().enumerate().find(|(i, s)| seeds[..*i].contains(s)).map(|(i, s)| (i, *s))
 }
 
 /// Scale overrides: `episode.episodes`, `learner.warmup` and the
@@ -167,6 +214,9 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
     })?;
     if paper_scale {
         study.scale = None;
+        for s in &mut study.spec_set {
+            s.scale = None;
+        }
     }
     if study.specs.is_empty() {
         return Err(fail("specs", "names no spec file".into()));
@@ -186,9 +236,12 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
             return Err(fail(&format!("variants[{i}].name"), format!("{:?} is used twice", v.name)));
         }
     }
-    for (i, s) in study.seeds.iter().enumerate() {
-        if study.seeds[..i].contains(s) {
-            return Err(fail(&format!("seeds[{i}]"), format!("seed {s} is listed twice")));
+    let seed_lists = std::iter::once(("seeds".to_string(), &study.seeds))
+        .chain(study.spec_set.iter().enumerate().map(|(i, s)| (format!("spec_set[{i}].seeds"), &s.seeds)))
+        .chain(study.variants.iter().enumerate().map(|(i, v)| (format!("variants[{i}].seeds"), &v.seeds)));
+    for (field, seeds) in seed_lists {
+        if let Some((i, s)) = repeated_seed(seeds) {
+            return Err(fail(&format!("{field}[{i}]"), format!("seed {s} is listed twice")));
         }
     }
     let base = path.parent().unwrap_or(Path::new("."));
@@ -211,7 +264,7 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
         let spec_stem = stem(&spec_file);
         let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| fail("specs", format!("{}: cannot read the spec file: {e}", spec_file.display())))?;
         for variant in study.variants.iter().filter(|v| v.applies_to(&spec_stem)) {
-            for &seed in &study.seeds {
+            for &seed in study.seeds_for(&spec_stem, variant) {
                 let index = cells.len();
                 let name = format!("{spec_stem}-{}-s{seed}", variant.name);
                 let overrides = cell_overrides(&study, &spec_stem, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
@@ -231,7 +284,7 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
 /// A cell's overrides in the order they apply.
 fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
     let mut v = vec![Override::flag("seed", "seed", seed.to_string())];
-    if let Some(s) = &study.scale {
+    if let Some(s) = study.scale_for(spec_stem) {
         if let Some(e) = s.episodes {
             v.push(Override::flag("scale.episodes", "episode.episodes", e.to_string()));
         }
@@ -244,7 +297,7 @@ fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u
             v.push(Override::flag("scale.noise_decay_steps", "learner.noise.decay_steps", d.to_string()));
         }
     }
-    let spec_sets = study.spec_set.iter().filter(|s| s.specs.iter().any(|n| n == spec_stem)).flat_map(|s| &s.set);
+    let spec_sets = study.spec_sets_of(spec_stem).flat_map(|s| &s.set);
     for s in study.set.iter().chain(spec_sets).chain(&variant.set) {
         v.push(Override::parse_set(s)?);
     }
@@ -284,6 +337,30 @@ mod tests {
         assert_eq!(cells[0].spec.learner.batch_size, 64, "variant x keeps the spec's batch size");
         assert_eq!(cells[4].spec.world.robots, 4);
         assert_eq!(c.group(), "a-y");
+    }
+
+    #[test]
+    fn seeds_and_scale_follow_the_variant_then_the_spec_set_then_the_study() {
+        let d = scratch("seeds");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [1, 2],
+            spec_set: [(specs: ["a"], seeds: [1, 2, 3], scale: Some((episodes: Some(7), noise_decay_steps: Some(99))))],
+            variants: [(name: "x"), (name: "y", specs: ["a"], seeds: [9])],
+            scale: Some((episodes: Some(5), warmup: Some(100))))"#);
+        let (_, cells) = load_study(&study).unwrap();
+        let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["a-x-s1", "a-x-s2", "a-x-s3", "a-y-s9", "b-x-s1", "b-x-s2"]);
+        let (a, b) = (&cells[0].spec, &cells[4].spec);
+        let decay = |n: &crate::spec::NoiseSpec| match n {
+            crate::spec::NoiseSpec::Gaussian { decay_steps, .. } | crate::spec::NoiseSpec::OrnsteinUhlenbeck { decay_steps, .. } => *decay_steps,
+        };
+        assert_eq!((a.episode.episodes, decay(&a.learner.noise)), (7, 99), "the spec set's scale replaces the study's");
+        assert_ne!(a.learner.warmup, Some(100), "whole: the study's warm-up does not carry over");
+        assert_eq!((b.episode.episodes, b.learner.warmup), (5, Some(100)));
+        let (_, paper) = load_study_at(&study, true).unwrap();
+        assert!(paper.iter().all(|c| c.spec.episode.episodes != 7 && c.spec.episode.episodes != 5), "--paper-scale drops both scales");
+        let twice = write(&d, "t.ron", r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", seeds: [4, 4])])"#);
+        let e = load_study(&twice).unwrap_err();
+        assert_eq!(e.field, "variants[0].seeds[1]", "{e}");
     }
 
     #[test]
