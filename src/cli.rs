@@ -3,7 +3,7 @@
 //! training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP) after
 //! writing a checkpoint, so `train --resume` continues it.
 
-use crate::check::feasibility;
+use crate::check::{feasibility, refusal, summary};
 use crate::experiment::run_baseline;
 use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, SpecError, TargetMotion};
 use anyhow::Result;
@@ -33,7 +33,10 @@ pub struct SpecOverrides {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Validate a spec, print it with every default filled in, and report
-    /// whether its objectives are feasible under its own dynamics.
+    /// whether its objectives are feasible under its own dynamics: warnings
+    /// for objectives it cannot meet, exit code 2 for a spec no run can
+    /// honour (more robots than fit on the rho* ring, a training length
+    /// that overflows the step counter).
     ///
     /// Example: encircle check reproductions/sim1_priority.ron
     Check {
@@ -727,9 +730,11 @@ fn check(path: &Path, overrides: &[Override]) -> Result<(), Failure> {
     for f in &findings {
         println!("// {f}");
     }
-    let warnings = findings.iter().filter(|f| !f.ok).count();
-    println!("// {} checks, {} warnings", findings.len(), warnings);
-    Ok(())
+    println!("// {}", summary(&findings));
+    match refusal(path, &findings) {
+        Some(message) => Err(usage(message)),
+        None => Ok(()),
+    }
 }
 
 /// The target motion named by `--path`, or the training motion.

@@ -222,3 +222,48 @@ fn user_errors_speak_the_users_terms() {
     let out = ok(bin().arg("check").arg(&two).output().unwrap());
     assert!(out.contains("WARN robot count") && out.contains("needs at least 3"), "{out}");
 }
+
+/// `encircle check SPEC --set ...` on Sim I: (exit code, stdout, stderr).
+fn check_with(sets: &[&str]) -> (Option<i32>, String, String) {
+    let mut c = bin();
+    c.arg("check").arg(repro("sim1_priority.ron"));
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let o = c.output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), stderr(&o))
+}
+
+#[test]
+fn check_errors_when_episodes_times_steps_overflows() {
+    let (code, out, err) = check_with(&["episode.episodes=18446744073709551615"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(out.contains("ERROR learner warm-up") && out.contains("1 errors"), "{out}");
+    assert!(err.contains("sim1_priority.ron") && err.contains("episode.episodes x episode.steps = 18446744073709551615 x 60 env steps overflows u64"), "{err}");
+    assert!(!out.contains("collects at most"), "no wrapped total: {out}");
+}
+
+#[test]
+fn check_errors_when_the_robots_do_not_fit_on_the_ring() {
+    let (code, out, err) = check_with(&["world.robots=50"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(out.contains("ERROR robot count") && !out.contains("can enclose"), "{out}");
+    for w in ["world.robots = 50", "world.robot.safe_radius 0.1 m", "formation.rho_star = 0.25 m", "less than 2 safe radii = 0.2 m", "at most 7 robots fit"] {
+        assert!(err.contains(w), "{w:?} not in: {err}");
+    }
+    // Seven fit: no error.
+    let (code, out, err) = check_with(&["world.robots=7"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("ok   robot count            7 robots can enclose the target"), "{out}");
+}
+
+#[test]
+fn check_warns_on_an_arena_far_larger_than_the_ring_and_refuses_one_that_overflows() {
+    let (code, out, err) = check_with(&["world.arena_size=1000.0"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("WARN arena size") && out.contains("world.arena_size 1000 m = 2.000e3 ring diameters (2 rho* = 0.5 m), more than 1000"), "{out}");
+    // 1e308 m used to pass check and stop training on a NaN at step 1.
+    let (code, out, err) = check_with(&["world.arena_size=1e308"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(err.contains("world.arena_size") && err.contains("not finite"), "{err}");
+}

@@ -42,6 +42,7 @@ fn table_of_bad_specs_names_file_and_field() {
         ("zero episodes", with("episodes: 40000", "episodes: 0"), "episode.episodes", "at least 1"),
         ("negative seed", with("seed: 1,", "seed: -1,"), "seed", ""),
         ("zero eval episodes", with("seed: 1,", "seed: 1, eval: (episodes: 0),"), "eval.episodes", "at least 1"),
+        ("arena whose squared diagonal overflows", with("arena_size: 2.0", "arena_size: 1e200"), "world.arena_size", "not finite"),
         ("safe radius below radius", with("safe_radius: 0.10, mass: 1.0, damping: 0.1, max_speed: 0.2", "safe_radius: 0.01, mass: 1.0, damping: 0.1, max_speed: 0.2"), "world.robot.safe_radius", ">= radius"),
     ];
     assert!(cases.len() >= 25, "the table covers at least 25 bad specs");

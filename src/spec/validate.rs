@@ -75,6 +75,17 @@ fn validate_body(b: &BodySpec, at: &str, must_move: bool) -> Check {
 fn validate_world(s: &Spec) -> Check {
     let w = &s.world;
     positive(w.arena_size, "world.arena_size")?;
+    // Distances are computed through their squares; the longest in the
+    // arena is its diagonal, whose square must be finite, or the first
+    // observation of a far obstacle is infinite and training stops on a NaN.
+    let diagonal_sq = 2.0 * w.arena_size * w.arena_size;
+    ensure(diagonal_sq.is_finite(), "world.arena_size", || {
+        format!(
+            "{:e} m overflows the simulation's arithmetic: the squared diagonal 2 x arena_size^2 is {diagonal_sq}, not finite; it must stay below about {:.3e} m",
+            w.arena_size,
+            (f64::MAX / 2.0).sqrt()
+        )
+    })?;
     ensure(w.dt.is_finite() && w.dt > 0.0 && w.dt <= 1.0, "world.dt", || {
         format!("must lie in (0, 1] s, got {}", w.dt)
     })?;
