@@ -267,3 +267,31 @@ fn check_warns_on_an_arena_far_larger_than_the_ring_and_refuses_one_that_overflo
     assert_eq!(code, Some(2), "{out}\n{err}");
     assert!(err.contains("world.arena_size") && err.contains("not finite"), "{err}");
 }
+
+#[test]
+fn verify_refuses_a_reference_manifest_that_lists_no_files() {
+    let d = tmp("verify-empty");
+    let (run, reference) = (d.join("run"), d.join("ref"));
+    for dir in [&run, &reference] {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::copy(repro("sim1_priority.ron"), dir.join("spec.ron")).unwrap();
+    }
+    let manifest = r#"{"format": 1, "experiment": "sim1_priority", "seed": 1, "spec_sha256": "", "crate_version": "0.1.0", "git_commit": "", "stages": {}, "files": {}}"#;
+    std::fs::write(reference.join("manifest.json"), manifest).unwrap();
+    let o = bin().arg("verify").arg(&run).arg("--against").arg(&reference).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("VERIFIED"));
+    assert!(stderr(&o).contains(&format!("{} (the reference run's manifest) lists no files", reference.join("manifest.json").display())), "{}", stderr(&o));
+}
+
+#[test]
+fn eval_names_a_missing_policy_file_and_its_cause_once() {
+    let d = tmp("eval-no-policy");
+    std::fs::create_dir_all(d.join("policies")).unwrap();
+    std::fs::copy(repro("sim1_priority.ron"), d.join("spec.ron")).unwrap();
+    let o = bin().arg("eval").arg(&d).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains(&format!("cannot read {}", d.join("policies/robot_0.bin").display())), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+}

@@ -3,12 +3,13 @@
 //! the same sha256. The one exception is `spec.ron`: a committed spec that
 //! predates a newly added default field differs in bytes but not in meaning,
 //! so it passes when both parse to the same resolved spec (and says so).
+//! A reference manifest that lists no files is an error, not a pass.
 //! Files are checked in the order the pipeline writes them (spec, training
 //! log, policies, evaluation, figures), so the first difference named is the
 //! cause rather than a consequence.
 
 use super::manifest::{sha256_hex, Manifest, MANIFEST};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 
 /// The outcome of comparing a run with a reference run.
@@ -60,6 +61,9 @@ pub fn verify(run: &Path, reference: &Path) -> Result<Verification> {
     let manifest_path = reference.join(MANIFEST);
     let bytes = std::fs::read(&manifest_path).with_context(|| format!("cannot read {} (the reference run's manifest)", manifest_path.display()))?;
     let manifest: Manifest = serde_json::from_slice(&bytes).with_context(|| format!("{} is not a manifest", manifest_path.display()))?;
+    if manifest.files.is_empty() {
+        bail!("{} (the reference run's manifest) lists no files: there is nothing to verify against", manifest_path.display());
+    }
     let mut files: Vec<(&String, &String)> = manifest.files.iter().collect();
     files.sort_by_key(|(f, _)| (pipeline_rank(f), f.to_string()));
     let mut v = Verification { run: run.to_path_buf(), reference: reference.to_path_buf(), files: files.len(), first_difference: None, notes: Vec::new() };

@@ -115,8 +115,9 @@ pub struct UpdateStats {
 pub enum DdpgError {
     #[error("learner {learner}: {quantity} is not finite ({value}) at update {update}")]
     NonFinite { learner: u32, quantity: &'static str, value: f64, update: u64 },
-    #[error("learner {learner}: {path}: {source}")]
-    Io { learner: u32, path: String, source: std::io::Error },
+    /// The io error is the source: a chain (`{:#}`) names it once.
+    #[error("learner {learner}: cannot {action} {path}")]
+    Io { learner: u32, action: &'static str, path: String, source: std::io::Error },
     #[error("learner {learner}: bad parameter file {path}: {reason}")]
     Format { learner: u32, path: String, reason: String },
 }
@@ -700,6 +701,7 @@ impl DdpgAgent {
     pub fn save(&self, path: &Path) -> Result<(), DdpgError> {
         std::fs::write(path, self.to_bytes()).map_err(|source| DdpgError::Io {
             learner: self.learner_index,
+            action: "write",
             path: path.display().to_string(),
             source,
         })
@@ -709,6 +711,7 @@ impl DdpgAgent {
     pub fn load(&mut self, path: &Path) -> Result<(), DdpgError> {
         let bytes = std::fs::read(path).map_err(|source| DdpgError::Io {
             learner: self.learner_index,
+            action: "read",
             path: path.display().to_string(),
             source,
         })?;
