@@ -157,3 +157,23 @@ fn a_cell_refuses_a_dirty_build_unless_allowed_and_the_manifest_records_the_comm
     assert_eq!(stage_commit(&clean.join("cells/sim1_priority-step_gate-s1"), "train"), "0123456789abcdef0123456789abcdef01234567");
     common::assert_same_file(&cell.join("episodes.csv"), &clean.join("cells/sim1_priority-step_gate-s1/episodes.csv"), "the commit changes no result");
 }
+
+#[test]
+fn jobs_beyond_the_cells_to_run_are_capped_and_said_so() {
+    let d = tmp("study-jobs-cap");
+    let file = d.join("one.ron");
+    let text = format!(
+        r#"(name: "one", specs: [{:?}], seeds: [3], variants: [(name: "printed")],
+            set: ["episode.steps=30", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
+            scale: Some((episodes: Some(3), warmup: Some(64))))"#,
+        common::repro("sim1_priority.ron")
+    );
+    std::fs::write(&file, text).unwrap();
+    let out = d.join("out");
+    let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "1000".as_ref()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--jobs 1000 capped at 1, the cells to run") && stderr(&o).contains("1 cells, 1 at a time"), "{}", stderr(&o));
+    // Nothing left to run: nothing to cap.
+    let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "1000".as_ref()]);
+    assert!(o.status.success() && stderr(&o).contains("already finished") && !stderr(&o).contains("capped"), "{}", stderr(&o));
+}

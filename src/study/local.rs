@@ -19,7 +19,8 @@ struct Running {
 }
 
 /// Runs every cell of the study at `study` (already expanded into `cells`)
-/// into `out`, `jobs` child processes at a time; fails after all cells
+/// into `out`, `jobs` child processes at a time (at most one per cell still
+/// to run, said on stderr when `jobs` is more); fails after all cells
 /// have run if any failed, naming them and their logs.
 /// Cells already finished (by the state of their directories) are reported
 /// and not started again.
@@ -28,21 +29,28 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let start = Instant::now();
-    let mut queue = std::collections::VecDeque::new();
-    let (mut done, mut ran_seconds, mut ran) = (0usize, 0.0f64, 0usize);
-    eprintln!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
+    let (mut queue, mut finished) = (std::collections::VecDeque::new(), Vec::new());
     for c in cells {
         if cell_state(c, out, plan)? == CellState::Finished {
-            done += 1;
-            eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
+            finished.push(c);
         } else {
             queue.push_back(c.index);
         }
     }
+    let (jobs, capped) = cap_jobs(jobs, queue.len());
+    if let Some(note) = capped {
+        eprintln!("{note}");
+    }
+    let (mut done, mut ran_seconds, mut ran) = (0usize, 0.0f64, 0usize);
+    eprintln!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
+    for c in finished {
+        done += 1;
+        eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
+    }
     let mut running: Vec<Running> = Vec::new();
     let mut failed = Vec::new();
     while !queue.is_empty() || !running.is_empty() {
-        while running.len() < jobs.max(1)
+        while running.len() < jobs
             && let Some(k) = queue.pop_front()
         {
             let log = std::fs::File::create(logs.join(format!("{}.log", cells[k].name))).with_context(|| format!("cannot create the log of cell {k}"))?;
@@ -77,7 +85,7 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
             ran_seconds += secs;
             let left = cells.len() - done;
             // Cells still to run take, on average, what the cells run so far took.
-            let eta = if ran > 0 { ran_seconds / ran as f64 * left as f64 / jobs.max(1) as f64 } else { 0.0 };
+            let eta = if ran > 0 { ran_seconds / ran as f64 * left as f64 / jobs as f64 } else { 0.0 };
             let what = if !status.success() {
                 failed.push(format!("cell {} ({}): exit {:?}, see {}", c.index, c.name, status.code(), log.display()));
                 "FAILED".to_string()
@@ -91,4 +99,28 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
         bail!("{} of {} cells failed:\n  {}", failed.len(), cells.len(), failed.join("\n  "));
     }
     Ok(())
+}
+
+/// `--jobs` capped at the number of cells still to run (at least 1), with
+/// a note for stderr when it was capped.
+fn cap_jobs(jobs: usize, to_run: usize) -> (usize, Option<String>) {
+    let jobs = jobs.max(1);
+    if to_run > 0 && jobs > to_run {
+        (to_run, Some(format!("--jobs {jobs} capped at {to_run}, the cells to run")))
+    } else {
+        (jobs, None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jobs_are_capped_at_the_cells_to_run() {
+        assert_eq!(cap_jobs(1000, 8), (8, Some("--jobs 1000 capped at 8, the cells to run".to_string())));
+        assert_eq!(cap_jobs(8, 8), (8, None));
+        assert_eq!(cap_jobs(2, 8), (2, None));
+        assert_eq!(cap_jobs(4, 0), (4, None), "nothing to run: nothing to cap");
+    }
 }

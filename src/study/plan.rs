@@ -193,6 +193,19 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
     }
     let base = path.parent().unwrap_or(Path::new("."));
     let stems: Vec<String> = study.specs.iter().map(|s| stem(Path::new(s))).collect();
+    // The stem names the cells (and their directories): two entries with
+    // one stem would share every cell.
+    for (j, s) in stems.iter().enumerate() {
+        if let Some(i) = stems[..j].iter().position(|t| t == s) {
+            return Err(fail(
+                &format!("specs[{j}]"),
+                format!(
+                    "{:?} and specs[{i}] {:?} have the same file stem {s:?}, which names their cells and directories: list a spec once, or rename one of the files",
+                    study.specs[j], study.specs[i]
+                ),
+            ));
+        }
+    }
     let unknown_stem = |field: String, names: &[String]| -> Result<(), SpecError> {
         match names.iter().find(|n| !stems.contains(n)) {
             Some(n) => Err(fail(&field, format!("{n:?} names no spec of this study (its specs' file stems: {})", stems.join(", ")))),
@@ -313,6 +326,19 @@ mod tests {
         let base = crate::spec::parse_with_overrides("(name: \"a\", world: (robots: 3))", "a.ron", &[Override::flag("seed", "seed", "1".into())]).unwrap();
         assert_eq!(paper[0].spec, base, "--paper-scale: the spec as written");
         assert_eq!(paper[0].name, short[0].name, "the same cell");
+    }
+
+    #[test]
+    fn two_specs_with_one_stem_are_refused_naming_both_entries() {
+        let d = scratch("stems");
+        std::fs::create_dir_all(d.join("other")).unwrap();
+        write(&d, "other/a.ron", "(name: \"a2\", world: (robots: 4))");
+        for (specs, first, second) in [(r#"["a.ron", "b.ron", "other/a.ron"]"#, "a.ron", "other/a.ron"), (r#"["a.ron", "a.ron"]"#, "a.ron", "a.ron")] {
+            let p = write(&d, "dup.ron", &format!(r#"(name: "t", specs: {specs}, seeds: [1], variants: [(name: "x")])"#));
+            let e = load_study(&p).unwrap_err().to_string();
+            assert!(e.contains("dup.ron") && e.contains("same file stem \"a\""), "{e}");
+            assert!(e.contains(&format!("{second:?} and specs[0] {first:?}")), "both entries named: {e}");
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use super::plan::Cell;
 use crate::experiment::clock;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 
 /// The throughput assumed when no manifest tells one (env-steps/s per cell,
@@ -49,16 +49,29 @@ fn known_rates(dir: &Path) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// The longest time limit emitted, minutes: 2^32 - 1 minutes (about 8,000
+/// years), past any Slurm time limit, which Slurm counts in 32-bit minutes.
+pub const MAX_TIME_LIMIT_MINUTES: u64 = u32::MAX as u64;
+
+/// Env steps of one cell: training (`episode.episodes x episode.steps`)
+/// plus its three evaluated controllers, in f64 (which rounds but never
+/// wraps, whatever the counts).
+fn cell_env_steps(c: &Cell) -> f64 {
+    let s = &c.spec;
+    let eval_steps = 3.0 * s.eval.episodes as f64 * s.eval.steps.unwrap_or(s.episode.steps) as f64;
+    s.episode.episodes as f64 * s.episode.steps as f64 + eval_steps
+}
+
 /// Time limit for the array tasks: the slowest cell's training at its
 /// experiment's recorded rate (or the default), plus evaluation, times 1.5
-/// and 10 minutes of margin. Returns the limit in minutes and how it was made.
-pub fn time_limit(cells: &[Cell], rates_from: &Path) -> (u64, String) {
+/// and 10 minutes of margin. Returns the limit in minutes and how it was
+/// made; a limit over [`MAX_TIME_LIMIT_MINUTES`] is an error naming the cell.
+pub fn time_limit(cells: &[Cell], rates_from: &Path) -> Result<(u64, String)> {
     let rates = known_rates(rates_from);
     let mut worst = (0.0f64, String::new());
     for c in cells {
         let rate = rates.iter().find(|(n, _)| *n == c.spec.name).map(|r| r.1);
-        let eval_steps = 3 * c.spec.eval.episodes * c.spec.eval.steps.unwrap_or(c.spec.episode.steps);
-        let steps = (c.spec.episode.episodes * c.spec.episode.steps + eval_steps) as f64;
+        let steps = cell_env_steps(c);
         let secs = steps / rate.unwrap_or(DEFAULT_ENV_STEPS_PER_SEC);
         if secs > worst.0 {
             let from = match rate {
@@ -68,7 +81,14 @@ pub fn time_limit(cells: &[Cell], rates_from: &Path) -> (u64, String) {
             worst = (secs, format!("cell {} ({}): {steps:.0} env steps at {from}: {}", c.index, c.name, clock(secs)));
         }
     }
-    ((worst.0 * 1.5 / 60.0).ceil() as u64 + 10, worst.1)
+    let minutes = (worst.0 * 1.5 / 60.0).ceil() + 10.0;
+    if minutes > MAX_TIME_LIMIT_MINUTES as f64 {
+        bail!(
+            "{}: a time limit of {minutes:.3e} minutes, more than the {MAX_TIME_LIMIT_MINUTES} minutes any Slurm time limit can hold: lower episode.episodes x episode.steps (or the study's scale.episodes)",
+            worst.1
+        );
+    }
+    Ok((minutes as u64, worst.1))
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
@@ -86,9 +106,10 @@ fn slurm_time(minutes: u64) -> String {
 pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, file: &Path, opts: &SlurmOptions) -> Result<(Vec<PathBuf>, String)> {
     let exe = std::env::current_exe().context("cannot find the encircle executable")?;
     let (study, out) = (absolute(study)?, absolute(out)?);
+    // A limit Slurm cannot hold is refused before anything is written.
+    let (minutes, why) = time_limit(cells, &opts.rates_from)?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
-    let (minutes, why) = time_limit(cells, &opts.rates_from);
     let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
     let extra: String = opts.extra.iter().map(|l| format!("#SBATCH {l}\n")).collect();
     let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
@@ -172,6 +193,25 @@ fn set_executable(p: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn cell(episodes: usize) -> Cell {
+        let mut spec = crate::spec::Spec::default();
+        spec.episode.episodes = episodes;
+        Cell { index: 0, name: "a-x-s1".into(), spec_file: PathBuf::from("a.ron"), variant: "x".into(), seed: 1, spec }
+    }
+
+    #[test]
+    fn the_time_limit_grows_with_the_training_and_never_wraps() {
+        let none = Path::new("/nonexistent");
+        let (small, _) = time_limit(&[cell(1000)], none).unwrap();
+        let (large, why) = time_limit(&[cell(1_000_000_000)], none).unwrap();
+        assert!(large > small, "{large} vs {small}");
+        // 1e9 episodes x 60 steps + 3 controllers x 20 x 60 eval steps at 500 env-steps/s, x 1.5, + 10 min.
+        assert_eq!(large, ((1e9 * 60.0 + 3600.0) / 500.0 * 1.5 / 60.0f64).ceil() as u64 + 10, "{why}");
+        // usize::MAX episodes wrapped to an 11-minute limit; now the limit is refused, naming the cell.
+        let e = time_limit(&[cell(usize::MAX)], none).unwrap_err().to_string();
+        assert!(e.contains("cell 0 (a-x-s1)") && e.contains("episode.episodes x episode.steps"), "{e}");
+    }
 
     #[test]
     fn slurm_time_format() {
