@@ -464,7 +464,8 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
         }
         StudyAction::Cell(k) => {
             let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
-            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1).map_err(training_failure)?;
+            let resume = crate::study::study_command_line(file, out(), paper_scale, allow_dirty, &format!("--cell {k}"));
+            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1, &resume).map_err(training_failure)?;
             match outcome {
                 crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
                 crate::study::CellOutcome::Ran { resumed } => {
@@ -472,7 +473,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty).map_err(training_failure)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
@@ -694,30 +695,22 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A failed training as a [`Failure`]: exit 3 when a signal stopped it
-/// after a checkpoint (resumable), 1 otherwise.
+/// A failed training or study as a [`Failure`]: exit 3 when a signal
+/// stopped it after a checkpoint (resumable), 1 otherwise.
 fn training_failure(error: anyhow::Error) -> Failure {
-    let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
-    Failure { code, error }
+    let stopped = error.downcast_ref::<crate::experiment::Interrupted>().is_some() || error.downcast_ref::<crate::study::StudyInterrupted>().is_some();
+    Failure { code: if stopped { crate::experiment::Interrupted::EXIT_CODE } else { 1 }, error }
 }
 
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
-    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force };
+    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
     let r = crate::experiment::train(spec, &opts).map_err(training_failure)?;
-    let last = &r.last.robots[0];
-    println!(
-        "trained {} for {} episodes ({} env steps) in {:.1} s = {:.0} env-steps/s; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}; wrote {}",
-        spec.name,
-        r.episodes,
-        r.env_steps,
-        r.seconds,
-        r.env_steps as f64 / r.seconds.max(1e-9),
-        last.final_abs_e_rho,
-        last.final_abs_e_phi,
-        last.final_abs_e_omega,
-        last.cumulative_reward,
-        out.display()
-    );
+    let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
+        Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
+        None => "; every episode had run before: this session wrote the final outputs".to_string(),
+    };
+    let rate = r.env_steps as f64 / r.seconds.max(1e-9);
+    println!("trained {} for {} episodes ({} env steps) in {:.1} s = {rate:.0} env-steps/s{last}; wrote {}", spec.name, r.episodes, r.env_steps, r.seconds, out.display());
     Ok(())
 }
 

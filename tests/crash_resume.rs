@@ -262,3 +262,104 @@ fn ctrl_c_writes_a_checkpoint_and_the_run_resumes_to_identical_bytes() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_same_outputs(&reference, &out, "Ctrl-C");
 }
+
+/// Every `.partial` file left in `run`, relative.
+fn partials(run: &Path) -> Vec<String> {
+    common::outputs(run).into_iter().filter(|f| f.contains(".partial")).collect()
+}
+
+/// A run killed once its log was complete and checkpointed, before its
+/// policies were written.
+fn killed_before_the_policies(spec: &Path, out: &Path) {
+    let o = train(spec, out, Some("before-policies"), "1");
+    assert!(!o.status.success(), "the fault must kill the run");
+    assert!(out.join("episodes.csv.partial").is_file() && !out.join("episodes.csv").exists() && !out.join("policies").exists());
+    assert!(out.join("checkpoints/latest.ckpt").is_file(), "the final checkpoint stands");
+}
+
+/// Resumes `out`, which must need no training, and compares it with `reference`.
+fn resumes_into_the_final_stage(reference: &Path, out: &Path, what: &str) {
+    let o = resume(out, None, "1");
+    assert!(o.status.success(), "{what}: {}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("every episode had run before"), "{what}: the resume trained again: {}", String::from_utf8_lossy(&o.stdout));
+    assert!(!stderr(&o).contains("env-steps/s"), "{what}: no episode runs: {}", stderr(&o));
+    common::assert_identical(reference, out, what);
+    assert!(partials(out).is_empty(), "{what}: {:?}", partials(out));
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_run_whose_final_stage_failed_resumes_into_it_without_training_again() {
+    let d = tmp("final-stage");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+
+    let out = d.join("before-policies");
+    killed_before_the_policies(&spec, &out);
+    resumes_into_the_final_stage(&reference, &out, "killed before the policies");
+
+    // Writing the policies fails as on a full disk: exit 1, no half-written
+    // policies, and the checkpoint with the log it refers to stay.
+    let out = d.join("fail-policies");
+    let o = train(&spec, &out, Some("fail-policies"), "1");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no space left on device") && stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert!(!out.join("policies").exists() && !out.join("policies.partial").exists());
+    assert_eq!(partials(&out), ["episodes.csv.partial", "learner_diagnostics.csv.partial"], "only the resumable log stays");
+    resumes_into_the_final_stage(&reference, &out, "policies failed");
+
+    // Something in the way of the policies (an entry `policies` that is a
+    // file) is named; once it is gone the run resumes.
+    let out = d.join("in-the-way");
+    killed_before_the_policies(&spec, &out);
+    std::fs::write(out.join("policies"), b"").unwrap();
+    let o = resume(&out, None, "1");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains(&out.join("policies").display().to_string()), "{}", stderr(&o));
+    assert!(out.join("episodes.csv.partial").is_file() && !out.join("episodes.csv").exists(), "the renames already made are undone");
+    std::fs::remove_file(out.join("policies")).unwrap();
+    resumes_into_the_final_stage(&reference, &out, "policies in the way");
+
+    // A crash in the middle of the final renames left the log under its
+    // final name: the resume takes it back and commits the stage again.
+    let out = d.join("mid-commit");
+    killed_before_the_policies(&spec, &out);
+    std::fs::rename(out.join("episodes.csv.partial"), out.join("episodes.csv")).unwrap();
+    resumes_into_the_final_stage(&reference, &out, "crash between the renames");
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_checkpoint_that_cannot_be_written_leaves_no_partial_file_and_the_run_resumes() {
+    let d = tmp("ckpt-enospc");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+    let out = d.join("run");
+    let o = train(&spec, &out, Some("fail-checkpoint:4"), "1");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no space left on device"), "{}", stderr(&o));
+    assert!(!out.join("checkpoints/latest.ckpt.partial").exists(), "the half-written checkpoint is removed");
+    assert!(out.join("checkpoints/latest.ckpt").is_file(), "the checkpoint of episode 2 stands");
+    let o = resume(&out, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    common::assert_identical(&reference, &out, "resumed after a failed checkpoint");
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_resumed_training_records_every_kernel_path_it_ran_on() {
+    let d = tmp("kernels");
+    let spec = tiny_spec(&d, 3);
+    let out = d.join("run");
+    let o = bin().arg("train").arg(&spec).arg("--out").arg(&out).env("ENCIRCLE_KERNEL", "sse2").env("ENCIRCLE_FAULT", "after-episode:5").output().unwrap();
+    assert!(!o.status.success());
+    let o = bin().arg("train").arg("--resume").arg(&out).env("ENCIRCLE_KERNEL", "avx2").output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let kernels = m["stages"]["train"]["kernels"].as_str().unwrap();
+    // avx2 where this CPU has it, else its widest path below that.
+    assert!(kernels.starts_with("sse2+") || kernels == "sse2", "both sessions: {kernels}");
+    assert!(!out.join("checkpoints").exists());
+}

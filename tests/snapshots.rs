@@ -33,7 +33,7 @@ fn tiny_training_run_of_sim3() {
     sp.episode.steps = 20;
     let dir = std::env::temp_dir().join("encircle-snap-train");
     sp.episode.episodes = 4;
-    let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true };
+    let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true, resume_with: None };
     train(&sp, &opts).unwrap();
     insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
 }

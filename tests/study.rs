@@ -77,7 +77,8 @@ fn interrupt_and_resume(file: &Path, reference: &Path, out: &Path, signal: &str)
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "SIG{signal}: checkpoint and exit 3: {err}");
-    assert!(err.contains("interrupted after episode") && err.contains("--resume"), "{err}");
+    // The message names the command that resumes the cell and evaluates it too.
+    assert!(err.contains("interrupted after episode") && err.contains("continue with: encircle study") && err.contains("--cell 0") && !err.contains("train --resume"), "{err}");
     // stderr is a pipe, not a terminal: plain progress lines, not a bar.
     assert!(err.lines().any(|l| l.starts_with("episode ") && l.contains("env-steps/s") && l.contains("ETA")), "no progress line: {err}");
     assert!(out.join("cells/sim1_priority-printed-s4/checkpoints/latest.ckpt").is_file());
@@ -158,17 +159,24 @@ fn a_cell_refuses_a_dirty_build_unless_allowed_and_the_manifest_records_the_comm
     common::assert_same_file(&cell.join("episodes.csv"), &clean.join("cells/sim1_priority-step_gate-s1/episodes.csv"), "the commit changes no result");
 }
 
-#[test]
-fn jobs_beyond_the_cells_to_run_are_capped_and_said_so() {
-    let d = tmp("study-jobs-cap");
-    let file = d.join("one.ron");
+/// A study of one tiny cell, `sim1_priority-printed-s3` (`batch` is its
+/// learner.batch_size, to edit the study).
+fn one_cell_study(dir: &Path, batch: usize) -> PathBuf {
+    let file = dir.join("one.ron");
     let text = format!(
         r#"(name: "one", specs: [{:?}], seeds: [3], variants: [(name: "printed")],
-            set: ["episode.steps=30", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
+            set: ["episode.steps=30", "learner.batch_size={batch}", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(30)"],
             scale: Some((episodes: Some(3), warmup: Some(64))))"#,
         common::repro("sim1_priority.ron")
     );
     std::fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn jobs_beyond_the_cells_to_run_are_capped_and_said_so() {
+    let d = tmp("study-jobs-cap");
+    let file = one_cell_study(&d, 32);
     let out = d.join("out");
     let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "1000".as_ref()]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -176,4 +184,144 @@ fn jobs_beyond_the_cells_to_run_are_capped_and_said_so() {
     // Nothing left to run: nothing to cap.
     let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "1000".as_ref()]);
     assert!(o.status.success() && stderr(&o).contains("already finished") && !stderr(&o).contains("capped"), "{}", stderr(&o));
+}
+
+#[test]
+fn the_aggregate_refuses_a_cell_of_another_spec_or_with_a_changed_file_naming_it() {
+    let d = tmp("study-aggregate-refusals");
+    let file = one_cell_study(&d, 32);
+    let out = d.join("out");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    let refused = |args: &[&str], why: &str| {
+        let mut a: Vec<&std::ffi::OsStr> = vec![file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()];
+        a.extend(args.iter().map(|s| std::ffi::OsStr::new(*s)));
+        let o = study(&a);
+        assert_eq!(o.status.code(), Some(1), "{why}: {}", stderr(&o));
+        assert!(stderr(&o).contains("cell 0 (sim1_priority-printed-s3)") && stderr(&o).contains(why), "{}", stderr(&o));
+        assert!(!out.join("aggregate").exists(), "a refused aggregate writes nothing");
+    };
+    // The cell trained 3 episodes; --paper-scale resolves it to the spec's own length.
+    refused(&["--paper-scale"], "run under another spec");
+    // The study file edited after the cell ran.
+    one_cell_study(&d, 16);
+    refused(&[], "run under another spec");
+    one_cell_study(&d, 32);
+    // A file changed after its stage recorded it.
+    let eval = out.join("cells/sim1_priority-printed-s3/eval_train.csv");
+    let good = std::fs::read(&eval).unwrap();
+    std::fs::write(&eval, String::from_utf8(good.clone()).unwrap().replacen("learned,", "learned ,", 1)).unwrap();
+    refused(&[], "eval_train.csv does not match the sha256 its manifest records");
+    std::fs::write(&eval, good).unwrap();
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_cell_whose_eval_failed_is_not_finished_keeps_nothing_of_it_and_reruns_to_identical_bytes() {
+    let d = tmp("study-eval-fault");
+    let reference = d.join("reference");
+    ok(study(&[smoke().as_os_str(), "--out".as_ref(), reference.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    let name = "cells/sim1_priority-step_gate-s1";
+    // An error (as a full disk gives it) and an abort, after 3 evaluation episodes.
+    for fault in ["fail-eval:3", "in-eval:3"] {
+        let out = d.join(fault.replace(':', "-"));
+        let o = bin().env("ENCIRCLE_FAULT", fault).args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&out).args(["--cell", "0"]).output().unwrap();
+        assert!(!o.status.success(), "{fault}: the fault must stop the eval");
+        let cell = out.join(name);
+        let evals: Vec<String> = common::outputs(&cell).into_iter().filter(|f| f.starts_with("eval_") || f.starts_with("trajectory_")).collect();
+        assert!(evals.iter().all(|f| f.ends_with(".partial")), "{fault}: no evaluation file under its final name: {evals:?}");
+        if fault.starts_with("fail") {
+            assert!(evals.is_empty(), "{fault}: a failed eval removes its partial files: {evals:?}");
+        }
+        // A stray eval_train.csv does not make the cell finished: only the manifest's stage does.
+        std::fs::copy(reference.join(name).join("eval_train.csv"), cell.join("eval_train.csv")).unwrap();
+        let o = study(&[smoke().as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]);
+        assert!(stderr(&o).contains("cell 0 (sim1_priority-step_gate-s1): trained, evaluation missing"), "{fault}: {}", stderr(&o));
+        let again = ok(study(&[smoke().as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+        assert!(again.contains("finished") && !again.contains("already finished"), "{fault}: {again}");
+        common::assert_identical(&reference.join(name), &cell, fault);
+    }
+}
+
+/// The two cells of [`two_long_cells`].
+const LONG_CELLS: [&str; 2] = ["sim1_priority-printed-s4", "sim1_priority-printed-s5"];
+
+/// [`long_study`] with seeds 4 and 5: two cells to run side by side.
+fn two_long_cells(dir: &Path) -> PathBuf {
+    let file = long_study(dir);
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.contains("seeds: [4]"), "test setup: long_study changed");
+    std::fs::write(&file, text.replace("seeds: [4]", "seeds: [4, 5]")).unwrap();
+    file
+}
+
+/// Starts `study --jobs 2` and returns once both cells are a few episodes in.
+fn start_jobs(file: &Path, out: &Path) -> std::process::Child {
+    let child = bin().args(["study", "--allow-dirty"]).arg(file).arg("--out").arg(out).args(["--jobs", "2"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let t0 = Instant::now();
+    for c in LONG_CELLS {
+        let log = out.join("cells").join(c).join("episodes.csv.partial");
+        while std::fs::metadata(&log).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    child
+}
+
+/// Waits until no process holds `cell`'s run lock (its writer has exited).
+fn wait_until_unlocked(cell: &Path) -> bool {
+    let t0 = Instant::now();
+    let f = std::fs::File::options().write(true).open(cell.join(".lock")).unwrap();
+    while t0.elapsed() < Duration::from_secs(60) {
+        if f.try_lock().is_ok() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+#[test]
+fn a_signal_to_the_jobs_parent_reaches_every_cell_and_the_parent_exits_3() {
+    let d = tmp("study-parent-signals");
+    let file = two_long_cells(&d);
+    let reference = d.join("reference");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), reference.as_os_str(), "--jobs".as_ref(), "2".as_ref()]));
+    for signal in ["TERM", "HUP", "INT"] {
+        let out = d.join(signal);
+        let child = start_jobs(&file, &out);
+        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(3), "SIG{signal} to the parent: {err}");
+        assert!(err.contains("study interrupted: 2 cells stopped with a checkpoint") && err.contains("--jobs 2"), "{err}");
+        for c in LONG_CELLS {
+            assert!(out.join("cells").join(c).join("checkpoints/latest.ckpt").is_file(), "SIG{signal}: {c} checkpointed");
+        }
+        ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "2".as_ref()]));
+        for c in LONG_CELLS {
+            common::assert_identical(&reference.join("cells").join(c), &out.join("cells").join(c), &format!("{c} after SIG{signal} to the parent"));
+        }
+    }
+}
+
+#[test]
+fn a_killed_jobs_parent_takes_its_cells_with_it_and_a_second_parent_is_refused() {
+    let d = tmp("study-parent-kill");
+    let file = two_long_cells(&d);
+    let out = d.join("out");
+    let mut parent = start_jobs(&file, &out);
+    let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "2".as_ref()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in use by another encircle process (an `encircle study --jobs` running its cells)"), "{}", stderr(&o));
+    // SIGKILL: the parent cannot pass anything on; the kernel sends each cell SIGTERM.
+    parent.kill().unwrap();
+    parent.wait().unwrap();
+    for c in LONG_CELLS {
+        let cell = out.join("cells").join(c);
+        assert!(wait_until_unlocked(&cell), "{c} still runs after its parent was killed");
+        assert!(cell.join("checkpoints/latest.ckpt").is_file(), "{c} checkpointed on the way out");
+    }
+    let err = stderr(&bin().args(["study", "--allow-dirty"]).arg(&file).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
+    assert_eq!(err.matches("done in").count(), 2, "both cells resume and finish: {err}");
 }

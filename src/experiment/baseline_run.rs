@@ -124,9 +124,10 @@ pub fn episode_row(episode: usize, s: &EpisodeSummary) -> Vec<String> {
 /// summaries.
 pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: usize, out: &Path) -> Result<Vec<EpisodeSummary>> {
     std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", out.display()))?;
-    let mut steps_csv = CsvSink::for_rows(&out.join("steps.csv"))?;
+    let mut staged = super::staging::Staging::new(out);
+    let mut steps_csv = staged.rows("steps.csv")?;
     let header = episode_header(spec.world.robots);
-    let mut episodes_csv = CsvSink::create(&out.join("episodes.csv"), &header.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
+    let mut episodes_csv = staged.table("episodes.csv", &header.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     let mut ctl = Baseline { spec, gains: BaselineGains::default() };
     let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
     let mut all = Vec::with_capacity(episodes);
@@ -140,7 +141,8 @@ pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: u
         episodes_csv.row(&episode_row(ep, &summary))?;
         all.push(summary);
     }
-    steps_csv.finish()?;
-    episodes_csv.finish()?;
+    steps_csv.close()?;
+    episodes_csv.close()?;
+    staged.commit()?;
     Ok(all)
 }

@@ -17,8 +17,6 @@
 use super::learners::Learners;
 use super::manifest::sha256_hex;
 use super::faults::Faults;
-#[cfg(not(feature = "fault-injection"))]
-use super::output::write_atomic;
 use crate::codec::{Reader, Writer};
 use crate::sim::World;
 use anyhow::{bail, Context, Result};
@@ -78,7 +76,7 @@ pub fn write(run: &Path, bytes: &[u8], faults: &Faults, episodes_done: usize) ->
     #[cfg(not(feature = "fault-injection"))]
     {
         let _ = (faults, episodes_done);
-        write_atomic(&path, bytes)
+        super::output::write_atomic(&path, bytes)
     }
 }
 
@@ -129,6 +127,22 @@ pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut
         Ok(p)
     };
     decode(&mut r, world, learners).map_err(|e| bad(e.to_string()))
+}
+
+/// Notes the matrix kernel path this session trains on in
+/// `run/checkpoints/kernels` (one per line, each once) and returns every
+/// path noted so far, joined by `+`: a resumed run may have moved to
+/// another machine, and its train stage records all of them.
+pub fn note_kernels(run: &Path) -> Result<String> {
+    let path = run.join(CHECKPOINT_DIR).join("kernels");
+    let mut names: Vec<String> = std::fs::read_to_string(&path).unwrap_or_default().lines().map(str::to_string).collect();
+    let now = crate::nn::KernelPath::current().name();
+    if !names.iter().any(|n| n == now) {
+        names.push(now.to_string());
+        std::fs::create_dir_all(run.join(CHECKPOINT_DIR)).with_context(|| format!("cannot create {}", run.join(CHECKPOINT_DIR).display()))?;
+        super::output::write_atomic(&path, format!("{}\n", names.join("\n")).as_bytes())?;
+    }
+    Ok(names.join("+"))
 }
 
 /// sha256 of a run's `spec.ron`, the identity a checkpoint is tied to.

@@ -6,7 +6,9 @@
 use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
 use super::learners::Learners;
 use super::recording::{RecordedEpisode, StepRecorder};
-use super::output::{write_atomic, CsvSink, Fixed, F6};
+use super::faults::Faults;
+use super::output::{CsvSink, Fixed, F6};
+use super::staging::Staging;
 use super::probe::{Both, EpisodeProbe};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
@@ -281,16 +283,22 @@ pub fn record_eval_episode(run: &Path, spec: &Spec, motion: &TargetMotion, episo
 /// Evaluates the run in `run` (its `spec.ron` and `policies/`) on `motion`
 /// for `episodes` episodes; writes `run/eval_<label>.csv` and `.md`, and the
 /// first [`TRAJECTORY_EPISODES`] learned episodes to `run/trajectory_<label>.csv`.
+/// The files appear together once all are written, and the stage
+/// `eval_<label>` in the manifest records them; a failed evaluation leaves
+/// nothing (the earlier evaluation, if any, stays as it was).
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
     let _lock = super::lock::lock_run(run, "encircle eval")?;
     let start = std::time::Instant::now();
+    let faults = Faults::from_env();
     let mut env_steps = 0u64;
     let mut learners = load_policies(run, spec)?;
     let steps = eval_steps(spec);
     let mut rows = Vec::new();
-    let mut per_episode = CsvSink::for_rows(&run.join(format!("eval_{label}_episodes.csv")))?;
-    let mut per_robot = CsvSink::for_rows(&run.join(format!("eval_{label}_robots.csv")))?;
-    let mut trajectories = CsvSink::for_rows(&run.join(format!("trajectory_{label}.csv")))?;
+    let mut staged = Staging::new(run);
+    let mut per_episode = staged.rows(&format!("eval_{label}_episodes.csv"))?;
+    let mut per_robot = staged.rows(&format!("eval_{label}_robots.csv"))?;
+    let mut trajectories = staged.rows(&format!("trajectory_{label}.csv"))?;
+    let mut done = 0;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
         let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
@@ -310,6 +318,8 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
             env_steps += summary.steps as u64;
             eps.push(summary);
             probes.push(probe);
+            done += 1;
+            faults.in_eval(done)?;
         }
         for (ep, (summary, probe)) in eps.iter().zip(&probes).enumerate() {
             per_episode.record(&EpisodeRow::new(driver, ep, summary, probe))?;
@@ -317,11 +327,12 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
         }
         rows.push(aggregate(driver, &eps));
     }
-    trajectories.finish()?;
-    per_episode.finish()?;
-    per_robot.finish()?;
-    write_tables(run, label, spec, steps, &rows)?;
-    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
+    trajectories.close()?;
+    per_episode.close()?;
+    per_robot.close()?;
+    write_tables(&mut staged, label, spec, steps, &rows)?;
+    let files = staged.commit()?;
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files);
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;
     Ok(rows)
 }
@@ -355,7 +366,8 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
     let mut matchups: Vec<(usize, usize)> = (0..=total).step_by(every).map(|k| (k, k)).collect();
     let last = matchups.last().map(|m| m.0).unwrap_or(0);
     matchups.push((last, 0));
-    let mut sink = CsvSink::for_rows(&run.join("eval_snapshots_episodes.csv"))?;
+    let mut staged = Staging::new(run);
+    let mut sink = staged.rows("eval_snapshots_episodes.csv")?;
     let mut env_steps = 0u64;
     for (robots_at, target_at) in matchups {
         let mut learners = Learners::new(spec, 1);
@@ -379,14 +391,15 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
             })?;
         }
     }
-    sink.finish()?;
-    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps));
+    sink.close()?;
+    let files = staged.commit()?;
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files);
     super::manifest::record_stage(run, "eval_snapshots", stage)?;
     Ok(())
 }
 
-fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[EvalRow]) -> Result<()> {
-    let mut csv = CsvSink::for_rows(&run.join(format!("eval_{label}.csv")))?;
+fn write_tables(staged: &mut Staging, label: &str, spec: &Spec, steps: usize, rows: &[EvalRow]) -> Result<()> {
+    let mut csv = staged.rows(&format!("eval_{label}.csv"))?;
     let mut md = format!(
         "Evaluation of {} on `{label}`: {} seeded episodes of {steps} steps (success: all errors within the termination thresholds for the last {} steps).\n\n| controller | final abs e_rho (m) | final abs e_phi (rad) | final abs e_omega (rad/s) | success | enclosed | collisions / episode | min separation (m) |\n|---|---|---|---|---|---|---|---|\n",
         spec.name,
@@ -417,6 +430,6 @@ fn write_tables(run: &Path, label: &str, spec: &Spec, steps: usize, rows: &[Eval
             r.min_separation
         ));
     }
-    csv.finish()?;
-    write_atomic(&run.join(format!("eval_{label}.md")), md.as_bytes())
+    csv.close()?;
+    staged.write(&format!("eval_{label}.md"), md.as_bytes())
 }

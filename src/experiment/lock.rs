@@ -20,14 +20,26 @@ pub struct RunLock {
 
 /// Locks `run` (created if missing) for `command`, or fails naming the run.
 pub fn lock_run(run: &Path, command: &str) -> Result<RunLock> {
-    std::fs::create_dir_all(run).with_context(|| format!("cannot create {}", run.display()))?;
-    let path = run.join(LOCK_FILE);
+    lock_dir(run, command, "a train, eval or plot writing it")
+}
+
+/// Locks a study's output directory `out` for the `encircle study` parent
+/// that runs its cells (`--jobs`): a second parent on the same directory
+/// would start the same cells again and race the first one's children, so
+/// it fails at once. The cells themselves are locked as runs.
+pub fn lock_study(out: &Path, command: &str) -> Result<RunLock> {
+    lock_dir(out, command, "an `encircle study --jobs` running its cells")
+}
+
+fn lock_dir(dir: &Path, command: &str, holder: &str) -> Result<RunLock> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let path = dir.join(LOCK_FILE);
     let file = File::options().create(true).truncate(false).write(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
     match file.try_lock() {
         Ok(()) => Ok(RunLock { _file: file }),
         Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
-            "{} is in use by another encircle process (a train, eval or plot writing it); `{command}` waits for nobody: run it again when that one has finished",
-            run.display()
+            "{} is in use by another encircle process ({holder}); `{command}` waits for nobody: run it again when that one has finished",
+            dir.display()
         ),
         Err(std::fs::TryLockError::Error(e)) => Err(e).with_context(|| format!("cannot lock {}", path.display())),
     }
@@ -46,6 +58,10 @@ mod tests {
         assert!(e.contains("in use by another encircle process") && e.contains(&dir.display().to_string()), "{e}");
         drop(first);
         lock_run(&dir, "eval").unwrap();
+        let study = lock_study(&dir, "encircle study --jobs").unwrap();
+        let e = lock_study(&dir, "encircle study --jobs").unwrap_err().to_string();
+        assert!(e.contains("an `encircle study --jobs` running its cells"), "{e}");
+        drop(study);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

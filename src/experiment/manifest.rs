@@ -37,7 +37,9 @@ pub struct Stage {
     pub command: Vec<String>,
     pub wall_seconds: f64,
     pub threads: usize,
-    /// Matrix kernel path used (`sse2`, `avx2`, `avx512`); never changes results.
+    /// Matrix kernel path used (`sse2`, `avx2`, `avx512`; a training
+    /// resumed on another machine lists each, e.g. `sse2+avx512`); never
+    /// changes results.
     pub kernels: String,
     /// Env steps simulated (training and evaluation stages).
     pub env_steps: Option<u64>,
@@ -45,6 +47,20 @@ pub struct Stage {
     /// tree had changes); absent in manifests written before it was kept.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub git_commit: Option<String>,
+    /// Every file this stage wrote, by path relative to the run (each also
+    /// in [`Manifest::files`] with its sha256): the stage is finished only
+    /// while all of them are (see [`stage_finished`]). Absent in manifests
+    /// written before stages listed their files.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<String>,
+}
+
+impl Stage {
+    /// The stage with the outputs it wrote: files, or folders standing for
+    /// every file under them (expanded when the stage is recorded).
+    pub fn with_files(self, files: Vec<String>) -> Stage {
+        Stage { files, ..self }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -74,8 +90,9 @@ fn sha256_file(path: &Path) -> Result<String> {
     Ok(sha256_hex(&bytes))
 }
 
-/// Every file under `dir`, relative, sorted; skips the manifest itself and
-/// temporary `.partial` files and the run's lock file.
+/// Every file under `dir`, relative, sorted; skips the manifest itself,
+/// temporary `.partial` files, the run's lock file and the checkpoints
+/// (resumable state, never an output).
 fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         let mut entries: Vec<_> = std::fs::read_dir(dir)
@@ -85,6 +102,9 @@ fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
         for e in entries {
             let p = e.path();
             if e.file_type()?.is_dir() {
+                if p.strip_prefix(root).is_ok_and(|r| r == Path::new(super::checkpoint::CHECKPOINT_DIR)) {
+                    continue;
+                }
                 walk(root, &p, out)?;
             } else {
                 let rel = p.strip_prefix(root).expect("under root").to_path_buf();
@@ -127,11 +147,12 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
         }
         Err(_) => (build_commit(), BTreeMap::new()),
     };
-    stages.insert(name.to_string(), stage);
     let mut files = BTreeMap::new();
     for rel in run_files(run)? {
         files.insert(rel.to_string_lossy().replace('\\', "/"), sha256_file(&run.join(&rel))?);
     }
+    let outputs = expand_outputs(&stage.files, &files);
+    stages.insert(name.to_string(), stage.with_files(outputs));
     let m = Manifest {
         format: 1,
         experiment: spec.name.clone(),
@@ -148,6 +169,53 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
     Ok(m)
 }
 
+/// `names` with every folder replaced by the files under it, as `files`
+/// (the run's hashed files) lists them.
+fn expand_outputs(names: &[String], files: &BTreeMap<String, String>) -> Vec<String> {
+    let mut out = Vec::new();
+    for n in names {
+        if files.contains_key(n) {
+            out.push(n.clone());
+        } else {
+            let prefix = format!("{n}/");
+            out.extend(files.keys().filter(|f| f.starts_with(&prefix)).cloned());
+        }
+    }
+    out
+}
+
+/// The manifest of `run`, or `None` if it has none yet; an unreadable
+/// manifest is an error naming it.
+pub fn read_manifest(run: &Path) -> Result<Option<Manifest>> {
+    let path = run.join(MANIFEST);
+    match std::fs::read(&path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).with_context(|| format!("{} is not a manifest", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+    }
+}
+
+/// Whether stage `name` of the run in `run` is finished: recorded in its
+/// manifest `m`, with every file the stage wrote recorded with its sha256
+/// and still on disk. A stage that failed is never recorded, so its
+/// leftovers never count.
+pub fn stage_finished(m: &Manifest, run: &Path, name: &str) -> bool {
+    m.stages.get(name).is_some_and(|s| s.files.iter().all(|f| m.files.contains_key(f) && run.join(f).is_file()))
+}
+
+/// Reads `rel` of the run in `run` and checks it against the sha256 its
+/// manifest `m` records; a missing record or a mismatch is an error naming
+/// the file.
+pub fn read_recorded(m: &Manifest, run: &Path, rel: &str) -> Result<Vec<u8>> {
+    let path = run.join(rel);
+    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    match m.files.get(rel) {
+        Some(sha) if *sha == sha256_hex(&bytes) => Ok(bytes),
+        Some(_) => anyhow::bail!("{} does not match the sha256 its manifest records: it changed after it was written", path.display()),
+        None => anyhow::bail!("{} is not recorded in {}", path.display(), run.join(MANIFEST).display()),
+    }
+}
+
 /// A stage record for the running command.
 pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage {
     Stage {
@@ -157,6 +225,7 @@ pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage
         kernels: crate::nn::KernelPath::current().name().to_string(),
         env_steps,
         git_commit: Some(build_commit()),
+        files: Vec::new(),
     }
 }
 
@@ -185,6 +254,29 @@ mod tests {
         assert_eq!(m.stages["train"].git_commit.as_deref(), Some("trained-at-abc123"));
         assert_eq!(m.stages["eval_train"].git_commit.as_deref(), Some(BUILD_COMMIT));
         assert_eq!(m.files.keys().collect::<Vec<_>>(), ["eval_train.csv", "spec.ron"], "every file but the manifest is hashed");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_stage_is_finished_only_while_every_file_it_wrote_is_recorded_and_on_disk() {
+        let dir = std::env::temp_dir().join(format!("encircle-manifest-stage-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("p")).unwrap();
+        std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
+        std::fs::write(dir.join("spec.ron"), crate::spec::to_ron_string(&crate::spec::Spec::default())).unwrap();
+        std::fs::write(dir.join("a.csv"), "x\n").unwrap();
+        std::fs::write(dir.join("p/x.bin"), "w").unwrap();
+        std::fs::write(dir.join("checkpoints/latest.ckpt"), "c").unwrap();
+        let m = record_stage(&dir, "eval_a", stage(1.0, 1, None).with_files(vec!["a.csv".into(), "p".into()])).unwrap();
+        assert_eq!(m.stages["eval_a"].files, ["a.csv", "p/x.bin"], "a folder stands for the files under it");
+        assert!(!m.files.contains_key("checkpoints/latest.ckpt"), "checkpoints are state, not outputs");
+        assert!(stage_finished(&m, &dir, "eval_a") && !stage_finished(&m, &dir, "eval_b"));
+        assert_eq!(read_recorded(&m, &dir, "a.csv").unwrap(), b"x\n");
+        std::fs::write(dir.join("a.csv"), "y\n").unwrap();
+        let e = read_recorded(&m, &dir, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("a.csv does not match the sha256"), "{e}");
+        std::fs::remove_file(dir.join("p/x.bin")).unwrap();
+        assert!(!stage_finished(&m, &dir, "eval_a"), "a stage missing one of its files is not finished");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -12,6 +12,7 @@ pub mod probe;
 pub mod lock;
 pub mod manifest;
 mod recording;
+mod staging;
 mod train;
 pub mod verify;
 
@@ -22,3 +23,4 @@ pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{clock, policy_snapshot_dir, POLICY_SNAPSHOTS, train, Interrupted, TrainOptions, TrainReport};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
 pub use output::{write_atomic, CsvSink, Fixed, F6};
+pub use staging::Staging;

@@ -8,26 +8,40 @@ use std::path::{Path, PathBuf};
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename, and
 /// fsync of the directory, so after a crash `path` holds either the old or
-/// the new contents, never a mix.
+/// the new contents, never a mix. On an error (a full disk) the temporary
+/// file is removed, so it keeps no space.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = tmp_path(path);
-    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.write_all(bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    move_into_place(f, &tmp, path)
+    write_via_tmp(path, |f, tmp| f.write_all(bytes).with_context(|| format!("cannot write {}", tmp.display())))
 }
 
 /// Like [`write_atomic`], but writes `bytes` in two halves and calls
-/// `between` in the middle (the crash tests kill the process there).
+/// `between` in the middle (the crash tests kill the process or fail the
+/// write there).
 #[cfg(feature = "fault-injection")]
-pub fn write_atomic_split(path: &Path, bytes: &[u8], between: impl FnOnce()) -> Result<()> {
+pub fn write_atomic_split(path: &Path, bytes: &[u8], between: impl FnOnce() -> Result<()>) -> Result<()> {
+    write_via_tmp(path, |f, tmp| {
+        let half = bytes.len() / 2;
+        f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
+        f.flush()?;
+        between()?;
+        f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))
+    })
+}
+
+/// Creates `path`'s temporary file, lets `fill` write it, and moves it into
+/// place; removes the temporary file if any of that fails.
+fn write_via_tmp(path: &Path, fill: impl FnOnce(&mut File, &Path) -> Result<()>) -> Result<()> {
     let tmp = tmp_path(path);
-    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    let half = bytes.len() / 2;
-    f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.flush()?;
-    between();
-    f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))?;
-    move_into_place(f, &tmp, path)
+    let result = File::create(&tmp)
+        .with_context(|| format!("cannot write {}", tmp.display()))
+        .and_then(|mut f| {
+            fill(&mut f, &tmp)?;
+            move_into_place(f, &tmp, path)
+        });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// fsync of the complete temporary file, rename onto `path`, fsync of the
@@ -41,7 +55,7 @@ fn move_into_place(f: File, tmp: &Path, path: &Path) -> Result<()> {
 }
 
 /// Best-effort fsync of `path`'s directory (makes a rename durable).
-fn sync_dir(path: &Path) {
+pub(super) fn sync_dir(path: &Path) {
     if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty())
         && let Ok(f) = File::open(d)
     {
@@ -49,7 +63,8 @@ fn sync_dir(path: &Path) {
     }
 }
 
-fn tmp_path(path: &Path) -> PathBuf {
+/// `<path>.partial`, where every output is written before it is complete.
+pub(super) fn tmp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
     name.push(".partial");
     path.with_file_name(name)
@@ -122,13 +137,21 @@ impl CsvSink {
         self.w.write_record(fields).with_context(|| format!("cannot write {}", self.tmp.display()))
     }
 
-    pub fn finish(self) -> Result<()> {
+    /// Flushes and syncs the complete file under its `.partial` name, for a
+    /// [`super::staging::Staging`] to rename with the rest of its stage.
+    pub fn close(self) -> Result<()> {
         let mut inner = self.w.into_inner().map_err(|e| anyhow::anyhow!("cannot flush {}: {}", self.tmp.display(), e))?;
-        inner.flush()?;
-        inner.get_ref().sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))?;
-        drop(inner);
-        std::fs::rename(&self.tmp, &self.path).with_context(|| format!("cannot move {} to {}", self.tmp.display(), self.path.display()))?;
-        sync_dir(&self.path);
+        inner.flush().with_context(|| format!("cannot flush {}", self.tmp.display()))?;
+        inner.get_ref().sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))
+    }
+
+    /// [`CsvSink::close`], then the rename onto the final name (a file that
+    /// is a stage of its own).
+    pub fn finish(self) -> Result<()> {
+        let (tmp, path) = (self.tmp.clone(), self.path.clone());
+        self.close()?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+        sync_dir(&path);
         Ok(())
     }
 }

@@ -5,6 +5,7 @@ use super::learners::Learners;
 use super::diagnostics::{self, DIAGNOSTICS_FILE};
 use super::manifest::{record_stage, stage};
 use super::output::{write_atomic, CsvSink, Fixed, F6};
+use super::staging::Staging;
 use crate::rng::env_stream;
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
@@ -27,16 +28,22 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Delete an existing run in `out` instead of refusing to start.
     pub force: bool,
+    /// The command that continues the run after a signal stopped it, for
+    /// the message (default `encircle train --resume OUT`; a study cell
+    /// names its `encircle study ... --cell K`, which also evaluates).
+    pub resume_with: Option<String>,
 }
 
 /// Training stopped by a signal after writing a checkpoint: the run is
-/// whole and resumes with `encircle train --resume` (exit status
+/// whole and resumes with `resume` (`encircle train --resume RUN` unless
+/// [`TrainOptions::resume_with`] says otherwise; exit status
 /// [`Interrupted::EXIT_CODE`]).
 #[derive(Debug, thiserror::Error)]
-#[error("interrupted after episode {episodes_done}; checkpoint written, continue with: encircle train --resume {}", run.display())]
+#[error("interrupted after episode {episodes_done} of {}; checkpoint written, continue with: {resume}", run.display())]
 pub struct Interrupted {
     pub episodes_done: usize,
     pub run: PathBuf,
+    pub resume: String,
 }
 
 impl Interrupted {
@@ -52,8 +59,9 @@ pub struct TrainReport {
     pub env_steps: u64,
     pub seconds: f64,
     /// Robot 0's per-episode summaries are in the CSV; these are the last
-    /// episode's, for quick reporting.
-    pub last: EpisodeSummary,
+    /// episode's, for quick reporting (none when this session only resumed
+    /// the final stage, after every episode had run).
+    pub last: Option<EpisodeSummary>,
 }
 
 /// One row of the training `episodes.csv`: one per episode and learner
@@ -112,16 +120,19 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Files and folders a training run writes into its directory.
-const RUN_OUTPUTS: [&str; 9] = [
+const RUN_OUTPUTS: [&str; 12] = [
     "spec.ron",
     "episodes.csv",
     "episodes.csv.partial",
     DIAGNOSTICS_FILE,
     "learner_diagnostics.csv.partial",
     "policies",
+    "policies.partial",
     POLICY_SNAPSHOTS,
+    "policies_at.partial",
     "manifest.json",
     super::checkpoint::CHECKPOINT_DIR,
+    "eval_snapshots_episodes.csv",
 ];
 
 /// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.
@@ -129,15 +140,21 @@ pub const POLICY_SNAPSHOTS: &str = "policies_at";
 
 /// The snapshot directory of the policies after `episode` training episodes.
 pub fn policy_snapshot_dir(run: &Path, episode: usize) -> PathBuf {
-    run.join(POLICY_SNAPSHOTS).join(format!("ep{episode:07}"))
+    run.join(POLICY_SNAPSHOTS).join(snapshot_name(episode))
 }
 
-/// Saves the policies after `done` episodes if the spec asks for a snapshot
-/// then (episode 0 included: the untrained policies).
-fn snapshot_if_due(spec: &Spec, out: &Path, done: usize, learners: &Learners) -> Result<()> {
+fn snapshot_name(episode: usize) -> String {
+    format!("ep{episode:07}")
+}
+
+/// Saves the policies after `done` episodes into `snapshots` (the
+/// snapshot folder under its `.partial` name until training finishes) if
+/// the spec asks for a snapshot then (episode 0 included: the untrained
+/// policies).
+fn snapshot_if_due(spec: &Spec, snapshots: &Path, done: usize, learners: &Learners) -> Result<()> {
     let every = spec.episode.policy_snapshot_every;
     if every > 0 && done % every == 0 {
-        learners.save(&policy_snapshot_dir(out, done))?;
+        learners.save(&snapshots.join(snapshot_name(done)))?;
     }
     Ok(())
 }
@@ -210,6 +227,13 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         write_atomic(&out.join("spec.ron"), to_ron_string(&spec).as_bytes())?;
     }
     let spec_sha = super::checkpoint::spec_hash(out)?;
+    let kernels = super::checkpoint::note_kernels(out)?;
+    // The log, the diagnostics and the snapshots are the state the
+    // checkpoint refers to: kept on a failure while it stands.
+    let mut staged = Staging::resumable(out, super::checkpoint::latest_path(out));
+    staged.keep("episodes.csv")?;
+    staged.keep(DIAGNOSTICS_FILE)?;
+    let snapshots = staged.keep(POLICY_SNAPSHOTS)?;
     let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
     let mut learners = Learners::new(&spec, opts.threads);
     let mut world = World::new(&spec.world, &spec.target_motion, env_stream(spec.seed));
@@ -234,7 +258,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let steps_at_start = progress.env_steps;
     let mut avg_reward = MovingAverage::new(100);
     let mut log_line = ProgressLog::new(progress.episodes_done, episodes);
-    let mut last = EpisodeSummary::default();
+    let mut last = None;
     let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, diagnostics: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
         progress.csv_len = csv.sync()?;
         progress.diagnostics_len = diagnostics.sync()?;
@@ -243,8 +267,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
         super::checkpoint::write(out, &bytes, &faults, p.episodes_done)
     };
+    let resumed_at = progress.episodes_done;
     if progress.episodes_done == 0 {
-        snapshot_if_due(&spec, out, 0, &learners)?;
+        snapshot_if_due(&spec, &snapshots, 0, &learners)?;
     }
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
@@ -254,15 +279,14 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let s = match result {
             Ok(s) => s,
             Err(e) => {
-                // Keep what was logged so far (and the last checkpoint), then report.
-                let _ = csv.sync();
-                let _ = diagnostics.sync();
-                return Err(e.context(format!(
-                    "training {} stopped in episode {ep}; {} holds episodes 0..{ep}{}",
-                    spec.name,
-                    out.join("episodes.csv.partial").display(),
-                    if super::checkpoint::latest_path(out).exists() { "; the last good checkpoint is kept" } else { "" }
-                )));
+                // The last checkpoint and the log it refers to stay; without
+                // one, the log goes with the failed run.
+                let kept = if super::checkpoint::latest_path(out).exists() {
+                    format!("; the last good checkpoint is kept: continue with `{}`", resume_hint(opts))
+                } else {
+                    "; no checkpoint was written yet, so nothing is kept".to_string()
+                };
+                return Err(e.context(format!("training {} stopped in episode {ep}{kept}", spec.name)));
             }
         };
         progress.env_steps += s.steps as u64;
@@ -271,7 +295,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             diagnostics::write_rows(&mut diagnostics, ep + 1, &learners)?;
         }
         progress.episodes_done = ep + 1;
-        snapshot_if_due(&spec, out, ep + 1, &learners)?;
+        snapshot_if_due(&spec, &snapshots, ep + 1, &learners)?;
         faults.after_episode(ep + 1, &mut csv);
         avg_reward.push(s.robots[0].cumulative_reward);
         let rate = || (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
@@ -285,32 +309,59 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             None if opts.progress => log_line.report(ep + 1, episodes, rate(), start.elapsed().as_secs_f64()),
             None => {}
         }
-        last = s;
+        last = Some(s);
         let done = ep + 1 == episodes;
         if INTERRUPTED.load(Ordering::SeqCst) && !done {
             checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
             if let Some(b) = &bar {
                 b.abandon();
             }
-            return Err(Interrupted { episodes_done: ep + 1, run: out.clone() }.into());
+            return Err(Interrupted { episodes_done: ep + 1, run: out.clone(), resume: resume_hint(opts) }.into());
         }
         if every > 0 && (ep + 1) % every == 0 && !done {
             checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
         }
     }
-    csv.finish()?;
-    diagnostics.finish()?;
-    learners.save(&out.join("policies"))?;
+    // The whole log is in. A final checkpoint lets a failure from here on
+    // (the policies cannot be written, a full disk) resume into this last
+    // stage without training again.
+    if progress.episodes_done > resumed_at {
+        checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
+    }
+    let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults).with_context(|| {
+        format!("training {} ran every episode, but its final outputs could not be written; its log and checkpoint are kept: continue with `{}`", spec.name, resume_hint(opts))
+    })?;
+    files.insert(0, "spec.ron".to_string());
     if let Some(b) = bar {
         b.finish();
     }
+    let seconds = progress.seconds + start.elapsed().as_secs_f64();
+    // Recorded before the checkpoint goes: a crash in between resumes into
+    // this stage again instead of leaving a run that is neither.
+    let train_stage = super::manifest::Stage { kernels, ..stage(seconds, opts.threads, Some(progress.env_steps)) };
+    record_stage(out, "train", train_stage.with_files(files))?;
     let ckpt_dir = out.join(super::checkpoint::CHECKPOINT_DIR);
     if ckpt_dir.exists() {
         std::fs::remove_dir_all(&ckpt_dir).with_context(|| format!("cannot remove {}", ckpt_dir.display()))?;
     }
-    let seconds = progress.seconds + start.elapsed().as_secs_f64();
-    record_stage(out, "train", stage(seconds, opts.threads, Some(progress.env_steps)))?;
     Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
+}
+
+/// The command that continues the run in `opts.out`.
+fn resume_hint(opts: &TrainOptions) -> String {
+    opts.resume_with.clone().unwrap_or_else(|| format!("encircle train --resume {}", opts.out.display()))
+}
+
+/// Training's last stage, once every episode ran and the final checkpoint
+/// stands: the logs closed, the policies written, all renamed into place
+/// together; returns the names of the outputs.
+fn write_final_outputs(csv: CsvSink, diagnostics: CsvSink, mut staged: Staging, learners: &Learners, faults: &Faults) -> Result<Vec<String>> {
+    csv.close()?;
+    diagnostics.close()?;
+    faults.before_policies();
+    learners.save(&staged.dir("policies")?)?;
+    faults.in_policies()?;
+    staged.commit()
 }
 
 /// Progress for logs (stderr not a terminal, e.g. a batch job): a plain line

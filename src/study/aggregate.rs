@@ -13,9 +13,10 @@
 //! - `training_<spec>.png`: robot 1's training curves, mean over seeds, one
 //!   line per variant.
 
-use super::cell::{cell_state, eval_labels, CellState};
+use super::cell::{cell_state, eval_labels, same_spec, CellState};
 use super::plan::{Cell, Study};
-use crate::experiment::{write_atomic, CsvSink, Fixed, F6};
+use crate::experiment::manifest::{read_manifest, read_recorded};
+use crate::experiment::{CsvSink, Fixed, Staging, F6};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 
@@ -72,10 +73,19 @@ struct VariantRow<'a> {
 }
 
 /// Merges the cells of a study in `out` into `out/aggregate/`. Refuses,
-/// naming them, when any cell is missing or unfinished.
+/// naming them, when any cell is missing, unfinished (by its manifest), run
+/// under another spec than the study now resolves to, or holds a file that
+/// no longer matches the sha256 its manifest records; nothing is written then.
 pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateReport> {
     let mut unfinished = Vec::new();
     for c in cells {
+        if !same_spec(c, &c.dir(out))? {
+            unfinished.push(format!(
+                "cell {} ({}): run under another spec than this study now resolves to (was the study file edited, or --paper-scale given or left out?)",
+                c.index, c.name
+            ));
+            continue;
+        }
         let why = match cell_state(c, out, &study.eval)? {
             CellState::Finished => continue,
             CellState::Fresh if !c.dir(out).exists() => "not started",
@@ -87,20 +97,40 @@ pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateR
     }
     if !unfinished.is_empty() {
         bail!(
-            "{} of {} cells are not finished, so there is nothing honest to aggregate yet:\n  {}\nrun them with `encircle study STUDY --out {} --jobs J` (or --cell K)",
+            "{} of {} cells are not finished or not this study's, so there is nothing honest to aggregate yet:\n  {}\nrun them with `encircle study STUDY --out {} --jobs J` (or --cell K)",
             unfinished.len(),
             cells.len(),
             unfinished.join("\n  "),
             out.display()
         );
     }
+    for c in cells {
+        check_recorded(study, c, out)?;
+    }
+    let values: Vec<[f64; 10]> = cells.iter().map(|c| cell_metrics(c, out)).collect::<Result<_>>()?;
     let dir = out.join("aggregate");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let values: Vec<[f64; 10]> = cells.iter().map(|c| cell_metrics(c, out)).collect::<Result<_>>()?;
-    let mut files = vec![write_cells(cells, &values, &dir)?, write_evals(study, cells, out, &dir)?];
-    files.extend(write_variants(study, cells, &values, &dir)?);
-    files.extend(write_figures(study, cells, out, &dir)?);
+    let mut staged = Staging::new(&dir);
+    write_cells(&mut staged, cells, &values)?;
+    write_evals(&mut staged, study, cells, out)?;
+    write_variants(&mut staged, study, cells, &values)?;
+    let figures = write_figures(study, cells, out, &dir)?;
+    let mut files: Vec<PathBuf> = staged.commit()?.iter().map(|f| dir.join(f)).collect();
+    files.extend(figures);
     Ok(AggregateReport { files })
+}
+
+/// Every file of a finished cell that the aggregate reads must still hold
+/// the bytes its manifest records.
+fn check_recorded(study: &Study, c: &Cell, out: &Path) -> Result<()> {
+    let dir = c.dir(out);
+    let m = read_manifest(&dir)?.with_context(|| format!("cell {} ({}): no manifest", c.index, c.name))?;
+    let mut files = vec!["episodes.csv".to_string()];
+    files.extend(eval_labels(&study.eval, c).iter().map(|l| format!("eval_{l}.csv")));
+    for f in files {
+        read_recorded(&m, &dir, &f).with_context(|| format!("cell {} ({})", c.index, c.name))?;
+    }
+    Ok(())
 }
 
 /// Episodes in a training log's final window: the last 10 %, at least one.
@@ -163,9 +193,8 @@ fn learned_eval(path: &Path) -> Result<[f64; 5]> {
     bail!("{}: no row for the learned controller", path.display())
 }
 
-fn write_cells(cells: &[Cell], values: &[[f64; 10]], dir: &Path) -> Result<PathBuf> {
-    let path = dir.join("cells.csv");
-    let mut csv = CsvSink::for_rows(&path)?;
+fn write_cells(staged: &mut Staging, cells: &[Cell], values: &[[f64; 10]]) -> Result<()> {
+    let mut csv = staged.rows("cells.csv")?;
     for (c, v) in cells.iter().zip(values) {
         let f = |i: usize| Fixed(v[i]);
         csv.record(&CellRow {
@@ -188,14 +217,12 @@ fn write_cells(cells: &[Cell], values: &[[f64; 10]], dir: &Path) -> Result<PathB
             eval_collisions_per_episode: f(9),
         })?;
     }
-    csv.finish()?;
-    Ok(path)
+    csv.close()
 }
 
 /// Every cell's eval tables in one long table: `cell, name, label` and the
 /// table's own columns.
-fn write_evals(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Result<PathBuf> {
-    let path = dir.join("evals.csv");
+fn write_evals(staged: &mut Staging, study: &Study, cells: &[Cell], out: &Path) -> Result<()> {
     let mut sink: Option<CsvSink> = None;
     for c in cells {
         for label in eval_labels(&study.eval, c) {
@@ -205,7 +232,7 @@ fn write_evals(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Result<
                 let mut header = vec!["cell".to_string(), "name".into(), "label".into()];
                 header.extend(r.headers()?.iter().map(str::to_string));
                 let h: Vec<&str> = header.iter().map(String::as_str).collect();
-                sink = Some(CsvSink::create(&path, &h)?);
+                sink = Some(staged.table("evals.csv", &h)?);
             }
             for rec in r.records() {
                 let rec = rec?;
@@ -215,8 +242,7 @@ fn write_evals(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Result<
             }
         }
     }
-    sink.expect("a study has at least one cell").finish()?;
-    Ok(path)
+    sink.expect("a study has at least one cell").close()
 }
 
 /// Mean, sample standard deviation (0 for one seed), min and max.
@@ -240,9 +266,8 @@ fn groups(cells: &[Cell]) -> Vec<(String, Vec<usize>)> {
     g
 }
 
-fn write_variants(study: &Study, cells: &[Cell], values: &[[f64; 10]], dir: &Path) -> Result<Vec<PathBuf>> {
-    let path = dir.join("variants.csv");
-    let mut csv = CsvSink::for_rows(&path)?;
+fn write_variants(staged: &mut Staging, study: &Study, cells: &[Cell], values: &[[f64; 10]]) -> Result<()> {
+    let mut csv = staged.rows("variants.csv")?;
     let mut md = format!(
         "# Study {}: per variant over seeds\n\nMean ± sample standard deviation over the seeds (min to max in brackets). Training columns: the last 10 % of episodes, robots averaged; evaluation: the learned policies on the training motion.\n\n| spec-variant | seeds |",
         study.name
@@ -263,10 +288,8 @@ fn write_variants(study: &Study, cells: &[Cell], values: &[[f64; 10]], dir: &Pat
         }
         md.push('\n');
     }
-    csv.finish()?;
-    let md_path = dir.join("variants.md");
-    write_atomic(&md_path, md.as_bytes())?;
-    Ok(vec![path, md_path])
+    csv.close()?;
+    staged.write("variants.md", md.as_bytes())
 }
 
 /// Element-wise mean of several runs' series (cut to the shortest).

@@ -3,6 +3,7 @@
 //! checkpoint to the bytes an uninterrupted run would have written.
 
 use super::plan::{Cell, EvalPlan};
+use crate::experiment::manifest::{read_manifest, stage_finished, Manifest};
 use crate::experiment::{evaluate, evaluate_snapshots, train, TrainOptions};
 use crate::spec::TargetMotion;
 use anyhow::{bail, Context, Result};
@@ -43,29 +44,55 @@ pub fn has_snapshots(cell: &Cell) -> bool {
     cell.spec.episode.policy_snapshot_every > 0 && matches!(cell.spec.target_motion, TargetMotion::Learned)
 }
 
-/// The state of `cell`'s directory under `out`.
+/// The manifest stages a finished cell holds after training: one
+/// evaluation per label, and the snapshots' if it keeps any.
+pub fn eval_stages(plan: &EvalPlan, cell: &Cell) -> Vec<String> {
+    let mut v: Vec<String> = eval_labels(plan, cell).iter().map(|l| format!("eval_{l}")).collect();
+    if has_snapshots(cell) {
+        v.push("eval_snapshots".to_string());
+    }
+    v
+}
+
+/// The state of `cell`'s directory under `out`, from its manifest: a stage
+/// counts only when the manifest records it with every file it wrote (see
+/// [`stage_finished`]), never from the presence of one file.
 pub fn cell_state(cell: &Cell, out: &Path, plan: &EvalPlan) -> Result<CellState> {
     let dir = cell.dir(out);
-    if dir.join("checkpoints/latest.ckpt").is_file() {
+    if crate::experiment::checkpoint::latest_path(&dir).is_file() {
         return Ok(CellState::Interrupted);
     }
-    if !(dir.join("episodes.csv").is_file() && dir.join("policies").is_dir()) {
-        return Ok(CellState::Fresh);
+    let m = read_manifest(&dir).with_context(|| format!("cell {} ({})", cell.index, cell.name))?;
+    Ok(state_from(cell, &dir, plan, m.as_ref()))
+}
+
+fn state_from(cell: &Cell, dir: &Path, plan: &EvalPlan, m: Option<&Manifest>) -> CellState {
+    let Some(m) = m.filter(|m| finished(m, dir, "train")) else { return CellState::Fresh };
+    if eval_stages(plan, cell).iter().all(|s| finished(m, dir, s)) { CellState::Finished } else { CellState::Trained }
+}
+
+/// [`stage_finished`], and for a stage recorded by an encircle that did not
+/// list each stage's files yet, the files whose presence marked it finished
+/// then (its stage record was always written last).
+fn finished(m: &Manifest, dir: &Path, stage: &str) -> bool {
+    match m.stages.get(stage) {
+        Some(s) if s.files.is_empty() => legacy_files(stage).iter().all(|f| dir.join(f).is_file()),
+        _ => stage_finished(m, dir, stage),
     }
-    let all_evals = eval_labels(plan, cell).iter().all(|l| dir.join(format!("eval_{l}.csv")).is_file())
-        && (!has_snapshots(cell) || dir.join(SNAPSHOT_EVAL).is_file());
-    Ok(if all_evals { CellState::Finished } else { CellState::Trained })
+}
+
+fn legacy_files(stage: &str) -> Vec<String> {
+    match stage {
+        "train" => vec!["episodes.csv".to_string(), "policies/robot_0.bin".to_string()],
+        "eval_snapshots" => vec![SNAPSHOT_EVAL.to_string()],
+        eval => vec![format!("{eval}.csv")],
+    }
 }
 
 /// A cell directory that holds a run of another spec (the study file was
 /// edited after the cell ran) is refused rather than mixed in.
 pub fn ensure_same_spec(cell: &Cell, dir: &Path) -> Result<()> {
-    let file = dir.join("spec.ron");
-    if !file.is_file() {
-        return Ok(());
-    }
-    let stored = crate::spec::load_file(&file)?;
-    if stored != cell.spec {
+    if !same_spec(cell, dir)? {
         bail!(
             "{} was run under another spec than cell {} of this study now resolves to (was the study file edited?); delete the directory to run the cell again",
             dir.display(),
@@ -75,10 +102,28 @@ pub fn ensure_same_spec(cell: &Cell, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Whether the cell directory `dir` holds no run yet, or a run of exactly
+/// the spec `cell` resolves to.
+pub fn same_spec(cell: &Cell, dir: &Path) -> Result<bool> {
+    let file = dir.join("spec.ron");
+    if !file.is_file() {
+        return Ok(true);
+    }
+    Ok(crate::spec::load_file(&file)? == cell.spec)
+}
+
+/// The `encircle study` command line that runs `action` (`--cell K`,
+/// `--jobs J`) of the study file `study` into `out`, with the flags it ran under.
+pub fn study_command_line(study: &Path, out: &Path, paper_scale: bool, allow_dirty: bool, action: &str) -> String {
+    let flags: String = [(paper_scale, " --paper-scale"), (allow_dirty, " --allow-dirty")].iter().filter(|f| f.0).map(|f| f.1).collect();
+    format!("encircle study {}{flags} --out {} {action}", study.display(), out.display())
+}
+
 /// Runs `cell` into `out/cells/<name>/` on `threads` threads: skips it if
 /// finished, resumes it if interrupted, else trains it; then writes every
-/// missing evaluation of `plan`.
-pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize) -> Result<CellOutcome> {
+/// missing evaluation of `plan`. `resume_with` is the command a signal's
+/// message names (see [`study_command_line`]).
+pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume_with: &str) -> Result<CellOutcome> {
     let dir = cell.dir(out);
     let state = cell_state(cell, out, plan)?;
     if state != CellState::Fresh {
@@ -89,12 +134,13 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize) -> Res
     }
     let resumed = state == CellState::Interrupted;
     if matches!(state, CellState::Fresh | CellState::Interrupted) {
-        let opts = TrainOptions { out: dir.clone(), threads, progress: true, resume: resumed, force: !resumed };
+        let opts = TrainOptions { out: dir.clone(), threads, progress: true, resume: resumed, force: !resumed, resume_with: Some(resume_with.to_string()) };
         train(&cell.spec, &opts).with_context(|| format!("cell {} ({})", cell.index, cell.name))?;
     }
     let episodes = plan.episodes.unwrap_or(cell.spec.eval.episodes);
+    let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir)?.is_some_and(|m| finished(&m, &dir, stage))) };
     for label in eval_labels(plan, cell) {
-        if dir.join(format!("eval_{label}.csv")).is_file() {
+        if done(&format!("eval_{label}"))? {
             continue;
         }
         let motion: &TargetMotion = if label == "train" {
@@ -104,7 +150,7 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize) -> Res
         };
         evaluate(&dir, &cell.spec, motion, &label, episodes).with_context(|| format!("cell {} ({}): eval {label}", cell.index, cell.name))?;
     }
-    if has_snapshots(cell) && !dir.join(SNAPSHOT_EVAL).is_file() {
+    if has_snapshots(cell) && !done("eval_snapshots")? {
         evaluate_snapshots(&dir, &cell.spec, episodes).with_context(|| format!("cell {} ({}): eval of the policy snapshots", cell.index, cell.name))?;
     }
     Ok(CellOutcome::Ran { resumed })

@@ -3,14 +3,77 @@
 //! thread), so cells share nothing but the disk, and its output goes to
 //! `DIR/logs/<cell>.log`. The parent prints one line per finished cell with
 //! an overall ETA.
+//!
+//! The parent owns its children: SIGINT, SIGTERM or SIGHUP to it is passed
+//! on to every running cell (each checkpoints and exits 3), no new cell
+//! starts, and once all have stopped the parent exits 3; if the parent is
+//! killed outright, the kernel sends each child SIGTERM
+//! (`PR_SET_PDEATHSIG`), so no cell trains on unwatched. One parent per
+//! study directory: a second one is refused by the study's lock.
 
-use super::cell::{cell_state, CellState};
+use super::cell::{cell_state, study_command_line, CellState};
 use super::plan::{Cell, EvalPlan};
-use crate::experiment::clock;
+use crate::experiment::{clock, Interrupted};
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// A study stopped by a signal after every running cell wrote its
+/// checkpoint; the same command resumes it (exit status 3, like a cell's).
+#[derive(Debug, thiserror::Error)]
+#[error("study interrupted: {} cells stopped with a checkpoint ({}); run the same command again to resume them: {resume}", cells.len(), cells.join(", "))]
+pub struct StudyInterrupted {
+    pub cells: Vec<String>,
+    pub resume: String,
+}
+
+impl StudyInterrupted {
+    pub const EXIT_CODE: i32 = Interrupted::EXIT_CODE;
+}
+
+/// Set by the parent's handler of SIGINT, SIGTERM and SIGHUP.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+fn install_stop_handler() {
+    // Fails only if a handler is installed already; the parent then dies
+    // of the signal and its children get SIGTERM from the kernel instead.
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+}
+
+/// Sends SIGTERM to every running cell: each checkpoints after its
+/// current episode and exits 3.
+fn forward_stop(running: &[Running]) {
+    for r in running {
+        // SAFETY: kill(2) with a pid this process spawned and has not reaped.
+        unsafe { libc::kill(r.child.id() as libc::pid_t, libc::SIGTERM) };
+    }
+}
+
+/// A child cell's command, set to receive SIGTERM when this process dies.
+fn cell_command(exe: &Path) -> Command {
+    use std::os::unix::process::CommandExt;
+    let mut c = Command::new(exe);
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: between fork and exec only async-signal-safe calls (prctl,
+    // getppid) run, and nothing is allocated.
+    unsafe { c.pre_exec(move || die_with_parent(parent)) };
+    c
+}
+
+/// In the child, before exec: the kernel sends it SIGTERM when the parent
+/// dies; a parent already gone (died before this line) stops it at once.
+fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
+    // SAFETY: plain system calls on the calling process.
+    if unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    if unsafe { libc::getppid() } != parent {
+        return Err(std::io::Error::other("the study parent died before the cell started"));
+    }
+    Ok(())
+}
 
 struct Running {
     cell: usize,
@@ -26,6 +89,8 @@ struct Running {
 /// and not started again.
 pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize, paper_scale: bool, allow_dirty: bool) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the encircle executable to run cells")?;
+    let _lock = crate::experiment::lock::lock_study(out, "encircle study --jobs")?;
+    install_stop_handler();
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let start = Instant::now();
@@ -48,13 +113,19 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
         eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
     }
     let mut running: Vec<Running> = Vec::new();
-    let mut failed = Vec::new();
+    let (mut failed, mut stopped, mut forwarded) = (Vec::new(), Vec::new(), false);
     while !queue.is_empty() || !running.is_empty() {
+        if STOP.load(Ordering::SeqCst) && !forwarded {
+            eprintln!("stopping: every running cell writes a checkpoint and exits; no new cell starts");
+            forward_stop(&running);
+            queue.clear();
+            forwarded = true;
+        }
         while running.len() < jobs
             && let Some(k) = queue.pop_front()
         {
             let log = std::fs::File::create(logs.join(format!("{}.log", cells[k].name))).with_context(|| format!("cannot create the log of cell {k}"))?;
-            let child = Command::new(&exe)
+            let child = cell_command(&exe)
                 .arg("study")
                 .arg(study)
                 .arg("--out")
@@ -86,7 +157,10 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
             let left = cells.len() - done;
             // Cells still to run take, on average, what the cells run so far took.
             let eta = if ran > 0 { ran_seconds / ran as f64 * left as f64 / jobs as f64 } else { 0.0 };
-            let what = if !status.success() {
+            let what = if status.code() == Some(Interrupted::EXIT_CODE) {
+                stopped.push(format!("cell {} ({})", c.index, c.name));
+                "interrupted, checkpoint written".to_string()
+            } else if !status.success() {
                 failed.push(format!("cell {} ({}): exit {:?}, see {}", c.index, c.name, status.code(), log.display()));
                 "FAILED".to_string()
             } else {
@@ -97,6 +171,10 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     }
     if !failed.is_empty() {
         bail!("{} of {} cells failed:\n  {}", failed.len(), cells.len(), failed.join("\n  "));
+    }
+    if !stopped.is_empty() || forwarded {
+        let resume = study_command_line(study, out, paper_scale, allow_dirty, &format!("--jobs {jobs}"));
+        return Err(StudyInterrupted { cells: stopped, resume }.into());
     }
     Ok(())
 }
