@@ -211,9 +211,24 @@ pub enum Command {
         /// env-steps/s for the time limit.
         #[arg(long, value_name = "DIR", requires = "emit_slurm", default_value = "results")]
         rates_from: PathBuf,
-        /// With --emit-slurm: an extra #SBATCH line (repeatable), e.g. --sbatch=--partition=debug.
+        /// With --emit-slurm: an extra #SBATCH line of the array (repeatable), e.g. --sbatch=--partition=debug.
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,
+        /// With --emit-slurm: an extra #SBATCH line of the aggregate job (repeatable).
+        #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
+        sbatch_aggregate: Vec<String>,
+        /// With --emit-slurm: the encircle binary the jobs run (default: this
+        /// one); it must be reachable under this path on the compute nodes.
+        #[arg(long, value_name = "PATH", requires = "emit_slurm")]
+        exe: Option<PathBuf>,
+        /// With --emit-slurm: the array's time limit in Slurm's format (e.g.
+        /// 0-04:00:00) instead of the estimate from recorded rates.
+        #[arg(long, value_name = "TIME", requires = "emit_slurm")]
+        time: Option<String>,
+        /// With --emit-slurm: seconds before the time limit Slurm signals a
+        /// task to checkpoint and requeue itself.
+        #[arg(long, value_name = "SECONDS", requires = "emit_slurm", default_value_t = crate::study::DEFAULT_SIGNAL_BEFORE)]
+        signal_before: u64,
         /// With --emit-slurm: the aggregate job also decides the claims of
         /// CLAIMS over the cells (`encircle report OUT --out OUT/report`).
         #[arg(long, value_name = "CLAIMS", requires = "emit_slurm", num_args = 0..=1, default_missing_value = "reproductions/claims.ron")]
@@ -360,13 +375,16 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             collapse(crate::report::collapse::CollapseOptions { study_dir, study, out, rule: crate::report::collapse::CollapseRule { factor, window } })
         }
         Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
-        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale, allow_dirty } => {
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, sbatch_aggregate, exe, time, signal_before, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, report: with_report }),
+                (.., Some(file)) => StudyAction::Slurm(
+                    file,
+                    crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
+                ),
                 _ => unreachable!("clap requires one action"),
             };
             study_command(&study, out.as_deref(), action, paper_scale, allow_dirty)

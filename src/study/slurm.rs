@@ -1,9 +1,16 @@
 //! `--emit-slurm`: the study as a Slurm job array (one task per cell, one CPU
 //! each, requeueable) and a dependent aggregate job. A task runs the same
 //! `encircle study STUDY --out DIR --cell K` as `--jobs` does, so the cells,
-//! and the aggregate, are the same bytes either way. Preemption is safe:
-//! Slurm signals the task with SIGTERM, encircle writes a checkpoint and exits
-//! with status 3, and the requeued task resumes the cell.
+//! and the aggregate, are the same bytes either way.
+//!
+//! A study finishes without anyone watching it: a task ends with its cell
+//! complete, or requeues itself. Slurm sends the batch shell SIGTERM some
+//! time before the time limit (`--signal=B:TERM@S`) and on preemption; the
+//! shell passes it on, encircle checkpoints and exits 3, and the shell runs
+//! `scontrol requeue` on its own array task, whose next allocation resumes
+//! the cell. The aggregate job waits for every task to end (`afterany`,
+//! which a requeued task does not satisfy) and checks that every cell is
+//! finished itself, listing the missing ones otherwise.
 
 use super::plan::Cell;
 use crate::experiment::clock;
@@ -13,6 +20,17 @@ use std::path::{Path, PathBuf};
 /// The throughput assumed when no manifest tells one (env-steps/s per cell,
 /// one thread; the slowest of this project's full-scale runs did 593).
 pub const DEFAULT_ENV_STEPS_PER_SEC: f64 = 500.0;
+
+/// The time limit plans for this share of the recorded (or default) rate:
+/// tasks sharing a loaded node ran Sim II at 296-367 env-steps/s against
+/// the 614 recorded alone. A task that still runs out of time checkpoints
+/// and requeues itself, so the limit costs queue time, never the cell.
+pub const CONSERVATIVE_SHARE: f64 = 0.5;
+
+/// Seconds before the time limit Slurm signals a task to checkpoint
+/// (`--signal=B:TERM@S`) unless `--signal-before` says otherwise: a
+/// checkpoint of the largest spec's replay buffers takes seconds.
+pub const DEFAULT_SIGNAL_BEFORE: u64 = 300;
 
 /// Settings of the emitted scripts.
 #[derive(Clone, Debug)]
@@ -26,8 +44,17 @@ pub struct SlurmOptions {
     pub paper_scale: bool,
     /// Tasks run `--allow-dirty` (given when the scripts were emitted).
     pub allow_dirty: bool,
-    /// Extra `#SBATCH` lines (e.g. `--partition=debug`).
+    /// Extra `#SBATCH` lines of the array (e.g. `--partition=debug`).
     pub extra: Vec<String>,
+    /// Extra `#SBATCH` lines of the aggregate job.
+    pub extra_aggregate: Vec<String>,
+    /// The encircle binary the jobs run (default: this one); it must be
+    /// reachable under this path on the compute nodes.
+    pub exe: Option<PathBuf>,
+    /// The array's time limit in Slurm's format, instead of the estimate.
+    pub time: Option<String>,
+    /// Seconds before the time limit Slurm sends the task SIGTERM.
+    pub signal_before: u64,
     /// A claims file: the aggregate job then also runs `encircle report`
     /// into `OUT/report/`.
     pub report: Option<PathBuf>,
@@ -62,23 +89,26 @@ fn cell_env_steps(c: &Cell) -> f64 {
     s.episode.episodes as f64 * s.episode.steps as f64 + eval_steps
 }
 
-/// Time limit for the array tasks: the slowest cell's training at its
-/// experiment's recorded rate (or the default), plus evaluation, times 1.5
-/// and 10 minutes of margin. Returns the limit in minutes and how it was
-/// made; a limit over [`MAX_TIME_LIMIT_MINUTES`] is an error naming the cell.
+/// Time limit for the array tasks: the slowest cell's training, plus
+/// evaluation, at [`CONSERVATIVE_SHARE`] of its experiment's recorded rate
+/// (or of the default), times 1.5 and 10 minutes of margin. Returns the
+/// limit in minutes and how it was made (the rate and where it came from);
+/// a limit over [`MAX_TIME_LIMIT_MINUTES`] is an error naming the cell.
 pub fn time_limit(cells: &[Cell], rates_from: &Path) -> Result<(u64, String)> {
     let rates = known_rates(rates_from);
     let mut worst = (0.0f64, String::new());
     for c in cells {
-        let rate = rates.iter().find(|(n, _)| *n == c.spec.name).map(|r| r.1);
+        let recorded = rates.iter().find(|(n, _)| *n == c.spec.name).map(|r| r.1);
+        let rate = CONSERVATIVE_SHARE * recorded.unwrap_or(DEFAULT_ENV_STEPS_PER_SEC);
         let steps = cell_env_steps(c);
-        let secs = steps / rate.unwrap_or(DEFAULT_ENV_STEPS_PER_SEC);
+        let secs = steps / rate;
         if secs > worst.0 {
-            let from = match rate {
+            let from = match recorded {
                 Some(r) => format!("{r:.0} env-steps/s recorded for {} in {}", c.spec.name, rates_from.display()),
+                None if !rates_from.is_dir() => format!("the default {DEFAULT_ENV_STEPS_PER_SEC:.0} env-steps/s ({} does not exist: give --rates-from)", rates_from.display()),
                 None => format!("the default {DEFAULT_ENV_STEPS_PER_SEC:.0} env-steps/s (no manifest of {} in {})", c.spec.name, rates_from.display()),
             };
-            worst = (secs, format!("cell {} ({}): {steps:.0} env steps at {from}: {}", c.index, c.name, clock(secs)));
+            worst = (secs, format!("cell {} ({}): {steps:.0} env steps at {rate:.0} env-steps/s, half of {from}: {}", c.index, c.name, clock(secs)));
         }
     }
     let minutes = (worst.0 * 1.5 / 60.0).ceil() + 10.0;
@@ -99,20 +129,90 @@ fn slurm_time(minutes: u64) -> String {
     format!("{}-{:02}:{:02}:00", minutes / 1440, minutes / 60 % 24, minutes % 60)
 }
 
+/// Memory for one task, MiB: the largest cell's replay buffers twice (the
+/// checkpoint is encoded in memory beside them) plus 128 MiB for the rest,
+/// times 1.5.
+pub fn mem_mib(cells: &[Cell]) -> u64 {
+    let bytes = cells.iter().map(|c| replay_bytes(&c.spec)).fold(0.0, f64::max);
+    (1.5 * (2.0 * bytes / (1024.0 * 1024.0) + 128.0)).ceil() as u64
+}
+
+/// Bytes of every learner's replay buffer under `spec`: per transition two
+/// f32 rows of observation, action and the others' actions, a reward and
+/// two flags (see [`crate::rl::ReplayBuffer`]), at the widest observation.
+fn replay_bytes(spec: &crate::spec::Spec) -> f64 {
+    let (n, m) = (spec.world.robots, spec.world.obstacles.count);
+    let obs = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m));
+    let row = obs + 2 + 2 * n.saturating_sub(1);
+    let learners = n + matches!(spec.target_motion, crate::spec::TargetMotion::Learned) as usize;
+    learners as f64 * spec.learner.buffer_capacity as f64 * (8.0 * row as f64 + 6.0)
+}
+
+/// `p` quoted for bash (single quotes).
+fn shell_quote(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
+}
+
+/// `p` for an `#SBATCH` line: in double quotes, which sbatch strips.
+fn sbatch_quote(p: &Path) -> Result<String> {
+    let s = p.display().to_string();
+    if s.contains('"') {
+        bail!("{s}: a path in an #SBATCH line cannot hold a double quote");
+    }
+    Ok(format!("\"{s}\""))
+}
+
+/// Refuses a path or option with a line break: it would end its script line
+/// and inject the rest as a line of its own.
+fn one_line(what: &str, s: &str) -> Result<()> {
+    if s.contains('\n') || s.contains('\r') {
+        bail!("{what} {s:?} holds a line break, which would inject a line into the Slurm script");
+    }
+    Ok(())
+}
+
+/// The binary the jobs run: `--exe` or this one, which must be an
+/// executable file now (the compute nodes must reach it under this path).
+fn job_exe(exe: Option<&Path>) -> Result<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let exe = match exe {
+        Some(p) => absolute(p)?,
+        None => std::env::current_exe().context("cannot find the encircle executable")?,
+    };
+    let meta = std::fs::metadata(&exe).with_context(|| format!("--exe {}: no such file", exe.display()))?;
+    if !meta.is_file() || meta.permissions().mode() & 0o111 == 0 {
+        bail!("--exe {}: not an executable file", exe.display());
+    }
+    Ok(exe)
+}
+
 /// Writes the array script to `file`, the aggregate job to
 /// `<file>.aggregate`, and `<file>.submit` (submits both, the aggregate
 /// after every task succeeded); returns the three paths and the time-limit
 /// explanation.
 pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, file: &Path, opts: &SlurmOptions) -> Result<(Vec<PathBuf>, String)> {
-    let exe = std::env::current_exe().context("cannot find the encircle executable")?;
+    // Everything that could break a script is refused before anything is written.
+    let exe = job_exe(opts.exe.as_deref())?;
     let (study, out) = (absolute(study)?, absolute(out)?);
-    // A limit Slurm cannot hold is refused before anything is written.
-    let (minutes, why) = time_limit(cells, &opts.rates_from)?;
+    for (what, p) in [("--exe", &exe), ("the study file", &study), ("--out", &out), ("--emit-slurm", &file.to_path_buf())] {
+        one_line(what, &p.display().to_string())?;
+    }
+    for l in opts.extra.iter().chain(&opts.extra_aggregate).chain(&opts.time) {
+        one_line("the option", l)?;
+    }
+    let (time, why) = match &opts.time {
+        Some(t) => (t.clone(), format!("--time {t}")),
+        None => {
+            let (minutes, why) = time_limit(cells, &opts.rates_from)?;
+            (slurm_time(minutes), format!("{why}, x 1.5 + 10 min"))
+        }
+    };
     let logs = out.join("logs");
+    let (array_log, aggregate_log) = (sbatch_quote(&logs.join("slurm-%A_%a.log"))?, sbatch_quote(&logs.join("slurm-aggregate-%j.log"))?);
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
-    let extra: String = opts.extra.iter().map(|l| format!("#SBATCH {l}\n")).collect();
-    let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
+    let sbatch_lines = |lines: &[String]| -> String { lines.iter().map(|l| format!("#SBATCH {l}\n")).collect() };
+    let q = shell_quote;
     let report_dir = out.join("report");
     let (exe, study, out) = (q(&exe), q(&study), q(&out));
     let scale = if opts.paper_scale { " --paper-scale" } else { "" };
@@ -120,23 +220,42 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let array = format!(
         "#!/bin/bash\n\
          # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`).\n\
-         # Time limit from {why}, x 1.5 + 10 min.\n\
+         # Time limit from {why}; a cell that needs longer goes on in the next allocation.\n\
+         # Memory: the largest cell's replay buffers twice (the checkpoint is encoded beside them) + 128 MiB, x 1.5.\n\
+         # Running the submit script again is safe: finished cells are skipped.\n\
          #SBATCH --job-name=encircle-{study_name}\n\
          #SBATCH --array=0-{last}{parallel}\n\
          #SBATCH --ntasks=1\n\
          #SBATCH --cpus-per-task=1\n\
          #SBATCH --time={time}\n\
+         #SBATCH --mem={mem}M\n\
          #SBATCH --requeue\n\
+         #SBATCH --signal=B:TERM@{signal}\n\
          #SBATCH --open-mode=append\n\
-         #SBATCH --output={logs}/slurm-%A_%a.log\n\
+         #SBATCH --output={array_log}\n\
          {extra}\
-         # exec: the signals Slurm sends on preemption or cancellation reach encircle,\n\
-         # which checkpoints and exits 3; the requeued task resumes the cell.\n\
-         exec {exe} study {study}{scale} --out {out}{dirty} --cell \"$SLURM_ARRAY_TASK_ID\"\n",
+         # encircle runs in the background so that this shell can pass on the SIGTERM\n\
+         # Slurm sends it {signal} s before the time limit or on preemption (by hand:\n\
+         # scancel --batch --signal=TERM JOB_TASK). encircle then checkpoints and exits 3,\n\
+         # and the task requeues itself: its next allocation resumes the cell.\n\
+         {exe} study {study}{scale} --out {out}{dirty} --cell \"$SLURM_ARRAY_TASK_ID\" &\n\
+         pid=$!\n\
+         signalled=0\n\
+         trap 'signalled=1; kill -TERM \"$pid\" 2>/dev/null' TERM INT HUP\n\
+         wait \"$pid\"; status=$?\n\
+         # A trapped signal ends a wait early: wait again for encircle's own status.\n\
+         while [ \"$signalled\" = 1 ]; do signalled=0; wait \"$pid\"; status=$?; done\n\
+         if [ \"$status\" = 3 ]; then\n\
+         \x20 task=\"${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}\"\n\
+         \x20 echo \"cell $SLURM_ARRAY_TASK_ID checkpointed (exit 3): requeueing $task\"\n\
+         \x20 scontrol requeue \"$task\"\n\
+         fi\n\
+         exit \"$status\"\n",
         n = cells.len(),
         last = cells.len() - 1,
-        time = slurm_time(minutes),
-        logs = logs.display(),
+        mem = mem_mib(cells),
+        signal = opts.signal_before,
+        extra = sbatch_lines(&opts.extra),
     );
     let aggregate_cmd = format!("{exe} study {study}{scale} --out {out} --aggregate");
     let commands = match &opts.report {
@@ -153,20 +272,21 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     };
     let aggregate = format!(
         "#!/bin/bash\n\
-         # encircle study {study_name}: the aggregate, after every array task succeeded.\n\
+         # encircle study {study_name}: the aggregate, once every array task has ended\n\
+         # (afterany); it checks that every cell is finished and lists any that is not.\n\
          #SBATCH --job-name=encircle-{study_name}-aggregate\n\
          #SBATCH --ntasks=1\n\
          #SBATCH --cpus-per-task=1\n\
          #SBATCH --time=00:30:00\n\
-         #SBATCH --output={logs}/slurm-aggregate-%j.log\n\
+         #SBATCH --output={aggregate_log}\n\
          {extra}\
          {commands}",
-        logs = logs.display(),
+        extra = sbatch_lines(&opts.extra_aggregate),
     );
     let agg_file = with_suffix(file, ".aggregate");
     let submit_file = with_suffix(file, ".submit");
     let submit = format!(
-        "#!/bin/bash\n# Submits the study's array, then its aggregate once every task has succeeded.\nset -euo pipefail\narray=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterok:\"${{array%%;*}}\" {}\necho \"array job $array\"\n",
+        "#!/bin/bash\n# Submits the study's array, then its aggregate once every task has ended.\n# Safe to run again: finished cells are skipped, interrupted ones resume.\nset -euo pipefail\narray=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterany:\"${{array%%;*}}\" {}\necho \"array job $array\"\n",
         q(&absolute(file)?),
         q(&absolute(&agg_file)?)
     );
@@ -206,11 +326,25 @@ mod tests {
         let (small, _) = time_limit(&[cell(1000)], none).unwrap();
         let (large, why) = time_limit(&[cell(1_000_000_000)], none).unwrap();
         assert!(large > small, "{large} vs {small}");
-        // 1e9 episodes x 60 steps + 3 controllers x 20 x 60 eval steps at 500 env-steps/s, x 1.5, + 10 min.
-        assert_eq!(large, ((1e9 * 60.0 + 3600.0) / 500.0 * 1.5 / 60.0f64).ceil() as u64 + 10, "{why}");
+        // 1e9 episodes x 60 steps + 3 controllers x 20 x 60 eval steps at half of 500 env-steps/s, x 1.5, + 10 min.
+        assert_eq!(large, ((1e9 * 60.0 + 3600.0) / 250.0 * 1.5 / 60.0f64).ceil() as u64 + 10, "{why}");
+        assert!(why.contains("at 250 env-steps/s, half of the default 500 env-steps/s (/nonexistent does not exist: give --rates-from)"), "{why}");
         // usize::MAX episodes wrapped to an 11-minute limit; now the limit is refused, naming the cell.
         let e = time_limit(&[cell(usize::MAX)], none).unwrap_err().to_string();
         assert!(e.contains("cell 0 (a-x-s1)") && e.contains("episode.episodes x episode.steps"), "{e}");
+    }
+
+    #[test]
+    fn the_memory_request_grows_with_the_replay_buffers() {
+        let mut small = cell(10);
+        small.spec.learner.buffer_capacity = 1;
+        assert_eq!(mem_mib(&[small.clone()]), 193, "the 128 MiB base x 1.5, rounded up");
+        let mut big = small.clone();
+        big.spec.learner.buffer_capacity = 1_000_000;
+        let (n, m) = (big.spec.world.robots, big.spec.world.obstacles.count);
+        let row = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m)) + 2 + 2 * (n - 1);
+        let bytes = n as f64 * 1e6 * (8.0 * row as f64 + 6.0);
+        assert_eq!(mem_mib(&[small, big]), (1.5 * (2.0 * bytes / 1048576.0 + 128.0)).ceil() as u64, "the largest cell decides");
     }
 
     #[test]
