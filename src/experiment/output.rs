@@ -56,9 +56,14 @@ fn move_into_place(f: File, tmp: &Path, path: &Path) -> Result<()> {
 
 /// Best-effort fsync of `path`'s directory (makes a rename durable).
 pub(super) fn sync_dir(path: &Path) {
-    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty())
-        && let Ok(f) = File::open(d)
-    {
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        sync_folder(d);
+    }
+}
+
+/// Best-effort fsync of the directory `dir` itself.
+pub(super) fn sync_folder(dir: &Path) {
+    if let Ok(f) = File::open(dir) {
         let _ = f.sync_all();
     }
 }

@@ -10,7 +10,7 @@
 //! snapshots are the state its checkpoint refers to, so they are *kept*
 //! entries, removed on failure only when no checkpoint stands.
 
-use super::output::{sync_dir, tmp_path, CsvSink};
+use super::output::{sync_folder, tmp_path, CsvSink};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 
@@ -121,7 +121,7 @@ impl Staging {
             }
             moved.push(e.name.clone());
         }
-        sync_dir(&self.final_path("x"));
+        sync_folder(&self.root);
         self.committed = true;
         Ok(moved)
     }
