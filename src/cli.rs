@@ -3,7 +3,7 @@
 //! training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP) after
 //! writing a checkpoint, so `train --resume` continues it.
 
-use crate::check::feasibility;
+use crate::check::{feasibility, refusal, summary};
 use crate::experiment::run_baseline;
 use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, SpecError, TargetMotion};
 use anyhow::Result;
@@ -33,7 +33,10 @@ pub struct SpecOverrides {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Validate a spec, print it with every default filled in, and report
-    /// whether its objectives are feasible under its own dynamics.
+    /// whether its objectives are feasible under its own dynamics: warnings
+    /// for objectives it cannot meet, exit code 2 for a spec no run can
+    /// honour (more robots than fit on the rho* ring, a training length
+    /// that overflows the step counter).
     ///
     /// Example: encircle check reproductions/sim1_priority.ron
     Check {
@@ -208,9 +211,24 @@ pub enum Command {
         /// env-steps/s for the time limit.
         #[arg(long, value_name = "DIR", requires = "emit_slurm", default_value = "results")]
         rates_from: PathBuf,
-        /// With --emit-slurm: an extra #SBATCH line (repeatable), e.g. --sbatch=--partition=debug.
+        /// With --emit-slurm: an extra #SBATCH line of the array (repeatable), e.g. --sbatch=--partition=debug.
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,
+        /// With --emit-slurm: an extra #SBATCH line of the aggregate job (repeatable).
+        #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
+        sbatch_aggregate: Vec<String>,
+        /// With --emit-slurm: the encircle binary the jobs run (default: this
+        /// one); it must be reachable under this path on the compute nodes.
+        #[arg(long, value_name = "PATH", requires = "emit_slurm")]
+        exe: Option<PathBuf>,
+        /// With --emit-slurm: the array's time limit in Slurm's format (e.g.
+        /// 0-04:00:00) instead of the estimate from recorded rates.
+        #[arg(long, value_name = "TIME", requires = "emit_slurm")]
+        time: Option<String>,
+        /// With --emit-slurm: seconds before the time limit Slurm signals a
+        /// task to checkpoint and requeue itself.
+        #[arg(long, value_name = "SECONDS", requires = "emit_slurm", default_value_t = crate::study::DEFAULT_SIGNAL_BEFORE)]
+        signal_before: u64,
         /// With --emit-slurm: the aggregate job also decides the claims of
         /// CLAIMS over the cells (`encircle report OUT --out OUT/report`).
         #[arg(long, value_name = "CLAIMS", requires = "emit_slurm", num_args = 0..=1, default_missing_value = "reproductions/claims.ron")]
@@ -357,13 +375,16 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             collapse(crate::report::collapse::CollapseOptions { study_dir, study, out, rule: crate::report::collapse::CollapseRule { factor, window } })
         }
         Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
-        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, with_report, paper_scale, allow_dirty } => {
+        Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, sbatch_aggregate, exe, time, signal_before, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(file, crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, report: with_report }),
+                (.., Some(file)) => StudyAction::Slurm(
+                    file,
+                    crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
+                ),
                 _ => unreachable!("clap requires one action"),
             };
             study_command(&study, out.as_deref(), action, paper_scale, allow_dirty)
@@ -461,7 +482,8 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
         }
         StudyAction::Cell(k) => {
             let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
-            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1).map_err(training_failure)?;
+            let resume = crate::study::study_command_line(file, out(), paper_scale, allow_dirty, &format!("--cell {k}"));
+            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1, &resume).map_err(training_failure)?;
             match outcome {
                 crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
                 crate::study::CellOutcome::Ran { resumed } => {
@@ -469,7 +491,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty).map_err(training_failure)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
@@ -690,30 +712,22 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A failed training as a [`Failure`]: exit 3 when a signal stopped it
-/// after a checkpoint (resumable), 1 otherwise.
+/// A failed training or study as a [`Failure`]: exit 3 when a signal
+/// stopped it after a checkpoint (resumable), 1 otherwise.
 fn training_failure(error: anyhow::Error) -> Failure {
-    let code = if error.downcast_ref::<crate::experiment::Interrupted>().is_some() { crate::experiment::Interrupted::EXIT_CODE } else { 1 };
-    Failure { code, error }
+    let stopped = error.downcast_ref::<crate::experiment::Interrupted>().is_some() || error.downcast_ref::<crate::study::StudyInterrupted>().is_some();
+    Failure { code: if stopped { crate::experiment::Interrupted::EXIT_CODE } else { 1 }, error }
 }
 
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
-    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force };
+    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
     let r = crate::experiment::train(spec, &opts).map_err(training_failure)?;
-    let last = &r.last.robots[0];
-    println!(
-        "trained {} for {} episodes ({} env steps) in {:.1} s = {:.0} env-steps/s; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}; wrote {}",
-        spec.name,
-        r.episodes,
-        r.env_steps,
-        r.seconds,
-        r.env_steps as f64 / r.seconds.max(1e-9),
-        last.final_abs_e_rho,
-        last.final_abs_e_phi,
-        last.final_abs_e_omega,
-        last.cumulative_reward,
-        out.display()
-    );
+    let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
+        Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
+        None => "; every episode had run before: this session wrote the final outputs".to_string(),
+    };
+    let rate = r.env_steps as f64 / r.seconds.max(1e-9);
+    println!("trained {} for {} episodes ({} env steps) in {:.1} s = {rate:.0} env-steps/s{last}; wrote {}", spec.name, r.episodes, r.env_steps, r.seconds, out.display());
     Ok(())
 }
 
@@ -726,9 +740,11 @@ fn check(path: &Path, overrides: &[Override]) -> Result<(), Failure> {
     for f in &findings {
         println!("// {f}");
     }
-    let warnings = findings.iter().filter(|f| !f.ok).count();
-    println!("// {} checks, {} warnings", findings.len(), warnings);
-    Ok(())
+    println!("// {}", summary(&findings));
+    match refusal(path, &findings) {
+        Some(message) => Err(usage(message)),
+        None => Ok(()),
+    }
 }
 
 /// The target motion named by `--path`, or the training motion.

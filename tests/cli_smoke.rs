@@ -222,3 +222,76 @@ fn user_errors_speak_the_users_terms() {
     let out = ok(bin().arg("check").arg(&two).output().unwrap());
     assert!(out.contains("WARN robot count") && out.contains("needs at least 3"), "{out}");
 }
+
+/// `encircle check SPEC --set ...` on Sim I: (exit code, stdout, stderr).
+fn check_with(sets: &[&str]) -> (Option<i32>, String, String) {
+    let mut c = bin();
+    c.arg("check").arg(repro("sim1_priority.ron"));
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let o = c.output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), stderr(&o))
+}
+
+#[test]
+fn check_errors_when_episodes_times_steps_overflows() {
+    let (code, out, err) = check_with(&["episode.episodes=18446744073709551615"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(out.contains("ERROR learner warm-up") && out.contains("1 errors"), "{out}");
+    assert!(err.contains("sim1_priority.ron") && err.contains("episode.episodes x episode.steps = 18446744073709551615 x 60 env steps overflows u64"), "{err}");
+    assert!(!out.contains("collects at most"), "no wrapped total: {out}");
+}
+
+#[test]
+fn check_errors_when_the_robots_do_not_fit_on_the_ring() {
+    let (code, out, err) = check_with(&["world.robots=50"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(out.contains("ERROR robot count") && !out.contains("can enclose"), "{out}");
+    for w in ["world.robots = 50", "world.robot.safe_radius 0.1 m", "formation.rho_star = 0.25 m", "less than 2 safe radii = 0.2 m", "at most 7 robots fit"] {
+        assert!(err.contains(w), "{w:?} not in: {err}");
+    }
+    // Seven fit: no error.
+    let (code, out, err) = check_with(&["world.robots=7"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("ok   robot count            7 robots can enclose the target"), "{out}");
+}
+
+#[test]
+fn check_warns_on_an_arena_far_larger_than_the_ring_and_refuses_one_that_overflows() {
+    let (code, out, err) = check_with(&["world.arena_size=1000.0"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("WARN arena size") && out.contains("world.arena_size 1000 m = 2.000e3 ring diameters (2 rho* = 0.5 m), more than 1000"), "{out}");
+    // 1e308 m used to pass check and stop training on a NaN at step 1.
+    let (code, out, err) = check_with(&["world.arena_size=1e308"]);
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    assert!(err.contains("world.arena_size") && err.contains("not finite"), "{err}");
+}
+
+#[test]
+fn verify_refuses_a_reference_manifest_that_lists_no_files() {
+    let d = tmp("verify-empty");
+    let (run, reference) = (d.join("run"), d.join("ref"));
+    for dir in [&run, &reference] {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::copy(repro("sim1_priority.ron"), dir.join("spec.ron")).unwrap();
+    }
+    let manifest = r#"{"format": 1, "experiment": "sim1_priority", "seed": 1, "spec_sha256": "", "crate_version": "0.1.0", "git_commit": "", "stages": {}, "files": {}}"#;
+    std::fs::write(reference.join("manifest.json"), manifest).unwrap();
+    let o = bin().arg("verify").arg(&run).arg("--against").arg(&reference).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("VERIFIED"));
+    assert!(stderr(&o).contains(&format!("{} (the reference run's manifest) lists no files", reference.join("manifest.json").display())), "{}", stderr(&o));
+}
+
+#[test]
+fn eval_names_a_missing_policy_file_and_its_cause_once() {
+    let d = tmp("eval-no-policy");
+    std::fs::create_dir_all(d.join("policies")).unwrap();
+    std::fs::copy(repro("sim1_priority.ron"), d.join("spec.ron")).unwrap();
+    let o = bin().arg("eval").arg(&d).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains(&format!("cannot read {}", d.join("policies/robot_0.bin").display())), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+}
