@@ -120,7 +120,7 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Files and folders a training run writes into its directory.
-const RUN_OUTPUTS: [&str; 12] = [
+const RUN_OUTPUTS: [&str; 11] = [
     "spec.ron",
     "episodes.csv",
     "episodes.csv.partial",
@@ -132,7 +132,6 @@ const RUN_OUTPUTS: [&str; 12] = [
     "policies_at.partial",
     "manifest.json",
     super::checkpoint::CHECKPOINT_DIR,
-    "eval_snapshots_episodes.csv",
 ];
 
 /// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.

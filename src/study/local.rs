@@ -29,10 +29,6 @@ pub struct StudyInterrupted {
     pub resume: String,
 }
 
-impl StudyInterrupted {
-    pub const EXIT_CODE: i32 = Interrupted::EXIT_CODE;
-}
-
 /// Set by the parent's handler of SIGINT, SIGTERM and SIGHUP.
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -70,7 +66,8 @@ fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
         return Err(std::io::Error::last_os_error());
     }
     if unsafe { libc::getppid() } != parent {
-        return Err(std::io::Error::other("the study parent died before the cell started"));
+        // No message: building one would allocate between fork and exec.
+        return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
     }
     Ok(())
 }
