@@ -725,7 +725,7 @@ fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> 
     let r = crate::experiment::train(spec, &opts).map_err(training_failure)?;
     let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
         Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
-        None => "; every episode had run before: this session wrote the final outputs".to_string(),
+        None => "; every episode had run before: this command wrote the final outputs".to_string(),
     };
     let rate = r.env_steps as f64 / r.seconds.max(1e-9);
     println!("trained {} for {} episodes ({} env steps) in {:.1} s = {rate:.0} env-steps/s{last}; wrote {}", spec.name, r.episodes, r.env_steps, r.seconds, out.display());

@@ -360,6 +360,6 @@ fn a_resumed_training_records_every_kernel_path_it_ran_on() {
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     let kernels = m["stages"]["train"]["kernels"].as_str().unwrap();
     // avx2 where this CPU has it, else its widest path below that.
-    assert!(kernels.starts_with("sse2+") || kernels == "sse2", "both sessions: {kernels}");
+    assert!(kernels.starts_with("sse2+") || kernels == "sse2", "both processes: {kernels}");
     assert!(!out.join("checkpoints").exists());
 }

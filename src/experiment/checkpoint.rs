@@ -129,7 +129,7 @@ pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut
     decode(&mut r, world, learners).map_err(|e| bad(e.to_string()))
 }
 
-/// Notes the matrix kernel path this session trains on in
+/// Notes the matrix kernel path this process trains on in
 /// `run/checkpoints/kernels` (one per line, each once) and returns every
 /// path noted so far, joined by `+`: a resumed run may have moved to
 /// another machine, and its train stage records all of them.

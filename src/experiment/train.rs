@@ -59,7 +59,7 @@ pub struct TrainReport {
     pub env_steps: u64,
     pub seconds: f64,
     /// Robot 0's per-episode summaries are in the CSV; these are the last
-    /// episode's, for quick reporting (none when this session only resumed
+    /// episode's, for quick reporting (none when this command only resumed
     /// the final stage, after every episode had run).
     pub last: Option<EpisodeSummary>,
 }
