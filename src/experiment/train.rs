@@ -59,7 +59,7 @@ pub struct TrainReport {
     pub env_steps: u64,
     pub seconds: f64,
     /// Robot 0's per-episode summaries are in the CSV; these are the last
-    /// episode's, for quick reporting (none when this session only resumed
+    /// episode's, for quick reporting (none when this command only resumed
     /// the final stage, after every episode had run).
     pub last: Option<EpisodeSummary>,
 }
@@ -120,7 +120,7 @@ fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learn
 }
 
 /// Files and folders a training run writes into its directory.
-const RUN_OUTPUTS: [&str; 12] = [
+const RUN_OUTPUTS: [&str; 11] = [
     "spec.ron",
     "episodes.csv",
     "episodes.csv.partial",
@@ -132,7 +132,6 @@ const RUN_OUTPUTS: [&str; 12] = [
     "policies_at.partial",
     "manifest.json",
     super::checkpoint::CHECKPOINT_DIR,
-    "eval_snapshots_episodes.csv",
 ];
 
 /// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.
