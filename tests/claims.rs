@@ -127,6 +127,36 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     assert!(!out.status.success());
     assert!(stderr(&out).contains("sim1_priority-base-s1 was run under another spec"), "{}", stderr(&out));
     assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "a refused report leaves the old one intact");
+    std::fs::write(&spec, text).unwrap();
+    // Compact cells whose files changed after their run: a value edited in
+    // a copied evaluation log (its sha256 is in the manifest), a NaN in the
+    // derived curves, a missing manifest. Each is refused before anything
+    // is written, naming the cell and the file.
+    let episodes = copy.join("cells/sim2_moving-base-s2/eval_train_episodes.csv");
+    let original = std::fs::read_to_string(&episodes).unwrap();
+    std::fs::write(&episodes, original.replacen("learned,0,", "learned,0,1", 1)).unwrap();
+    let out = run(&[]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cell sim2_moving-base-s2:") && stderr(&out).contains("eval_train_episodes.csv differs from the sha256 its manifest recorded"), "{}", stderr(&out));
+    std::fs::write(&episodes, &original).unwrap();
+    let curves = copy.join("cells/sim1_no_priority-base-s1/curves.csv");
+    let lines = std::fs::read_to_string(&curves).unwrap();
+    let mut fields: Vec<String> = lines.lines().nth(3).unwrap().split(',').map(String::from).collect();
+    fields[2] = "NaN".into();
+    let nan: String = lines.lines().enumerate().map(|(i, l)| if i == 3 { fields.join(",") } else { l.to_string() } + "\n").collect();
+    std::fs::write(&curves, nan).unwrap();
+    let out = run(&[]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("sim1_no_priority-base-s1/curves.csv: line 4, column final_abs_e_rho: \"NaN\" is not a finite number"), "{}", stderr(&out));
+    std::fs::write(&curves, lines).unwrap();
+    let manifest = copy.join("cells/sim3_escaping-base-s1/manifest.json");
+    std::fs::rename(&manifest, dir.join("manifest.json")).unwrap();
+    let out = run(&[]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cell sim3_escaping-base-s1: cannot read its manifest"), "{}", stderr(&out));
+    std::fs::rename(dir.join("manifest.json"), &manifest).unwrap();
+    assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "refused reports leave the old one intact");
+    ok(run(&[]));
     // The smoke cells reported into a directory holding the full study's
     // cells of the same names: refused, and no committed cell overwritten.
     let full = dir.join("full");

@@ -327,10 +327,15 @@ impl Table {
         Ok(&self.rows[row][self.index(column)?])
     }
 
-    /// The column's value in `row` as a number; empty is an error.
+    /// The column's value in `row` as a finite number; empty, NaN and
+    /// infinite values are errors naming the file, line and column.
     pub fn number(&self, row: usize, column: &str) -> Result<f64> {
         let v = self.get(row, column)?;
-        v.parse().with_context(|| format!("{}: row {}, column {column}: {v:?} is not a number", self.file, row + 2))
+        let x: f64 = v.parse().with_context(|| format!("{}: line {}, column {column}: {v:?} is not a number", self.file, row + 2))?;
+        if !x.is_finite() {
+            bail!("{}: line {}, column {column}: {v:?} is not a finite number", self.file, row + 2);
+        }
+        Ok(x)
     }
 
     /// Rows whose `column` equals `value`.
@@ -352,6 +357,34 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
         .collect();
     names.sort();
     Ok(names)
+}
+
+/// Checks a compact cell before any of its numbers is read: its manifest
+/// exists, every file copied from the full run matches the sha256 the
+/// manifest recorded for it, and the derived curves are there. A file
+/// edited after the run (a value changed, a line dropped) would otherwise
+/// move a verdict silently.
+pub fn check_compact(dir: &Path, cell: &str) -> Result<()> {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cell {cell}: cannot read its manifest {}", path.display()))?;
+    let manifest: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("cell {cell}: {} is not a manifest", path.display()))?;
+    let digests = manifest.get("files").and_then(|f| f.as_object()).with_context(|| format!("cell {cell}: {} records no files", path.display()))?;
+    if !dir.join("curves.csv").is_file() {
+        bail!("cell {cell}: {} is missing", dir.join("curves.csv").display());
+    }
+    for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
+        let want = digests.get(&name).and_then(|d| d.as_str()).with_context(|| format!("cell {cell}: {name} is not recorded in its manifest"))?;
+        let bytes = std::fs::read(dir.join(&name)).with_context(|| format!("cell {cell}: cannot read {name}"))?;
+        if crate::experiment::manifest::sha256_hex(&bytes) != want {
+            bail!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display());
+        }
+    }
+    for name in ["spec.ron"] {
+        if !dir.join(name).is_file() {
+            bail!("cell {cell}: {} is missing", dir.join(name).display());
+        }
+    }
+    Ok(())
 }
 
 /// Whether `dir` holds a compact cell (its curves, without the full log).

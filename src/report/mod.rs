@@ -231,9 +231,14 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
         let dir = c.dir(&opts.out);
         if dir.join("curves.csv").is_file() {
             // A compact cell of an earlier study file or another scale is
-            // refused, not mixed in.
+            // refused, not mixed in; one whose files changed after its run too.
             ensure_same_spec(c, &dir)?;
-            data.insert(c.name.clone(), CellData::new(&dir, &c.spec));
+            compact::check_compact(&dir, &c.name)?;
+            // The derived curves have no digest: read them now, so that a
+            // bad value fails the report instead of leaving a row undecided.
+            let mut d = CellData::new(&dir, &c.spec);
+            d.curves().with_context(|| format!("cell {}", c.name))?;
+            data.insert(c.name.clone(), d);
         }
     }
     let collapses = collapse::cell_collapses(&cells, &opts.out, &claims.collapse, true)?;
