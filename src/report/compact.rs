@@ -379,10 +379,8 @@ pub fn check_compact(dir: &Path, cell: &str) -> Result<()> {
             bail!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display());
         }
     }
-    for name in ["spec.ron"] {
-        if !dir.join(name).is_file() {
-            bail!("cell {cell}: {} is missing", dir.join(name).display());
-        }
+    if !dir.join("spec.ron").is_file() {
+        bail!("cell {cell}: {} is missing", dir.join("spec.ron").display());
     }
     Ok(())
 }

@@ -143,6 +143,7 @@ pub fn drift(c: &Curves, column: &str, from: f64) -> Result<f64> {
 /// enclosed with every robot's final |e_rho| at most `bound`.
 fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f64) -> Result<f64> {
     let robots = cell.eval_robots(label)?;
+    let robots_file = robots.file.clone();
     let mut off_ring: BTreeMap<usize, bool> = BTreeMap::new();
     for r in robots.rows_where("controller", controller)? {
         let episode: usize = robots.get(r, "episode")?.parse().with_context(|| format!("{}: episode", robots.file))?;
@@ -153,7 +154,7 @@ fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f6
     let (mut good, mut total) = (0usize, 0usize);
     for r in episodes.rows_where("controller", controller)? {
         let episode: usize = episodes.get(r, "episode")?.parse().with_context(|| format!("{}: episode", episodes.file))?;
-        let far = *off_ring.get(&episode).with_context(|| format!("{} has no robot rows of {controller:?} episode {episode}", robots_file(label)))?;
+        let far = *off_ring.get(&episode).with_context(|| format!("{robots_file} has no robot rows of {controller:?} episode {episode}"))?;
         total += 1;
         if episodes.number(r, "enclosed")? == 1.0 && !far {
             good += 1;
@@ -165,9 +166,6 @@ fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f6
     Ok(good as f64 / total as f64)
 }
 
-fn robots_file(label: &str) -> String {
-    format!("eval_{label}_robots.csv")
-}
 
 /// Episode-weighted mean of the blocks whose middle lies in `[from, to)`
 /// of training.

@@ -305,7 +305,12 @@ fn group_values(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, CellDa
 /// because the same policies fly every path, so the paths of one seed are
 /// not independent draws; resampling whole seeds keeps them together.
 fn seed_stratum(values: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    vec![values.iter().map(|v| v.iter().sum::<f64>() / v.len() as f64).collect()]
+    vec![seed_means(values)]
+}
+
+/// Each seed's mean over its evaluation paths (its one value otherwise).
+pub(crate) fn seed_means(values: &[Vec<f64>]) -> Vec<f64> {
+    values.iter().map(|v| v.iter().sum::<f64>() / v.len() as f64).collect()
 }
 
 fn decide_row(

@@ -433,7 +433,7 @@ fn power_section(ctx: &Context<'_>) -> String {
 
 /// Population sd of a row's per-seed values (each seed's mean over paths).
 fn seed_sd(r: &RowResult) -> Option<f64> {
-    let v: Vec<f64> = r.values.iter().map(|x| x.iter().sum::<f64>() / x.len() as f64).collect();
+    let v = super::seed_means(&r.values);
     if v.len() < 2 {
         return None;
     }
