@@ -180,6 +180,38 @@ impl EpisodeRow {
     }
 }
 
+/// One row of `eval_<label>_contacts.csv`: one per controller and
+/// evaluation episode, the episode's `contacts` split by which body moved
+/// into which (see [`super::probe::ContactSplit`]): `by_robots` (a robot
+/// moved into another body) and `target_into_robot` sum to `contacts` of
+/// `eval_<label>_episodes.csv`.
+#[derive(serde::Serialize)]
+struct ContactRow {
+    controller: &'static str,
+    episode: usize,
+    robot_robot: u32,
+    robot_into_target: u32,
+    robot_obstacle: u32,
+    /// The three above: the contacts the robots brought about.
+    by_robots: u32,
+    target_into_robot: u32,
+}
+
+impl ContactRow {
+    fn new(driver: Driver, episode: usize, probe: &EpisodeProbe) -> Self {
+        let s = probe.split;
+        ContactRow {
+            controller: driver.name(),
+            episode,
+            robot_robot: s.robot_robot,
+            robot_into_target: s.robot_into_target,
+            robot_obstacle: s.robot_obstacle,
+            by_robots: s.robot_robot + s.robot_into_target + s.robot_obstacle,
+            target_into_robot: s.target_into_robot,
+        }
+    }
+}
+
 /// One row of `eval_<label>_robots.csv`: one per controller, evaluation
 /// episode and robot (the per-robot evidence behind [`EpisodeRow`]'s means:
 /// a robot that left the ring stands out here, not there).
@@ -297,6 +329,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     let mut staged = Staging::new(run);
     let mut per_episode = staged.rows(&format!("eval_{label}_episodes.csv"))?;
     let mut per_robot = staged.rows(&format!("eval_{label}_robots.csv"))?;
+    let mut contacts = staged.rows(&format!("eval_{label}_contacts.csv"))?;
     let mut trajectories = staged.rows(&format!("trajectory_{label}.csv"))?;
     let mut done = 0;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
@@ -324,12 +357,14 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
         for (ep, (summary, probe)) in eps.iter().zip(&probes).enumerate() {
             per_episode.record(&EpisodeRow::new(driver, ep, summary, probe))?;
             record_robot_rows(&mut per_robot, driver, ep, summary)?;
+            contacts.record(&ContactRow::new(driver, ep, probe))?;
         }
         rows.push(aggregate(driver, &eps));
     }
     trajectories.close()?;
     per_episode.close()?;
     per_robot.close()?;
+    contacts.close()?;
     write_tables(&mut staged, label, spec, steps, &rows)?;
     let files = staged.commit()?;
     let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files);

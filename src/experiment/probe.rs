@@ -20,15 +20,67 @@ pub const HEADING_MIN_SPEED: f64 = 0.01;
 /// Pairs of bodies whose surfaces touch: robot-robot (each pair once),
 /// robot-target and robot-obstacle. Walls are not counted.
 pub fn surface_contacts(world: &World) -> u32 {
-    let s = &world.state;
-    let touch = |p: Vec2, r: f64, q: Vec2, d: f64| ((p - q).norm() - r - d <= CONTACT_TOLERANCE) as u32;
-    let mut n = 0;
-    for (i, a) in s.robots.iter().enumerate() {
-        n += s.robots[i + 1..].iter().map(|b| touch(a.pos, a.radius, b.pos, b.radius)).sum::<u32>();
-        n += touch(a.pos, a.radius, s.target.pos, s.target.radius);
-        n += s.obstacles.iter().map(|o| touch(a.pos, a.radius, o.pos, o.radius)).sum::<u32>();
+    contact_split(world, &body_positions(world)).total()
+}
+
+/// Touching pairs of one step, by which body moved into which (C6.3): over
+/// the step, the body that closed more of the distance along the line of
+/// centres moved into the other. Robots against robots and obstacles need
+/// no split (an obstacle never moves; either robot of a pair is a learner).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ContactSplit {
+    pub robot_robot: u32,
+    /// The robot closed in at least as far as the target (always so for a
+    /// standing target).
+    pub robot_into_target: u32,
+    /// The target closed in further than the robot, by more than
+    /// [`CONTACT_TOLERANCE`]: a moving or escaping target ran into it.
+    pub target_into_robot: u32,
+    pub robot_obstacle: u32,
+}
+
+impl ContactSplit {
+    pub fn total(&self) -> u32 {
+        self.robot_robot + self.robot_into_target + self.target_into_robot + self.robot_obstacle
     }
-    n
+
+    fn add(&mut self, o: ContactSplit) {
+        self.robot_robot += o.robot_robot;
+        self.robot_into_target += o.robot_into_target;
+        self.target_into_robot += o.target_into_robot;
+        self.robot_obstacle += o.robot_obstacle;
+    }
+}
+
+/// Robot positions, then the target's: the layout `contact_split` expects.
+fn body_positions(world: &World) -> Vec<Vec2> {
+    let s = &world.state;
+    s.robots.iter().map(|r| r.pos).chain(std::iter::once(s.target.pos)).collect()
+}
+
+/// The touching pairs of `world` (as [`surface_contacts`] counts them),
+/// split by mover, from the bodies' positions `before` the step (robots,
+/// then the target).
+pub fn contact_split(world: &World, before: &[Vec2]) -> ContactSplit {
+    let s = &world.state;
+    let touch = |p: Vec2, r: f64, q: Vec2, d: f64| (p - q).norm() - r - d <= CONTACT_TOLERANCE;
+    let target_before = before[s.robots.len()];
+    let mut split = ContactSplit::default();
+    for (i, a) in s.robots.iter().enumerate() {
+        split.robot_robot += s.robots[i + 1..].iter().filter(|b| touch(a.pos, a.radius, b.pos, b.radius)).count() as u32;
+        if touch(a.pos, a.radius, s.target.pos, s.target.radius) {
+            let n = (target_before - before[i]).normalized();
+            let robot_closing = (a.pos - before[i]).dot(n);
+            let target_closing = (target_before - s.target.pos).dot(n);
+            if target_closing > robot_closing + CONTACT_TOLERANCE {
+                split.target_into_robot += 1;
+            } else {
+                split.robot_into_target += 1;
+            }
+        }
+        split.robot_obstacle += s.obstacles.iter().filter(|o| touch(a.pos, a.radius, o.pos, o.radius)).count() as u32;
+    }
+    split
 }
 
 /// The angular gaps (rad) between consecutive robots around the target that
@@ -61,6 +113,10 @@ pub struct EpisodeProbe {
     pub contacts: u32,
     /// Contacting pairs at step 0 (forced by the spawn; never counted above).
     pub spawn_contacts: u32,
+    /// `contacts` by which body moved into which.
+    pub split: ContactSplit,
+    /// Body positions after the previous step (robots, then the target).
+    before: Vec<Vec2>,
     gap_ahead_sum: f64,
     gap_behind_sum: f64,
     gap_steps: usize,
@@ -82,11 +138,14 @@ impl EpisodeProbe {
 
 impl EpisodeRecorder for EpisodeProbe {
     fn start(&mut self, world: &World, _f: &FormationState) {
-        *self = EpisodeProbe { spawn_contacts: surface_contacts(world), ..EpisodeProbe::default() };
+        *self = EpisodeProbe { spawn_contacts: surface_contacts(world), before: body_positions(world), ..EpisodeProbe::default() };
     }
 
     fn step(&mut self, _step: usize, world: &World, f: &FormationState, _m: &[StepMetrics]) {
-        self.contacts += surface_contacts(world);
+        let split = contact_split(world, &self.before);
+        self.contacts += split.total();
+        self.split.add(split);
+        self.before = body_positions(world);
         if let Some((a, b)) = heading_gaps(world, f) {
             self.gap_ahead_sum += a;
             self.gap_behind_sum += b;
@@ -144,6 +203,40 @@ mod tests {
         assert_eq!(surface_contacts(&w), 2);
         let (w, _) = world_with(&[(0.5, 0.5), (-0.5, -0.5), (0.5, -0.5)], (0.0, 0.0), (0.0, 0.0));
         assert_eq!(surface_contacts(&w), 0);
+    }
+
+    #[test]
+    fn a_contact_is_charged_to_the_body_that_closed_the_distance() {
+        // Robot 0 touches robot 1, robot 2 touches the target (centres 0.1
+        // apart, radii 0.05), robot 3 stands clear.
+        let (w, _) = world_with(&[(0.5, 0.5), (0.6, 0.5), (0.1, 0.0), (-0.5, -0.5)], (0.0, 0.0), (0.0, 0.0));
+        let now = body_positions(&w);
+        let mut before = now.clone();
+        // Robot 2 came 0.03 m toward the standing target.
+        before[2] = Vec2::new(0.13, 0.0);
+        let s = contact_split(&w, &before);
+        assert_eq!(s, ContactSplit { robot_robot: 1, robot_into_target: 1, target_into_robot: 0, robot_obstacle: 0 });
+        assert_eq!(s.total(), surface_contacts(&w));
+        // The target came 0.03 m toward robot 2, which moved 0.01 m toward it.
+        before[2] = Vec2::new(0.11, 0.0);
+        before[4] = Vec2::new(-0.03, 0.0);
+        assert_eq!(contact_split(&w, &before).target_into_robot, 1);
+        // Both closed the same distance: the robot is charged.
+        before[2] = Vec2::new(0.115, 0.0);
+        before[4] = Vec2::new(-0.015, 0.0);
+        assert_eq!(contact_split(&w, &before).robot_into_target, 1);
+    }
+
+    #[test]
+    fn the_probe_splits_every_contact_it_counts() {
+        let (w, f) = world_with(&[(0.5, 0.5), (0.6, 0.5), (0.1, 0.0)], (0.0, 0.0), (0.0, 0.0));
+        let mut p = EpisodeProbe::default();
+        p.start(&w, &f);
+        for step in 1..=3 {
+            p.step(step, &w, &f, &[]);
+        }
+        assert_eq!(p.contacts, 6);
+        assert_eq!(p.split, ContactSplit { robot_robot: 3, robot_into_target: 3, target_into_robot: 0, robot_obstacle: 0 });
     }
 
     #[test]

@@ -221,6 +221,11 @@ pub const EVAL_COLUMNS: [&str; 17] = [
     "target_obstacle_distance",
 ];
 
+/// The columns of `eval_<label>_contacts.csv` after controller and
+/// episode (see `experiment::eval`; a test checks this list against a
+/// written file): an `Eval` measure of one of them reads that file.
+pub const CONTACT_COLUMNS: [&str; 5] = ["robot_robot", "robot_into_target", "robot_obstacle", "by_robots", "target_into_robot"];
+
 /// The evaluation's controllers (`experiment::eval::Driver::name`).
 pub const CONTROLLERS: [&str; 3] = ["learned", "baseline", "do_nothing"];
 
@@ -264,8 +269,11 @@ fn check_measure(m: &Measure, decide: &Decide) -> Result<(), (String, String)> {
         }
         Measure::Oscillation { column, reference, .. } => curve(column, "measure.column").and(curve(reference, "measure.reference")),
         Measure::Eval { labels, controller: ctl, column, .. } => {
-            if !EVAL_COLUMNS.contains(&column.as_str()) {
-                return Err(("measure.column".into(), format!("{column:?} is not a column of eval_<label>_episodes.csv (one of {EVAL_COLUMNS:?})")));
+            if !EVAL_COLUMNS.contains(&column.as_str()) && !CONTACT_COLUMNS.contains(&column.as_str()) {
+                return Err((
+                    "measure.column".into(),
+                    format!("{column:?} is not a column of eval_<label>_episodes.csv (one of {EVAL_COLUMNS:?}) or eval_<label>_contacts.csv (one of {CONTACT_COLUMNS:?})"),
+                ));
             }
             no_labels(labels).and(controller(ctl))
         }
@@ -384,12 +392,18 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
 mod tests {
     use super::*;
 
+    /// The header of a committed smoke cell's evaluation file, after
+    /// controller and episode.
+    fn written_columns(file: &str) -> Vec<String> {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/quick/claims/cells/sim1_no_priority-base-s1").join(file);
+        let header = std::fs::read_to_string(path).unwrap();
+        header.lines().next().unwrap().split(',').filter(|c| !["controller", "episode"].contains(c)).map(String::from).collect()
+    }
+
     #[test]
     fn the_eval_columns_are_those_an_evaluation_writes() {
-        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/results/quick/claims/cells/sim1_no_priority-base-s1/eval_train_episodes.csv");
-        let header = std::fs::read_to_string(file).unwrap();
-        let written: Vec<&str> = header.lines().next().unwrap().split(',').filter(|c| !["controller", "episode"].contains(c)).collect();
-        assert_eq!(written, EVAL_COLUMNS);
+        assert_eq!(written_columns("eval_train_episodes.csv"), EVAL_COLUMNS);
+        assert_eq!(written_columns("eval_train_contacts.csv"), CONTACT_COLUMNS);
     }
 
     #[test]

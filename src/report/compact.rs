@@ -351,7 +351,7 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
         .with_context(|| format!("cannot list {}", run.display()))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
         .filter(|n| {
-            n.starts_with("eval_") && (n.ends_with("_episodes.csv") || n.ends_with("_robots.csv"))
+            n.starts_with("eval_") && ["_episodes.csv", "_robots.csv", "_contacts.csv"].iter().any(|end| n.ends_with(end))
                 || [DIAGNOSTICS_FILE, "spec.ron", "manifest.json"].contains(&n.as_str())
         })
         .collect();

@@ -33,6 +33,16 @@ impl CellData {
         self.table(&format!("eval_{label}_episodes.csv"))
     }
 
+    /// The table an evaluation column is in: `eval_<label>_contacts.csv`
+    /// for the contact split, `eval_<label>_episodes.csv` otherwise.
+    pub fn eval_with(&mut self, label: &str, column: &str) -> Result<&Table> {
+        if super::claims::CONTACT_COLUMNS.contains(&column) {
+            self.table(&format!("eval_{label}_contacts.csv"))
+        } else {
+            self.eval(label)
+        }
+    }
+
     /// `eval_<label>_robots.csv`: one row per controller, episode and robot.
     pub fn eval_robots(&mut self, label: &str) -> Result<&Table> {
         self.table(&format!("eval_{label}_robots.csv"))
@@ -99,7 +109,7 @@ pub fn measure(m: &Measure, cell: &mut CellData, against: Option<&Against>) -> R
         Measure::Eval { labels, controller: ctl, column, per, reduce } => {
             let div = per.of(&cell.spec);
             let ctl = controller.unwrap_or(ctl);
-            labels.iter().map(|l| eval_value(cell.eval(l)?, ctl, column, *reduce).map(|v| v / div)).collect()
+            labels.iter().map(|l| eval_value(cell.eval_with(l, column)?, ctl, column, *reduce).map(|v| v / div)).collect()
         }
         Measure::EvalGap { labels, controller: ctl } => {
             let ctl = controller.unwrap_or(ctl);
