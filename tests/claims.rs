@@ -29,14 +29,16 @@ fn assert_reports_identical(reference: &Path, other: &Path, what: &str) {
     }
 }
 
-/// `encircle report STUDY_DIR --study STUDY --out OUT EXTRA...`, as run.
+/// `encircle report STUDY_DIR --study STUDY --out OUT`, to be run.
+fn report_command(study_dir: &Path, study: &Path, out: &Path) -> std::process::Command {
+    let mut cmd = bin();
+    cmd.current_dir(root()).args(["report", &study_dir.display().to_string(), "--study", &study.display().to_string(), "--out", &out.display().to_string()]);
+    cmd
+}
+
+/// The same with `EXTRA...`, as run.
 fn report_output(study_dir: &Path, study: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    bin()
-        .current_dir(root())
-        .args(["report", &study_dir.display().to_string(), "--study", &study.display().to_string(), "--out", &out.display().to_string()])
-        .args(extra)
-        .output()
-        .unwrap()
+    report_command(study_dir, study, out).args(extra).output().unwrap()
 }
 
 /// The same, which must succeed; its stdout.
@@ -107,10 +109,7 @@ fn committed_claims_report_regenerates_byte_for_byte() {
 
 #[test]
 fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
-    let dir = tmp("claims-stale");
-    let copy = dir.join("claims");
-    copy_dir(&root().join("results/quick/claims"), &copy);
-    let study = root().join("reproductions/studies/claims_smoke.ron");
+    let (dir, copy, study) = quick_copy("claims-stale");
     let before = std::fs::read(copy.join("REPORT.md")).unwrap();
     let run = |extra: &[&str]| report_output(&copy, &study, &copy, extra);
     // Cells trained at the study's reduced scale are not the paper-scale cells.
@@ -167,6 +166,74 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     assert!(!out.status.success(), "smoke cells must not overwrite the full study's cells");
     assert!(stderr(&out).contains("was run under another spec"), "{}", stderr(&out));
     assert_reports_identical(&root().join("results/claims"), &full, "the full study's report after the refused smoke report");
+}
+
+/// A fresh directory `name` with a copy of the committed smoke report at
+/// `claims/`, and the smoke study: (directory, copy, study).
+fn quick_copy(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let dir = tmp(name);
+    let copy = dir.join("claims");
+    copy_dir(&root().join("results/quick/claims"), &copy);
+    (dir, copy, root().join("reproductions/studies/claims_smoke.ron"))
+}
+
+/// `lines` of a text file with line `k` (0-based) replaced by `edit`
+/// (dropped if it gives `None`).
+fn edit_line(text: &str, k: usize, edit: impl Fn(&str) -> Option<String>) -> String {
+    text.lines().enumerate().filter_map(|(i, l)| if i == k { edit(l) } else { Some(l.to_string()) }).map(|l| l + "\n").collect()
+}
+
+#[test]
+fn derived_curves_no_compaction_writes_are_refused_and_a_failed_report_keeps_the_last() {
+    let (_dir, copy, study) = quick_copy("claims-derived");
+    let run = || report_output(&copy, &study, &copy, &[]);
+    // The derived curves have no digest; what a compaction cannot have
+    // written is refused, naming the cell, the file and the line.
+    let curves = copy.join("cells/sim1_priority-base-s2/curves.csv");
+    let robots = copy.join("cells/sim1_priority-base-s2/robot_curves.csv");
+    let (text, robot_text) = (std::fs::read_to_string(&curves).unwrap(), std::fs::read_to_string(&robots).unwrap());
+    let last = text.lines().count() - 1;
+    let negative = |l: &str| {
+        let mut f: Vec<String> = l.split(',').map(String::from).collect();
+        f[5] = "-5.000000".into();
+        Some(f.join(","))
+    };
+    let cases: Vec<(&Path, String, &str)> = vec![
+        (&curves, edit_line(&text, 2, negative), "curves.csv: line 3, column collisions: -5 lies outside [0, inf]"),
+        (&curves, edit_line(&text, last, |_| None), "cell sim1_priority-base-s2: curves.csv covers 38 training episodes, its spec trains 40 (a truncated file)"),
+        (&curves, edit_line(&text, 2, |_| None), "curves.csv: line 3: a block starting at episode 4 where 2 was due"),
+        (&curves, edit_line(&text, 0, |l| Some(format!("{l},extra"))).replace("\n", ",0\n").replacen(",extra,0\n", ",extra\n", 1), "its columns are"),
+        (&robots, edit_line(&robot_text, robot_text.lines().count() - 1, |_| None), "robot_curves.csv covers 38 training episodes of robot 2, its spec trains 40"),
+    ];
+    let before = std::fs::read(copy.join("REPORT.md")).unwrap();
+    for (file, edited, expect) in &cases {
+        let original = std::fs::read_to_string(file).unwrap();
+        assert_ne!(&original, edited, "the edit for {expect:?} must apply");
+        std::fs::write(file, edited).unwrap();
+        let out = run();
+        assert_eq!(out.status.code(), Some(1), "{expect}: {}", stderr(&out));
+        assert!(stderr(&out).contains(expect), "expected {expect:?} in: {}", stderr(&out));
+        std::fs::write(file, original).unwrap();
+    }
+    assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "refused reports leave the old one intact");
+    // A report that fails between its text files and its figures (a full
+    // disk) leaves the last report whole and no staging directory.
+    let stale = |p: &Path| p.join(".report.partial").exists();
+    let faulty = |fault: &str| report_command(&copy, &study, &copy).env("ENCIRCLE_FAULT", fault).output().unwrap();
+    let failed = faulty("fail-report");
+    assert_eq!(failed.status.code(), Some(1), "{}", stderr(&failed));
+    assert!(stderr(&failed).contains("no space left on device"), "{}", stderr(&failed));
+    assert!(!stale(&copy), "a failed report removes its staging directory");
+    assert_reports_identical(&root().join("results/quick/claims"), &copy, "after a failed report");
+    // One that crashes there leaves the last report whole too; the next
+    // report clears the stale staging directory and writes the same bytes.
+    let crashed = faulty("in-report");
+    assert!(!crashed.status.success(), "{}", stderr(&crashed));
+    assert!(stale(&copy), "the crash left its staging directory");
+    assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "a crashed report leaves the old one intact");
+    ok(run());
+    assert!(!stale(&copy));
+    assert_reports_identical(&root().join("results/quick/claims"), &copy, "reported again after the crash");
 }
 
 #[test]

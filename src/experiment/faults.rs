@@ -8,9 +8,10 @@
 //! halfway through writing the checkpoint taken after N episodes;
 //! `before-policies` once the training log is complete and its final
 //! checkpoint written, before the policies; `in-eval:N` after N evaluation
-//! episodes. Errors (as a full disk gives them, so the command's own
-//! cleanup runs): `fail-checkpoint:N`, `fail-policies`, `fail-eval:N` at
-//! the same points. `nan-weight:N` sets a weight of learner 0's actor to
+//! episodes; `in-report` once a report's text files are written, before its
+//! figures. Errors (as a full disk gives them, so the command's own
+//! cleanup runs): `fail-checkpoint:N`, `fail-policies`, `fail-eval:N`,
+//! `fail-report` at the same points. `nan-weight:N` sets a weight of learner 0's actor to
 //! NaN before episode N (0-based), which the run must catch and report.
 
 use super::learners::Learners;
@@ -27,6 +28,8 @@ enum Fault {
     FailPolicies,
     InEval(usize),
     FailEval(usize),
+    InReport,
+    FailReport,
     NanWeight(usize),
 }
 
@@ -52,6 +55,8 @@ impl Faults {
                 "fail-policies" => Some(Fault::FailPolicies),
                 "in-eval" => Some(Fault::InEval(n)),
                 "fail-eval" => Some(Fault::FailEval(n)),
+                "in-report" => Some(Fault::InReport),
+                "fail-report" => Some(Fault::FailReport),
                 "nan-weight" => Some(Fault::NanWeight(n)),
                 _ => None,
             }
@@ -104,6 +109,11 @@ impl Faults {
     pub fn in_eval(&self, done: usize) -> Result<()> {
         self.strike(Some(Fault::InEval(done)), Some(Fault::FailEval(done)))
     }
+
+    /// A report's text files are written, its figures are next.
+    pub fn in_report(&self) -> Result<()> {
+        self.strike(Some(Fault::InReport), Some(Fault::FailReport))
+    }
 }
 
 #[cfg(not(feature = "fault-injection"))]
@@ -123,6 +133,10 @@ impl Faults {
     }
     #[inline(always)]
     pub fn in_eval(&self, _done: usize) -> Result<()> {
+        Ok(())
+    }
+    #[inline(always)]
+    pub fn in_report(&self) -> Result<()> {
         Ok(())
     }
 }

@@ -24,3 +24,4 @@ pub use train::{clock, policy_snapshot_dir, POLICY_SNAPSHOTS, train, Interrupted
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
 pub use output::{write_atomic, CsvSink, Fixed, F6};
 pub use staging::Staging;
+pub use faults::Faults;

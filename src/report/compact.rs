@@ -104,21 +104,34 @@ fn write_robot_curves(curves: &RobotCurves, path: &Path) -> Result<()> {
     sink.finish()
 }
 
-/// Reads a `robot_curves.csv`.
+/// Reads a `robot_curves.csv`, refusing what a compaction cannot have
+/// written (as [`read_curves`]): every robot's blocks tile the run.
 pub fn read_robot_curves(path: &Path) -> Result<RobotCurves> {
     let t = Table::read(path)?;
+    let want: Vec<String> = ["block_start", "episodes", "robot"].iter().chain(ROBOT_CURVE_COLUMNS.iter()).map(|c| c.to_string()).collect();
+    check_header(&t, &want)?;
     let mut out = RobotCurves::default();
+    let mut lines: Vec<Vec<usize>> = Vec::new();
     for row in 0..t.rows.len() {
-        let robot: usize = t.get(row, "robot")?.parse().with_context(|| format!("{}: row {}: robot", t.file, row + 2))?;
+        let robot = block_field(&t, row, "robot")?;
         if out.robots.len() <= robot {
             out.robots.resize(robot + 1, Curves::default());
+            lines.resize(robot + 1, Vec::new());
         }
+        lines[robot].push(row + 2);
         let c = &mut out.robots[robot];
-        c.block_start.push(t.get(row, "block_start")?.parse()?);
-        c.episodes.push(t.get(row, "episodes")?.parse()?);
+        c.block_start.push(block_field(&t, row, "block_start")?);
+        c.episodes.push(block_field(&t, row, "episodes")?);
         for name in ROBOT_CURVE_COLUMNS {
-            c.columns.entry(name.to_string()).or_default().push(t.number(row, name)?);
+            c.columns.entry(name.to_string()).or_default().push(curve_value(&t, row, name)?);
         }
+    }
+    for (robot, c) in out.robots.iter().enumerate() {
+        if c.block_start.is_empty() {
+            bail!("{}: no rows of robot {robot}", t.file);
+        }
+        let blocks: Vec<(usize, usize)> = c.block_start.iter().copied().zip(c.episodes.iter().copied()).collect();
+        check_tiling(&t.file, &blocks, &lines[robot])?;
     }
     Ok(out)
 }
@@ -288,16 +301,85 @@ fn write_curves(curves: &Curves, path: &Path) -> Result<()> {
     sink.finish()
 }
 
-/// Reads a `curves.csv`.
+/// The columns of `curves.csv`, in the order [`write_curves`] writes them.
+fn curve_file_columns() -> Vec<String> {
+    let mut cols = vec!["block_start".to_string(), "episodes".to_string()];
+    cols.extend(CURVE_COLUMNS.iter().map(|c| c.to_string()));
+    cols.extend(CURVE_COLUMNS.iter().map(|c| sd_column(c)));
+    cols
+}
+
+/// The range a curve column's block means can take: `enclosed` is a
+/// fraction, the reward has any sign, everything else is a magnitude or a
+/// count. `None`: unbounded.
+fn curve_range(column: &str) -> Option<(f64, f64)> {
+    match column {
+        "reward" => None,
+        "enclosed" => Some((0.0, 1.0)),
+        // Errors, collisions and every within-block sd.
+        _ => Some((0.0, f64::INFINITY)),
+    }
+}
+
+/// A derived curves file (which no digest covers: it is written by the
+/// compaction, not copied from the run) must be exactly what
+/// [`write_curves`] or [`write_robot_curves`] writes: its header, and
+/// blocks that start at episode 0 and follow each other without a gap.
+fn check_header(t: &Table, want: &[String]) -> Result<()> {
+    if t.headers != want {
+        bail!("{}: its columns are {:?}, not the {:?} a compaction writes", t.file, t.headers, want);
+    }
+    Ok(())
+}
+
+/// A block column, parsed; a block of no episodes is an error.
+fn block_field(t: &Table, row: usize, column: &str) -> Result<usize> {
+    let v = t.get(row, column)?;
+    let n: usize = v.parse().with_context(|| format!("{}: line {}, column {column}: {v:?} is not a count", t.file, row + 2))?;
+    if column == "episodes" && n == 0 {
+        bail!("{}: line {}: a block of 0 episodes", t.file, row + 2);
+    }
+    Ok(n)
+}
+
+/// Blocks `(start, episodes)` in file order must tile `[0, total)`; the
+/// rows are numbered by `lines` (file lines, for the message).
+fn check_tiling(file: &str, blocks: &[(usize, usize)], lines: &[usize]) -> Result<()> {
+    let mut next = 0;
+    for (&(start, episodes), &line) in blocks.iter().zip(lines) {
+        if start != next {
+            bail!("{file}: line {line}: a block starting at episode {start} where {next} was due (a truncated or edited file)");
+        }
+        next = start + episodes;
+    }
+    Ok(())
+}
+
+/// The column's value in `row`, finite and within [`curve_range`].
+fn curve_value(t: &Table, row: usize, column: &str) -> Result<f64> {
+    let x = t.number(row, column)?;
+    if let Some((lo, hi)) = curve_range(column) {
+        if !(lo..=hi).contains(&x) {
+            bail!("{}: line {}, column {column}: {x} lies outside [{lo}, {hi}]", t.file, row + 2);
+        }
+    }
+    Ok(x)
+}
+
+/// Reads a `curves.csv`, refusing a header, block layout or value that a
+/// compaction cannot have written.
 pub fn read_curves(path: &Path) -> Result<Curves> {
     let t = Table::read(path)?;
+    check_header(&t, &curve_file_columns())?;
     let mut curves = Curves::default();
     for row in 0..t.rows.len() {
-        curves.block_start.push(t.get(row, "block_start")?.parse()?);
-        curves.episodes.push(t.get(row, "episodes")?.parse()?);
+        curves.block_start.push(block_field(&t, row, "block_start")?);
+        curves.episodes.push(block_field(&t, row, "episodes")?);
     }
-    for c in CURVE_COLUMNS.iter().map(|c| c.to_string()).chain(CURVE_COLUMNS.iter().map(|c| sd_column(c))) {
-        let values = (0..t.rows.len()).map(|row| t.number(row, &c)).collect::<Result<_>>()?;
+    let blocks: Vec<(usize, usize)> = curves.block_start.iter().copied().zip(curves.episodes.iter().copied()).collect();
+    check_tiling(&t.file, &blocks, &(2..t.rows.len() + 2).collect::<Vec<_>>())?;
+    for c in curve_file_columns().into_iter().skip(2) {
+        let values = (0..t.rows.len()).map(|row| curve_value(&t, row, &c)).collect::<Result<_>>()?;
         curves.columns.insert(c, values);
     }
     Ok(curves)

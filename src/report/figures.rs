@@ -325,14 +325,14 @@ pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
     }
     let mut files = Vec::new();
     for g in &with {
-        let out = ctx.out.join(format!("curves_{g}.png"));
+        let out = ctx.write_to.join(format!("curves_{g}.png"));
         let gc = &loaded[g];
         let title = format!("{g}: {} seeds (thin), IQM over seeds (bold) and its 95 % interval", gc.seeds[0].len());
         render_png(&out, (W, H), |root| draw_curves(root, &[gc], &title, true))?;
         files.push(out);
     }
     for (a, b) in comparisons(ctx, &with) {
-        let out = ctx.out.join(format!("compare_{a}_vs_{b}.png"));
+        let out = ctx.write_to.join(format!("compare_{a}_vs_{b}.png"));
         let title = format!("{a} vs {b}: IQM over seeds and its 95 % interval");
         render_png(&out, (W, H), |root| draw_curves(root, &[&loaded[&a], &loaded[&b]], &title, false))?;
         files.push(out);
@@ -352,7 +352,7 @@ pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
             untrained.push(last + gain);
             per_seed.push(curve);
         }
-        let out = ctx.out.join(format!("target_obstacles_{g}.png"));
+        let out = ctx.write_to.join(format!("target_obstacles_{g}.png"));
         let title = format!("{g}: does the escaping target learn to seek obstacles? ({} seeds)", per_seed.len());
         render_png(&out, (1200, 800), |root| draw_snapshots(root, &per_seed, &untrained, &title))?;
         files.push(out);

@@ -28,7 +28,7 @@ use crate::rng::bootstrap_stream;
 use crate::stats::power::{smallest_decidable_effect, Design, PowerConfig};
 use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
 use crate::study::{cell_state, ensure_same_spec, load_study_at, Cell, CellState, Study};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use claims::{Against, ClaimsFile, Decide, Test};
 use measure::CellData;
 use std::collections::BTreeMap;
@@ -219,6 +219,23 @@ pub fn check_input(opts: &ReportOptions) -> Result<(), crate::spec::SpecError> {
     claims::check_groups(&claims, &opts.claims, &names)
 }
 
+/// Reads the cell's curves (and its per-robot curves, if kept) and checks
+/// that their blocks cover every episode its spec trains: a file cut short
+/// at a block boundary tiles a shorter run.
+fn check_curves_cover_the_run(d: &mut CellData, c: &Cell) -> Result<()> {
+    let want = c.spec.episode.episodes;
+    let total = d.curves()?.total();
+    if total != want {
+        bail!("curves.csv covers {total} training episodes, its spec trains {want} (a truncated file)");
+    }
+    if let Some(robots) = d.robot_curves()? {
+        if let Some((robot, r)) = robots.robots.iter().enumerate().find(|(_, r)| r.total() != want) {
+            bail!("{} covers {} training episodes of robot {robot}, its spec trains {want} (a truncated file)", compact::ROBOT_CURVES, r.total());
+        }
+    }
+    Ok(())
+}
+
 /// Runs the report (see the module doc).
 pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     let (claims, named_study) = claims::load_claims(&opts.claims)?;
@@ -237,7 +254,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
             // The derived curves have no digest: read them now, so that a
             // bad value fails the report instead of leaving a row undecided.
             let mut d = CellData::new(&dir, &c.spec);
-            d.curves().with_context(|| format!("cell {}", c.name))?;
+            check_curves_cover_the_run(&mut d, c).with_context(|| format!("cell {}", c.name))?;
             data.insert(c.name.clone(), d);
         }
     }
@@ -261,6 +278,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     }
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
     let power = decidable_effects(&claims, &rows)?;
+    let staging = fresh_staging(&opts.out)?;
     let ctx = render::Context {
         claims: &claims,
         study: &study,
@@ -272,10 +290,53 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
         collapse: &collapse_groups,
         by_cell: &collapses,
         power: &power,
+        write_to: &staging,
     };
-    let mut files = render::write_all(&ctx, &mut data)?;
-    files.extend(figures::write_all(&ctx, &mut data)?);
+    let written = (|| -> Result<Vec<PathBuf>> {
+        let mut files = render::write_all(&ctx, &mut data)?;
+        crate::experiment::Faults::from_env().in_report()?;
+        files.extend(figures::write_all(&ctx, &mut data)?);
+        Ok(files)
+    })();
+    let files = match written {
+        Ok(files) => move_report_into_place(&staging, &opts.out, &files)?,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
     Ok(ReportSummary { files, compacted, cells_with_data: data.len(), cells: cells.len(), rows })
+}
+
+/// The directory under `--out` a report writes its files into before any
+/// of them replaces the previous report's: a report that fails half-way
+/// (a full disk, a figure that cannot be drawn, a crash) leaves the
+/// previous REPORT.md, tables and figures as they were. A stale one from a
+/// crashed report is removed when the next report starts.
+pub const REPORT_STAGING: &str = ".report.partial";
+
+/// Creates the report's staging directory empty.
+fn fresh_staging(out: &Path) -> Result<PathBuf> {
+    let staging = out.join(REPORT_STAGING);
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging).with_context(|| format!("cannot remove the stale {}", staging.display()))?;
+    }
+    std::fs::create_dir_all(&staging).with_context(|| format!("cannot create {}", staging.display()))?;
+    Ok(staging)
+}
+
+/// Renames every staged file into `out` (each rename atomic), removes the
+/// staging directory and returns the final paths.
+fn move_report_into_place(staging: &Path, out: &Path, staged: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut done = Vec::with_capacity(staged.len());
+    for file in staged {
+        let name = file.file_name().expect("a staged file has a name");
+        let to = out.join(name);
+        std::fs::rename(file, &to).with_context(|| format!("cannot move {} to {}", file.display(), to.display()))?;
+        done.push(to);
+    }
+    std::fs::remove_dir(staging).with_context(|| format!("cannot remove {}", staging.display()))?;
+    Ok(done)
 }
 
 /// The cells a row reads: its group's, and the compared group's.

@@ -22,6 +22,9 @@ pub struct Context<'a> {
     pub groups: &'a BTreeMap<String, Vec<&'a Cell>>,
     pub rows: &'a [RowResult],
     pub out: &'a Path,
+    /// Where the report's own files are written first (see
+    /// [`super::REPORT_STAGING`]); `out` holds the cells they are read from.
+    pub write_to: &'a Path,
     /// The collapse outcome of every group.
     pub collapse: &'a [super::collapse::GroupCollapse],
     /// Which robots of each cell with per-robot data collapsed.
@@ -597,13 +600,13 @@ fn compute_md(ctx: &Context<'_>) -> String {
 /// Writes the text files; returns their paths.
 pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
     let figures = super::figures::names(ctx, data)?;
-    let report = ctx.out.join("REPORT.md");
+    let report = ctx.write_to.join("REPORT.md");
     write_atomic(&report, report_md(ctx, data, &figures)?.as_bytes())?;
-    let summary = ctx.out.join("summary.md");
+    let summary = ctx.write_to.join("summary.md");
     write_atomic(&summary, summary_md(ctx).as_bytes())?;
-    let verdicts = ctx.out.join("verdicts.csv");
+    let verdicts = ctx.write_to.join("verdicts.csv");
     verdicts_csv(ctx, &verdicts)?;
-    let compute = ctx.out.join("compute.md");
+    let compute = ctx.write_to.join("compute.md");
     write_atomic(&compute, compute_md(ctx).as_bytes())?;
     Ok(vec![report, summary, verdicts, compute])
 }
