@@ -16,6 +16,7 @@ pub mod stats;
 pub mod sim;
 pub mod formation;
 pub mod reward;
+pub mod env;
 pub mod baseline;
 pub mod check;
 pub mod experiment;

@@ -196,7 +196,9 @@ fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
     emit(&study, &out, &script, &["--with-report", &claims.display().to_string()]);
     let agg = std::fs::read_to_string(d.join("claims.sbatch.aggregate")).unwrap();
     assert!(agg.contains(" --aggregate\n") && agg.contains("exec ") && agg.contains(" report "), "{agg}");
-    ok(bin().args(["study", "--allow-dirty"]).arg(&study).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
+    // A fixed clean commit, as in tests/claims.rs: the report's provenance
+    // section must not depend on whether the test binary's tree was clean.
+    ok(bin().env("ENCIRCLE_FAKE_BUILD_COMMIT", "0000000000000000000000000000000000000000").args(["study", "--allow-dirty"]).arg(&study).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
     let run = Command::new("bash").arg(d.join("claims.sbatch.aggregate")).current_dir(&d).output().unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(out.join("aggregate/variants.csv").is_file());

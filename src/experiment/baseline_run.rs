@@ -1,11 +1,13 @@
 //! `encircle baseline`: the classical controller on seeded episodes.
 
-use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
+use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary};
+use crate::env::StepMetrics;
 use super::output::{f6, CsvSink, Fixed, F6};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
 use crate::rng::baseline_stream;
+use crate::env::Env;
 use crate::sim::World;
 use crate::spec::Spec;
 use anyhow::Result;
@@ -17,8 +19,8 @@ struct Baseline<'a> {
 }
 
 impl Controller for Baseline<'_> {
-    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
-        baseline_accels(&world.state, f, self.spec, &self.gains, robots);
+    fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
+        baseline_accels(&env.world().state, env.formation(), self.spec, &self.gains, robots);
         *target = Vec2::ZERO;
     }
 }
@@ -132,9 +134,9 @@ pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: u
     let steps = spec.eval.steps.unwrap_or(spec.episode.steps);
     let mut all = Vec::with_capacity(episodes);
     for ep in 0..episodes {
-        let mut world = World::new(&spec.world, motion, baseline_stream(spec.seed, ep as u32));
+        let mut env = Env::new(spec, motion, baseline_stream(spec.seed, ep as u32), steps);
         let mut rows = StepRows { sink: &mut steps_csv, episode: ep, err: None };
-        let summary = run_episode(spec, &mut world, steps, spec.eval.success_window, &mut ctl, &mut rows)?;
+        let summary = run_episode(&mut env, spec.eval.success_window, &mut ctl, &mut rows)?;
         if let Some(e) = rows.err {
             return Err(e);
         }

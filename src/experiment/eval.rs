@@ -3,7 +3,8 @@
 //! index = episode). With a learned target (Sim III) the target always runs
 //! its trained policy, whoever drives the robots.
 
-use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary, StepMetrics};
+use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary};
+use crate::env::StepMetrics;
 use super::learners::Learners;
 use super::recording::{RecordedEpisode, StepRecorder};
 use super::faults::Faults;
@@ -14,6 +15,7 @@ use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
 use crate::math::Vec2;
 use crate::rng::eval_stream;
+use crate::env::Env;
 use crate::sim::World;
 use crate::spec::{Spec, TargetMotion};
 use anyhow::{Context, Result};
@@ -45,12 +47,12 @@ struct EvalController<'a> {
 }
 
 impl Controller for EvalController<'_> {
-    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
+    fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
         // The learners always act: their target output drives a learned target.
-        self.learners.act(world, f, robots, target);
+        self.learners.act(env, robots, target);
         match self.driver {
             Driver::Learned => {}
-            Driver::Baseline => baseline_accels(&world.state, f, self.spec, &self.gains, robots),
+            Driver::Baseline => baseline_accels(&env.world().state, env.formation(), self.spec, &self.gains, robots),
             Driver::DoNothing => robots.iter_mut().for_each(|a| *a = Vec2::ZERO),
         }
     }
@@ -292,9 +294,9 @@ fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
 /// (index = episode), run for [`eval_steps`]. The one episode that both
 /// `evaluate` scores and `record_eval_episode` replays.
 fn eval_episode(spec: &Spec, motion: &TargetMotion, ep: usize, ctl: &mut EvalController<'_>, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary> {
-    let mut world = World::new(&spec.world, motion, eval_stream(spec.seed, ep as u32));
+    let mut env = Env::new(spec, motion, eval_stream(spec.seed, ep as u32), eval_steps(spec));
     ctl.learners.start_episode();
-    run_episode(spec, &mut world, eval_steps(spec), spec.eval.success_window, ctl, rec)
+    run_episode(&mut env, spec.eval.success_window, ctl, rec)
 }
 
 /// Records evaluation episode `episode` of the run in `run` on `motion`,

@@ -2,14 +2,12 @@
 //! their own local observation; in training every learner stores its
 //! transition and is updated once per environment step (Section 4.1).
 
-use super::episode::{Controller, StepMetrics};
-use crate::formation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, FormationState, ObsScale};
+use super::episode::Controller;
+use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::reward::target_reward;
 use crate::rl::{AgentDims, UpdatePool, DdpgAgent, DdpgConfig, Transition};
 use crate::rng::learner_streams;
-use crate::sim::{Who, World};
 use crate::spec::{CriticInput, Spec, TargetMotion};
 use anyhow::Result;
 use std::path::Path;
@@ -29,7 +27,6 @@ pub struct Learners {
     all_actions: bool,
     training: bool,
     pool: UpdatePool,
-    scale: ObsScale,
     obs: Vec<Vec<f32>>,
     next_obs: Vec<Vec<f32>>,
     actions: Vec<[f32; ACT]>,
@@ -37,7 +34,6 @@ pub struct Learners {
     others: Vec<f32>,
     next_others: Vec<f32>,
     caches: Vec<MlpCache>,
-    spec: Spec,
     /// Sum of the target learner's rewards and contacts in this episode.
     pub target_reward: f64,
     pub target_collisions: u32,
@@ -47,16 +43,18 @@ impl Learners {
     /// Fresh learners for `spec`, initialised from the spec seed.
     pub fn new(spec: &Spec, threads: usize) -> Self {
         let n = spec.world.robots;
-        let m = spec.world.obstacles.count;
         let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
         let cfg = ddpg_config(spec);
-        let robot_dims = AgentDims { obs_dim: robot_obs_dim(m), act_dim: ACT, others_act_dim: if all_actions { ACT * (n - 1) } else { 0 } };
-        let mut agents: Vec<DdpgAgent> = (0..n).map(|i| DdpgAgent::new(robot_dims, &cfg, learner_streams(spec.seed, i as u32), i as u32)).collect();
-        if learned_target {
-            let dims = AgentDims { obs_dim: target_obs_dim(n, m), act_dim: ACT, others_act_dim: 0 };
-            agents.push(DdpgAgent::new(dims, &cfg, learner_streams(spec.seed, n as u32), n as u32));
-        }
+        let agents: Vec<DdpgAgent> = observation_dims(spec)
+            .into_iter()
+            .enumerate()
+            .map(|(i, obs_dim)| {
+                // Only robots see the other robots' actions in their critic.
+                let others_act_dim = if i < n && all_actions { ACT * (n - 1) } else { 0 };
+                DdpgAgent::new(AgentDims { obs_dim, act_dim: ACT, others_act_dim }, &cfg, learner_streams(spec.seed, i as u32), i as u32)
+            })
+            .collect();
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims.obs_dim]).collect();
         let caches = agents.iter().map(|a| a.act_scratch()).collect();
         let k = agents.len();
@@ -66,7 +64,6 @@ impl Learners {
             all_actions,
             training: true,
             pool: UpdatePool::new(threads),
-            scale: ObsScale { pos: spec.world.arena_size / 2.0, vel: spec.world.robot.max_speed },
             next_obs: obs.clone(),
             obs,
             actions: vec![[0.0; ACT]; k],
@@ -75,7 +72,6 @@ impl Learners {
             next_others: vec![0.0; ACT * (n - 1)],
             caches,
             agents,
-            spec: spec.clone(),
             target_reward: 0.0,
             target_collisions: 0,
         }
@@ -101,12 +97,10 @@ impl Learners {
         self.target_collisions = 0;
     }
 
-    fn observe_all(&self, world: &World, f: &FormationState, out: &mut [Vec<f32>]) {
-        for i in 0..self.n {
-            robot_observation(&world.state, f, &self.spec.formation, i, self.scale, &mut out[i]);
-        }
-        if self.learned_target {
-            target_observation(&world.state, self.scale, &mut out[self.n]);
+    /// Every agent's observation of `env` into `out`.
+    fn observe_all(env: &Env<'_>, out: &mut [Vec<f32>]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            env.observe(i, o);
         }
     }
 
@@ -119,15 +113,6 @@ impl Learners {
                 at += ACT;
             }
         }
-    }
-
-    /// The Sim III target's reward: eq. 16 (its own contacts) + eq. 21.
-    fn target_step_reward(&self, world: &World) -> (f64, u32) {
-        let r = &self.spec.reward;
-        let contacts = world.contacts(Who::Target).count() as u32;
-        let t = world.state.target.pos;
-        let reward = target_reward(world.contacts(Who::Target), world.state.robots.iter().map(|b| (b.pos - t).norm()), r);
-        (reward, contacts)
     }
 
     /// Saves every policy (actor and critic, online and target) under `dir`.
@@ -199,36 +184,32 @@ pub fn policy_file(i: usize, n: usize) -> String {
 }
 
 impl Controller for Learners {
-    fn act(&mut self, world: &World, f: &FormationState, robots: &mut [Vec2], target: &mut Vec2) {
-        let mut obs = std::mem::take(&mut self.obs);
-        self.observe_all(world, f, &mut obs);
+    fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
+        Self::observe_all(env, &mut self.obs);
         for (i, a) in self.agents.iter_mut().enumerate() {
             let out = &mut self.actions[i];
             if self.training {
-                a.act_noisy(&obs[i], out);
+                a.act_noisy(&self.obs[i], out);
             } else {
-                a.act(&obs[i], out, &mut self.caches[i]);
+                a.act(&self.obs[i], out, &mut self.caches[i]);
             }
         }
-        self.obs = obs;
-        let to_accel = |a: &[f32; ACT], max: f64| Vec2::new(a[0] as f64, a[1] as f64).clamp_norm(1.0) * max;
         for (i, r) in robots.iter_mut().enumerate() {
-            *r = to_accel(&self.actions[i], self.spec.world.robot.max_accel);
+            *r = env.accel(i, &self.actions[i]);
         }
         if self.learned_target {
-            *target = to_accel(&self.actions[self.n], self.spec.world.target.max_accel);
+            *target = env.accel(self.n, &self.actions[self.n]);
         }
     }
 
-    fn observe(&mut self, world: &World, f: &FormationState, metrics: &[StepMetrics], terminated: bool, truncated: bool) -> Result<()> {
-        let (target_r, target_c) = if self.learned_target { self.target_step_reward(world) } else { (0.0, 0) };
-        self.target_reward += target_r;
-        self.target_collisions += target_c;
+    fn observe(&mut self, env: &Env<'_>, outcome: &StepOutcome) -> Result<()> {
+        self.target_reward += outcome.target_reward;
+        self.target_collisions += outcome.target_contacts;
         if !self.training {
             return Ok(());
         }
         let mut next_obs = std::mem::take(&mut self.next_obs);
-        self.observe_all(world, f, &mut next_obs);
+        Self::observe_all(env, &mut next_obs);
         if self.all_actions {
             // The others' next actions: their deterministic policies on their
             // next observations, evaluated now (see PAPER.md, critic input).
@@ -239,7 +220,7 @@ impl Controller for Learners {
         }
         for i in 0..self.agents.len() {
             let robot = i < self.n;
-            let reward = if robot { metrics[i].reward.total } else { target_r };
+            let reward = if robot { env.metrics()[i].reward.total } else { outcome.target_reward };
             let k = if robot && self.all_actions { ACT * (self.n - 1) } else { 0 };
             if k > 0 {
                 Self::gather_others(&self.actions, self.n, i, &mut self.others);
@@ -252,8 +233,8 @@ impl Controller for Learners {
                 reward: reward as f32,
                 next_obs: &next_obs[i],
                 next_others_action: &self.next_others[..k],
-                terminated,
-                truncated,
+                terminated: outcome.terminated,
+                truncated: outcome.truncated,
             };
             self.agents[i].remember(&t);
         }

@@ -21,7 +21,7 @@ pub use eval::{eval_steps, evaluate, evaluate_snapshots, record_eval_episode, Dr
 pub use recording::{Contact, RecordedEpisode, StepRecord};
 pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{clock, policy_snapshot_dir, POLICY_SNAPSHOTS, train, Interrupted, TrainOptions, TrainReport};
-pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, StepMetrics, run_episode};
+pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, run_episode};
 pub use output::{write_atomic, CsvSink, Fixed, F6};
 pub use staging::Staging;
 pub use faults::Faults;

@@ -3,7 +3,8 @@
 //! safe-distance violations that eq. 16 counts), the angular gaps ahead of
 //! and behind a moving target, and the target's distance to the obstacles.
 
-use super::episode::{EpisodeRecorder, StepMetrics};
+use super::episode::EpisodeRecorder;
+use crate::env::StepMetrics;
 use crate::formation::FormationState;
 use crate::math::{wrap_2pi, Vec2};
 use crate::sim::World;

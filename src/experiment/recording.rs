@@ -3,7 +3,8 @@
 //! same `run_episode` loop that `encircle eval` scores, so a replay shows
 //! the scored episode and not a re-implementation of it.
 
-use super::episode::{EpisodeRecorder, EpisodeSummary, StepMetrics};
+use super::episode::{EpisodeRecorder, EpisodeSummary};
+use crate::env::StepMetrics;
 use super::eval::Driver;
 use crate::formation::FormationState;
 use crate::math::Vec2;

@@ -7,6 +7,7 @@ use super::manifest::{record_stage, stage};
 use super::output::{write_atomic, CsvSink, Fixed, F6};
 use super::staging::Staging;
 use crate::rng::env_stream;
+use crate::env::Env;
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
@@ -235,11 +236,11 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let snapshots = staged.keep(POLICY_SNAPSHOTS)?;
     let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
     let mut learners = Learners::new(&spec, opts.threads);
-    let mut world = World::new(&spec.world, &spec.target_motion, env_stream(spec.seed));
+    let mut env = Env::new(&spec, &spec.target_motion, env_stream(spec.seed), spec.episode.steps);
     let csv_path = out.join("episodes.csv");
     let diagnostics_path = out.join(DIAGNOSTICS_FILE);
     let (mut progress, mut csv, mut diagnostics) = if opts.resume {
-        let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, &mut world, &mut learners)?;
+        let p = super::checkpoint::restore(&super::checkpoint::latest_path(out), &spec_sha, env.world_mut(), &mut learners)?;
         (p, CsvSink::resume(&csv_path, p.csv_len)?, CsvSink::resume(&diagnostics_path, p.diagnostics_len)?)
     } else {
         let p = Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0, diagnostics_len: 0 };
@@ -273,7 +274,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
         faults.before_episode(ep, &mut learners);
-        let result = run_episode(&spec, &mut world, spec.episode.steps, spec.eval.success_window, &mut learners, &mut ())
+        let result = run_episode(&mut env, spec.eval.success_window, &mut learners, &mut ())
             .and_then(|s| learners.check_finite_params().map(|_| s).context("after the last step"));
         let s = match result {
             Ok(s) => s,
@@ -311,21 +312,21 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         last = Some(s);
         let done = ep + 1 == episodes;
         if INTERRUPTED.load(Ordering::SeqCst) && !done {
-            checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
+            checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
             if let Some(b) = &bar {
                 b.abandon();
             }
             return Err(Interrupted { episodes_done: ep + 1, run: out.clone(), resume: resume_hint(opts) }.into());
         }
         if every > 0 && (ep + 1) % every == 0 && !done {
-            checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
+            checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
         }
     }
     // The whole log is in. A final checkpoint lets a failure from here on
     // (the policies cannot be written, a full disk) resume into this last
     // stage without training again.
     if progress.episodes_done > resumed_at {
-        checkpoint(&mut progress, &mut csv, &mut diagnostics, &world, &learners)?;
+        checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
     }
     let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults).with_context(|| {
         format!("training {} ran every episode, but its final outputs could not be written; its log and checkpoint are kept: continue with `{}`", spec.name, resume_hint(opts))
