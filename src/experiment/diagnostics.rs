@@ -54,7 +54,7 @@ pub fn write_rows(sink: &mut CsvSink, done: usize, learners: &Learners) -> Resul
             episode: done,
             learner: label,
             updates: a.updates(),
-            noise_sigma: Fixed(a.noise().sigma()),
+            noise_sigma: Fixed(a.exploration_sigma()),
             probe_rows: rows,
             saturated_share: Fixed(saturated_share),
             mean_abs_preact: Fixed(mean_abs_preact),

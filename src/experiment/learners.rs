@@ -6,7 +6,7 @@ use super::episode::Controller;
 use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::rl::{AgentDims, UpdatePool, DdpgAgent, DdpgConfig, Transition};
+use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, Transition, UpdatePool};
 use crate::rng::learner_streams;
 use crate::spec::{CriticInput, Spec, TargetMotion};
 use anyhow::Result;
@@ -21,7 +21,7 @@ pub fn ddpg_config(spec: &Spec) -> DdpgConfig {
 
 /// Robots `0..n` and, in Sim III, the target as learner `n`.
 pub struct Learners {
-    pub agents: Vec<DdpgAgent>,
+    pub agents: Vec<Box<dyn Learner>>,
     n: usize,
     learned_target: bool,
     all_actions: bool,
@@ -46,16 +46,16 @@ impl Learners {
         let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
         let cfg = ddpg_config(spec);
-        let agents: Vec<DdpgAgent> = observation_dims(spec)
+        let agents: Vec<Box<dyn Learner>> = observation_dims(spec)
             .into_iter()
             .enumerate()
             .map(|(i, obs_dim)| {
                 // Only robots see the other robots' actions in their critic.
                 let others_act_dim = if i < n && all_actions { ACT * (n - 1) } else { 0 };
-                DdpgAgent::new(AgentDims { obs_dim, act_dim: ACT, others_act_dim }, &cfg, learner_streams(spec.seed, i as u32), i as u32)
+                Box::new(DdpgAgent::new(AgentDims { obs_dim, act_dim: ACT, others_act_dim }, &cfg, learner_streams(spec.seed, i as u32), i as u32)) as Box<dyn Learner>
             })
             .collect();
-        let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims.obs_dim]).collect();
+        let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();
         let caches = agents.iter().map(|a| a.act_scratch()).collect();
         let k = agents.len();
         Learners {
@@ -125,7 +125,7 @@ impl Learners {
     }
 
     /// Appends every learner's full training state (see
-    /// [`DdpgAgent::write_state`]).
+    /// [`Learner::write_state`]).
     pub fn write_state(&self, w: &mut crate::codec::Writer) {
         w.usize(self.agents.len());
         for a in &self.agents {

@@ -15,12 +15,11 @@
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
-use crate::rl::pool::UpdatePool;
+use crate::rl::learner::{Learner, LearnerError};
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{LearnerStreams, Stream};
 use crate::spec::{ActorOutput, LearnerSpec, NoiseSpec};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// Input/output sizes of one learner (from the environment, not the spec).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -111,16 +110,6 @@ pub struct UpdateStats {
     pub actor_loss: f64,
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum DdpgError {
-    #[error("learner {learner}: {quantity} is not finite ({value}) at update {update}")]
-    NonFinite { learner: u32, quantity: &'static str, value: f64, update: u64 },
-    /// The io error is the source: a chain (`{:#}`) names it once.
-    #[error("learner {learner}: cannot {action} {path}")]
-    Io { learner: u32, action: &'static str, path: String, source: std::io::Error },
-    #[error("learner {learner}: bad parameter file {path}: {reason}")]
-    Format { learner: u32, path: String, reason: String },
-}
 
 /// Writes `actions` (`rows x ad`) into columns `od..od + ad` of the
 /// `rows x cin` matrix `m`, clipped to [-1, 1] if `clip`.
@@ -361,15 +350,15 @@ impl DdpgAgent {
         self.buffer.push(t);
     }
 
-    fn non_finite(&self, quantity: &'static str, value: f64) -> DdpgError {
-        DdpgError::NonFinite { learner: self.learner_index, quantity, value, update: self.updates }
+    fn non_finite(&self, quantity: &'static str, value: f64) -> LearnerError {
+        LearnerError::NonFinite { learner: self.learner_index, quantity, value, update: self.updates }
     }
 
     /// One DDPG update (see the module docs). `Ok(None)` until the buffer
     /// holds `config.warmup_len()` transitions. Errors if a loss or Q value
     /// is NaN/inf; the networks are then left as they were before the
     /// failing optimiser step.
-    pub fn update(&mut self) -> Result<Option<UpdateStats>, DdpgError> {
+    pub fn update(&mut self) -> Result<Option<UpdateStats>, LearnerError> {
         self.last_stats = None;
         if self.buffer.len() < self.config.warmup_len() {
             return Ok(None);
@@ -581,11 +570,11 @@ impl DdpgAgent {
 
     /// Replaces all four networks' parameters from [`to_bytes`](Self::to_bytes)
     /// output; shapes must match this agent.
-    pub fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), DdpgError> {
+    pub fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), LearnerError> {
         let learner = self.learner_index;
-        let err = |reason: &str| DdpgError::Format { learner, path: path.to_string(), reason: reason.to_string() };
+        let err = |reason: &str| LearnerError::Format { learner, path: path.to_string(), reason: reason.to_string() };
         let mut pos = 0usize;
-        let mut take = |n: usize| -> Result<&[u8], DdpgError> {
+        let mut take = |n: usize| -> Result<&[u8], LearnerError> {
             let s = bytes.get(pos..pos + n).ok_or_else(|| err("truncated"))?;
             pos += n;
             Ok(s)
@@ -671,7 +660,7 @@ impl DdpgAgent {
     }
 
     /// Errors naming the first network whose parameters are not all finite.
-    pub fn check_finite_params(&self) -> Result<(), DdpgError> {
+    pub fn check_finite_params(&self) -> Result<(), LearnerError> {
         let names = ["actor weights", "critic weights", "target actor weights", "target critic weights"];
         for (net, name) in self.nets().into_iter().zip(names) {
             if let Some(&bad) = net.params().iter().find(|p| !p.is_finite()) {
@@ -696,31 +685,59 @@ impl DdpgAgent {
     pub fn poison_actor(&mut self) {
         self.actor.params_mut()[0] = f32::NAN;
     }
-
-    /// Writes [`to_bytes`](Self::to_bytes) to `path`.
-    pub fn save(&self, path: &Path) -> Result<(), DdpgError> {
-        std::fs::write(path, self.to_bytes()).map_err(|source| DdpgError::Io {
-            learner: self.learner_index,
-            action: "write",
-            path: path.display().to_string(),
-            source,
-        })
-    }
-
-    /// Loads network parameters written by [`save`](Self::save).
-    pub fn load(&mut self, path: &Path) -> Result<(), DdpgError> {
-        let bytes = std::fs::read(path).map_err(|source| DdpgError::Io {
-            learner: self.learner_index,
-            action: "read",
-            path: path.display().to_string(),
-            source,
-        })?;
-        self.load_bytes(&bytes, &path.display().to_string())
-    }
 }
 
-/// One update of every agent on `threads` threads, through a pool made
-/// for this call (training keeps one [`UpdatePool`] for the whole run).
-pub fn update_all(agents: &mut [DdpgAgent], threads: usize) -> Result<(), DdpgError> {
-    UpdatePool::new(threads).update_all(agents)
+impl Learner for DdpgAgent {
+    fn dims(&self) -> AgentDims {
+        self.dims
+    }
+    fn act_scratch(&self) -> MlpCache {
+        DdpgAgent::act_scratch(self)
+    }
+    fn act(&self, obs: &[f32], out: &mut [f32], scratch: &mut MlpCache) {
+        DdpgAgent::act(self, obs, out, scratch)
+    }
+    fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]) {
+        DdpgAgent::act_noisy(self, obs, out)
+    }
+    fn reset_noise(&mut self) {
+        DdpgAgent::reset_noise(self)
+    }
+    fn remember(&mut self, t: &Transition<'_>) {
+        DdpgAgent::remember(self, t)
+    }
+    fn update(&mut self) -> Result<(), LearnerError> {
+        DdpgAgent::update(self).map(|_| ())
+    }
+    fn check_finite_params(&self) -> Result<(), LearnerError> {
+        DdpgAgent::check_finite_params(self)
+    }
+    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+        DdpgAgent::diagnostics(self, rows)
+    }
+    fn to_bytes(&self) -> Vec<u8> {
+        DdpgAgent::to_bytes(self)
+    }
+    fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), LearnerError> {
+        DdpgAgent::load_bytes(self, bytes, path)
+    }
+    fn write_state(&self, w: &mut crate::codec::Writer) {
+        DdpgAgent::write_state(self, w)
+    }
+    fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        DdpgAgent::read_state(self, r)
+    }
+    #[cfg(feature = "fault-injection")]
+    fn poison_actor(&mut self) {
+        DdpgAgent::poison_actor(self)
+    }
+    fn index(&self) -> u32 {
+        self.learner_index
+    }
+    fn updates(&self) -> u64 {
+        DdpgAgent::updates(self)
+    }
+    fn exploration_sigma(&self) -> f64 {
+        self.noise.sigma()
+    }
 }

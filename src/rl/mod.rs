@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod ddpg;
+pub mod learner;
 pub mod noise;
 pub mod pendulum;
 pub mod pool;
@@ -10,7 +11,8 @@ pub mod replay;
 #[cfg(test)]
 mod tests;
 
-pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, DdpgError, LearnerDiagnostics, UpdateStats, update_all};
+pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, LearnerDiagnostics, UpdateStats};
+pub use learner::{Learner, LearnerError};
 pub use pool::UpdatePool;
 pub use noise::{Noise, NoiseConfig, NoiseProcess};
 pub use replay::{ReplayBuffer, Transition};

@@ -15,7 +15,7 @@
 //! about 120 µs per env step, more than half of one update. Spinning only
 //! decides when a thread notices its job, never what it computes.
 
-use crate::rl::ddpg::{DdpgAgent, DdpgError};
+use crate::rl::learner::{Learner, LearnerError};
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -27,21 +27,24 @@ use std::time::{Duration, Instant};
 /// forward passes), so a worker stays awake for the whole episode.
 const SPIN: Duration = Duration::from_micros(500);
 
-/// A chunk of agents lent to a worker for one step.
+/// A chunk of learners lent to a worker for one step: its start, its
+/// length, and the chunk update for the learners' type.
 struct Job {
-    agents: *mut DdpgAgent,
+    agents: *mut u8,
     len: usize,
+    run: unsafe fn(*mut u8, usize) -> Result<(), LearnerError>,
 }
 
 // SAFETY: a `Job` is only created by `update_all`, from one chunk of the
-// `&mut [DdpgAgent]` it borrows uniquely, and each chunk goes to one worker
-// only; `update_all` neither touches that chunk nor returns (it waits for
-// the answer, and aborts rather than unwind if the worker died) before the
-// worker has answered. So a `Job` is a unique `&mut [DdpgAgent]` in all but
-// type, and that is `Send` because `DdpgAgent` is (owned plain data).
+// `&mut [L]` it borrows uniquely (`L: Learner`, which is `Send`), with
+// `run = run_chunk::<L>`, and each chunk goes to one worker only;
+// `update_all` neither touches that chunk nor returns (it waits for the
+// answer, and aborts rather than unwind if the worker died) before the
+// worker has answered. So a `Job` is a unique `&mut [L]` in all but type,
+// and that is `Send` because `L` is.
 unsafe impl Send for Job {}
 
-type Answer = std::thread::Result<Result<(), DdpgError>>;
+type Answer = std::thread::Result<Result<(), LearnerError>>;
 
 /// What the caller and one worker share. `posted` and `answered` count
 /// jobs; the worker has work when `posted > answered`.
@@ -73,7 +76,7 @@ impl std::fmt::Debug for UpdatePool {
 
 /// Updates every agent of `chunk` in order (all of them, even after an
 /// error) and returns the first error.
-fn update_chunk(chunk: &mut [DdpgAgent]) -> Result<(), DdpgError> {
+fn update_chunk<L: Learner>(chunk: &mut [L]) -> Result<(), LearnerError> {
     let mut first = Ok(());
     for agent in chunk {
         let r = agent.update();
@@ -84,6 +87,15 @@ fn update_chunk(chunk: &mut [DdpgAgent]) -> Result<(), DdpgError> {
         }
     }
     first
+}
+
+/// [`update_chunk`] on the `len` learners of type `L` at `agents`.
+///
+/// # Safety
+/// `agents..agents + len` must be a live, uniquely borrowed `[L]`.
+unsafe fn run_chunk<L: Learner>(agents: *mut u8, len: usize) -> Result<(), LearnerError> {
+    // SAFETY: the caller's contract.
+    update_chunk(unsafe { std::slice::from_raw_parts_mut(agents.cast::<L>(), len) })
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -116,10 +128,10 @@ fn worker_loop(slot: Arc<Slot>) {
         }
         let Some(job) = lock(&slot.job).take() else { std::process::abort() };
         // SAFETY: see `Job`: `agents..agents + len` is one chunk of a live,
-        // uniquely borrowed `[DdpgAgent]` (initialised, aligned), and no
-        // other thread touches it until this worker's answer is counted.
-        let chunk = unsafe { std::slice::from_raw_parts_mut(job.agents, job.len) };
-        let answer = panic::catch_unwind(AssertUnwindSafe(|| update_chunk(chunk)));
+        // uniquely borrowed `[L]` (initialised, aligned) with `run` made for
+        // that `L`, and no other thread touches it until this worker's
+        // answer is counted.
+        let answer = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (job.run)(job.agents, job.len) }));
         *lock(&slot.answer) = Some(answer);
         done += 1;
         slot.answered.store(done, Ordering::Release);
@@ -148,11 +160,11 @@ impl UpdatePool {
         self.threads
     }
 
-    /// One DDPG update of every agent, split into up to `threads` contiguous
+    /// One update of every learner, split into up to `threads` contiguous
     /// chunks. Every agent is updated even if another fails; the error of
     /// the lowest-index failing agent is returned. A panic in any chunk is
     /// re-raised here after every chunk has finished.
-    pub fn update_all(&mut self, agents: &mut [DdpgAgent]) -> Result<(), DdpgError> {
+    pub fn update_all<L: Learner>(&mut self, agents: &mut [L]) -> Result<(), LearnerError> {
         let n = agents.len();
         let used = self.threads.min(n.max(1));
         if used == 1 {
@@ -163,7 +175,7 @@ impl UpdatePool {
         let head = chunks.next().expect("at least one agent");
         let mut lent = 0;
         for (worker, c) in self.workers.iter().zip(chunks) {
-            *lock(&worker.slot.job) = Some(Job { agents: c.as_mut_ptr(), len: c.len() });
+            *lock(&worker.slot.job) = Some(Job { agents: c.as_mut_ptr().cast::<u8>(), len: c.len(), run: run_chunk::<L> });
             worker.slot.posted.fetch_add(1, Ordering::Release);
             if let Some(h) = &worker.handle {
                 h.thread().unpark();

@@ -2,6 +2,12 @@
 
 use super::*;
 
+/// One update of every agent on `threads` threads, through a pool made
+/// for this call (training keeps one [`UpdatePool`] for the whole run).
+fn update_all(agents: &mut [DdpgAgent], threads: usize) -> Result<(), LearnerError> {
+    UpdatePool::new(threads).update_all(agents)
+}
+
 fn dims() -> AgentDims {
     AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
 }
@@ -86,6 +92,34 @@ fn one_and_two_threads_give_identical_params() {
     }
     // learners differ from each other
     assert_ne!(a[0].params_checksum(), a[1].params_checksum());
+}
+
+/// The pool runs learners behind the `Learner` trait (as an experiment
+/// holds them, boxed) to the same bytes as the concrete agents, and a
+/// checkpointed state written through the trait restores them exactly.
+#[test]
+fn boxed_learners_update_and_checkpoint_as_the_concrete_agents() {
+    let mut plain: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
+    let mut boxed: Vec<Box<dyn Learner>> = (0..4).map(|i| Box::new(filled(5, i, 40)) as Box<dyn Learner>).collect();
+    let mut pool = UpdatePool::new(2);
+    for _ in 0..10 {
+        pool.update_all(&mut plain).unwrap();
+        pool.update_all(&mut boxed).unwrap();
+    }
+    for (p, b) in plain.iter().zip(&boxed) {
+        assert_eq!(p.to_bytes(), b.to_bytes(), "learner {}", b.index());
+        assert_eq!(b.updates(), 10);
+    }
+    let mut w = crate::codec::Writer::default();
+    boxed[2].write_state(&mut w);
+    let bytes = w.bytes;
+    // As a resumed run does: a fresh learner of the same seed, then the state.
+    let mut restored: Box<dyn Learner> = Box::new(agent(dims(), &cfg(), 5, 2));
+    restored.read_state(&mut crate::codec::Reader::new(&bytes)).unwrap();
+    assert_eq!(restored.to_bytes(), boxed[2].to_bytes());
+    pool.update_all(std::slice::from_mut(&mut restored)).unwrap();
+    pool.update_all(&mut boxed[2..3]).unwrap();
+    assert_eq!(restored.to_bytes(), boxed[2].to_bytes(), "the restored learner continues as the original");
 }
 
 /// One long-lived pool, as training uses it: workers must be woken from

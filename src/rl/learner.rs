@@ -1,0 +1,136 @@
+//! What any learner of one agent offers the harness: acting (with and
+//! without exploration), remembering transitions, one update per
+//! environment step, and its whole state to and from bytes (policies and
+//! checkpoints). [`crate::rl::UpdatePool`] updates any `Learner`; DDPG
+//! ([`crate::rl::DdpgAgent`]) is one implementation.
+
+use crate::nn::MlpCache;
+use crate::rl::ddpg::{AgentDims, LearnerDiagnostics};
+use crate::rl::replay::Transition;
+use std::path::Path;
+
+/// A learner's failure: a non-finite value in an update, or a parameter
+/// file that cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnerError {
+    #[error("learner {learner}: {quantity} is not finite ({value}) at update {update}")]
+    NonFinite { learner: u32, quantity: &'static str, value: f64, update: u64 },
+    /// The io error is the source: a chain (`{:#}`) names it once.
+    #[error("learner {learner}: cannot {action} {path}")]
+    Io { learner: u32, action: &'static str, path: String, source: std::io::Error },
+    #[error("learner {learner}: bad parameter file {path}: {reason}")]
+    Format { learner: u32, path: String, reason: String },
+}
+
+/// One agent's learner. Every method is deterministic given the learner's
+/// own streams (see [`crate::rng`]), so learners can be updated on any
+/// thread in any grouping.
+pub trait Learner: Send {
+    /// Observation, action and (centralised critic) other-action lengths.
+    fn dims(&self) -> AgentDims;
+    /// A cache for [`Learner::act`] (one per caller).
+    fn act_scratch(&self) -> MlpCache;
+    /// The deterministic policy on `obs` (`rows x obs_dim`) into `out`.
+    fn act(&self, obs: &[f32], out: &mut [f32], scratch: &mut MlpCache);
+    /// The policy plus exploration noise, within [-1, 1] (one row).
+    fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]);
+    /// Starts an episode's exploration anew.
+    fn reset_noise(&mut self);
+    /// Stores one transition.
+    fn remember(&mut self, t: &Transition<'_>);
+    /// One update (a no-op during warm-up). On an error the networks are
+    /// left as they were before the failing step.
+    fn update(&mut self) -> Result<(), LearnerError>;
+    /// Errors if any network parameter is not finite.
+    fn check_finite_params(&self) -> Result<(), LearnerError>;
+    /// Saturation, weight norms and losses over the newest `rows` stored
+    /// transitions (`None` before any update).
+    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics>;
+    /// The policy file's bytes (networks, online and target).
+    fn to_bytes(&self) -> Vec<u8>;
+    /// Loads a policy file's bytes; `path` names it in errors.
+    fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), LearnerError>;
+    /// Appends the whole training state (networks, optimisers, buffer,
+    /// noise, streams) to a checkpoint.
+    fn write_state(&self, w: &mut crate::codec::Writer);
+    /// Restores what [`Learner::write_state`] wrote.
+    fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError>;
+    /// Fault injection for tests: the actor's output becomes NaN.
+    #[cfg(feature = "fault-injection")]
+    fn poison_actor(&mut self);
+    /// This learner's index among the experiment's learners (for errors).
+    fn index(&self) -> u32;
+    /// Updates performed so far.
+    fn updates(&self) -> u64;
+    /// The exploration noise's current scale (sd in action units).
+    fn exploration_sigma(&self) -> f64;
+
+    /// Writes the policy file `path`.
+    fn save(&self, path: &Path) -> Result<(), LearnerError> {
+        std::fs::write(path, self.to_bytes()).map_err(|source| LearnerError::Io { learner: self.index(), action: "write", path: path.display().to_string(), source })
+    }
+
+    /// Loads the policy file `path`.
+    fn load(&mut self, path: &Path) -> Result<(), LearnerError> {
+        let bytes = std::fs::read(path).map_err(|source| LearnerError::Io { learner: self.index(), action: "read", path: path.display().to_string(), source })?;
+        self.load_bytes(&bytes, &path.display().to_string())
+    }
+}
+
+/// A boxed learner is a learner: an experiment holds its learners as
+/// `Box<dyn Learner>` (the algorithm is the spec's choice) and the pool
+/// updates them like any other.
+impl Learner for Box<dyn Learner> {
+    fn dims(&self) -> AgentDims {
+        (**self).dims()
+    }
+    fn act_scratch(&self) -> MlpCache {
+        (**self).act_scratch()
+    }
+    fn act(&self, obs: &[f32], out: &mut [f32], scratch: &mut MlpCache) {
+        (**self).act(obs, out, scratch)
+    }
+    fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]) {
+        (**self).act_noisy(obs, out)
+    }
+    fn reset_noise(&mut self) {
+        (**self).reset_noise()
+    }
+    fn remember(&mut self, t: &Transition<'_>) {
+        (**self).remember(t)
+    }
+    fn update(&mut self) -> Result<(), LearnerError> {
+        (**self).update()
+    }
+    fn check_finite_params(&self) -> Result<(), LearnerError> {
+        (**self).check_finite_params()
+    }
+    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+        (**self).diagnostics(rows)
+    }
+    fn to_bytes(&self) -> Vec<u8> {
+        (**self).to_bytes()
+    }
+    fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), LearnerError> {
+        (**self).load_bytes(bytes, path)
+    }
+    fn write_state(&self, w: &mut crate::codec::Writer) {
+        (**self).write_state(w)
+    }
+    fn read_state(&mut self, r: &mut crate::codec::Reader<'_>) -> Result<(), crate::codec::DecodeError> {
+        (**self).read_state(r)
+    }
+    #[cfg(feature = "fault-injection")]
+    fn poison_actor(&mut self) {
+        (**self).poison_actor()
+    }
+    fn index(&self) -> u32 {
+        (**self).index()
+    }
+    fn updates(&self) -> u64 {
+        (**self).updates()
+    }
+    fn exploration_sigma(&self) -> f64 {
+        (**self).exploration_sigma()
+    }
+}
