@@ -208,9 +208,11 @@ pub enum Command {
         #[arg(long, value_name = "K", requires = "emit_slurm", value_parser = at_least_one)]
         max_parallel: Option<usize>,
         /// With --emit-slurm: where run manifests give each experiment's
-        /// env-steps/s for the time limit.
-        #[arg(long, value_name = "DIR", requires = "emit_slurm", default_value = "results")]
-        rates_from: PathBuf,
+        /// env-steps/s for the time limit (default: results/ of the
+        /// repository holding the study file, whatever the current
+        /// directory; a DIR given is taken as given).
+        #[arg(long, value_name = "DIR", requires = "emit_slurm")]
+        rates_from: Option<PathBuf>,
         /// With --emit-slurm: an extra #SBATCH line of the array (repeatable), e.g. --sbatch=--partition=debug.
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch: Vec<String>,

@@ -307,3 +307,45 @@ fn paths_that_would_break_a_script_and_a_missing_exe_are_refused_before_writing(
         assert!(!script.exists(), "{why}: nothing written");
     }
 }
+
+/// The header line and the `#SBATCH --time=` line of an array script
+/// emitted for `study` with the current directory `cwd`.
+fn time_limit_from(cwd: &Path, study: &Path, extra: &[&str]) -> (String, String) {
+    let script = cwd.join("t.sbatch");
+    let o = bin().current_dir(cwd).args(["study", "--allow-dirty"]).arg(study).arg("--out").arg(cwd.join("out")).arg("--emit-slurm").arg(&script).args(extra).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&script).unwrap();
+    let line = |prefix: &str| text.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no {prefix:?} line:\n{text}")).to_string();
+    (line("# Time limit from "), line("#SBATCH --time="))
+}
+
+#[test]
+fn the_time_limit_reads_the_rates_of_the_study_s_repository_from_any_directory() {
+    // No Slurm needed: only the emitted text. A repository of its own (a
+    // Cargo.toml, the committed Sim I manifest under results/, a study in
+    // studies/) and a directory outside it.
+    let d = tmp("slurm-rates");
+    let (repo, elsewhere) = (d.join("repo"), d.join("elsewhere"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for sub in ["studies", "results/sim1_priority"] {
+        std::fs::create_dir_all(repo.join(sub)).unwrap();
+    }
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::write(repo.join("Cargo.toml"), "").unwrap();
+    std::fs::copy(root.join("results/sim1_priority/manifest.json"), repo.join("results/sim1_priority/manifest.json")).unwrap();
+    let spec = root.join("reproductions/sim1_priority.ron");
+    let study = repo.join("studies/rates.ron");
+    // 20,000 episodes of 60 steps: long enough that the rate decides the limit.
+    std::fs::write(&study, format!("(name: \"rates\", specs: [{spec:?}], seeds: [1], variants: [(name: \"base\")], scale: Some((episodes: Some(20000))))")).unwrap();
+    let inside = time_limit_from(&repo, Path::new("studies/rates.ron"), &[]);
+    let outside = time_limit_from(&elsewhere, &study, &[]);
+    assert_eq!(inside, outside, "the same rate source and time limit from any current directory");
+    let results = std::fs::canonicalize(&repo).unwrap().join("results");
+    assert!(inside.0.contains(&format!("env-steps/s recorded for sim1_priority in {}", results.display())), "{}", inside.0);
+    // An explicit --rates-from is taken as given, relative to the current directory.
+    let (why, time) = time_limit_from(&elsewhere, &study, &["--rates-from", "results"]);
+    assert!(why.contains("the default 500 env-steps/s (results does not exist: give --rates-from)") && time != inside.1, "{why} / {time}");
+    // And this repository's own studies read its committed results from anywhere.
+    let (why, _) = time_limit_from(&elsewhere, &smoke(), &[]);
+    assert!(why.contains(&format!("recorded for sim1_priority in {}", std::fs::canonicalize(root).unwrap().join("results").display())), "{why}");
+}

@@ -38,8 +38,10 @@ pub struct SlurmOptions {
     /// At most this many array tasks at once (`%K`); `None` = all.
     pub max_parallel: Option<usize>,
     /// Directory searched for run manifests (`*/manifest.json`) whose
-    /// training stage gives the env-steps/s of each experiment.
-    pub rates_from: PathBuf,
+    /// training stage gives the env-steps/s of each experiment, as given
+    /// (`--rates-from`); `None` = the study's repository's `results/` (see
+    /// [`default_rates_dir`]).
+    pub rates_from: Option<PathBuf>,
     /// Cells run at the paper's scale (`encircle study --paper-scale`).
     pub paper_scale: bool,
     /// Tasks run `--allow-dirty` (given when the scripts were emitted).
@@ -58,6 +60,16 @@ pub struct SlurmOptions {
     /// A claims file: the aggregate job then also runs `encircle report`
     /// into `OUT/report/`.
     pub report: Option<PathBuf>,
+}
+
+/// Where the rates come from without `--rates-from`: the committed runs,
+/// `results/` of the repository that holds the study file (the nearest
+/// directory above it with `Cargo.toml` and `results/`), found from the
+/// study as its specs are, so that the scripts do not depend on the
+/// directory they were emitted from; else `results` here, as before.
+pub fn default_rates_dir(study: &Path) -> PathBuf {
+    let from = std::fs::canonicalize(study).unwrap_or_else(|_| study.to_path_buf());
+    from.ancestors().skip(1).find(|d| d.join("Cargo.toml").is_file() && d.join("results").is_dir()).map_or_else(|| PathBuf::from("results"), |d| d.join("results"))
 }
 
 /// Training throughput per experiment name, from the manifests under `dir`.
@@ -203,7 +215,8 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let (time, why) = match &opts.time {
         Some(t) => (t.clone(), format!("--time {t}")),
         None => {
-            let (minutes, why) = time_limit(cells, &opts.rates_from)?;
+            let rates = opts.rates_from.clone().unwrap_or_else(|| default_rates_dir(&study));
+            let (minutes, why) = time_limit(cells, &rates)?;
             (slurm_time(minutes), format!("{why}, x 1.5 + 10 min"))
         }
     };
