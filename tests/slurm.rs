@@ -2,14 +2,22 @@
 //! slurm-wlm 22.05, no munge: `tests/slurm/single-node.conf.template`),
 //! started here as root and stopped by PID when the test ends:
 //! - the emitted scripts run the smoke study's 8 cells as an array and the
-//!   aggregate as a dependent job, and the aggregate is byte-identical to
+//!   aggregate as a dependent job. One task fails once (its evaluation, as
+//!   on a full disk, exit 1); the aggregate job still runs (`afterany`) and
+//!   refuses, naming that cell. Once the fault is gone, running
+//!   `FILE.submit` again skips the 7 finished cells and evaluates the failed
+//!   one without training it again, and the aggregate is byte-identical to
 //!   the one `--jobs 2` writes on this machine;
-//! - a running task sent SIGTERM (`scancel --batch --signal=TERM`, as a preempting
-//!   scheduler or the time-limit warning does) checkpoints, exits 3 and
-//!   requeues itself (`scontrol requeue`); it resumes, the cell is
-//!   byte-identical to an uninterrupted one, and the aggregate job, which
-//!   waited for it (`afterany`), runs once the cell is finished;
-//! - both output directories hold a space, which the `#SBATCH` lines quote.
+//! - a running task sent SIGTERM (`scancel --batch --signal=TERM`, as a
+//!   preempting scheduler does) checkpoints, exits 3 and requeues itself
+//!   (`scontrol requeue`); it resumes, the cell is byte-identical to an
+//!   uninterrupted one, and the aggregate job, which waited for it
+//!   (`afterany`), runs once the cell is finished;
+//! - a task under a one-minute `--time` gets Slurm's time-limit warning
+//!   (`#SBATCH --signal=B:TERM@S`) before the limit, checkpoints, exits 3,
+//!   requeues itself and finishes in a later allocation, byte-identical to
+//!   an uninterrupted cell;
+//! - every output directory holds a space, which the `#SBATCH` lines quote.
 //!
 //! Without Slurm installed (or with ENCIRCLE_SKIP_SLURM=1) the test is
 //! skipped with one loud line; `.ci/run` installs it, and in CI a missing
@@ -27,6 +35,16 @@ struct Cluster {
     conf: PathBuf,
     daemons: Vec<Child>,
 }
+
+/// The job ids `FILE.submit` printed: the array and its aggregate job.
+struct Submitted {
+    array: String,
+    aggregate: String,
+}
+
+/// States in which a job, or an array task, no longer runs: it was requeued
+/// (PENDING) or it ended.
+const NOT_RUNNING: [&str; 8] = ["PENDING", "COMPLETED", "FAILED", "TIMEOUT", "CANCELLED", "OUT_OF_MEMORY", "NODE_FAIL", "PREEMPTED"];
 
 impl Cluster {
     fn start(dir: &Path) -> Cluster {
@@ -68,19 +86,49 @@ impl Cluster {
         }
     }
 
-    /// Waits until no job of the cluster is pending or running.
-    fn wait_idle(&self, limit: Duration) {
-        self.wait_until(limit, "the queue to drain", || {
-            let o = self.cmd("squeue").args(["-h", "-o", "%i %T"]).output().ok()?;
-            String::from_utf8_lossy(&o.stdout).trim().is_empty().then_some(())
+    /// Runs a `FILE.submit` script and returns the job ids it printed (the
+    /// aggregate's from its `sbatch --parsable`, then `array job ID`).
+    fn submit(&self, script: &Path) -> Submitted {
+        let o = self.cmd("bash").arg(script).output().unwrap();
+        assert!(o.status.success(), "{}: {}", script.display(), stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        let id = |s: &str| s.trim().split(';').next().unwrap().to_string();
+        let array = text.lines().find_map(|l| l.strip_prefix("array job ")).unwrap_or_else(|| panic!("no array job id: {text}"));
+        Submitted { array: id(array), aggregate: id(text.lines().next().unwrap()) }
+    }
+
+    /// Waits until no task of the array and not the aggregate job of `jobs`
+    /// is pending or running (other jobs of the cluster may go on); fails
+    /// at once if the aggregate job can never start.
+    fn wait_done(&self, jobs: &Submitted, limit: Duration) {
+        self.wait_until(limit, &format!("jobs {} and {} to end", jobs.array, jobs.aggregate), || {
+            let o = self.cmd("squeue").args(["-h", "-o", "%F %r"]).output().ok().filter(|o| o.status.success())?;
+            let text = String::from_utf8_lossy(&o.stdout).into_owned();
+            assert!(!text.lines().any(|l| l == format!("{} DependencyNeverSatisfied", jobs.aggregate)), "the aggregate job {} waits for a dependency that can never be satisfied", jobs.aggregate);
+            text.lines().filter_map(|l| l.split_whitespace().next()).all(|id| id != jobs.array && id != jobs.aggregate).then_some(())
         });
     }
 
-    /// The state of job `id` (e.g. `123_0`) as scontrol reports it.
-    fn job_state(&self, id: &str) -> String {
+    /// Field `field` of job `id` (e.g. `123_0`) as `scontrol show job` reports it.
+    fn job_field(&self, id: &str, field: &str) -> String {
         let o = self.cmd("scontrol").args(["show", "job", id]).output().unwrap();
         let text = String::from_utf8_lossy(&o.stdout).into_owned();
-        text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).unwrap_or("UNKNOWN").to_string()
+        let key = format!("{field}=");
+        text.split_whitespace().find_map(|w| w.strip_prefix(key.as_str())).unwrap_or("UNKNOWN").to_string()
+    }
+
+    fn job_state(&self, id: &str) -> String {
+        self.job_field(id, "JobState")
+    }
+
+    /// Slurm holds a requeued job for its credential lifetime (BeginTime,
+    /// 121 s whatever `AuthInfo=cred_expire` says); a real study just waits
+    /// that long, the test releases the job after 2 s: released at once,
+    /// the task failed ("Job N already killed, do not launch batch job").
+    fn release(&self, job: &str) {
+        std::thread::sleep(Duration::from_secs(2));
+        let o = self.cmd("scontrol").args(["update", &format!("JobId={job}"), "StartTime=now"]).output().unwrap();
+        assert!(o.status.success(), "scontrol update JobId={job} StartTime=now: {}", stderr(&o));
     }
 }
 
@@ -107,8 +155,210 @@ fn emit(study: &Path, out: &Path, script: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
+/// Every task log of array job `array` under `out/logs`, by task index.
+fn task_logs(out: &Path, array: &str) -> Vec<(usize, String)> {
+    let prefix = format!("slurm-{array}_");
+    let mut logs: Vec<(usize, String)> = std::fs::read_dir(out.join("logs"))
+        .unwrap()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let task = name.strip_prefix(&prefix)?.strip_suffix(".log")?.parse().ok()?;
+            Some((task, std::fs::read_to_string(e.path()).unwrap_or_default()))
+        })
+        .collect();
+    logs.sort();
+    logs
+}
+
+/// The cell of the smoke study whose first run fails.
+const FAILING_TASK: usize = 5;
+
+/// `dir/encircle-faulty`, given as `--exe`: runs this encircle, but array
+/// task [`FAILING_TASK`] fails its evaluation as on a full disk
+/// (`ENCIRCLE_FAULT=fail-eval:1`, exit 1) while the file `fault` exists.
+fn faulty_exe(dir: &Path, fault: &Path) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join("encircle-faulty");
+    let text = format!(
+        "#!/bin/bash\nif [ \"${{SLURM_ARRAY_TASK_ID:-}}\" = {FAILING_TASK} ] && [ -e '{}' ]; then export ENCIRCLE_FAULT=fail-eval:1; fi\nexec '{}' \"$@\"\n",
+        fault.display(),
+        env!("CARGO_BIN_EXE_encircle")
+    );
+    std::fs::write(&p, text).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    p
+}
+
+/// The smoke study as an array with one task failing once: the aggregate job
+/// runs anyway and refuses, naming the cell; after the fix, `FILE.submit`
+/// again finishes the study, to the bytes of `--jobs 2`.
+fn an_array_with_a_failed_task(cluster: &Cluster, d: &Path) {
+    let out = d.join("array dir");
+    let script = d.join("smoke.sbatch");
+    let fault = d.join("disk full");
+    std::fs::write(&fault, "").unwrap();
+    emit(&smoke(), &out, &script, &["--max-parallel", "2", "--exe", &faulty_exe(d, &fault).display().to_string()]);
+    let text = std::fs::read_to_string(&script).unwrap();
+    for line in ["#SBATCH --array=0-7%2", "#SBATCH --cpus-per-task=1", "#SBATCH --requeue", "#SBATCH --time="] {
+        assert!(text.contains(line), "script lacks {line:?}:\n{text}");
+    }
+    let submit = d.join("smoke.sbatch.submit");
+    let first = cluster.submit(&submit);
+    cluster.wait_done(&first, Duration::from_secs(300));
+    let failed = format!("{}_{FAILING_TASK}", first.array);
+    assert_eq!((cluster.job_state(&failed), cluster.job_field(&failed, "ExitCode")), ("FAILED".into(), "1:0".into()), "task {failed} failed its evaluation once");
+    for k in (0..8).filter(|k| *k != FAILING_TASK) {
+        assert_eq!(cluster.job_state(&format!("{}_{k}", first.array)), "COMPLETED", "task {k}");
+    }
+    assert_eq!(cluster.job_state(&first.aggregate), "FAILED", "the aggregate job ran after the failed task (afterany) and refused");
+    let refusal = std::fs::read_to_string(out.join("logs").join(format!("slurm-aggregate-{}.log", first.aggregate))).unwrap();
+    let named = format!("cell {FAILING_TASK} (sim1_no_priority-step_gate-s2): trained, evaluation missing");
+    assert!(refusal.contains("1 of 8 cells are not finished") && refusal.contains(&named), "aggregate log:\n{refusal}");
+    assert!(!out.join("aggregate").exists(), "a refused aggregate writes nothing");
+    let log = out.join("cells/sim1_no_priority-step_gate-s2/episodes.csv");
+    let trained = std::fs::metadata(&log).unwrap().modified().unwrap();
+
+    // The disk has room again: the same submit script finishes the study.
+    std::fs::remove_file(&fault).unwrap();
+    let second = cluster.submit(&submit);
+    cluster.wait_done(&second, Duration::from_secs(300));
+    assert_eq!(cluster.job_state(&second.aggregate), "COMPLETED");
+    let logs = task_logs(&out, &second.array);
+    assert_eq!(logs.len(), 8, "one log per task of the second array");
+    for (k, log) in &logs {
+        let skipped = log.contains("already finished");
+        assert!(skipped == (*k != FAILING_TASK) && log.contains(&format!("cell {k} (")), "task {k} of the second array:\n{log}");
+    }
+    assert_eq!(std::fs::metadata(&log).unwrap().modified().unwrap(), trained, "the failed cell was evaluated, not trained again");
+    let local = d.join("local");
+    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).args(["--jobs", "2"]).output().unwrap());
+    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).arg("--aggregate").output().unwrap());
+    common::assert_identical(&local.join("aggregate"), &out.join("aggregate"), "Slurm array aggregate vs --jobs 2");
+}
+
+/// The cell of [`common::long_study`], under a study output directory.
+const LONG_CELL: &str = "cells/sim1_priority-printed-s4";
+
+/// Waits until the long study's cell under `out` has logged a few episodes.
+fn wait_for_episodes(cluster: &Cluster, out: &Path) {
+    let log = out.join(LONG_CELL).join("episodes.csv.partial");
+    cluster.wait_until(Duration::from_secs(120), "the task to log a few episodes", || std::fs::metadata(&log).ok().filter(|m| m.len() >= 2_000).map(|_| ()));
+}
+
+/// Preemption: SIGTERM to a running task's batch shell; it checkpoints,
+/// requeues itself and resumes. Returns the study output directory.
+fn a_preempted_task(cluster: &Cluster, d: &Path, long: &Path) -> PathBuf {
+    let pre = d.join("preempted dir");
+    emit(long, &pre, &d.join("long.sbatch"), &[]);
+    let jobs = cluster.submit(&d.join("long.sbatch.submit"));
+    let job = format!("{}_0", jobs.array);
+    wait_for_episodes(cluster, &pre);
+    let o = cluster.cmd("scancel").args(["--batch", "--signal=TERM", &job]).output().unwrap();
+    assert!(o.status.success(), "scancel: {}", stderr(&o));
+    // The task checkpoints, exits 3 and requeues itself.
+    cluster.wait_until(Duration::from_secs(60), "the signalled task to requeue itself", || (cluster.job_state(&job) == "PENDING").then_some(()));
+    assert!(pre.join(LONG_CELL).join("checkpoints/latest.ckpt").is_file(), "the task checkpointed on SIGTERM (state {})", cluster.job_state(&job));
+    cluster.release(&job);
+    cluster.wait_done(&jobs, Duration::from_secs(300));
+    let logs: String = task_logs(&pre, &jobs.array).into_iter().map(|(_, l)| l).collect();
+    assert!(logs.contains("interrupted after episode") && logs.contains("requeueing") && logs.contains("resumed and finished"), "task logs:\n{logs}");
+    assert!(pre.join("aggregate/variants.csv").is_file(), "the aggregate ran after the requeued task finished: logs in {}", pre.join("logs").display());
+    pre
+}
+
+/// The PID of the encircle process running a cell into study directory
+/// `out` (the batch shell's child), if any.
+fn cell_pid(out: &Path) -> Option<u32> {
+    let want = out.display().to_string();
+    std::fs::read_dir("/proc").ok()?.flatten().filter_map(|e| e.file_name().to_str()?.parse().ok()).find(|pid: &u32| {
+        let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        args.first().is_some_and(|a| a.ends_with("encircle")) && args.iter().any(|a| *a == want) && args.iter().any(|a| a == "--cell")
+    })
+}
+
+/// Whether SIGTERM waits, undelivered, for process `pid` (which is stopped).
+fn sigterm_pending(pid: u32) -> bool {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status.lines().filter_map(|l| l.strip_prefix("ShdPnd:").or_else(|| l.strip_prefix("SigPnd:"))).any(|m| u64::from_str_radix(m.trim(), 16).is_ok_and(|m| m & (1 << (libc::SIGTERM - 1)) != 0))
+}
+
+/// Seconds in Slurm's `[D-]HH:MM:SS` (as `RunTime=` shows it).
+fn slurm_seconds(t: &str) -> u64 {
+    let (days, hms) = t.split_once('-').map_or((0, t), |(d, rest)| (d.parse().unwrap(), rest));
+    let f: Vec<u64> = hms.split(':').map(|x| x.parse().unwrap_or_else(|_| panic!("not a Slurm time: {t}"))).collect();
+    assert_eq!(f.len(), 3, "not a Slurm time: {t}");
+    days * 86_400 + f[0] * 3600 + f[1] * 60 + f[2]
+}
+
+/// A stopped process, continued when this is dropped (also on a failed
+/// assertion, so that no stopped cell outlives the test).
+struct Stopped(u32);
+
+impl Stopped {
+    fn new(pid: u32) -> Stopped {
+        assert!(Command::new("kill").args(["-STOP", &pid.to_string()]).status().unwrap().success());
+        Stopped(pid)
+    }
+}
+
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        let _ = Command::new("kill").args(["-CONT", &self.0.to_string()]).status();
+    }
+}
+
+/// At most this many allocations for the time-limited cell before the test
+/// gives up (it needs two, three when the machine is slow).
+const MAX_ALLOCATIONS: u32 = 6;
+
+/// A cell under a one-minute time limit, warned 20 s before it. Slurm
+/// checks its time limits every 30 s and warns at the first check within
+/// 30 s of the warning time, so the warning reaches the batch shell 10-40 s
+/// into each allocation (26-28 s in every run measured). The cell needs a
+/// few seconds of CPU, fewer on a fast idle machine than on a loaded one, so
+/// to end the first allocation before the cell on any machine the test
+/// stops the cell (SIGSTOP, as a stalled node would hold it) once it has
+/// logged a few episodes, until Slurm's warning is pending on it. The cell
+/// then checkpoints, exits 3 and requeues itself, and a later allocation
+/// finishes it. Returns the study output directory.
+fn a_time_limited_task(cluster: &Cluster, d: &Path, long: &Path) -> PathBuf {
+    let out = d.join("time-limited dir");
+    let script = d.join("limited.sbatch");
+    emit(long, &out, &script, &["--time", "0-00:01:00", "--signal-before", "20"]);
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains("#SBATCH --time=0-00:01:00\n") && text.contains("#SBATCH --signal=B:TERM@20\n"), "{text}");
+    let jobs = cluster.submit(&d.join("limited.sbatch.submit"));
+    let task = format!("{}_0", jobs.array);
+    wait_for_episodes(cluster, &out);
+    let stopped = Stopped::new(cell_pid(&out).expect("the task's encircle process"));
+    cluster.wait_until(Duration::from_secs(90), "Slurm's time-limit warning to reach the cell", || sigterm_pending(stopped.0).then_some(()));
+    let ran = cluster.job_field(&task, "RunTime");
+    assert!(slurm_seconds(&ran) < 60, "the warning came {ran} into the allocation, not before its 1-minute limit");
+    drop(stopped);
+    let mut allocations = 1;
+    let end = loop {
+        let state = cluster.wait_until(Duration::from_secs(120), "the task to end its allocation", || Some(cluster.job_state(&task)).filter(|s| NOT_RUNNING.contains(&s.as_str())));
+        if state != "PENDING" || allocations == MAX_ALLOCATIONS {
+            break state;
+        }
+        cluster.release(&task);
+        cluster.wait_until(Duration::from_secs(120), "the requeued task to start again", || (cluster.job_state(&task) != "PENDING").then_some(()));
+        allocations += 1;
+    };
+    let log: String = task_logs(&out, &jobs.array).into_iter().map(|(_, l)| l).collect();
+    assert_eq!(end, "COMPLETED", "after {allocations} allocations; task log:\n{log}");
+    assert!(allocations >= 2 && cluster.job_field(&task, "Restarts") == (allocations - 1).to_string(), "{allocations} allocations, Restarts={}", cluster.job_field(&task, "Restarts"));
+    assert!(log.contains("interrupted after episode") && log.contains("requeueing") && log.contains("resumed and finished"), "task log:\n{log}");
+    cluster.wait_done(&jobs, Duration::from_secs(120));
+    assert!(out.join("aggregate/variants.csv").is_file(), "the aggregate ran once the cell was finished: logs in {}", out.join("logs").display());
+    eprintln!("time-limited cell finished in {allocations} allocations");
+    out
+}
+
 #[test]
-fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
+fn a_slurm_array_runs_the_study_to_the_local_bytes_through_failures_preemption_and_time_limits() {
     if !require_tool("Slurm array test (tests/slurm.rs)", "slurmctld", "apt-get install --no-install-recommends slurm-wlm", "ENCIRCLE_SKIP_SLURM") {
         return;
     }
@@ -116,53 +366,24 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_and_survives_preemption() {
     let started = Instant::now();
     let cluster = Cluster::start(&d.join("cluster"));
     eprintln!("slurm up after {:.1} s", started.elapsed().as_secs_f64());
-
-    // The whole smoke study through the emitted scripts.
-    let out = d.join("array dir");
-    let script = d.join("smoke.sbatch");
-    emit(&smoke(), &out, &script, &["--max-parallel", "2"]);
-    let text = std::fs::read_to_string(&script).unwrap();
-    for line in ["#SBATCH --array=0-7%2", "#SBATCH --cpus-per-task=1", "#SBATCH --requeue", "#SBATCH --time="] {
-        assert!(text.contains(line), "script lacks {line:?}:\n{text}");
-    }
-    let submit = cluster.cmd("bash").arg(d.join("smoke.sbatch.submit")).output().unwrap();
-    assert!(submit.status.success(), "submit: {}", stderr(&submit));
-    cluster.wait_idle(Duration::from_secs(300));
-    assert!(out.join("aggregate/variants.csv").is_file(), "the dependent aggregate job ran: logs in {}", out.join("logs").display());
-    let local = d.join("local");
-    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).args(["--jobs", "2"]).output().unwrap());
-    ok(bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&local).arg("--aggregate").output().unwrap());
-    common::assert_identical(&local.join("aggregate"), &out.join("aggregate"), "Slurm array aggregate vs --jobs 2");
-    eprintln!("array and aggregate done after {:.1} s", started.elapsed().as_secs_f64());
-
-    // Preemption: SIGTERM to a running task, requeue, resume.
     let long = common::long_study(&d);
-    let pre = d.join("preempted dir");
-    let script = d.join("long.sbatch");
-    emit(&long, &pre, &script, &[]);
-    let o = cluster.cmd("bash").arg(d.join("long.sbatch.submit")).output().unwrap();
-    assert!(o.status.success(), "submit: {}", stderr(&o));
-    let submitted = String::from_utf8_lossy(&o.stdout).into_owned();
-    let array = submitted.lines().find_map(|l| l.strip_prefix("array job ")).unwrap_or_else(|| panic!("no array job id: {submitted}"));
-    let job = format!("{}_0", array.trim().split(';').next().unwrap());
-    let log = pre.join("cells/sim1_priority-printed-s4/episodes.csv.partial");
-    cluster.wait_until(Duration::from_secs(120), "the task to log a few episodes", || std::fs::metadata(&log).ok().filter(|m| m.len() >= 2_000).map(|_| ()));
-    let o = cluster.cmd("scancel").args(["--batch", "--signal=TERM", &job]).output().unwrap();
-    assert!(o.status.success(), "scancel: {}", stderr(&o));
-    // The task checkpoints, exits 3 and requeues itself.
-    cluster.wait_until(Duration::from_secs(60), "the signalled task to requeue itself", || (cluster.job_state(&job) == "PENDING").then_some(()));
-    assert!(pre.join("cells/sim1_priority-printed-s4/checkpoints/latest.ckpt").is_file(), "the task checkpointed on SIGTERM (state {})", cluster.job_state(&job));
-    // Slurm holds a requeued job for a while (BeginTime); release it now.
-    let o = cluster.cmd("scontrol").args(["update", &format!("JobId={job}"), "StartTime=now"]).output().unwrap();
-    assert!(o.status.success(), "scontrol update StartTime=now: {}", stderr(&o));
-    cluster.wait_idle(Duration::from_secs(300));
-    let logs = std::fs::read_dir(pre.join("logs")).unwrap().flatten().map(|e| std::fs::read_to_string(e.path()).unwrap_or_default()).collect::<String>();
-    assert!(logs.contains("interrupted after episode") && logs.contains("requeueing") && logs.contains("resumed and finished"), "task logs:\n{logs}");
-    assert!(pre.join("aggregate/variants.csv").is_file(), "the aggregate ran after the requeued task finished: logs in {}", pre.join("logs").display());
     let reference = d.join("uninterrupted");
-    ok(bin().args(["study", "--allow-dirty"]).arg(&long).arg("--out").arg(&reference).args(["--cell", "0"]).output().unwrap());
-    common::assert_identical(&reference.join("cells/sim1_priority-printed-s4"), &pre.join("cells/sim1_priority-printed-s4"), "cell preempted under Slurm and requeued");
-    eprintln!("slurm test done after {:.1} s", started.elapsed().as_secs_f64());
+    // The cases run side by side (the node has 4 CPUs): the time-limited
+    // task spends most of a minute waiting for Slurm's warning.
+    let (limited, preempted) = std::thread::scope(|s| {
+        let limited = s.spawn(|| a_time_limited_task(&cluster, &d, &long));
+        let preempted = s.spawn(|| a_preempted_task(&cluster, &d, &long));
+        an_array_with_a_failed_task(&cluster, &d);
+        eprintln!("array, failed task and aggregate done after {:.1} s", started.elapsed().as_secs_f64());
+        ok(bin().args(["study", "--allow-dirty"]).arg(&long).arg("--out").arg(&reference).args(["--cell", "0"]).output().unwrap());
+        let preempted = preempted.join().unwrap();
+        eprintln!("preempted task done after {:.1} s", started.elapsed().as_secs_f64());
+        (limited.join().unwrap(), preempted)
+    });
+    eprintln!("time-limited task done after {:.1} s", started.elapsed().as_secs_f64());
+    for (dir, what) in [(&preempted, "cell preempted under Slurm and requeued"), (&limited, "cell cut by a Slurm time limit and requeued")] {
+        common::assert_identical(&reference.join(LONG_CELL), &dir.join(LONG_CELL), what);
+    }
     drop(cluster);
     let _ = Stdio::null();
 }
