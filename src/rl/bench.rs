@@ -2,7 +2,8 @@
 //! every learner) per second the learners sustain.
 
 use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Matrix, MatrixMut, Operands, Strided, gemm, record_calls};
-use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
+use crate::rl::ddpg::{DdpgAgent, DdpgConfig};
+use crate::rl::learner::AgentDims;
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
 use crate::rng;

@@ -15,23 +15,11 @@
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
-use crate::rl::learner::{Learner, LearnerError};
+use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{LearnerStreams, Stream};
 use crate::spec::{ActorOutput, LearnerSpec, NoiseSpec};
 use serde::{Deserialize, Serialize};
-
-/// Input/output sizes of one learner (from the environment, not the spec).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct AgentDims {
-    /// Length of the learner's own observation.
-    pub obs_dim: usize,
-    /// Length of its action (each component in [-1, 1]).
-    pub act_dim: usize,
-    /// Total length of the other learners' actions fed to the critic (0 for
-    /// a fully independent critic).
-    pub others_act_dim: usize,
-}
 
 /// DDPG hyperparameters as plain values, converted once from the spec's
 /// `learner` section (which holds every default) by
@@ -138,32 +126,6 @@ pub fn invert_gradients(d: &mut [f32], a: &[f32]) {
 /// `1 - tanh(z)^2 < 0.01`, a gradient factor below 1 %. For a linear actor
 /// `|z| >= 1` (at or beyond the bound) counts as saturated.
 pub const SATURATION_PREACT: f32 = 3.0;
-
-/// How far a learner's actor is from the action box's bounds and how its
-/// networks stand, measured on the most recent stored observations
-/// ([`DdpgAgent::diagnostics`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LearnerDiagnostics {
-    /// Observations probed.
-    pub rows: usize,
-    /// Share of action components whose pre-activation is saturated
-    /// (`|z| >= SATURATION_PREACT` under tanh, `|z| >= 1` linear).
-    pub saturated_share: f64,
-    /// Mean `|z|` of the actor's pre-activation output.
-    pub mean_abs_preact: f64,
-    /// Mean action per component (in [-1, 1]); a collapsed actor sits at
-    /// one corner, e.g. (1, 1).
-    pub mean_action: [f64; 2],
-    /// L2 norm of all actor parameters.
-    pub actor_norm: f64,
-    /// L2 norm of all critic parameters.
-    pub critic_norm: f64,
-    /// `mean((Q(s, a) - y)^2)` on the probed transitions, `y` from the
-    /// target networks as in an update.
-    pub critic_loss: f64,
-    /// Mean `Q(s, a)` on the probed transitions.
-    pub mean_q: f64,
-}
 
 /// L2 norm of `params`, summed in order in f64.
 fn l2_norm(params: &[f32]) -> f64 {

@@ -11,8 +11,8 @@ pub mod replay;
 #[cfg(test)]
 mod tests;
 
-pub use ddpg::{AgentDims, DdpgAgent, DdpgConfig, LearnerDiagnostics, UpdateStats};
-pub use learner::{Learner, LearnerError};
+pub use ddpg::{DdpgAgent, DdpgConfig, UpdateStats};
+pub use learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
 pub use pool::UpdatePool;
 pub use noise::{Noise, NoiseConfig, NoiseProcess};
 pub use replay::{ReplayBuffer, Transition};

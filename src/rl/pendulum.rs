@@ -9,7 +9,8 @@
 //! episodes end by truncation after 200 steps (never terminate).
 
 use crate::math::{self, PI};
-use crate::rl::ddpg::{AgentDims, DdpgAgent, DdpgConfig};
+use crate::rl::ddpg::{DdpgAgent, DdpgConfig};
+use crate::rl::learner::AgentDims;
 use crate::rl::noise::{NoiseConfig, NoiseProcess};
 use crate::rl::replay::Transition;
 use crate::rng::{self, Stream};
