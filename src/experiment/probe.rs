@@ -55,8 +55,16 @@ impl ContactSplit {
 
 /// Robot positions, then the target's: the layout `contact_split` expects.
 fn body_positions(world: &World) -> Vec<Vec2> {
+    let mut out = Vec::new();
+    store_positions(world, &mut out);
+    out
+}
+
+/// [`body_positions`] into `out`, reusing its allocation (once per step).
+fn store_positions(world: &World, out: &mut Vec<Vec2>) {
     let s = &world.state;
-    s.robots.iter().map(|r| r.pos).chain(std::iter::once(s.target.pos)).collect()
+    out.clear();
+    out.extend(s.robots.iter().map(|r| r.pos).chain(std::iter::once(s.target.pos)));
 }
 
 /// The touching pairs of `world` (as [`surface_contacts`] counts them),
@@ -146,7 +154,7 @@ impl EpisodeRecorder for EpisodeProbe {
         let split = contact_split(world, &self.before);
         self.contacts += split.total();
         self.split.add(split);
-        self.before = body_positions(world);
+        store_positions(world, &mut self.before);
         if let Some((a, b)) = heading_gaps(world, f) {
             self.gap_ahead_sum += a;
             self.gap_behind_sum += b;
