@@ -63,8 +63,8 @@ fn outputs_are_identical_across_cpu_models_and_thread_counts() {
     pipeline(&[], &spec, &native, "2");
     assert_eq!(
         outputs(&native).len(),
-        17,
-        "spec, episodes, learner diagnostics, 5 policies, eval csv + md + per-episode csv + per-robot csv, trajectory, 3 figures, replay GIF: {:?}",
+        18,
+        "spec, episodes, learner diagnostics, 5 policies, eval csv + md + per-episode csv + per-robot csv + contacts csv, trajectory, 3 figures, replay GIF: {:?}",
         outputs(&native)
     );
     let one = dir.join("native-1-thread");
