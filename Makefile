@@ -43,14 +43,31 @@ define verify
 	$(BIN) verify $(1) --against $(REF)
 endef
 
-.PHONY: build test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims claims-readme figures store-results clean
+.PHONY: build test python-test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims claims-readme figures store-results clean
 
 build:
 	$(CARGO) build --release --locked
 
 # The crash tests need the fault-injection hooks, which release builds lack.
+# Then the Python package's tests (python-test); both run, either failing
+# fails the target.
 test:
-	$(CARGO) test --release --locked --no-fail-fast --features fault-injection
+	@status=0; $(CARGO) test --release --locked --no-fail-fast --features fault-injection || status=1; \
+	$(MAKE) --no-print-directory python-test || status=1; exit $$status
+
+# The Python package (python/), installed with pip exactly as the README
+# says into a virtual environment under target/, with the pinned versions of
+# python/constraints.txt (run from the top, so that the installed package is
+# the one imported); its tests hold Python-driven episodes against the
+# CLI binary built above.
+PYENV ?= target/pyenv
+PY := $(PYENV)/bin/python
+python-test:
+	@test -x $(PY) || python3 -m venv $(PYENV)
+	$(PY) -m pip install -q --disable-pip-version-check -c python/constraints.txt -r python/requirements-test.txt
+	$(PY) -m pip install -q --disable-pip-version-check -c python/constraints.txt ./python
+	test -x target/release/encircle || $(CARGO) build --release --locked
+	ENCIRCLE_BIN=$(CURDIR)/target/release/encircle $(PY) -m pytest -q -p no:cacheprovider python/tests
 
 bench: build
 	$(BIN) bench --batch 64 --threads 2 --seconds 3

@@ -28,13 +28,14 @@
 //! thresholds (if `episode.terminate.enabled`), and is *truncated* at the
 //! step limit.
 
-use crate::formation::{measure, robot_obs_dim, robot_observation, target_obs_dim, target_observation, FormationState, ObsScale};
+use crate::formation::{measure, robot_obs_bounds, robot_obs_dim, robot_observation, target_obs_bounds, target_obs_dim, target_observation, FormationState, ObsScale};
 use crate::math::Vec2;
 use crate::reward::{robot_reward, target_reward, target_state_reward, RewardTerms};
 use crate::rng::Stream;
 use crate::sim::{Who, World};
 use crate::spec::{CollisionGateScope, Spec, TargetMotion};
 use anyhow::{Context, Result};
+use std::borrow::Cow;
 
 /// What happened to one robot in one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -78,10 +79,14 @@ pub fn all_within(spec: &Spec, f: &FormationState) -> bool {
 
 /// One encirclement task: a world, its formation and the episode's count.
 pub struct Env<'s> {
-    spec: &'s Spec,
+    /// Borrowed from the run, or owned when the environment outlives any
+    /// caller's spec (the Python binding holds `Env<'static>`).
+    spec: Cow<'s, Spec>,
     world: World,
     formation: FormationState,
     learned_target: bool,
+    /// The target's top speed on its motion, m/s (observation bounds).
+    target_speed: f64,
     scale: ObsScale,
     /// Steps per episode before truncation.
     steps: usize,
@@ -96,13 +101,23 @@ impl<'s> Env<'s> {
     /// replace the spec's), drawing spawns from `stream`, `steps` steps per
     /// episode.
     pub fn new(spec: &'s Spec, motion: &TargetMotion, stream: Stream, steps: usize) -> Self {
+        Self::with_spec(Cow::Borrowed(spec), motion, stream, steps)
+    }
+
+    /// [`Env::new`] on a spec of its own.
+    pub fn owning(spec: Spec, motion: &TargetMotion, stream: Stream, steps: usize) -> Env<'static> {
+        Env::with_spec(Cow::Owned(spec), motion, stream, steps)
+    }
+
+    fn with_spec(spec: Cow<'s, Spec>, motion: &TargetMotion, stream: Stream, steps: usize) -> Self {
         let n = spec.world.robots;
         Env {
-            spec,
             world: World::new(&spec.world, motion, stream),
             formation: FormationState::default(),
             learned_target: matches!(motion, TargetMotion::Learned),
+            target_speed: crate::sim::top_speed(motion, spec.world.target.max_speed),
             scale: ObsScale { pos: spec.world.arena_size / 2.0, vel: spec.world.robot.max_speed },
+            spec,
             steps,
             taken: 0,
             episode_contacts: vec![0; n],
@@ -121,7 +136,7 @@ impl<'s> Env<'s> {
     }
 
     pub fn spec(&self) -> &Spec {
-        self.spec
+        &self.spec
     }
 
     pub fn world(&self) -> &World {
@@ -147,6 +162,11 @@ impl<'s> Env<'s> {
         self.taken
     }
 
+    /// Steps per episode before truncation.
+    pub fn max_steps(&self) -> usize {
+        self.steps
+    }
+
     /// Robots, plus the target if it learns.
     pub fn agents(&self) -> usize {
         self.spec.world.robots + self.learned_target as usize
@@ -160,6 +180,18 @@ impl<'s> Env<'s> {
         } else {
             target_observation(&self.world.state, self.scale, out);
         }
+    }
+
+    /// Per-entry bounds `|x| <= b` of every agent's observation (robots,
+    /// then a learned target), for observation spaces: see
+    /// [`robot_obs_bounds`].
+    pub fn observation_bounds(&self) -> Vec<Vec<f32>> {
+        let (n, m) = (self.spec.world.robots, self.spec.world.obstacles.count);
+        let mut b = vec![robot_obs_bounds(m, self.target_speed, self.scale); n];
+        if self.learned_target {
+            b.push(target_obs_bounds(n, m, self.target_speed, self.scale));
+        }
+        b
     }
 
     /// The acceleration an agent's action asks for: clipped to the unit
@@ -185,7 +217,7 @@ impl<'s> Env<'s> {
         }
         self.taken = step;
         let (target_reward, target_contacts) = if self.learned_target { self.target_step() } else { (0.0, 0) };
-        let within = all_within(self.spec, &self.formation);
+        let within = all_within(&self.spec, &self.formation);
         let terminated = self.spec.episode.terminate.enabled && within;
         Ok(StepOutcome { within, terminated, truncated: !terminated && step >= self.steps, target_reward, target_contacts })
     }
@@ -282,6 +314,44 @@ mod tests {
                 let mut out = vec![f32::NAN; d];
                 env.observe(agent, &mut out);
                 assert!(out.iter().all(|x| x.is_finite()), "agent {agent}: {out:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn observations_stay_within_their_bounds_under_full_thrust_and_collisions() {
+        // Every reproduction spec, its training and evaluation motions, and
+        // full thrust in random directions: walls, contacts and top speeds.
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/reproductions");
+        for name in ["sim1_no_priority.ron", "sim1_priority.ron", "sim2_moving.ron", "sim3_escaping.ron"] {
+            let spec = crate::spec::load_file(std::path::Path::new(&format!("{dir}/{name}"))).unwrap();
+            let motions: Vec<TargetMotion> = std::iter::once(spec.target_motion.clone()).chain(spec.eval.paths.iter().map(|p| p.motion.clone())).collect();
+            for motion in &motions {
+                let mut env = Env::new(&spec, motion, env_stream(7), 300);
+                let bounds = env.observation_bounds();
+                let mut rng = env_stream(3);
+                for _ in 0..2 {
+                    env.reset().unwrap();
+                    loop {
+                        let mut dir = || {
+                            let a = crate::rng::uniform(&mut rng, 0.0, 2.0 * crate::math::PI);
+                            [crate::math::cos(a) as f32, crate::math::sin(a) as f32]
+                        };
+                        let robots: Vec<Vec2> = (0..spec.world.robots).map(|i| env.accel(i, &dir())).collect();
+                        let target = env.accel(spec.world.robots, &dir());
+                        let o = env.step(&robots, target).unwrap();
+                        for (agent, b) in bounds.iter().enumerate() {
+                            let mut out = vec![0.0; b.len()];
+                            env.observe(agent, &mut out);
+                            for (k, (x, b)) in out.iter().zip(b).enumerate() {
+                                assert!(x.abs() <= *b, "{name} {motion:?} agent {agent} entry {k}: {x} beyond {b}");
+                            }
+                        }
+                        if o.terminated || o.truncated {
+                            break;
+                        }
+                    }
+                }
             }
         }
     }

@@ -18,7 +18,7 @@ pub mod verify;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline};
 pub use eval::{eval_steps, evaluate, evaluate_snapshots, record_eval_episode, Driver, EvalRow, TRAJECTORY_EPISODES};
-pub use recording::{Contact, RecordedEpisode, StepRecord};
+pub use recording::{Contact, RecordedEpisode, StepRecord, StepRecorder};
 pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{clock, policy_snapshot_dir, POLICY_SNAPSHOTS, train, Interrupted, TrainOptions, TrainReport};
 pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, run_episode};

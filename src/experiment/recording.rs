@@ -55,7 +55,7 @@ pub struct RecordedEpisode {
 }
 
 /// Collects [`StepRecord`]s as the episode runs, and the layout at reset.
-pub(super) struct StepRecorder {
+pub struct StepRecorder {
     pub episode: RecordedEpisode,
     contacts_so_far: u32,
 }

@@ -4,5 +4,5 @@
 mod observation;
 mod polar;
 
-pub use observation::{robot_obs_dim, robot_observation, target_obs_dim, target_observation, ObsScale};
+pub use observation::{robot_obs_bounds, robot_obs_dim, robot_observation, target_obs_bounds, target_obs_dim, target_observation, ObsScale};
 pub use polar::{angular_velocity, measure, phase_error, polar, spacing, spacings, FormationState, RobotPolar};

@@ -48,6 +48,48 @@ pub fn target_obs_dim(robots: usize, obstacles: usize) -> usize {
     4 + 4 * robots + 3 * obstacles
 }
 
+/// Relative margin on [`robot_obs_bounds`] and [`target_obs_bounds`]: the
+/// f64 to f32 rounding of an entry at its bound.
+const BOUND_MARGIN: f64 = 1e-4;
+
+fn bound(x: f64) -> f32 {
+    (x * (1.0 + BOUND_MARGIN)) as f32
+}
+
+/// Per-entry bounds `|x| <= b` of a robot's observation (the layout in the
+/// module doc), for observation spaces. They follow from invariants the
+/// simulator keeps: every centre stays in the arena (relative positions
+/// within 2, own position within 1, obstacle gaps within 2 sqrt 2, in units
+/// of half the arena), no body exceeds its top speed (the robot's is the
+/// velocity unit; `target_speed` is the target's, m/s), and the errors are
+/// clipped to 5.
+pub fn robot_obs_bounds(obstacles: usize, target_speed: f64, sc: ObsScale) -> Vec<f32> {
+    let rel_target = 1.0 + target_speed / sc.vel;
+    let mut b = vec![bound(2.0), bound(2.0), bound(rel_target), bound(rel_target), bound(1.0), bound(1.0), bound(1.0), bound(1.0)];
+    b.extend([bound(2.0); 8]);
+    b.extend([5.0f32; 3]);
+    push_obstacle_bounds(obstacles, &mut b);
+    b
+}
+
+/// [`robot_obs_bounds`] for the learned target's observation.
+pub fn target_obs_bounds(robots: usize, obstacles: usize, target_speed: f64, sc: ObsScale) -> Vec<f32> {
+    let own = target_speed / sc.vel;
+    let rel = 1.0 + own;
+    let mut b = vec![bound(1.0), bound(1.0), bound(own), bound(own)];
+    for _ in 0..robots {
+        b.extend([bound(2.0), bound(2.0), bound(rel), bound(rel)]);
+    }
+    push_obstacle_bounds(obstacles, &mut b);
+    b
+}
+
+fn push_obstacle_bounds(obstacles: usize, b: &mut Vec<f32>) {
+    for _ in 0..obstacles {
+        b.extend([bound(2.0), bound(2.0), bound(2.0 * std::f64::consts::SQRT_2)]);
+    }
+}
+
 fn push2(out: &mut [f32], at: &mut usize, v: Vec2, scale: f64) {
     out[*at] = (v.x / scale) as f32;
     out[*at + 1] = (v.y / scale) as f32;

@@ -9,7 +9,7 @@ mod scene;
 mod series;
 mod training;
 
-pub use replay::{check_run_dir, replay, BadArgument, ReplayOptions, ReplayReport};
+pub use replay::{check_run_dir, render_frame, replay, BadArgument, ReplayOptions, ReplayReport};
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};

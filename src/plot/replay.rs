@@ -227,6 +227,18 @@ fn render_gif(eps: &[RecordedEpisode], style: &Style, stride: usize, delay: u16,
     Ok((steps.len(), size, gif.finish()?))
 }
 
+/// The frame `encircle replay` draws for step `s` of `e` (one panel, the
+/// step's own contacts) under `title`, as RGB bytes row by row, with its
+/// size (width, height). The Python binding's `render()` returns it.
+pub fn render_frame(spec: &Spec, label: &str, title: &str, e: &RecordedEpisode, s: usize) -> Result<(Vec<u8>, (u32, u32))> {
+    register_font();
+    let style = Style::new(spec, label);
+    let size = (PANEL_W, PANEL_H);
+    let mut buf = vec![255u8; 3 * (size.0 * size.1) as usize];
+    draw_on(&mut buf, size, |panels| panels.into_iter().try_for_each(|p| draw_static_titled(p.clone(), e, &style, title.to_string()).and_then(|()| draw_step(p, e, &style, s, s))))?;
+    Ok((buf, size))
+}
+
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -268,8 +280,12 @@ fn driver_title(d: Driver) -> &'static str {
 
 /// What does not move: title, axes, arena border, obstacles, legend.
 fn draw_static(p: Area<'_>, e: &RecordedEpisode, style: &Style) -> Result<()> {
-    let (top, area, legend) = split_panel(&p);
     let title = format!("{}, {} motion, evaluation episode {}: {}", style.name, style.label, e.episode, driver_title(e.driver));
+    draw_static_titled(p, e, style, title)
+}
+
+fn draw_static_titled(p: Area<'_>, e: &RecordedEpisode, style: &Style, title: String) -> Result<()> {
+    let (top, area, legend) = split_panel(&p);
     top.draw(&Text::new(title, (10, 6), ("sans-serif", 16).into_font())).map_err(err)?;
     let text = "red: target, arrow = velocity x 1 s; ring: ρ*; trails: last 2 s; red circle: contact";
     legend.draw(&Text::new(text, (10, 2), ("sans-serif", 12).into_font())).map_err(err)?;

@@ -1,0 +1,32 @@
+"""encircle from Python: the multi-robot target-encirclement tasks of the
+encircle reproduction harness as PettingZoo and Gymnasium environments, with
+the same physics, seeds and metrics as the ``encircle`` command line, bit for
+bit.
+
+>>> import encircle
+>>> env = encircle.parallel_env("reproductions/sim1_priority.ron", seed=1)
+>>> obs, infos = env.reset()
+>>> obs, rewards, terminations, truncations, infos = env.step(
+...     {a: env.action_space(a).sample() for a in env.agents})
+"""
+
+from ._encircle import __version__
+from .parallel import OBSERVATION_LAYOUT, EncircleParallelEnv, env, parallel_env
+from .policies import BaselinePolicy, TrainedPolicy, baseline_policy, load_policy
+from .single import SingleAgentEnv
+from .vector import VectorEnv, vector_env
+
+__all__ = [
+    "__version__",
+    "OBSERVATION_LAYOUT",
+    "EncircleParallelEnv",
+    "env",
+    "parallel_env",
+    "BaselinePolicy",
+    "TrainedPolicy",
+    "baseline_policy",
+    "load_policy",
+    "SingleAgentEnv",
+    "VectorEnv",
+    "vector_env",
+]

@@ -1,0 +1,210 @@
+"""The encirclement task as a PettingZoo ``ParallelEnv``.
+
+Agents are ``robot_0 .. robot_{n-1}``, plus ``target`` when the target learns
+(Sim III, ``target_motion: Learned``). Every agent's action is a float32
+``Box(-1, 1, (2,))``: a world-frame acceleration, clipped to the unit disc
+and scaled by the body's ``max_accel``. Observations are float32 ``Box``es:
+a robot sees ``19 + 3 m`` values (target, its two angular neighbours, its
+own formation errors, the ``m`` obstacles nearest first), the learned target
+``4 + 4 n + 3 m``; see ``OBSERVATION_LAYOUT``. Positions are scaled by half
+the arena side, velocities by the robot's top speed.
+
+Rewards are the paper's: eq. 20 per robot (plus eq. 22 in Sim III), eq. 16 +
+eq. 21 for the target. An episode *terminates* for every agent when the
+formation is complete (if the spec enables early termination) and is
+*truncated* at the step limit; then ``agents`` is empty until ``reset``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import logger, spaces
+from pettingzoo import ParallelEnv
+
+from . import _encircle
+
+OBSERVATION_LAYOUT = {
+    "robot": [
+        ("0-1", "target position - own position / (arena / 2)"),
+        ("2-3", "target velocity - own velocity / robot max speed"),
+        ("4-5", "own velocity / robot max speed"),
+        ("6-7", "own position / (arena / 2)"),
+        ("8-11", "clockwise neighbour: relative position, relative velocity"),
+        ("12-15", "counter-clockwise neighbour: relative position, relative velocity"),
+        ("16-18", "e_rho / rho*, e_phi / pi, e_omega / omega*, clipped to [-5, 5]"),
+        ("19+3k..21+3k", "k-th nearest obstacle: relative position, surface gap / (arena / 2)"),
+    ],
+    "target": [
+        ("0-1", "own position / (arena / 2)"),
+        ("2-3", "own velocity / robot max speed"),
+        ("4+4i..7+4i", "robot i: relative position, relative velocity"),
+        ("4+4n+3k..", "k-th nearest obstacle, as for a robot"),
+    ],
+}
+
+RENDER_MODES = ["rgb_array"]
+
+
+class EncircleParallelEnv(ParallelEnv):
+    """One encirclement task (see the module doc). Build it with
+    :func:`encircle.parallel_env`."""
+
+    metadata = {"render_modes": RENDER_MODES, "name": "encircle_v0", "is_parallelizable": True}
+
+    def __init__(self, spec, seed=None, overrides=(), render_mode=None, path=None):
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
+        if render_mode == "human":
+            logger.warn("encircle draws no window: render_mode='human' renders nothing; use 'rgb_array'")
+        self.render_mode = render_mode
+        self._raw = _encircle.RawEnv(str(spec), list(overrides), path, seed, render_mode == "rgb_array")
+        n = self._raw.robots
+        self.possible_agents = [f"robot_{i}" for i in range(n)] + (["target"] if self._raw.learned_target else [])
+        self.agents = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        bounds = [np.asarray(b, dtype=np.float32) for b in self._raw.obs_bounds()]
+        self._obs_spaces = {a: spaces.Box(-b, b, dtype=np.float32) for a, b in zip(self.possible_agents, bounds)}
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
+
+    # -- spaces ---------------------------------------------------------
+    def observation_space(self, agent):
+        return self._obs_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent):
+        return self._act_spaces[self._check_agent(agent)]
+
+    # -- episode --------------------------------------------------------
+    def reset(self, seed=None, options=None):
+        """Starts an episode. Without options: the next training episode
+        (``encircle train`` draws the same spawns in the same order; ``seed``
+        restarts that stream). ``options={"eval_episode": k}``: evaluation
+        episode ``k`` of the run seeded ``seed`` (default the spec's), the
+        one ``encircle eval`` scores as number ``k``."""
+        k = None
+        if options:
+            k = options.get("eval_episode")
+            if k is not None and (not isinstance(k, (int, np.integer)) or k < 0):
+                raise ValueError(f"options['eval_episode']: expected a non-negative int, got {k!r}")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: expected a non-negative int, got {seed!r}")
+        self._raw.reset(None if seed is None else int(seed), None if k is None else int(k))
+        self.agents = list(self.possible_agents)
+        return self._observations(), self._infos()
+
+    def step(self, actions: dict, accelerations=None):
+        """One step for every live agent. ``actions``: ``{agent: (2,)}``.
+        ``accelerations`` (optional, float64 ``(robots, 2)``, m/s^2) drives
+        the robots directly, as a hand-written controller does in ``encircle
+        eval`` (see :func:`encircle.baseline_policy`); robots' actions may
+        then be left out."""
+        if not self.agents:
+            raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
+        arr = self._action_array(actions, robots_optional=accelerations is not None)
+        acc = None
+        if accelerations is not None:
+            acc = np.ascontiguousarray(accelerations, dtype=np.float64)
+            if acc.shape != (self._raw.robots, 2):
+                raise ValueError(f"accelerations: expected shape ({self._raw.robots}, 2), got {acc.shape}")
+            if not np.isfinite(acc).all():
+                raise ValueError(f"accelerations: not finite: {acc.tolist()}")
+        rewards, terminated, truncated = self._raw.step(arr, acc)
+        obs, infos = self._observations(), self._infos()
+        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents)}
+        term = dict.fromkeys(self.possible_agents, bool(terminated))
+        trunc = dict.fromkeys(self.possible_agents, bool(truncated))
+        if terminated or truncated:
+            self.agents = []
+        return obs, rew, term, trunc, infos
+
+    def render(self):
+        if self.render_mode is None:
+            logger.warn("render() without a render_mode: make the environment with render_mode='rgb_array'")
+            return None
+        if self.render_mode == "human":
+            return None
+        return self._raw.render()
+
+    def close(self):
+        pass
+
+    def state(self):
+        """Positions and velocities of every body, float64: robots' (n, 2)
+        positions and velocities, then the target's position and velocity."""
+        rp, rv, tp, tv = self._raw.state()
+        return np.concatenate([rp.ravel(), rv.ravel(), tp, tv])
+
+    # -- the rest of the task -------------------------------------------
+    @property
+    def raw(self):
+        """The Rust environment (``encircle._encircle.RawEnv``)."""
+        return self._raw
+
+    @property
+    def max_steps(self):
+        return self._raw.max_steps
+
+    def spec_ron(self) -> str:
+        """The resolved spec (overrides and seed applied), in RON."""
+        return self._raw.spec_ron()
+
+    # -- helpers --------------------------------------------------------
+    def _check_agent(self, agent):
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; the agents are {self.possible_agents}")
+        return agent
+
+    def _action_array(self, actions, robots_optional):
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions: expected a dict {{agent: action}}, got {type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(f"actions: unknown agents {unknown}; the agents are {self.possible_agents}")
+        arr = np.zeros((len(self.possible_agents), 2), dtype=np.float32)
+        for i, agent in enumerate(self.possible_agents):
+            if agent not in actions:
+                if robots_optional and agent.startswith("robot_"):
+                    continue
+                raise ValueError(f"actions: no action for {agent!r}; every live agent needs one")
+            a = np.asarray(actions[agent], dtype=np.float32)
+            if a.shape != (2,):
+                raise ValueError(f"actions[{agent!r}]: expected shape (2,), got {a.shape}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"actions[{agent!r}]: not finite: {a.tolist()}")
+            arr[i] = a
+        return arr
+
+    def _observations(self):
+        return dict(zip(self.possible_agents, self._raw.observe()))
+
+    def _infos(self):
+        m = self._raw.metrics()
+        common = {"enclosed": bool(m["enclosed"]), "within": bool(m["within"]), "step": int(m["step"]), "time": float(m["time"])}
+        infos = {}
+        for i in range(self._raw.robots):
+            infos[f"robot_{i}"] = {
+                **common,
+                "e_rho": float(m["e_rho"][i]),
+                "e_phi": float(m["e_phi"][i]),
+                "e_omega": float(m["e_omega"][i]),
+                "contacts": int(m["contacts"][i]),
+                "reward_terms": {k[7:]: float(m[k][i]) for k in ("reward_collision", "reward_rho", "reward_phi", "reward_omega", "reward_target")},
+            }
+        if self._raw.learned_target:
+            infos["target"] = {**common, "contacts": int(m["target_contacts"])}
+        return infos
+
+
+def parallel_env(spec, seed=None, overrides=(), render_mode=None, path=None) -> EncircleParallelEnv:
+    """The task of ``spec`` (a spec file of ``reproductions/`` or a run
+    directory) as a ``ParallelEnv``. ``overrides``: ``--set``-style
+    ``"field.path=value"`` strings. ``seed``: replaces the spec's seed.
+    ``path``: an evaluation path of the spec (e.g. ``"circle"``), default the
+    training motion."""
+    return EncircleParallelEnv(spec, seed=seed, overrides=overrides, render_mode=render_mode, path=path)
+
+
+def env(spec, seed=None, overrides=(), render_mode=None, path=None):
+    """The AEC version, through PettingZoo's own conversion."""
+    from pettingzoo.utils import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(spec, seed=seed, overrides=overrides, render_mode=render_mode, path=path))

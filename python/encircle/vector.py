@@ -1,0 +1,57 @@
+"""Many copies of one task stepped in one call on numpy arrays.
+
+Sub-environment ``i`` is a lone ``parallel_env(spec, seed=seed + i)`` playing
+its training episodes one after another, bit for bit; an episode that ends
+resets at once (same-step auto-reset: the returned observation is the new
+episode's first, ``infos["final_obs"]`` the old one's last)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _encircle
+
+
+class VectorEnv:
+    """``num_envs`` copies of the task of ``spec`` (see the module doc).
+
+    ``reset(seed=None)`` returns ``(obs, infos)``; ``step(actions)`` with
+    float32 ``actions`` of shape ``(num_envs, agents, 2)`` returns ``(obs,
+    rewards, terminated, truncated, infos)``: ``obs`` float32 ``(num_envs,
+    robots, obs_dim)``, ``rewards`` float64 ``(num_envs, agents)``,
+    ``terminated``/``truncated`` bool ``(num_envs,)``. With a learned target
+    (Sim III) its observations are ``infos["target_obs"]``, ``(num_envs,
+    target_obs_dim)``, and its action is row ``robots`` of ``actions``.
+    ``threads`` steps blocks of sub-environments in parallel (the bits do not
+    depend on it)."""
+
+    def __init__(self, spec, num_envs, seed=None, overrides=(), path=None, threads=1):
+        self._raw = _encircle.RawVectorEnv(str(spec), int(num_envs), list(overrides), path, seed, int(threads))
+        self.num_envs = self._raw.num_envs
+        self.robots = self._raw.robots
+        n = self.robots
+        self.agents = [f"robot_{i}" for i in range(n)] + (["target"] if self._raw.agents > n else [])
+        self.obs_dims = self._raw.obs_dims
+
+    @property
+    def seeds(self):
+        return self._raw.seeds
+
+    def reset(self, seed=None):
+        robots, target = self._raw.reset(seed)
+        infos = {} if target is None else {"target_obs": target}
+        return robots, infos
+
+    def step(self, actions):
+        a = np.ascontiguousarray(actions, dtype=np.float32)
+        robots, target, rewards, terminated, truncated, final_robots, final_target = self._raw.step(a)
+        infos = {"final_obs": final_robots}
+        if target is not None:
+            infos["target_obs"] = target
+            infos["final_target_obs"] = final_target
+        return robots, rewards, terminated, truncated, infos
+
+
+def vector_env(spec, num_envs, seed=None, overrides=(), path=None, threads=1) -> VectorEnv:
+    """``num_envs`` copies of the task of ``spec`` (see :class:`VectorEnv`)."""
+    return VectorEnv(spec, num_envs, seed=seed, overrides=overrides, path=path, threads=threads)

@@ -1,0 +1,412 @@
+//! One task driven from Python: [`Task`] (a spec, its overrides and the
+//! target path) and [`RawEnv`] (an [`Env`] with the episode bookkeeping a
+//! Python caller needs: reset before the first step, no step after the end).
+
+use encircle::baseline::{baseline_accels, BaselineGains};
+use encircle::env::{observation_dims, Env, StepOutcome};
+use encircle::experiment::{eval_steps, Driver, StepRecorder};
+use encircle::math::Vec2;
+use encircle::rng::{env_stream, eval_stream};
+use encircle::spec::{load_file_with, Override, Spec, TargetMotion};
+use numpy::ndarray::{Array2, ArrayView2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::{Path, PathBuf};
+
+/// A spec file (or a run directory's `spec.ron`) with `--set`-style
+/// overrides and the target path the episodes run on.
+#[derive(Clone)]
+pub struct Task {
+    pub spec: Spec,
+    pub motion: TargetMotion,
+    /// `train`, or the name of one of the spec's `eval.paths`.
+    pub label: String,
+}
+
+impl Task {
+    /// Loads `spec` (a file, or a run directory holding `spec.ron`),
+    /// applies `overrides` (`field.path=value`) and `seed`, and picks the
+    /// target path `path` (`None` or `"train"`: the training motion).
+    pub fn load(spec: &Path, overrides: &[String], path: Option<&str>, seed: Option<u64>) -> PyResult<Task> {
+        let file = if spec.is_dir() { spec.join("spec.ron") } else { spec.to_path_buf() };
+        if !file.is_file() {
+            return Err(PyFileNotFoundError::new_err(format!("{}: no such spec file", file.display())));
+        }
+        let parsed: Vec<Override> = overrides.iter().map(|o| Override::parse_set(o)).collect::<Result<_, _>>().map_err(|e| PyValueError::new_err(format!("overrides: {e}")))?;
+        let mut spec = load_file_with(&file, &parsed).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        if let Some(seed) = seed {
+            spec.seed = seed;
+        }
+        let (motion, label) = match path {
+            None | Some("train") => (spec.target_motion.clone(), "train".to_string()),
+            Some(name) => match spec.eval.paths.iter().find(|p| p.name == name) {
+                Some(p) => (p.motion.clone(), p.name.clone()),
+                None => {
+                    let known: Vec<&str> = spec.eval.paths.iter().map(|p| p.name.as_str()).collect();
+                    return Err(PyValueError::new_err(format!("{}: field `eval.paths`: no path named {name:?}; the spec has {known:?} (or \"train\")", file.display())));
+                }
+            },
+        };
+        Ok(Task { spec, motion, label })
+    }
+
+    /// Training episodes: one stream for the whole run, as `encircle
+    /// train` draws its spawns (episode k after k - 1 resets).
+    pub fn train_env(&self, seed: u64) -> Env<'static> {
+        Env::owning(self.spec.clone(), &self.motion, env_stream(seed), self.spec.episode.steps)
+    }
+
+    /// Evaluation episode `k` of a run seeded `seed`: the episode `encircle
+    /// eval` scores as number `k`.
+    pub fn eval_env(&self, seed: u64, k: u32) -> Env<'static> {
+        Env::owning(self.spec.clone(), &self.motion, eval_stream(seed, k), eval_steps(&self.spec))
+    }
+
+    pub fn robots(&self) -> usize {
+        self.spec.world.robots
+    }
+
+    pub fn learned_target(&self) -> bool {
+        matches!(self.motion, TargetMotion::Learned)
+    }
+
+    pub fn agents(&self) -> usize {
+        self.robots() + self.learned_target() as usize
+    }
+}
+
+/// Checks that `a` has shape `(rows, 2)`, naming `what`.
+pub fn check_pairs(what: &str, shape: &[usize], rows: usize) -> PyResult<()> {
+    if shape != [rows, 2] {
+        return Err(PyValueError::new_err(format!("{what}: expected shape ({rows}, 2), got {shape:?}")));
+    }
+    Ok(())
+}
+
+/// Steps `env` once: robots from `accels` (m/s^2, exactly as a hand-written
+/// controller gives them) if given, else from their actions; a learned
+/// target always from its action (row `robots`). Non-finite values are
+/// refused before the world moves, naming the agent.
+pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Option<ArrayView2<'_, f64>>, buf: &mut Vec<Vec2>) -> Result<StepOutcome, String> {
+    let n = env.spec().world.robots;
+    buf.clear();
+    for i in 0..n {
+        let a = match &accels {
+            Some(acc) => Vec2::new(acc[[i, 0]], acc[[i, 1]]),
+            None => {
+                let (x, y) = (actions[[i, 0]], actions[[i, 1]]);
+                if !(x.is_finite() && y.is_finite()) {
+                    return Err(format!("the action of robot_{i} is not finite ({x}, {y})"));
+                }
+                env.accel(i, &[x, y])
+            }
+        };
+        if !(a.x.is_finite() && a.y.is_finite()) {
+            return Err(format!("the acceleration of robot_{i} is not finite ({}, {})", a.x, a.y));
+        }
+        buf.push(a);
+    }
+    let target = if env.agents() > n {
+        let (x, y) = (actions[[n, 0]], actions[[n, 1]]);
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(format!("the action of target is not finite ({x}, {y})"));
+        }
+        env.accel(n, &[x, y])
+    } else {
+        Vec2::ZERO
+    };
+    env.step(buf, target).map_err(|e| format!("{e:#}"))
+}
+
+/// Every agent's observation into row `agent` of `out` (robots first).
+pub fn observe_rows(env: &Env<'static>, robots: &mut [f32], target: Option<&mut [f32]>) {
+    let n = env.spec().world.robots;
+    let d = robots.len() / n;
+    for (i, row) in robots.chunks_mut(d).enumerate() {
+        env.observe(i, row);
+    }
+    if let Some(t) = target {
+        env.observe(n, t);
+    }
+}
+
+/// The rewards of the last step: robots (eq. 20, + eq. 22 in Sim III),
+/// then a learned target's (eq. 16 + eq. 21).
+pub fn rewards(env: &Env<'static>, outcome: &StepOutcome, out: &mut [f64]) {
+    let n = env.spec().world.robots;
+    for (i, m) in env.metrics().iter().enumerate() {
+        out[i] = m.reward.total;
+    }
+    if out.len() > n {
+        out[n] = outcome.target_reward;
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Built, not reset yet.
+    Fresh,
+    Running,
+    /// Terminated or truncated: only a reset may follow.
+    Ended,
+}
+
+/// One encirclement task (see the module doc of `encircle.env`).
+#[pyclass(unsendable, module = "encircle._encircle")]
+pub struct RawEnv {
+    task: Task,
+    env: Env<'static>,
+    seed: u64,
+    phase: Phase,
+    accels: Vec<Vec2>,
+    last: StepOutcome,
+    /// The episode so far, for `render` (only with `record=True`).
+    recorder: Option<StepRecorder>,
+    record: bool,
+    /// The evaluation episode being played, if any.
+    eval_episode: Option<u32>,
+}
+
+#[pymethods]
+impl RawEnv {
+    #[new]
+    #[pyo3(signature = (spec, overrides = Vec::new(), path = None, seed = None, record = false))]
+    fn new(spec: PathBuf, overrides: Vec<String>, path: Option<String>, seed: Option<u64>, record: bool) -> PyResult<Self> {
+        let task = Task::load(&spec, &overrides, path.as_deref(), seed)?;
+        let seed = task.spec.seed;
+        let env = task.train_env(seed);
+        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, task })
+    }
+
+    /// Starts an episode. `eval_episode=k`: evaluation episode `k` of the
+    /// run seeded `seed` (default the spec's), as `encircle eval` runs it.
+    /// Otherwise the next training episode; `seed`, or coming back from an
+    /// evaluation episode, restarts the training stream from the seed.
+    #[pyo3(signature = (seed = None, eval_episode = None))]
+    fn reset(&mut self, seed: Option<u64>, eval_episode: Option<u32>) -> PyResult<()> {
+        if let Some(s) = seed {
+            self.seed = s;
+        }
+        match eval_episode {
+            Some(k) => self.env = self.task.eval_env(self.seed, k),
+            None if seed.is_some() || self.eval_episode.is_some() => self.env = self.task.train_env(self.seed),
+            None => {}
+        }
+        self.env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {e:#}")))?;
+        self.phase = Phase::Running;
+        self.eval_episode = eval_episode;
+        self.last = StepOutcome::default();
+        self.recorder = self.record.then(|| {
+            let mut r = StepRecorder::new(eval_episode.unwrap_or(0) as usize, Driver::Learned);
+            encircle::experiment::EpisodeRecorder::start(&mut r, self.env.world(), self.env.formation());
+            r
+        });
+        Ok(())
+    }
+
+    /// One step. `actions`: float32, shape (agents, 2), each in [-1, 1]
+    /// (clipped to the unit disc, times the body's `max_accel`).
+    /// `accelerations`: float64, shape (robots, 2), m/s^2, replaces the
+    /// robots' actions (the baseline's commands, bit for bit). Returns
+    /// (rewards float64 (agents,), terminated, truncated).
+    #[pyo3(signature = (actions, accelerations = None))]
+    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f32>, accelerations: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, bool)> {
+        match self.phase {
+            Phase::Fresh => return Err(PyRuntimeError::new_err("step() before reset(): call reset() first")),
+            Phase::Ended => return Err(PyRuntimeError::new_err("step() after the episode ended (terminated or truncated): call reset() first")),
+            Phase::Running => {}
+        }
+        check_pairs("actions", actions.shape(), self.task.agents())?;
+        if let Some(a) = &accelerations {
+            check_pairs("accelerations", a.shape(), self.task.robots())?;
+        }
+        let acc = accelerations.as_ref().map(|a| a.as_array());
+        let outcome = step_env(&mut self.env, actions.as_array(), acc, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        if outcome.terminated || outcome.truncated {
+            self.phase = Phase::Ended;
+        }
+        self.last = outcome;
+        if let Some(r) = &mut self.recorder {
+            encircle::experiment::EpisodeRecorder::step(r, self.env.steps_taken() - 1, self.env.world(), self.env.formation(), self.env.metrics());
+        }
+        let mut r = vec![0.0; self.task.agents()];
+        rewards(&self.env, &outcome, &mut r);
+        Ok((r.into_pyarray(py), outcome.terminated, outcome.truncated))
+    }
+
+    /// Every agent's observation: a list of float32 arrays (robots, then a
+    /// learned target), of lengths `obs_dims`.
+    fn observe<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyArray1<f32>>>> {
+        self.require_started("observe()")?;
+        Ok(observation_dims(&self.task.spec)
+            .into_iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let mut v = vec![0.0f32; d];
+                self.env.observe(i, &mut v);
+                v.into_pyarray(py)
+            })
+            .collect())
+    }
+
+    /// The last step's measurements (after a reset: the spawn's errors,
+    /// zero contacts and rewards).
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.require_started("metrics()")?;
+        let f = self.env.formation();
+        let m = self.env.metrics();
+        let d = PyDict::new(py);
+        let col = |g: &dyn Fn(usize) -> f64| (0..f.robots.len()).map(g).collect::<Vec<f64>>().into_pyarray(py);
+        d.set_item("e_rho", col(&|i| f.robots[i].e_rho))?;
+        d.set_item("e_phi", col(&|i| f.robots[i].e_phi))?;
+        d.set_item("e_omega", col(&|i| f.robots[i].e_omega))?;
+        d.set_item("rho", col(&|i| f.robots[i].rho))?;
+        d.set_item("phi", col(&|i| f.robots[i].phi))?;
+        d.set_item("contacts", m.iter().map(|x| x.contacts as i64).collect::<Vec<_>>().into_pyarray(py))?;
+        d.set_item("reward_collision", col(&|i| m[i].reward.collision))?;
+        d.set_item("reward_rho", col(&|i| m[i].reward.rho))?;
+        d.set_item("reward_phi", col(&|i| m[i].reward.phi))?;
+        d.set_item("reward_omega", col(&|i| m[i].reward.omega))?;
+        d.set_item("reward_target", col(&|i| m[i].reward.target))?;
+        d.set_item("enclosed", f.enclosed)?;
+        d.set_item("within", self.last.within)?;
+        d.set_item("target_contacts", self.last.target_contacts)?;
+        d.set_item("step", self.env.steps_taken())?;
+        d.set_item("time", self.env.world().state.time)?;
+        Ok(d)
+    }
+
+    /// Positions and velocities (float64): robots (robots, 2) twice, then
+    /// the target's position and velocity (2,).
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        self.require_started("state()")?;
+        let s = &self.env.world().state;
+        let pairs = |f: &dyn Fn(&encircle::sim::Body) -> Vec2| Array2::from_shape_fn((s.robots.len(), 2), |(i, k)| if k == 0 { f(&s.robots[i]).x } else { f(&s.robots[i]).y }).into_pyarray(py);
+        let t = &s.target;
+        Ok((pairs(&|b| b.pos), pairs(&|b| b.vel), vec![t.pos.x, t.pos.y].into_pyarray(py), vec![t.vel.x, t.vel.y].into_pyarray(py)))
+    }
+
+    /// What does not move: the robots' radii (robots,), the target's
+    /// radius, and the obstacles as rows (x, y, radius) (obstacles, 3).
+    fn layout<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, Bound<'py, PyArray2<f64>>)> {
+        self.require_started("layout()")?;
+        let s = &self.env.world().state;
+        let radii = s.robots.iter().map(|b| b.radius).collect::<Vec<_>>().into_pyarray(py);
+        let obstacles = Array2::from_shape_fn((s.obstacles.len(), 3), |(k, c)| {
+            let o = &s.obstacles[k];
+            [o.pos.x, o.pos.y, o.radius][c]
+        });
+        Ok((radii, s.target.radius, obstacles.into_pyarray(py)))
+    }
+
+    /// The classical baseline's accelerations for the current state
+    /// (float64, (robots, 2), m/s^2): what `encircle eval` gives its
+    /// baseline robots.
+    fn baseline_accelerations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.require_started("baseline_accelerations()")?;
+        let mut out = vec![Vec2::ZERO; self.task.robots()];
+        baseline_accels(&self.env.world().state, self.env.formation(), &self.task.spec, &BaselineGains::default(), &mut out);
+        Ok(Array2::from_shape_fn((out.len(), 2), |(i, k)| if k == 0 { out[i].x } else { out[i].y }).into_pyarray(py))
+    }
+
+    /// The acceleration (m/s^2, float64 (2,)) that `action` asks of agent
+    /// `agent`: clipped to the unit disc, times the body's `max_accel`,
+    /// exactly as `step` computes it.
+    fn accel<'py>(&self, py: Python<'py>, agent: usize, action: [f32; 2]) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if agent >= self.task.agents() {
+            return Err(PyValueError::new_err(format!("agent {agent}: this task has {} agents", self.task.agents())));
+        }
+        let a = self.env.accel(agent, &action);
+        Ok(vec![a.x, a.y].into_pyarray(py))
+    }
+
+    /// The frame `encircle replay` draws at this step, as uint8 RGB of
+    /// shape (height, width, 3). Needs `record=True`.
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        self.require_started("render()")?;
+        let Some(r) = &self.recorder else {
+            return Err(PyRuntimeError::new_err("render(): this environment was made without render_mode=\"rgb_array\""));
+        };
+        let s = r.episode.steps.len() - 1;
+        let title = match self.eval_episode {
+            Some(k) => format!("{}, {} motion, evaluation episode {k}", self.task.spec.name, self.task.label),
+            None => format!("{}, {} motion, training stream of seed {}", self.task.spec.name, self.task.label, self.seed),
+        };
+        let (rgb, (w, h)) = encircle::plot::render_frame(&self.task.spec, &self.task.label, &title, &r.episode, s).map_err(|e| PyRuntimeError::new_err(format!("render: {e:#}")))?;
+        let flat = rgb.into_pyarray(py);
+        flat.reshape([h as usize, w as usize, 3])
+    }
+
+    /// The spec as resolved (overrides and seed applied), in RON.
+    fn spec_ron(&self) -> String {
+        encircle::spec::to_ron_string(&self.task.spec)
+    }
+
+    #[getter]
+    fn robots(&self) -> usize {
+        self.task.robots()
+    }
+
+    #[getter]
+    fn learned_target(&self) -> bool {
+        self.task.learned_target()
+    }
+
+    #[getter]
+    fn obs_dims(&self) -> Vec<usize> {
+        observation_dims(&self.task.spec)
+    }
+
+    /// Per agent, the bounds `|x| <= b` of each observation entry
+    /// (float32; see `encircle::formation::robot_obs_bounds`).
+    fn obs_bounds(&self) -> Vec<Vec<f32>> {
+        self.env.observation_bounds()
+    }
+
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    #[getter]
+    fn label(&self) -> String {
+        self.task.label.clone()
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.task.spec.name.clone()
+    }
+
+    /// Steps of this episode before truncation.
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.env.max_steps()
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.task.spec.world.dt
+    }
+
+    #[getter]
+    fn steps_taken(&self) -> usize {
+        self.env.steps_taken()
+    }
+
+    #[getter]
+    fn ended(&self) -> bool {
+        self.phase == Phase::Ended
+    }
+}
+
+impl RawEnv {
+    fn require_started(&self, what: &str) -> PyResult<()> {
+        if self.phase == Phase::Fresh {
+            return Err(PyRuntimeError::new_err(format!("{what} before reset(): call reset() first")));
+        }
+        Ok(())
+    }
+}

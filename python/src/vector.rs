@@ -1,0 +1,251 @@
+//! Many environments stepped in one call on numpy arrays, with auto-reset.
+//! Sub-environment `i` is a lone [`crate::raw_env::RawEnv`] seeded
+//! `seed + i`: its episodes are the training episodes of that seed, one
+//! after another, bit for bit. Sub-environments are independent, so
+//! stepping them on several threads (contiguous blocks, merged by index)
+//! changes no bit.
+
+use crate::raw_env::{observe_rows, rewards, step_env, Task};
+use encircle::env::{observation_dims, Env};
+use encircle::math::Vec2;
+use numpy::ndarray::ArrayView2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// What one step of every sub-environment wrote (flat, row-major).
+struct Batch {
+    robot_obs: Vec<f32>,
+    target_obs: Vec<f32>,
+    final_robot_obs: Vec<f32>,
+    final_target_obs: Vec<f32>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+}
+
+/// The per-environment lengths of a [`Batch`]'s rows.
+#[derive(Clone, Copy)]
+struct Layout {
+    robots: usize,
+    agents: usize,
+    robot_dim: usize,
+    target_dim: usize,
+}
+
+impl Batch {
+    fn new(e: usize, l: Layout) -> Self {
+        let (r, t) = (e * l.robots * l.robot_dim, e * l.target_dim);
+        Batch {
+            robot_obs: vec![0.0; r],
+            target_obs: vec![0.0; t],
+            final_robot_obs: vec![0.0; r],
+            final_target_obs: vec![0.0; t],
+            rewards: vec![0.0; e * l.agents],
+            terminated: vec![false; e],
+            truncated: vec![false; e],
+        }
+    }
+}
+
+/// One sub-environment's slices of a [`Batch`].
+struct Rows<'a> {
+    robot_obs: &'a mut [f32],
+    target_obs: &'a mut [f32],
+    final_robot_obs: &'a mut [f32],
+    final_target_obs: &'a mut [f32],
+    rewards: &'a mut [f64],
+    terminated: &'a mut bool,
+    truncated: &'a mut bool,
+}
+
+fn target_rows(v: &mut [f32], d: usize, e: usize) -> Vec<&mut [f32]> {
+    if d == 0 { (0..e).map(|_| &mut [][..]).collect() } else { v.chunks_mut(d).collect() }
+}
+
+impl Batch {
+    fn rows(&mut self, l: Layout) -> Vec<Rows<'_>> {
+        let e = self.terminated.len();
+        let ro = self.robot_obs.chunks_mut(l.robots * l.robot_dim);
+        let fro = self.final_robot_obs.chunks_mut(l.robots * l.robot_dim);
+        let to = target_rows(&mut self.target_obs, l.target_dim, e);
+        let fto = target_rows(&mut self.final_target_obs, l.target_dim, e);
+        let rw = self.rewards.chunks_mut(l.agents);
+        ro.zip(fro)
+            .zip(to.into_iter().zip(fto))
+            .zip(rw.zip(self.terminated.iter_mut().zip(self.truncated.iter_mut())))
+            .map(|(((robot_obs, final_robot_obs), (target_obs, final_target_obs)), (rewards, (terminated, truncated)))| Rows { robot_obs, target_obs, final_robot_obs, final_target_obs, rewards, terminated, truncated })
+            .collect()
+    }
+}
+
+/// Steps one sub-environment, writes its rows, and resets it if the
+/// episode ended (the rows then hold the new episode's first observation;
+/// `final_*` the last one of the old).
+fn step_one(env: &mut Env<'static>, actions: &[f32], accels: &mut Vec<Vec2>, out: Rows<'_>) -> Result<(), String> {
+    let agents = actions.len() / 2;
+    let view = ArrayView2::from_shape((agents, 2), actions).map_err(|e| e.to_string())?;
+    let outcome = step_env(env, view, None, accels)?;
+    rewards(env, &outcome, out.rewards);
+    observe_rows(env, out.final_robot_obs, (!out.final_target_obs.is_empty()).then_some(&mut *out.final_target_obs));
+    *out.terminated = outcome.terminated;
+    *out.truncated = outcome.truncated;
+    if outcome.terminated || outcome.truncated {
+        env.reset().map_err(|e| format!("auto-reset: {e:#}"))?;
+        observe_rows(env, out.robot_obs, (!out.target_obs.is_empty()).then_some(&mut *out.target_obs));
+    } else {
+        out.robot_obs.copy_from_slice(out.final_robot_obs);
+        out.target_obs.copy_from_slice(out.final_target_obs);
+    }
+    Ok(())
+}
+
+/// `num_envs` copies of one task (see the module doc).
+#[pyclass(unsendable, module = "encircle._encircle")]
+pub struct RawVectorEnv {
+    task: Task,
+    envs: Vec<Env<'static>>,
+    seeds: Vec<u64>,
+    layout: Layout,
+    threads: usize,
+    started: bool,
+}
+
+#[pymethods]
+impl RawVectorEnv {
+    #[new]
+    #[pyo3(signature = (spec, num_envs, overrides = Vec::new(), path = None, seed = None, threads = 1))]
+    fn new(spec: PathBuf, num_envs: usize, overrides: Vec<String>, path: Option<String>, seed: Option<u64>, threads: usize) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs: must be at least 1"));
+        }
+        if threads == 0 {
+            return Err(PyValueError::new_err("threads: must be at least 1"));
+        }
+        let task = Task::load(&spec, &overrides, path.as_deref(), seed)?;
+        let base = task.spec.seed;
+        let seeds: Vec<u64> = (0..num_envs as u64).map(|i| base.wrapping_add(i)).collect();
+        let envs = seeds.iter().map(|&s| task.train_env(s)).collect();
+        let dims = observation_dims(&task.spec);
+        let layout = Layout { robots: task.robots(), agents: task.agents(), robot_dim: dims[0], target_dim: if task.learned_target() { dims[task.robots()] } else { 0 } };
+        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started: false })
+    }
+
+    /// Resets every sub-environment (`seed`: sub-environment `i` restarts
+    /// from `seed + i`). Returns the robots' observations (num_envs,
+    /// robots, obs_dim) and, with a learned target, its (num_envs,
+    /// target_obs_dim), else None.
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray3<f32>>, Option<Bound<'py, PyArray2<f32>>>)> {
+        if let Some(s) = seed {
+            self.seeds = (0..self.envs.len() as u64).map(|i| s.wrapping_add(i)).collect();
+            self.envs = self.seeds.iter().map(|&s| self.task.train_env(s)).collect();
+        }
+        let l = self.layout;
+        let mut b = Batch::new(self.envs.len(), l);
+        for (env, r) in self.envs.iter_mut().zip(b.rows(l)) {
+            env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {e:#}")))?;
+            observe_rows(env, r.robot_obs, (l.target_dim > 0).then_some(r.target_obs));
+        }
+        self.started = true;
+        let e = self.envs.len();
+        let robots = b.robot_obs.into_pyarray(py).reshape([e, l.robots, l.robot_dim])?;
+        let target = if l.target_dim > 0 { Some(b.target_obs.into_pyarray(py).reshape([e, l.target_dim])?) } else { None };
+        Ok((robots, target))
+    }
+
+    /// Steps every sub-environment with `actions` (float32, C-contiguous,
+    /// (num_envs, agents, 2)); ended ones reset at once. Returns a tuple:
+    /// robot observations (num_envs, robots, d), target observations
+    /// (num_envs, d_t) or None, rewards (num_envs, agents) float64,
+    /// terminated and truncated (num_envs,) bool, and the observations
+    /// before any reset (`final_*`, same shapes).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray3<'py, f32>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err("step() before reset(): call reset() first"));
+        }
+        let (e, l) = (self.envs.len(), self.layout);
+        if actions.shape() != [e, l.agents, 2] {
+            return Err(PyValueError::new_err(format!("actions: expected shape ({e}, {}, 2), got {:?}", l.agents, actions.shape())));
+        }
+        let acts = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a C-contiguous float32 array"))?;
+        let mut b = Batch::new(e, l);
+        let threads = self.threads.min(e);
+        let envs = &mut self.envs;
+        let result = py.detach(|| step_all(envs, acts, &mut b, l, threads));
+        result.map_err(|(i, msg)| PyValueError::new_err(format!("sub-environment {i}: {msg}")))?;
+        let robots = |v: Vec<f32>| v.into_pyarray(py).reshape([e, l.robots, l.robot_dim]);
+        let target = |v: Vec<f32>| -> PyResult<Option<Bound<'py, PyArray2<f32>>>> { if l.target_dim > 0 { Ok(Some(v.into_pyarray(py).reshape([e, l.target_dim])?)) } else { Ok(None) } };
+        let rewards = b.rewards.into_pyarray(py).reshape([e, l.agents])?;
+        let terminated: Bound<'py, PyArray1<bool>> = b.terminated.into_pyarray(py);
+        let truncated: Bound<'py, PyArray1<bool>> = b.truncated.into_pyarray(py);
+        let items: Vec<Bound<'py, PyAny>> = vec![
+            robots(b.robot_obs)?.into_any(),
+            target(b.target_obs)?.into_pyobject(py)?.into_any(),
+            rewards.into_any(),
+            terminated.into_any(),
+            truncated.into_any(),
+            robots(b.final_robot_obs)?.into_any(),
+            target(b.final_target_obs)?.into_pyobject(py)?.into_any(),
+        ];
+        pyo3::types::PyTuple::new(py, items)
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    #[getter]
+    fn seeds(&self) -> Vec<u64> {
+        self.seeds.clone()
+    }
+
+    #[getter]
+    fn robots(&self) -> usize {
+        self.layout.robots
+    }
+
+    #[getter]
+    fn agents(&self) -> usize {
+        self.layout.agents
+    }
+
+    #[getter]
+    fn obs_dims(&self) -> Vec<usize> {
+        observation_dims(&self.task.spec)
+    }
+}
+
+/// Steps every environment, `threads` contiguous blocks at a time; the
+/// first failure (lowest index) is returned with its index.
+fn step_all(envs: &mut [Env<'static>], actions: &[f32], b: &mut Batch, l: Layout, threads: usize) -> Result<(), (usize, String)> {
+    let per = 2 * l.agents;
+    let rows = b.rows(l);
+    let block = envs.len().div_ceil(threads);
+    let run = |start: usize, envs: &mut [Env<'static>], rows: Vec<Rows<'_>>| -> Result<(), (usize, String)> {
+        let mut accels = Vec::with_capacity(l.robots);
+        for (k, (env, r)) in envs.iter_mut().zip(rows).enumerate() {
+            let i = start + k;
+            step_one(env, &actions[i * per..(i + 1) * per], &mut accels, r).map_err(|m| (i, m))?;
+        }
+        Ok(())
+    };
+    if threads <= 1 {
+        return run(0, envs, rows);
+    }
+    let mut rows = rows;
+    let mut blocks = Vec::new();
+    for (k, chunk) in envs.chunks_mut(block).enumerate() {
+        let rest = rows.split_off(chunk.len().min(rows.len()));
+        blocks.push((k * block, chunk, std::mem::replace(&mut rows, rest)));
+    }
+    let run = &run;
+    let results: Vec<Result<(), (usize, String)>> = std::thread::scope(|s| {
+        let handles: Vec<_> = blocks.into_iter().map(|(start, chunk, r)| (start, s.spawn(move || run(start, chunk, r)))).collect();
+        handles.into_iter().map(|(start, h)| h.join().unwrap_or_else(|_| Err((start, "a stepping thread panicked".to_string())))).collect()
+    });
+    results.into_iter().collect::<Result<Vec<()>, _>>().map(|_| ())
+}

@@ -1,0 +1,94 @@
+"""Bad input raises a Python exception that names the problem; nothing
+panics, and a refused step leaves the episode as it was."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import encircle
+from conftest import SPECS
+
+
+def fresh(**kw):
+    env = encircle.parallel_env(SPECS / "sim1_priority.ron", overrides=["episode.steps=12"], **kw)
+    env.reset(seed=2)
+    return env
+
+
+def zeros(env):
+    return {a: np.zeros(2, np.float32) for a in env.agents}
+
+
+def test_wrong_agent_names_and_missing_actions():
+    env = fresh()
+    with pytest.raises(ValueError, match=r"unknown agents \['robot_9'\]"):
+        env.step({**zeros(env), "robot_9": np.zeros(2)})
+    with pytest.raises(ValueError, match="no action for 'robot_1'"):
+        env.step({"robot_0": np.zeros(2), "robot_2": np.zeros(2)})
+    with pytest.raises(KeyError, match="unknown agent 'target'"):
+        env.action_space("target")
+
+
+def test_wrong_shapes_and_non_finite_actions_leave_the_state_alone():
+    env = fresh()
+    before = env.state()
+    with pytest.raises(ValueError, match=r"actions\['robot_0'\]: expected shape \(2,\), got \(3,\)"):
+        env.step({**zeros(env), "robot_0": np.zeros(3)})
+    with pytest.raises(ValueError, match=r"actions\['robot_2'\]: not finite"):
+        env.step({**zeros(env), "robot_2": np.array([np.nan, 0.0])})
+    with pytest.raises(ValueError, match=r"accelerations: expected shape \(3, 2\)"):
+        env.step({}, accelerations=np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="accelerations: not finite"):
+        env.step({}, accelerations=np.full((3, 2), np.inf))
+    assert np.array_equal(before, env.state()) and env.raw.steps_taken == 0
+    # The Rust layer refuses the same without the Python checks.
+    with pytest.raises(ValueError, match="the action of robot_1 is not finite"):
+        env.raw.step(np.array([[0, 0], [np.nan, 0], [0, 0]], np.float32))
+    with pytest.raises(ValueError, match=r"actions: expected shape \(3, 2\), got \[2, 2\]"):
+        env.raw.step(np.zeros((2, 2), np.float32))
+    assert np.array_equal(before, env.state())
+
+
+def test_stepping_an_ended_or_unstarted_episode():
+    env = fresh()
+    while env.agents:
+        env.step(zeros(env))
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step({a: np.zeros(2, np.float32) for a in env.possible_agents})
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.raw.step(np.zeros((3, 2), np.float32))
+    raw = encircle._encircle.RawEnv(str(SPECS / "sim1_priority.ron"))
+    with pytest.raises(RuntimeError, match="before reset"):
+        raw.step(np.zeros((3, 2), np.float32))
+    with pytest.raises(RuntimeError, match="before reset"):
+        raw.observe()
+
+
+def test_spec_errors_name_the_file_and_field(tmp_path):
+    with pytest.raises(ValueError, match="world.nope"):
+        encircle.parallel_env(SPECS / "sim1_priority.ron", overrides=["world.nope=1"])
+    with pytest.raises(ValueError, match="learner.batch_size"):
+        encircle.parallel_env(SPECS / "sim1_priority.ron", overrides=["learner.batch_size=-3"])
+    with pytest.raises(ValueError, match="overrides"):
+        encircle.parallel_env(SPECS / "sim1_priority.ron", overrides=["no equals sign"])
+    with pytest.raises(FileNotFoundError, match="missing.ron"):
+        encircle.parallel_env(tmp_path / "missing.ron")
+    bad = tmp_path / "bad.ron"
+    bad.write_text((SPECS / "sim1_priority.ron").read_text().replace("seed:", "sede:", 1))
+    with pytest.raises(ValueError, match="bad.ron"):
+        encircle.parallel_env(bad)
+    with pytest.raises(ValueError, match="no path named \"nowhere\""):
+        encircle.parallel_env(SPECS / "sim2_moving.ron", path="nowhere")
+    with pytest.raises(ValueError, match="render_mode"):
+        encircle.parallel_env(SPECS / "sim1_priority.ron", render_mode="ascii")
+    with pytest.raises(ValueError, match="eval_episode"):
+        fresh().reset(options={"eval_episode": -1})
+
+
+def test_policy_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        encircle.load_policy(tmp_path)
+    (tmp_path / "spec.ron").write_text((SPECS / "sim1_priority.ron").read_text())
+    with pytest.raises(FileNotFoundError, match="cannot load the policies"):
+        encircle.load_policy(tmp_path)

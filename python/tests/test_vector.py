@@ -1,0 +1,73 @@
+"""The vector API: sub-environment i is a lone environment seeded seed + i,
+across auto-resets, whatever the thread count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import encircle
+from conftest import SPECS
+
+
+def random_actions(rng, e, a):
+    return rng.uniform(-1, 1, size=(e, a, 2)).astype(np.float32)
+
+
+@pytest.mark.parametrize("name", ["sim1_priority.ron", "sim3_escaping.ron"])
+def test_sub_environments_are_lone_environments_across_resets(name):
+    over = ["episode.steps=25"]
+    e, seed, steps = 3, 11, 60  # more than two episodes each
+    vec = encircle.vector_env(SPECS / name, e, seed=seed, overrides=over)
+    rng = np.random.default_rng(0)
+    plan = [random_actions(rng, e, len(vec.agents)) for _ in range(steps)]
+    obs, infos = vec.reset()
+    record = [(obs, infos.get("target_obs"))]
+    results = []
+    for a in plan:
+        results.append(vec.step(a))
+    for i in range(e):
+        lone = encircle.parallel_env(SPECS / name, seed=seed + i, overrides=over)
+        o, _ = lone.reset()
+        assert np.array_equal(o["robot_0"], record[0][0][i, 0])
+        for t, a in enumerate(plan):
+            acts = {ag: a[i, k] for k, ag in enumerate(lone.possible_agents)}
+            o, r, term, trunc, _ = lone.step(acts)
+            vo, vr, vterm, vtrunc, vinf = results[t]
+            assert np.array_equal(np.stack([o[f"robot_{k}"] for k in range(vec.robots)]), vinf["final_obs"][i]), f"env {i} step {t}"
+            assert np.array_equal(np.array([r[ag] for ag in lone.possible_agents]), vr[i])
+            assert (term["robot_0"], trunc["robot_0"]) == (vterm[i], vtrunc[i])
+            if "target" in o:
+                assert np.array_equal(o["target"], vinf["final_target_obs"][i])
+            if term["robot_0"] or trunc["robot_0"]:
+                o, _ = lone.reset()
+                assert np.array_equal(np.stack([o[f"robot_{k}"] for k in range(vec.robots)]), vo[i]), "auto-reset: the next episode's first observation"
+            else:
+                assert np.array_equal(vo[i], vinf["final_obs"][i])
+
+
+def test_threads_change_no_bit():
+    rng = np.random.default_rng(1)
+    outs = []
+    for threads in (1, 2):
+        vec = encircle.vector_env(SPECS / "sim2_moving.ron", 7, seed=3, overrides=["episode.steps=10"], threads=threads)
+        vec.reset()
+        r = np.random.default_rng(1)
+        outs.append([vec.step(random_actions(r, 7, len(vec.agents))) for _ in range(25)])
+    for a, b in zip(*outs):
+        assert all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4])) and np.array_equal(a[4]["final_obs"], b[4]["final_obs"])
+
+
+def test_vector_input_errors_name_the_problem():
+    with pytest.raises(ValueError, match="num_envs"):
+        encircle.vector_env(SPECS / "sim1_priority.ron", 0)
+    vec = encircle.vector_env(SPECS / "sim1_priority.ron", 2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        vec.step(np.zeros((2, 3, 2), np.float32))
+    vec.reset()
+    with pytest.raises(ValueError, match=r"expected shape \(2, 3, 2\)"):
+        vec.step(np.zeros((2, 4, 2), np.float32))
+    bad = np.zeros((2, 3, 2), np.float32)
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match="sub-environment 1: the action of robot_2 is not finite"):
+        vec.step(bad)
