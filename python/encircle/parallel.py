@@ -3,8 +3,9 @@
 Agents are ``robot_0 .. robot_{n-1}``, plus ``target`` when the target learns
 (Sim III, ``target_motion: Learned``). Every agent's action is a float32
 ``Box(-1, 1, (2,))``: a world-frame acceleration, clipped to the unit disc
-and scaled by the body's ``max_accel``. Observations are float32 ``Box``es:
-a robot sees ``19 + 3 m`` values (target, its two angular neighbours, its
+and scaled by the body's ``max_accel``. Observations are float32 ``Box``es
+with finite per-entry bounds (from the arena, the top speeds and the error
+clip; ``RawEnv.obs_bounds``): a robot sees ``19 + 3 m`` values (target, its two angular neighbours, its
 own formation errors, the ``m`` obstacles nearest first), the learned target
 ``4 + 4 n + 3 m``; see ``OBSERVATION_LAYOUT``. Positions are scaled by half
 the arena side, velocities by the robot's top speed.
@@ -89,7 +90,7 @@ class EncircleParallelEnv(ParallelEnv):
             raise ValueError(f"seed: expected a non-negative int, got {seed!r}")
         self._raw.reset(None if seed is None else int(seed), None if k is None else int(k))
         self.agents = list(self.possible_agents)
-        return self._observations(), self._infos()
+        return self._raw.reset_dicts()
 
     def step(self, actions: dict, accelerations=None):
         """One step for every live agent. ``actions``: ``{agent: (2,)}``.
@@ -99,22 +100,17 @@ class EncircleParallelEnv(ParallelEnv):
         then be left out."""
         if not self.agents:
             raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
-        arr = self._action_array(actions, robots_optional=accelerations is not None)
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions: expected a dict {{agent: action}}, got {type(actions).__name__}")
         acc = None
         if accelerations is not None:
             acc = np.ascontiguousarray(accelerations, dtype=np.float64)
-            if acc.shape != (self._raw.robots, 2):
+            if acc.ndim != 2:
                 raise ValueError(f"accelerations: expected shape ({self._raw.robots}, 2), got {acc.shape}")
-            if not np.isfinite(acc).all():
-                raise ValueError(f"accelerations: not finite: {acc.tolist()}")
-        rewards, terminated, truncated = self._raw.step(arr, acc)
-        obs, infos = self._observations(), self._infos()
-        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents)}
-        term = dict.fromkeys(self.possible_agents, bool(terminated))
-        trunc = dict.fromkeys(self.possible_agents, bool(truncated))
-        if terminated or truncated:
+        out = self._raw.step_dict(actions, acc)
+        if self._raw.ended:
             self.agents = []
-        return obs, rew, term, trunc, infos
+        return out
 
     def render(self):
         if self.render_mode is None:
@@ -152,46 +148,6 @@ class EncircleParallelEnv(ParallelEnv):
         if agent not in self._index:
             raise KeyError(f"unknown agent {agent!r}; the agents are {self.possible_agents}")
         return agent
-
-    def _action_array(self, actions, robots_optional):
-        if not isinstance(actions, dict):
-            raise TypeError(f"actions: expected a dict {{agent: action}}, got {type(actions).__name__}")
-        unknown = [a for a in actions if a not in self._index]
-        if unknown:
-            raise ValueError(f"actions: unknown agents {unknown}; the agents are {self.possible_agents}")
-        arr = np.zeros((len(self.possible_agents), 2), dtype=np.float32)
-        for i, agent in enumerate(self.possible_agents):
-            if agent not in actions:
-                if robots_optional and agent.startswith("robot_"):
-                    continue
-                raise ValueError(f"actions: no action for {agent!r}; every live agent needs one")
-            a = np.asarray(actions[agent], dtype=np.float32)
-            if a.shape != (2,):
-                raise ValueError(f"actions[{agent!r}]: expected shape (2,), got {a.shape}")
-            if not np.isfinite(a).all():
-                raise ValueError(f"actions[{agent!r}]: not finite: {a.tolist()}")
-            arr[i] = a
-        return arr
-
-    def _observations(self):
-        return dict(zip(self.possible_agents, self._raw.observe()))
-
-    def _infos(self):
-        m = self._raw.metrics()
-        common = {"enclosed": bool(m["enclosed"]), "within": bool(m["within"]), "step": int(m["step"]), "time": float(m["time"])}
-        infos = {}
-        for i in range(self._raw.robots):
-            infos[f"robot_{i}"] = {
-                **common,
-                "e_rho": float(m["e_rho"][i]),
-                "e_phi": float(m["e_phi"][i]),
-                "e_omega": float(m["e_omega"][i]),
-                "contacts": int(m["contacts"][i]),
-                "reward_terms": {k[7:]: float(m[k][i]) for k in ("reward_collision", "reward_rho", "reward_phi", "reward_omega", "reward_target")},
-            }
-        if self._raw.learned_target:
-            infos["target"] = {**common, "contacts": int(m["target_contacts"])}
-        return infos
 
 
 def parallel_env(spec, seed=None, overrides=(), render_mode=None, path=None) -> EncircleParallelEnv:

@@ -11,8 +11,9 @@ use encircle::spec::{load_file_with, Override, Spec, TargetMotion};
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyString};
 use std::path::{Path, PathBuf};
 
 /// A spec file (or a run directory's `spec.ron`) with `--set`-style
@@ -80,7 +81,7 @@ impl Task {
 /// Checks that `a` has shape `(rows, 2)`, naming `what`.
 pub fn check_pairs(what: &str, shape: &[usize], rows: usize) -> PyResult<()> {
     if shape != [rows, 2] {
-        return Err(PyValueError::new_err(format!("{what}: expected shape ({rows}, 2), got {shape:?}")));
+        return Err(PyValueError::new_err(format!("{what}: expected shape ({rows}, 2), got {}", shape_tuple(shape))));
     }
     Ok(())
 }
@@ -167,17 +168,24 @@ pub struct RawEnv {
     record: bool,
     /// The evaluation episode being played, if any.
     eval_episode: Option<u32>,
+    /// `robot_0 .. robot_{n-1}` (and `target`), the PettingZoo agent names.
+    names: Vec<Py<PyString>>,
+    obs_buf: Vec<Vec<f32>>,
+    act_buf: Array2<f32>,
 }
 
 #[pymethods]
 impl RawEnv {
     #[new]
     #[pyo3(signature = (spec, overrides = Vec::new(), path = None, seed = None, record = false))]
-    fn new(spec: PathBuf, overrides: Vec<String>, path: Option<String>, seed: Option<u64>, record: bool) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: PathBuf, overrides: Vec<String>, path: Option<String>, seed: Option<u64>, record: bool) -> PyResult<Self> {
         let task = Task::load(&spec, &overrides, path.as_deref(), seed)?;
         let seed = task.spec.seed;
         let env = task.train_env(seed);
-        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, task })
+        let names = agent_names(&task).into_iter().map(|n| PyString::intern(py, &n).unbind()).collect();
+        let obs_buf = observation_dims(&task.spec).into_iter().map(|d| vec![0.0; d]).collect();
+        let act_buf = Array2::zeros((task.agents(), 2));
+        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, names, obs_buf, act_buf, task })
     }
 
     /// Starts an episode. `eval_episode=k`: evaluation episode `k` of the
@@ -213,27 +221,57 @@ impl RawEnv {
     /// (rewards float64 (agents,), terminated, truncated).
     #[pyo3(signature = (actions, accelerations = None))]
     fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f32>, accelerations: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, bool)> {
-        match self.phase {
-            Phase::Fresh => return Err(PyRuntimeError::new_err("step() before reset(): call reset() first")),
-            Phase::Ended => return Err(PyRuntimeError::new_err("step() after the episode ended (terminated or truncated): call reset() first")),
-            Phase::Running => {}
-        }
+        self.require_running()?;
         check_pairs("actions", actions.shape(), self.task.agents())?;
         if let Some(a) = &accelerations {
             check_pairs("accelerations", a.shape(), self.task.robots())?;
         }
         let acc = accelerations.as_ref().map(|a| a.as_array());
         let outcome = step_env(&mut self.env, actions.as_array(), acc, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
-        if outcome.terminated || outcome.truncated {
-            self.phase = Phase::Ended;
-        }
-        self.last = outcome;
-        if let Some(r) = &mut self.recorder {
-            encircle::experiment::EpisodeRecorder::step(r, self.env.steps_taken() - 1, self.env.world(), self.env.formation(), self.env.metrics());
-        }
+        self.after_step(outcome);
         let mut r = vec![0.0; self.task.agents()];
         rewards(&self.env, &outcome, &mut r);
         Ok((r.into_pyarray(py), outcome.terminated, outcome.truncated))
+    }
+
+    /// PettingZoo's `step` in one call: `actions` is `{agent: (2,)}` for
+    /// every agent (robots may be left out when `accelerations` drives
+    /// them); returns the dicts (observations, rewards, terminations,
+    /// truncations, infos). Unknown or missing agents, wrong shapes and
+    /// non-finite values raise `ValueError` before the world moves.
+    #[pyo3(signature = (actions, accelerations = None))]
+    fn step_dict<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyDict>, accelerations: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        self.require_running()?;
+        if let Some(a) = &accelerations {
+            check_pairs("accelerations", a.shape(), self.task.robots())?;
+            if let Some(bad) = a.as_array().iter().find(|x| !x.is_finite()) {
+                return Err(PyValueError::new_err(format!("accelerations: not finite ({bad})")));
+            }
+        }
+        self.read_actions(py, actions, accelerations.is_some())?;
+        let acc = accelerations.as_ref().map(|a| a.as_array());
+        let outcome = step_env(&mut self.env, self.act_buf.view(), acc, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        self.after_step(outcome);
+        let mut r = vec![0.0; self.task.agents()];
+        rewards(&self.env, &outcome, &mut r);
+        let (obs, rew, term, trunc) = (PyDict::new(py), PyDict::new(py), PyDict::new(py), PyDict::new(py));
+        self.observations_into(py, &obs)?;
+        for (i, name) in self.names.iter().enumerate() {
+            rew.set_item(name.bind(py), r[i])?;
+            term.set_item(name.bind(py), outcome.terminated)?;
+            trunc.set_item(name.bind(py), outcome.truncated)?;
+        }
+        let infos = self.infos(py)?;
+        pyo3::types::PyTuple::new(py, [obs.into_any(), rew.into_any(), term.into_any(), trunc.into_any(), infos.into_any()])
+    }
+
+    /// After `reset`: the observation and info dicts PettingZoo's `reset`
+    /// returns.
+    fn reset_dicts<'py>(&mut self, py: Python<'py>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        self.require_started("reset_dicts()")?;
+        let obs = PyDict::new(py);
+        self.observations_into(py, &obs)?;
+        Ok((obs, self.infos(py)?))
     }
 
     /// Every agent's observation: a list of float32 arrays (robots, then a
@@ -403,10 +441,137 @@ impl RawEnv {
 }
 
 impl RawEnv {
+    fn require_running(&self) -> PyResult<()> {
+        match self.phase {
+            Phase::Fresh => Err(PyRuntimeError::new_err("step() before reset(): call reset() first")),
+            Phase::Ended => Err(PyRuntimeError::new_err("step() after the episode ended (terminated or truncated): call reset() first")),
+            Phase::Running => Ok(()),
+        }
+    }
+
+    fn after_step(&mut self, outcome: StepOutcome) {
+        if outcome.terminated || outcome.truncated {
+            self.phase = Phase::Ended;
+        }
+        self.last = outcome;
+        if let Some(r) = &mut self.recorder {
+            encircle::experiment::EpisodeRecorder::step(r, self.env.steps_taken() - 1, self.env.world(), self.env.formation(), self.env.metrics());
+        }
+    }
+
+    /// Fills `act_buf` from `{agent: action}`, naming whatever is wrong.
+    fn read_actions(&mut self, py: Python<'_>, actions: &Bound<'_, PyDict>, robots_optional: bool) -> PyResult<()> {
+        if actions.len() > self.names.len() || actions.keys().iter().any(|k| !self.names.iter().any(|n| n.bind(py).as_any().eq(&k).unwrap_or(false))) {
+            let unknown: Vec<String> = actions.keys().iter().filter(|k| !self.names.iter().any(|n| n.bind(py).as_any().eq(k).unwrap_or(false))).map(|k| k.repr().map(|r| r.to_string()).unwrap_or_default()).collect();
+            let known: Vec<String> = self.names.iter().map(|n| n.bind(py).to_string()).collect();
+            return Err(PyValueError::new_err(format!("actions: unknown agents [{}]; the agents are {known:?}", unknown.join(", "))));
+        }
+        let n = self.task.robots();
+        for (i, name) in self.names.iter().enumerate() {
+            let name = name.bind(py);
+            let Some(v) = actions.get_item(name)? else {
+                if robots_optional && i < n {
+                    self.act_buf.row_mut(i).fill(0.0);
+                    continue;
+                }
+                return Err(PyValueError::new_err(format!("actions: no action for '{name}'; every live agent needs one")));
+            };
+            let a = action_pair(&v).map_err(|why| PyValueError::new_err(format!("actions['{name}']: {why}")))?;
+            self.act_buf[[i, 0]] = a[0];
+            self.act_buf[[i, 1]] = a[1];
+        }
+        Ok(())
+    }
+
+    fn observations_into(&mut self, py: Python<'_>, out: &Bound<'_, PyDict>) -> PyResult<()> {
+        for (i, name) in self.names.iter().enumerate() {
+            self.env.observe(i, &mut self.obs_buf[i]);
+            out.set_item(name.bind(py), PyArray1::from_slice(py, &self.obs_buf[i]))?;
+        }
+        Ok(())
+    }
+
+    /// Per agent: the formation's `enclosed`/`within`, the step and time;
+    /// per robot its errors, contacts and reward terms; the target its
+    /// contacts.
+    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let f = self.env.formation();
+        let m = self.env.metrics();
+        let (step, time) = (self.env.steps_taken(), self.env.world().state.time);
+        let out = PyDict::new(py);
+        let common = |d: &Bound<'py, PyDict>| -> PyResult<()> {
+            d.set_item(intern!(py, "enclosed"), f.enclosed)?;
+            d.set_item(intern!(py, "within"), self.last.within)?;
+            d.set_item(intern!(py, "step"), step)?;
+            d.set_item(intern!(py, "time"), time)
+        };
+        for (i, name) in self.names.iter().enumerate() {
+            let d = PyDict::new(py);
+            common(&d)?;
+            if i < f.robots.len() {
+                let (r, x) = (&f.robots[i], &m[i]);
+                d.set_item(intern!(py, "e_rho"), r.e_rho)?;
+                d.set_item(intern!(py, "e_phi"), r.e_phi)?;
+                d.set_item(intern!(py, "e_omega"), r.e_omega)?;
+                d.set_item(intern!(py, "contacts"), x.contacts)?;
+                d.set_item(intern!(py, "reward_collision"), x.reward.collision)?;
+                d.set_item(intern!(py, "reward_rho"), x.reward.rho)?;
+                d.set_item(intern!(py, "reward_phi"), x.reward.phi)?;
+                d.set_item(intern!(py, "reward_omega"), x.reward.omega)?;
+                d.set_item(intern!(py, "reward_target"), x.reward.target)?;
+            } else {
+                d.set_item(intern!(py, "contacts"), self.last.target_contacts)?;
+            }
+            out.set_item(name.bind(py), d)?;
+        }
+        Ok(out)
+    }
+
     fn require_started(&self, what: &str) -> PyResult<()> {
         if self.phase == Phase::Fresh {
             return Err(PyRuntimeError::new_err(format!("{what} before reset(): call reset() first")));
         }
         Ok(())
+    }
+}
+
+/// The PettingZoo agent names of `task`.
+pub fn agent_names(task: &Task) -> Vec<String> {
+    let mut v: Vec<String> = (0..task.robots()).map(|i| format!("robot_{i}")).collect();
+    if task.learned_target() {
+        v.push("target".to_string());
+    }
+    v
+}
+
+/// One agent's action: a float32 array of shape (2,), or any sequence of
+/// two finite numbers.
+fn action_pair(v: &Bound<'_, PyAny>) -> Result<[f32; 2], String> {
+    let pair = if let Ok(a) = v.extract::<numpy::PyReadonlyArray1<'_, f32>>() {
+        let a = a.as_array();
+        if a.len() != 2 {
+            return Err(format!("expected shape (2,), got ({},)", a.len()));
+        }
+        [a[0], a[1]]
+    } else if let Ok(x) = v.extract::<Vec<f64>>() {
+        if x.len() != 2 {
+            return Err(format!("expected shape (2,), got ({},)", x.len()));
+        }
+        [x[0] as f32, x[1] as f32]
+    } else {
+        let shape = v.getattr("shape").and_then(|s| s.repr()).map(|r| r.to_string()).unwrap_or_else(|_| v.get_type().to_string());
+        return Err(format!("expected shape (2,), got {shape}"));
+    };
+    if !(pair[0].is_finite() && pair[1].is_finite()) {
+        return Err(format!("not finite: [{}, {}]", pair[0], pair[1]));
+    }
+    Ok(pair)
+}
+
+/// `shape` as Python prints it: `(3,)`, `(2, 2)`.
+pub fn shape_tuple(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
     }
 }

@@ -88,4 +88,4 @@ def test_spaces_and_agents_are_documented():
         assert env.observation_space("robot_0").shape == (19 + 3 * m,)
         if learned:
             assert env.observation_space("target").shape == (4 + 4 * n + 3 * m,)
-        assert set(infos["robot_0"]) >= {"e_rho", "e_phi", "e_omega", "contacts", "enclosed", "reward_terms"}
+        assert set(infos["robot_0"]) >= {"e_rho", "e_phi", "e_omega", "contacts", "enclosed", "within", "step", "time", "reward_rho", "reward_collision"}

@@ -37,7 +37,7 @@ def test_wrong_shapes_and_non_finite_actions_leave_the_state_alone():
         env.step({**zeros(env), "robot_0": np.zeros(3)})
     with pytest.raises(ValueError, match=r"actions\['robot_2'\]: not finite"):
         env.step({**zeros(env), "robot_2": np.array([np.nan, 0.0])})
-    with pytest.raises(ValueError, match=r"accelerations: expected shape \(3, 2\)"):
+    with pytest.raises(ValueError, match=r"accelerations: expected shape \(3, 2\), got \(2, 2\)"):
         env.step({}, accelerations=np.zeros((2, 2)))
     with pytest.raises(ValueError, match="accelerations: not finite"):
         env.step({}, accelerations=np.full((3, 2), np.inf))
@@ -45,7 +45,7 @@ def test_wrong_shapes_and_non_finite_actions_leave_the_state_alone():
     # The Rust layer refuses the same without the Python checks.
     with pytest.raises(ValueError, match="the action of robot_1 is not finite"):
         env.raw.step(np.array([[0, 0], [np.nan, 0], [0, 0]], np.float32))
-    with pytest.raises(ValueError, match=r"actions: expected shape \(3, 2\), got \[2, 2\]"):
+    with pytest.raises(ValueError, match=r"actions: expected shape \(3, 2\), got \(2, 2\)"):
         env.raw.step(np.zeros((2, 2), np.float32))
     assert np.array_equal(before, env.state())
 

@@ -1,0 +1,183 @@
+"""Env-steps per second of the Python API, side by side in one run.
+
+    python python/bench/bench_env.py [--seconds S] [--spec reproductions/sim1_priority.ron]
+
+Rows (uniform random actions in [-1, 1] drawn before timing, unless a row
+says `sample()`; an episode that ends is reset, inside the timing):
+  - encircle ParallelEnv (dict in, dicts out), and with action_space.sample();
+  - encircle RawEnv (numpy arrays, no dicts): what the ParallelEnv adds to;
+  - encircle vector_env at 1, 64 and 1,024 environments, 1 and 2 threads;
+  - Env stepped from Rust alone (same actions, observations written), the
+    cost Python's overhead is measured against;
+  - mpe2 simple_spread_v4 (3 agents, continuous) as a ParallelEnv, and VMAS
+    simple_spread on CPU, if installed (pip install mpe2 / vmas).
+Each row is timed for about S seconds after a short warm-up; the table gives
+env-steps/s (one step of one environment, all agents), microseconds per
+env-step and the ratio to the rows named in the notes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import time
+
+import numpy as np
+
+import encircle
+from encircle import _encircle
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def timed(step, seconds, batch=1):
+    """Calls `step()` until `seconds` pass; returns env-steps/s (`batch`
+    env-steps per call)."""
+    for _ in range(20):
+        step()
+    n, start = 0, time.perf_counter()
+    while True:
+        for _ in range(50):
+            step()
+        n += 50
+        el = time.perf_counter() - start
+        if el >= seconds:
+            return n * batch / el
+
+
+def parallel_row(spec, seconds, sample):
+    env = encircle.parallel_env(spec, seed=1)
+    env.reset()
+    rng = np.random.default_rng(0)
+    pool = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents} for _ in range(1000)]
+    k = [0]
+
+    def step():
+        if not env.agents:
+            env.reset()
+        if sample:
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+        else:
+            env.step(pool[k[0] % 1000])
+            k[0] += 1
+
+    return timed(step, seconds)
+
+
+def raw_row(spec, seconds):
+    raw = _encircle.RawEnv(str(spec), [], None, 1)
+    raw.reset()
+    rng = np.random.default_rng(0)
+    pool = rng.uniform(-1, 1, (1000, len(raw.obs_dims), 2)).astype(np.float32)
+    k = [0]
+
+    def step():
+        if raw.ended:
+            raw.reset()
+        raw.step(pool[k[0] % 1000])
+        raw.observe()
+        k[0] += 1
+
+    return timed(step, seconds)
+
+
+def vector_row(spec, seconds, e, threads):
+    vec = encircle.vector_env(spec, e, seed=1, threads=threads)
+    vec.reset()
+    rng = np.random.default_rng(0)
+    pool = [rng.uniform(-1, 1, (e, len(vec.agents), 2)).astype(np.float32) for _ in range(8)]
+    k = [0]
+
+    def step():
+        vec.step(pool[k[0] % 8])
+        k[0] += 1
+
+    return timed(step, seconds, batch=e)
+
+
+def rust_row(spec, seconds, e):
+    steps = max(1, int(2000 / e))
+    while True:
+        el = _encircle.time_rust_steps(str(spec), steps, e)
+        if el >= seconds:
+            return steps * e / el
+        steps *= 2
+
+
+def mpe2_row(seconds):
+    try:
+        from mpe2 import simple_spread_v4 as simple_spread
+    except ImportError:
+        return None
+    env = simple_spread.parallel_env(N=3, continuous_actions=True, max_cycles=25)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    space = env.action_space(env.possible_agents[0])
+    pool = [{a: rng.uniform(space.low, space.high).astype(np.float32) for a in env.possible_agents} for _ in range(1000)]
+    k = [0]
+
+    def step():
+        if not env.agents:
+            env.reset()
+        env.step(pool[k[0] % 1000])
+        k[0] += 1
+
+    return timed(step, seconds)
+
+
+def vmas_row(seconds, e):
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    torch.set_num_threads(2)
+    env = vmas.make_env("simple_spread", num_envs=e, device="cpu", continuous_actions=True, n_agents=3, seed=1)
+    env.reset()
+    acts = [torch.rand(e, 2) * 2 - 1 for _ in env.agents]
+
+    def step():
+        env.step(acts)
+
+    return timed(step, seconds, batch=e)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--spec", default=str(ROOT / "reproductions" / "sim1_priority.ron"))
+    args = ap.parse_args()
+    s, spec = args.seconds, args.spec
+    rows = []
+    rust1 = rust_row(spec, s, 1)
+    rows.append(("Env from Rust alone, 1 env", rust1, "1.00x Rust"))
+    rust_many = rust_row(spec, s, 1024)
+    rows.append(("Env from Rust alone, 1,024 envs", rust_many, f"{rust_many / rust1:.2f}x Rust 1 env"))
+    raw = raw_row(spec, s)
+    rows.append(("encircle RawEnv (numpy)", raw, f"Python overhead {rust1 / raw:.2f}x Rust"))
+    par = parallel_row(spec, s, sample=False)
+    rows.append(("encircle ParallelEnv", par, f"{rust1 / par:.2f}x Rust"))
+    par_sample = parallel_row(spec, s, sample=True)
+    rows.append(("encircle ParallelEnv, sample()", par_sample, ""))
+    vec = {}
+    for e in (1, 64, 1024):
+        for t in (1, 2):
+            vec[(e, t)] = vector_row(spec, s, e, t)
+            rows.append((f"encircle vector_env, {e} envs, {t} thread{'s' if t > 1 else ''}", vec[(e, t)], f"{rust1 / vec[(e, t)]:.2f}x Rust per env-step"))
+    mpe = mpe2_row(s)
+    if mpe is not None:
+        rows.append(("mpe2 simple_spread_v4 ParallelEnv (3 agents)", mpe, f"encircle ParallelEnv {par / mpe:.1f}x this"))
+    for e in (1, 64, 1024):
+        v = vmas_row(s, e)
+        if v is not None:
+            best = max(vec[(e, 1)], vec[(e, 2)])
+            rows.append((f"VMAS simple_spread CPU, {e} envs", v, f"encircle vector_env {best / v:.1f}x this"))
+    print(f"spec {pathlib.Path(spec).name}, {s:.1f} s per row\n")
+    print("| row | env-steps/s | µs per env-step | notes |")
+    print("|---|---:|---:|---|")
+    for name, rate, note in rows:
+        print(f"| {name} | {rate:,.0f} | {1e6 / rate:.2f} | {note} |")
+
+
+if __name__ == "__main__":
+    main()
