@@ -115,8 +115,9 @@ reproduce-sim3: build
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 
 # The paper's claims decided over seeds (reproductions/claims.ron): every
-# cell of the claims study (50 cells of 5,000 episodes, about 3 hours on two
-# cores; a finished cell is skipped, an interrupted one resumed), then the
+# cell of the claims study (90 cells: Sim I and II 2,500 episodes, Sim III
+# 5,000; about 6 hours on two cores here; a finished cell is skipped, an
+# interrupted one resumed), then the
 # report into a git-ignored $(CLAIMS_OUT). The check: every cell's full
 # outputs against the sha256 digests of its committed compact cell, and the
 # report's deterministic files (REPORT.md, verdicts.csv, summary.md) against
@@ -131,7 +132,7 @@ ifeq ($(QUICK),1)
   CLAIMS_REF := results/quick/claims
   CLAIMS_FILES := REPORT.md
 else
-  CLAIMS_STUDY := reproductions/studies/claims.ron
+  CLAIMS_STUDY := reproductions/studies/claims_rerun.ron
   CLAIMS_RUNS := runs/claims
   CLAIMS_OUT := runs/claims/report
   CLAIMS_REF := results/claims

@@ -96,14 +96,14 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     let dir = tmp("claims-committed");
     let copy = dir.join("claims");
     copy_dir(&root().join("results/claims"), &copy);
-    report(&copy, &root().join("reproductions/studies/claims.ron"), &copy);
+    report(&copy, &root().join("reproductions/studies/claims_rerun.ron"), &copy);
     assert_reports_identical(&root().join("results/claims"), &copy, "results/claims regenerated");
     assert_same_file(&root().join("results/claims/compute.md"), &copy.join("compute.md"), "compute.md from the committed manifests");
     // Reported into another directory, the committed compact cells are
     // copied over: the same report, not one of pending rows.
     let elsewhere = dir.join("elsewhere");
-    let log = report(&copy, &root().join("reproductions/studies/claims.ron"), &elsewhere);
-    assert!(log.contains("50 of 70 cells have data (50 compacted or copied"), "{log}");
+    let log = report(&copy, &root().join("reproductions/studies/claims_rerun.ron"), &elsewhere);
+    assert!(log.contains("90 of 90 cells have data (90 compacted or copied"), "{log}");
     assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims reported into another directory");
 }
 

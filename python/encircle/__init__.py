@@ -11,6 +11,7 @@ bit.
 """
 
 from ._encircle import __version__
+from .evaluate import evaluate
 from .parallel import OBSERVATION_LAYOUT, EncircleParallelEnv, env, parallel_env
 from .policies import BaselinePolicy, TrainedPolicy, baseline_policy, load_policy
 from .single import SingleAgentEnv
@@ -21,6 +22,7 @@ __all__ = [
     "OBSERVATION_LAYOUT",
     "EncircleParallelEnv",
     "env",
+    "evaluate",
     "parallel_env",
     "BaselinePolicy",
     "TrainedPolicy",

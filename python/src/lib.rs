@@ -10,6 +10,7 @@
 //! finished episode and spec errors all raise `ValueError` or
 //! `RuntimeError` naming the problem.
 
+mod evaluate;
 mod policy;
 mod raw_env;
 mod vector;
@@ -23,6 +24,7 @@ fn _encircle(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::RawVectorEnv>()?;
     m.add_function(wrap_pyfunction!(policy::record_eval_episode, m)?)?;
     m.add_function(wrap_pyfunction!(vector::time_rust_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

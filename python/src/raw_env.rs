@@ -546,7 +546,7 @@ pub fn agent_names(task: &Task) -> Vec<String> {
 
 /// One agent's action: a float32 array of shape (2,), or any sequence of
 /// two finite numbers.
-fn action_pair(v: &Bound<'_, PyAny>) -> Result<[f32; 2], String> {
+pub fn action_pair(v: &Bound<'_, PyAny>) -> Result<[f32; 2], String> {
     let pair = if let Ok(a) = v.extract::<numpy::PyReadonlyArray1<'_, f32>>() {
         let a = a.as_array();
         if a.len() != 2 {

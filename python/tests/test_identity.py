@@ -115,3 +115,47 @@ def test_python_episodes_write_the_cli_csv_files_byte_for_byte(tiny_runs, name, 
                 fin = m["final"]
                 have.append([driver, str(episode), str(i), f6(fin["e_rho"][i]), f6(fin["e_phi"][i]), f6(fin["e_omega"][i]), f6(m["mean_abs_e_rho"][i]), str(m["collisions"][i])])
     assert have == theirs
+
+
+@pytest.mark.parametrize("name,path", CASES)
+def test_evaluate_scores_a_python_policy_by_the_eval_protocol(tiny_runs, name, path, tmp_path):
+    # The run's own actors, called from Python: every file `encircle eval`
+    # wrote, byte for byte.
+    run = tiny_runs[name]
+    label = path or "train"
+    policy = encircle.load_policy(run)
+    calls = [0]
+
+    def python_policy(obs):
+        calls[0] += 1
+        return policy(obs)
+
+    out = tmp_path / "python-eval"
+    rows = encircle.evaluate(python_policy, run, out, path=path)
+    assert [r["controller"] for r in rows] == ["learned", "baseline", "do_nothing"] and calls[0] > 0
+    files = [f"eval_{label}.csv", f"eval_{label}.md", f"eval_{label}_episodes.csv", f"eval_{label}_robots.csv", f"eval_{label}_contacts.csv", f"trajectory_{label}.csv"]
+    for f in files:
+        assert (out / f).read_bytes() == (run / f).read_bytes(), f
+    assert (out / "spec.ron").read_bytes() == (run / "spec.ron").read_bytes()
+
+
+def test_evaluate_raises_the_policy_s_own_exception_and_writes_nothing(tiny_runs, tmp_path):
+    run = tiny_runs["sim2_moving.ron"]
+
+    class Boom(Exception):
+        pass
+
+    def failing(obs):
+        raise Boom("policy broke")
+
+    with pytest.raises(Boom, match="policy broke"):
+        encircle.evaluate(failing, run, tmp_path / "a")
+    assert not any(p.name.startswith("eval_") for p in (tmp_path / "a").iterdir())
+    with pytest.raises(ValueError, match="returned no action for 'robot_0'"):
+        encircle.evaluate(lambda obs: {}, run, tmp_path / "b")
+    with pytest.raises(ValueError, match="action of 'robot_1': expected shape"):
+        encircle.evaluate(lambda obs: {a: [0.0, 0.0, 0.0] if a == "robot_1" else [0.0, 0.0] for a in obs}, run, tmp_path / "c")
+    other = tmp_path / "d"
+    encircle.evaluate(encircle.load_policy(run), run, other, episodes=1)
+    with pytest.raises(FileExistsError, match="holds another spec"):
+        encircle.evaluate(encircle.load_policy(run), run, other, episodes=1, overrides=["seed=99"])

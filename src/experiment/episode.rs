@@ -12,6 +12,8 @@ use crate::sim::World;
 /// Anything that chooses accelerations from the environment (baseline, a
 /// policy, do-nothing). The learned target's acceleration goes in `target`.
 pub trait Controller {
+    /// Called before every episode (learners reset their noise here).
+    fn start_episode(&mut self) {}
     fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2);
     /// Called after every step with its outcome (learners store transitions
     /// and update here).

@@ -41,20 +41,27 @@ impl Driver {
 
 struct EvalController<'a> {
     driver: Driver,
-    learners: &'a mut Learners,
+    /// The learned policies (the run's learners, or any other controller,
+    /// e.g. a Python policy): they drive the robots of the `learned` rows
+    /// and a learned target in every row.
+    policy: &'a mut dyn Controller,
     spec: &'a Spec,
     gains: BaselineGains,
 }
 
 impl Controller for EvalController<'_> {
     fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
-        // The learners always act: their target output drives a learned target.
-        self.learners.act(env, robots, target);
+        // The policy always acts: its target output drives a learned target.
+        self.policy.act(env, robots, target);
         match self.driver {
             Driver::Learned => {}
             Driver::Baseline => baseline_accels(&env.world().state, env.formation(), self.spec, &self.gains, robots),
             Driver::DoNothing => robots.iter_mut().for_each(|a| *a = Vec2::ZERO),
         }
+    }
+
+    fn observe(&mut self, env: &Env<'_>, outcome: &crate::env::StepOutcome) -> Result<()> {
+        self.policy.observe(env, outcome)
     }
 }
 
@@ -295,7 +302,7 @@ fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
 /// `evaluate` scores and `record_eval_episode` replays.
 fn eval_episode(spec: &Spec, motion: &TargetMotion, ep: usize, ctl: &mut EvalController<'_>, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary> {
     let mut env = Env::new(spec, motion, eval_stream(spec.seed, ep as u32), eval_steps(spec));
-    ctl.learners.start_episode();
+    ctl.policy.start_episode();
     run_episode(&mut env, spec.eval.success_window, ctl, rec)
 }
 
@@ -306,7 +313,7 @@ pub fn record_eval_episode(run: &Path, spec: &Spec, motion: &TargetMotion, episo
     let mut learners = load_policies(run, spec)?;
     let mut out = Vec::with_capacity(drivers.len());
     for &driver in drivers {
-        let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
+        let mut ctl = EvalController { driver, policy: &mut learners, spec, gains: BaselineGains::default() };
         let mut rec = StepRecorder::new(episode, driver);
         rec.episode.summary = eval_episode(spec, motion, episode, &mut ctl, &mut rec)?;
         out.push(rec.episode);
@@ -322,10 +329,23 @@ pub fn record_eval_episode(run: &Path, spec: &Spec, motion: &TargetMotion, episo
 /// nothing (the earlier evaluation, if any, stays as it was).
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
     let _lock = super::lock::lock_run(run, "encircle eval")?;
+    let mut learners = load_policies(run, spec)?;
+    evaluate_locked(run, spec, motion, label, episodes, &mut learners)
+}
+
+/// [`evaluate`] with `policy` in place of the run's trained policies: its
+/// episodes fill the `learned` rows, and it drives a learned target in
+/// every row. `run` needs only its `spec.ron`. The Python binding's
+/// `encircle.evaluate` scores a Python policy this way.
+pub fn evaluate_with(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize, policy: &mut dyn Controller) -> Result<Vec<EvalRow>> {
+    let _lock = super::lock::lock_run(run, "encircle eval")?;
+    evaluate_locked(run, spec, motion, label, episodes, policy)
+}
+
+fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize, learners: &mut dyn Controller) -> Result<Vec<EvalRow>> {
     let start = std::time::Instant::now();
     let faults = Faults::from_env();
     let mut env_steps = 0u64;
-    let mut learners = load_policies(run, spec)?;
     let steps = eval_steps(spec);
     let mut rows = Vec::new();
     let mut staged = Staging::new(run);
@@ -335,7 +355,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
     let mut trajectories = staged.rows(&format!("trajectory_{label}.csv"))?;
     let mut done = 0;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
-        let mut ctl = EvalController { driver, learners: &mut learners, spec, gains: BaselineGains::default() };
+        let mut ctl = EvalController { driver, policy: &mut *learners, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
         let mut probes = Vec::with_capacity(episodes);
         for ep in 0..episodes {
@@ -412,7 +432,7 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
         learners.load(&robots_dir).with_context(|| format!("cannot load the policy snapshot {}", robots_dir.display()))?;
         learners.load_target(&super::train::policy_snapshot_dir(run, target_at))?;
         learners.set_training(false);
-        let mut ctl = EvalController { driver: Driver::Learned, learners: &mut learners, spec, gains: BaselineGains::default() };
+        let mut ctl = EvalController { driver: Driver::Learned, policy: &mut learners, spec, gains: BaselineGains::default() };
         for ep in 0..episodes {
             let mut probe = EpisodeProbe::default();
             let s = eval_episode(spec, &spec.target_motion, ep, &mut ctl, &mut probe)?;

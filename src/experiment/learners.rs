@@ -184,6 +184,10 @@ pub fn policy_file(i: usize, n: usize) -> String {
 }
 
 impl Controller for Learners {
+    fn start_episode(&mut self) {
+        Learners::start_episode(self);
+    }
+
     fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
         Self::observe_all(env, &mut self.obs);
         for (i, a) in self.agents.iter_mut().enumerate() {

@@ -17,7 +17,7 @@ mod train;
 pub mod verify;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline};
-pub use eval::{eval_steps, evaluate, evaluate_snapshots, record_eval_episode, Driver, EvalRow, TRAJECTORY_EPISODES};
+pub use eval::{eval_steps, evaluate, evaluate_snapshots, evaluate_with, record_eval_episode, Driver, EvalRow, TRAJECTORY_EPISODES};
 pub use recording::{Contact, RecordedEpisode, StepRecord, StepRecorder};
 pub use learners::{ddpg_config, policy_file, Learners};
 pub use train::{clock, policy_snapshot_dir, POLICY_SNAPSHOTS, train, Interrupted, TrainOptions, TrainReport};

@@ -1,0 +1,143 @@
+//! `encircle.evaluate`: a Python policy scored by the protocol of `encircle
+//! eval`: the same seeded evaluation episodes, the baseline and do-nothing
+//! controllers beside it, and the same `eval_*` files, the policy's
+//! episodes in the `learned` rows.
+
+use crate::raw_env::{agent_names, Task};
+use encircle::env::{Env, StepOutcome};
+use encircle::experiment::{evaluate_with, Controller, Learners};
+use encircle::math::Vec2;
+use numpy::PyArray1;
+use pyo3::exceptions::{PyFileExistsError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+use std::path::PathBuf;
+
+/// A Python callable `{agent: obs} -> {agent: action}` as a controller.
+/// With a run's learners, those drive a learned target (as in `encircle
+/// eval`) and the callable only the robots; else the callable drives every
+/// agent. A Python exception stops the episode and is raised again as it
+/// was.
+struct PythonPolicy<'py> {
+    py: Python<'py>,
+    callable: Bound<'py, PyAny>,
+    learners: Option<Learners>,
+    names: Vec<Bound<'py, PyString>>,
+    obs: Vec<Vec<f32>>,
+    error: Option<PyErr>,
+}
+
+impl PythonPolicy<'_> {
+    fn actions(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) -> PyResult<()> {
+        let n = robots.len();
+        let drives_target = self.learners.is_none() && self.names.len() > n;
+        let agents = if drives_target { self.names.len() } else { n };
+        let obs = PyDict::new(self.py);
+        for i in 0..agents {
+            env.observe(i, &mut self.obs[i]);
+            obs.set_item(&self.names[i], PyArray1::from_slice(self.py, &self.obs[i]))?;
+        }
+        let out = self.callable.call1((obs,))?;
+        let out = out.cast::<PyDict>().map_err(|_| PyValueError::new_err("policy: expected it to return a dict {agent: action}"))?;
+        for i in 0..agents {
+            let name = &self.names[i];
+            let Some(v) = out.get_item(name)? else {
+                return Err(PyValueError::new_err(format!("policy: returned no action for '{name}'")));
+            };
+            let a: [f32; 2] = crate::raw_env::action_pair(&v).map_err(|why| PyValueError::new_err(format!("policy: action of '{name}': {why}")))?;
+            let acc = env.accel(i, &a);
+            if i < n { robots[i] = acc } else { *target = acc }
+        }
+        Ok(())
+    }
+}
+
+impl Controller for PythonPolicy<'_> {
+    fn start_episode(&mut self) {
+        if let Some(l) = &mut self.learners {
+            l.start_episode();
+        }
+    }
+
+    fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
+        if let Some(l) = &mut self.learners {
+            l.act(env, robots, target);
+        }
+        if self.error.is_none() {
+            if let Err(e) = self.actions(env, robots, target) {
+                self.error = Some(e);
+            }
+        }
+        if self.error.is_some() {
+            robots.iter_mut().for_each(|a| *a = Vec2::ZERO);
+        }
+    }
+
+    fn observe(&mut self, _env: &Env<'_>, _outcome: &StepOutcome) -> anyhow::Result<()> {
+        match &self.error {
+            Some(e) => anyhow::bail!("the Python policy failed: {e}"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Scores `policy` on `episodes` evaluation episodes (default the spec's
+/// `eval.episodes`) of `spec` (a spec file or a run directory; a run's
+/// learners drive a learned target) on `path`, writing the `eval_<path>*`
+/// files of `encircle eval` into `out` (created, with the resolved
+/// `spec.ron` and a manifest). Returns the three controllers' aggregate
+/// rows as dicts.
+#[pyfunction]
+#[pyo3(signature = (policy, spec, out, episodes = None, path = None, overrides = Vec::new()))]
+pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, out: PathBuf, episodes: Option<usize>, path: Option<&str>, overrides: Vec<String>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    if !policy.is_callable() {
+        return Err(PyValueError::new_err("policy: expected a callable {agent: obs} -> {agent: action}"));
+    }
+    let task = Task::load(&spec, &overrides, path, None)?;
+    let learners = if spec.join("policies").is_dir() {
+        let mut l = Learners::new(&task.spec, 1);
+        l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {e:#}", spec.display())))?;
+        l.set_training(false);
+        Some(l)
+    } else {
+        None
+    };
+    write_spec(&out, &task)?;
+    let dims = encircle::env::observation_dims(&task.spec);
+    let names = agent_names(&task).iter().map(|n| PyString::intern(py, n)).collect();
+    let mut ctl = PythonPolicy { py, callable: policy, learners, names, obs: dims.iter().map(|&d| vec![0.0; d]).collect(), error: None };
+    let episodes = episodes.unwrap_or(task.spec.eval.episodes);
+    let result = evaluate_with(&out, &task.spec, &task.motion, &task.label, episodes, &mut ctl);
+    if let Some(e) = ctl.error.take() {
+        return Err(e);
+    }
+    let rows = result.map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;
+    rows.iter()
+        .map(|r| {
+            let d = PyDict::new(py);
+            d.set_item("controller", r.driver.name())?;
+            d.set_item("episodes", r.episodes)?;
+            d.set_item("abs_e_rho", r.abs_e_rho)?;
+            d.set_item("abs_e_phi", r.abs_e_phi)?;
+            d.set_item("abs_e_omega", r.abs_e_omega)?;
+            d.set_item("success_rate", r.success_rate)?;
+            d.set_item("enclosure_rate", r.enclosure_rate)?;
+            d.set_item("collisions_per_episode", r.collisions_per_episode)?;
+            d.set_item("min_separation", r.min_separation)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// `out/spec.ron`: written if absent; an existing one must be this task's
+/// spec, so that evaluations of different specs never share a directory.
+fn write_spec(out: &std::path::Path, task: &Task) -> PyResult<()> {
+    std::fs::create_dir_all(out).map_err(|e| PyRuntimeError::new_err(format!("{}: {e}", out.display())))?;
+    let text = encircle::spec::to_ron_string(&task.spec);
+    let file = out.join("spec.ron");
+    match std::fs::read_to_string(&file) {
+        Ok(old) if old == text => Ok(()),
+        Ok(_) => Err(PyFileExistsError::new_err(format!("{}: holds another spec; evaluate into a fresh directory", file.display()))),
+        Err(_) => encircle::experiment::write_atomic(&file, text.as_bytes()).map_err(|e| PyRuntimeError::new_err(format!("{e:#}"))),
+    }
+}
