@@ -102,9 +102,14 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     // Reported into another directory, the committed compact cells are
     // copied over: the same report, not one of pending rows.
     let elsewhere = dir.join("elsewhere");
-    let log = report(&copy, &root().join("reproductions/studies/claims_rerun.ron"), &elsewhere);
+    let study = root().join("reproductions/studies/claims_rerun.ron");
+    let log = report(&copy, &study, &elsewhere);
     assert!(log.contains("90 of 90 cells have data (90 compacted or copied"), "{log}");
-    assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims reported into another directory");
+    // The collapse table (COLLAPSE.md, collapse_cells.csv) comes from the
+    // same committed cells, byte for byte.
+    let collapse = ok(bin().current_dir(root()).args(["collapse", &copy.display().to_string(), "--study", &study.display().to_string(), "--out", &elsewhere.display().to_string()]).output().unwrap());
+    assert!(collapse.contains("90 cells with data") && collapse.contains("15 collapsed"), "{collapse}");
+    assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims (report and collapse table) reported into another directory");
 }
 
 #[test]
