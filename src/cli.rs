@@ -5,7 +5,8 @@
 
 use crate::check::{feasibility, refusal, summary};
 use crate::experiment::run_baseline;
-use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, SpecError, TargetMotion};
+use crate::error::ExitCode;
+use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, TargetMotion};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -341,9 +342,10 @@ pub struct Failure {
     pub error: anyhow::Error,
 }
 
-impl From<SpecError> for Failure {
-    fn from(e: SpecError) -> Self {
-        Failure { code: 2, error: e.into() }
+/// A library error exits with the status its type gives it.
+impl<E: ExitCode + std::error::Error + Send + Sync + 'static> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure { code: e.exit_code(), error: e.into() }
     }
 }
 
@@ -717,13 +719,13 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
 /// A failed training or study as a [`Failure`]: exit 3 when a signal
 /// stopped it after a checkpoint (resumable), 1 otherwise.
 fn training_failure(error: anyhow::Error) -> Failure {
-    let stopped = error.downcast_ref::<crate::experiment::Interrupted>().is_some() || error.downcast_ref::<crate::study::StudyInterrupted>().is_some();
+    let stopped = error.downcast_ref::<crate::experiment::ExperimentError>().is_some_and(|e| e.is_interrupted()) || error.downcast_ref::<crate::study::StudyInterrupted>().is_some();
     Failure { code: if stopped { crate::experiment::Interrupted::EXIT_CODE } else { 1 }, error }
 }
 
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
     let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
-    let r = crate::experiment::train(spec, &opts).map_err(training_failure)?;
+    let r = crate::experiment::train(spec, &opts)?;
     let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
         Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
         None => "; every episode had run before: this command wrote the final outputs".to_string(),

@@ -34,7 +34,31 @@ use crate::reward::{robot_reward, target_reward, target_state_reward, RewardTerm
 use crate::rng::Stream;
 use crate::sim::{Who, World};
 use crate::spec::{CollisionGateScope, Spec, TargetMotion};
-use anyhow::{Context, Result};
+
+/// Why an episode cannot go on: the spawn failed, or a command or the state
+/// left the real numbers (named by step, body and quantity).
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Spawn(#[from] crate::sim::SpawnError),
+    /// A step's command or resulting state was not finite.
+    #[error("step {step}: {what}")]
+    NonFinite { step: usize, what: NonFinite },
+}
+
+/// The non-finite value an [`EnvError::NonFinite`] names.
+#[derive(Debug, thiserror::Error)]
+pub enum NonFinite {
+    /// Robot `robot` is learner `robot`.
+    #[error("action: the acceleration of robot {robot} (learner {robot}) is not finite ({x}, {y})")]
+    RobotAction { robot: usize, x: f64, y: f64 },
+    #[error("action: the acceleration of the target (learner {learner}) is not finite ({x}, {y})")]
+    TargetAction { learner: usize, x: f64, y: f64 },
+    #[error("state: robot {robot} {quantity} is not finite ({x}, {y})")]
+    RobotState { robot: usize, quantity: &'static str, x: f64, y: f64 },
+    #[error("state: target {quantity} is not finite ({x}, {y})")]
+    TargetState { quantity: &'static str, x: f64, y: f64 },
+}
 
 /// What happened to one robot in one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -111,7 +135,7 @@ impl<'s> Env<'s> {
     }
 
     /// Starts an episode: a fresh spawn, the formation measured.
-    pub fn reset(&mut self) -> Result<()> {
+    pub fn reset(&mut self) -> Result<(), EnvError> {
         self.world.reset()?;
         measure(&self.world.state, &self.spec.formation, &mut self.formation);
         self.taken = 0;
@@ -174,11 +198,11 @@ impl<'s> Env<'s> {
     /// order; the target's counts only when it learns), and scores it (see
     /// the module doc). A non-finite command or state is an error naming
     /// the step and body.
-    pub fn step(&mut self, robots: &[Vec2], target: Vec2) -> Result<StepOutcome> {
+    pub fn step(&mut self, robots: &[Vec2], target: Vec2) -> Result<StepOutcome, EnvError> {
         let step = self.taken + 1;
-        ensure_finite_actions(robots, target).with_context(|| format!("step {step}"))?;
+        ensure_finite_actions(robots, target).map_err(|what| EnvError::NonFinite { step, what })?;
         self.world.step(robots, target);
-        ensure_finite_state(&self.world).with_context(|| format!("step {step}"))?;
+        ensure_finite_state(&self.world).map_err(|what| EnvError::NonFinite { step, what })?;
         measure(&self.world.state, &self.spec.formation, &mut self.formation);
         for i in 0..self.metrics.len() {
             self.metrics[i] = self.robot_step(i);
@@ -222,30 +246,30 @@ impl<'s> Env<'s> {
 
 /// Stops an episode whose controller produced a NaN or infinite command
 /// (robot `i` is learner `i`; a learned target is learner `n`).
-fn ensure_finite_actions(robots: &[Vec2], target: Vec2) -> Result<()> {
+fn ensure_finite_actions(robots: &[Vec2], target: Vec2) -> Result<(), NonFinite> {
     let finite = |a: &Vec2| a.x.is_finite() && a.y.is_finite();
     if let Some(i) = robots.iter().position(|a| !finite(a)) {
         let a = robots[i];
-        anyhow::bail!("action: the acceleration of robot {i} (learner {i}) is not finite ({}, {})", a.x, a.y);
+        return Err(NonFinite::RobotAction { robot: i, x: a.x, y: a.y });
     }
     if !finite(&target) {
-        anyhow::bail!("action: the acceleration of the target (learner {}) is not finite ({}, {})", robots.len(), target.x, target.y);
+        return Err(NonFinite::TargetAction { learner: robots.len(), x: target.x, y: target.y });
     }
     Ok(())
 }
 
 /// Stops an episode whose bodies left the real numbers (a NaN action or an
 /// overflow), naming the body and quantity. Allocates only on failure.
-fn ensure_finite_state(world: &World) -> Result<()> {
+fn ensure_finite_state(world: &World) -> Result<(), NonFinite> {
     let s = &world.state;
     let bad = |b: &crate::sim::Body| -> Option<(&'static str, Vec2)> {
         [("position", b.pos), ("velocity", b.vel)].into_iter().find(|(_, v)| !(v.x.is_finite() && v.y.is_finite()))
     };
     if let Some((i, (what, v))) = s.robots.iter().enumerate().find_map(|(i, b)| bad(b).map(|w| (i, w))) {
-        anyhow::bail!("state: robot {i} {what} is not finite ({}, {})", v.x, v.y);
+        return Err(NonFinite::RobotState { robot: i, quantity: what, x: v.x, y: v.y });
     }
     if let Some((what, v)) = bad(&s.target) {
-        anyhow::bail!("state: target {what} is not finite ({}, {})", v.x, v.y);
+        return Err(NonFinite::TargetState { quantity: what, x: v.x, y: v.y });
     }
     Ok(())
 }

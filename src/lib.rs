@@ -7,6 +7,7 @@
 //! [`math`] (the `libm` crate), and one ChaCha8 stream per purpose ([`rng`]).
 
 pub mod codec;
+pub mod error;
 pub mod math;
 pub mod nn;
 pub mod rl;

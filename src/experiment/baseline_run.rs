@@ -10,7 +10,7 @@ use crate::rng::baseline_stream;
 use crate::env::Env;
 use crate::sim::World;
 use crate::spec::Spec;
-use anyhow::Result;
+use super::error::{ExperimentError, Result};
 use std::path::Path;
 
 struct Baseline<'a> {
@@ -50,7 +50,7 @@ struct StepRow {
 struct StepRows<'a> {
     sink: &'a mut CsvSink,
     episode: usize,
-    err: Option<anyhow::Error>,
+    err: Option<ExperimentError>,
 }
 
 impl EpisodeRecorder for StepRows<'_> {
@@ -125,7 +125,7 @@ pub fn episode_row(episode: usize, s: &EpisodeSummary) -> Vec<String> {
 /// episode) and writes `out/steps.csv` and `out/episodes.csv`. Returns the
 /// summaries.
 pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: usize, out: &Path) -> Result<Vec<EpisodeSummary>> {
-    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(ExperimentError::io("create output directory", out))?;
     let mut staged = super::staging::Staging::new(out);
     let mut steps_csv = staged.rows("steps.csv")?;
     let header = episode_header(spec.world.robots);

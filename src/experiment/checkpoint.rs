@@ -19,7 +19,7 @@ use super::manifest::sha256_hex;
 use super::faults::Faults;
 use crate::codec::{Reader, Writer};
 use crate::sim::World;
-use anyhow::{bail, Context, Result};
+use super::ExperimentError;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
@@ -68,9 +68,9 @@ pub fn encode(spec_sha256: &str, p: &Progress, world: &World, learners: &Learner
 /// Writes `bytes` as the run's latest checkpoint (atomically: the previous
 /// one stays in place until the new one is complete on disk) after
 /// `episodes_done` episodes.
-pub fn write(run: &Path, bytes: &[u8], faults: &Faults, episodes_done: usize) -> Result<()> {
+pub fn write(run: &Path, bytes: &[u8], faults: &Faults, episodes_done: usize) -> Result<(), ExperimentError> {
     let path = latest_path(run);
-    std::fs::create_dir_all(path.parent().expect("has a parent")).with_context(|| format!("cannot create {}", path.display()))?;
+    std::fs::create_dir_all(path.parent().expect("has a parent")).map_err(ExperimentError::io("create", &path))?;
     #[cfg(feature = "fault-injection")]
     return super::output::write_atomic_split(&path, bytes, || faults.in_checkpoint(episodes_done));
     #[cfg(not(feature = "fault-injection"))]
@@ -82,9 +82,9 @@ pub fn write(run: &Path, bytes: &[u8], faults: &Faults, episodes_done: usize) ->
 
 /// Restores the checkpoint at `path` into a world and learners freshly
 /// built from the run's spec, whose `spec.ron` hashes to `spec_sha256`.
-pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut Learners) -> Result<Progress> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read checkpoint {}", path.display()))?;
-    let bad = |why: String| anyhow::anyhow!("checkpoint {}: {why}", path.display());
+pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut Learners) -> Result<Progress, ExperimentError> {
+    let bytes = std::fs::read(path).map_err(ExperimentError::io("read checkpoint", path))?;
+    let bad = |reason: String| ExperimentError::BadCheckpoint { path: path.to_path_buf(), reason };
     if bytes.len() < MAGIC.len() + 32 || &bytes[..MAGIC.len()] != MAGIC {
         if bytes.len() >= MAGIC.len() && bytes.starts_with(b"ENCCKPT") {
             return Err(bad(format!("format {:?}, this encircle reads {:?}", String::from_utf8_lossy(&bytes[..8]), String::from_utf8_lossy(MAGIC))));
@@ -133,32 +133,32 @@ pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut
 /// `run/checkpoints/kernels` (one per line, each once) and returns every
 /// path noted so far, joined by `+`: a resumed run may have moved to
 /// another machine, and its train stage records all of them.
-pub fn note_kernels(run: &Path) -> Result<String> {
+pub fn note_kernels(run: &Path) -> Result<String, ExperimentError> {
     let path = run.join(CHECKPOINT_DIR).join("kernels");
     let mut names: Vec<String> = std::fs::read_to_string(&path).unwrap_or_default().lines().map(str::to_string).collect();
     let now = crate::nn::KernelPath::current().name();
     if !names.iter().any(|n| n == now) {
         names.push(now.to_string());
-        std::fs::create_dir_all(run.join(CHECKPOINT_DIR)).with_context(|| format!("cannot create {}", run.join(CHECKPOINT_DIR).display()))?;
+        std::fs::create_dir_all(run.join(CHECKPOINT_DIR)).map_err(ExperimentError::io("create", run.join(CHECKPOINT_DIR)))?;
         super::output::write_atomic(&path, format!("{}\n", names.join("\n")).as_bytes())?;
     }
     Ok(names.join("+"))
 }
 
 /// sha256 of a run's `spec.ron`, the identity a checkpoint is tied to.
-pub fn spec_hash(run: &Path) -> Result<String> {
+pub fn spec_hash(run: &Path) -> Result<String, ExperimentError> {
     let p = run.join("spec.ron");
-    let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let bytes = std::fs::read(&p).map_err(ExperimentError::io("read", &p))?;
     Ok(sha256_hex(&bytes))
 }
 
 /// Refuses to resume a run that has nothing to resume.
-pub fn ensure_resumable(run: &Path) -> Result<()> {
+pub fn ensure_resumable(run: &Path) -> Result<(), ExperimentError> {
     if latest_path(run).exists() {
         return Ok(());
     }
     if run.join("episodes.csv").exists() {
-        bail!("{} is a finished run (episodes.csv is complete and it has no checkpoint): nothing to resume", run.display());
+        return Err(ExperimentError::Finished { run: run.to_path_buf() });
     }
-    bail!("{} has no checkpoint ({} is missing): nothing to resume", run.display(), latest_path(run).display())
+    Err(ExperimentError::NoCheckpoint { run: run.to_path_buf(), checkpoint: latest_path(run) })
 }

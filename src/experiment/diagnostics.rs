@@ -8,7 +8,7 @@
 use super::learners::{policy_file, Learners};
 use super::output::{CsvSink, Fixed, F6};
 use crate::rl::LearnerDiagnostics;
-use anyhow::Result;
+use super::error::Result;
 
 /// The file, in the run directory.
 pub const DIAGNOSTICS_FILE: &str = "learner_diagnostics.csv";

@@ -5,7 +5,7 @@
 
 use crate::env::{Env, StepMetrics, StepOutcome};
 use crate::formation::FormationState;
-use anyhow::Context;
+use super::ExperimentError;
 use crate::math::Vec2;
 use crate::sim::World;
 
@@ -15,7 +15,7 @@ pub trait Controller {
     fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2);
     /// Called after every step with its outcome (learners store transitions
     /// and update here).
-    fn observe(&mut self, _env: &Env<'_>, _outcome: &StepOutcome) -> anyhow::Result<()> {
+    fn observe(&mut self, _env: &Env<'_>, _outcome: &StepOutcome) -> Result<(), ExperimentError> {
         Ok(())
     }
 }
@@ -61,7 +61,7 @@ impl EpisodeRecorder for () {}
 /// Runs one episode of `env` (reset first) under `ctl`; a success needs
 /// every error within the thresholds for `success_window` steps in a row
 /// (or early termination).
-pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Controller, rec: &mut dyn EpisodeRecorder) -> anyhow::Result<EpisodeSummary> {
+pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Controller, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary, ExperimentError> {
     env.reset()?;
     let n = env.spec().world.robots;
     rec.start(env.world(), env.formation());
@@ -86,7 +86,7 @@ pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Contr
         rec.step(step - 1, env.world(), env.formation(), env.metrics());
         summary.steps = step;
         within_run = if outcome.within { within_run + 1 } else { 0 };
-        ctl.observe(env, &outcome).with_context(|| format!("step {step}"))?;
+        ctl.observe(env, &outcome).map_err(|e| ExperimentError::Step { step, source: Box::new(e) })?;
         if outcome.terminated {
             summary.terminated = true;
         }

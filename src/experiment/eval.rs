@@ -18,7 +18,7 @@ use crate::rng::eval_stream;
 use crate::env::Env;
 use crate::sim::World;
 use crate::spec::{Spec, TargetMotion};
-use anyhow::{Context, Result};
+use super::error::{ExperimentError, Result};
 use std::path::Path;
 
 /// Which controller drives the robots.
@@ -92,7 +92,7 @@ struct EvalCsvRow {
 struct TrajectoryRows<'a> {
     sink: &'a mut CsvSink,
     episode: usize,
-    err: Option<anyhow::Error>,
+    err: Option<ExperimentError>,
 }
 
 impl TrajectoryRows<'_> {
@@ -285,7 +285,7 @@ pub fn eval_steps(spec: &Spec) -> usize {
 /// The run's trained policies, deterministic (no exploration noise).
 fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
     let mut learners = Learners::new(spec, 1);
-    learners.load(&run.join("policies")).with_context(|| format!("cannot load the policies of {}", run.display()))?;
+    learners.load(&run.join("policies")).map_err(|source| ExperimentError::LoadPolicies { what: "the policies of", path: run.to_path_buf(), source })?;
     learners.set_training(false);
     Ok(learners)
 }
@@ -396,7 +396,7 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
     let _lock = super::lock::lock_run(run, "encircle eval")?;
     let every = spec.episode.policy_snapshot_every;
     if every == 0 || !matches!(spec.target_motion, TargetMotion::Learned) {
-        anyhow::bail!("{}: snapshots are evaluated for a learned target with episode.policy_snapshot_every > 0", run.display());
+        return Err(ExperimentError::NoSnapshots { run: run.to_path_buf() });
     }
     let start = std::time::Instant::now();
     let total = spec.episode.episodes;
@@ -409,7 +409,7 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
     for (robots_at, target_at) in matchups {
         let mut learners = Learners::new(spec, 1);
         let robots_dir = super::train::policy_snapshot_dir(run, robots_at);
-        learners.load(&robots_dir).with_context(|| format!("cannot load the policy snapshot {}", robots_dir.display()))?;
+        learners.load(&robots_dir).map_err(|source| ExperimentError::LoadPolicies { what: "the policy snapshot", path: robots_dir.clone(), source })?;
         learners.load_target(&super::train::policy_snapshot_dir(run, target_at))?;
         learners.set_training(false);
         let mut ctl = EvalController { driver: Driver::Learned, learners: &mut learners, spec, gains: BaselineGains::default() };

@@ -16,7 +16,7 @@
 
 use super::learners::Learners;
 use super::output::CsvSink;
-use anyhow::Result;
+use super::error::Result;
 
 #[cfg(feature = "fault-injection")]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -70,7 +70,7 @@ impl Faults {
             std::process::abort();
         }
         if self.fault.is_some() && self.fault == fail {
-            anyhow::bail!("injected fault {:?}: no space left on device", self.fault.expect("checked"));
+            return Err(super::ExperimentError::InjectedFault(format!("{:?}", self.fault.expect("checked"))));
         }
         Ok(())
     }

@@ -9,7 +9,7 @@ use crate::nn::MlpCache;
 use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, Transition, UpdatePool};
 use crate::rng::learner_streams;
 use crate::spec::{CriticInput, Spec, TargetMotion};
-use anyhow::Result;
+use super::error::{ExperimentError, Result};
 use std::path::Path;
 
 const ACT: usize = 2;
@@ -117,7 +117,7 @@ impl Learners {
 
     /// Saves every policy (actor and critic, online and target) under `dir`.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).map_err(ExperimentError::io("create", dir))?;
         for (i, a) in self.agents.iter().enumerate() {
             super::output::write_atomic(&dir.join(policy_file(i, self.n)), &a.to_bytes())?;
         }
@@ -145,7 +145,7 @@ impl Learners {
     }
 
     /// Errors if any learner's network parameters are not all finite.
-    pub fn check_finite_params(&self) -> Result<()> {
+    pub fn check_finite_params(&self) -> Result<(), crate::rl::LearnerError> {
         for a in &self.agents {
             a.check_finite_params()?;
         }
@@ -159,7 +159,7 @@ impl Learners {
     }
 
     /// Loads every policy saved by [`Learners::save`].
-    pub fn load(&mut self, dir: &Path) -> Result<()> {
+    pub fn load(&mut self, dir: &Path) -> Result<(), crate::rl::LearnerError> {
         let n = self.n;
         for (i, a) in self.agents.iter_mut().enumerate() {
             a.load(&dir.join(policy_file(i, n)))?;
@@ -173,7 +173,7 @@ impl Learners {
         let n = self.n;
         match self.agents.get_mut(n) {
             Some(a) if self.learned_target => Ok(a.load(&dir.join(policy_file(n, n)))?),
-            _ => anyhow::bail!("this run has no learned target"),
+            _ => Err(ExperimentError::NoLearnedTarget),
         }
     }
 }

@@ -5,7 +5,7 @@
 //! operating system's (`File::try_lock`): it goes away with the process,
 //! so a killed run leaves nothing stale behind.
 
-use anyhow::{Context, Result};
+use super::ExperimentError;
 use std::fs::File;
 use std::path::Path;
 
@@ -19,7 +19,7 @@ pub struct RunLock {
 }
 
 /// Locks `run` (created if missing) for `command`, or fails naming the run.
-pub fn lock_run(run: &Path, command: &str) -> Result<RunLock> {
+pub fn lock_run(run: &Path, command: &str) -> Result<RunLock, ExperimentError> {
     lock_dir(run, command, "a train, eval or plot writing it")
 }
 
@@ -27,21 +27,18 @@ pub fn lock_run(run: &Path, command: &str) -> Result<RunLock> {
 /// that runs its cells (`--jobs`): a second parent on the same directory
 /// would start the same cells again and race the first one's children, so
 /// it fails at once. The cells themselves are locked as runs.
-pub fn lock_study(out: &Path, command: &str) -> Result<RunLock> {
+pub fn lock_study(out: &Path, command: &str) -> Result<RunLock, ExperimentError> {
     lock_dir(out, command, "an `encircle study --jobs` running its cells")
 }
 
-fn lock_dir(dir: &Path, command: &str, holder: &str) -> Result<RunLock> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+fn lock_dir(dir: &Path, command: &str, holder: &str) -> Result<RunLock, ExperimentError> {
+    std::fs::create_dir_all(dir).map_err(ExperimentError::io("create", dir))?;
     let path = dir.join(LOCK_FILE);
-    let file = File::options().create(true).truncate(false).write(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
+    let file = File::options().create(true).truncate(false).write(true).open(&path).map_err(ExperimentError::io("open", &path))?;
     match file.try_lock() {
         Ok(()) => Ok(RunLock { _file: file }),
-        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
-            "{} is in use by another encircle process ({holder}); `{command}` waits for nobody: run it again when that one has finished",
-            dir.display()
-        ),
-        Err(std::fs::TryLockError::Error(e)) => Err(e).with_context(|| format!("cannot lock {}", path.display())),
+        Err(std::fs::TryLockError::WouldBlock) => Err(ExperimentError::Locked { dir: dir.to_path_buf(), holder: holder.to_string(), command: command.to_string() }),
+        Err(std::fs::TryLockError::Error(e)) => Err(ExperimentError::io("lock", path)(e)),
     }
 }
 

@@ -8,7 +8,7 @@
 //! output file does not.
 
 use super::output::write_atomic;
-use anyhow::{Context, Result};
+use super::error::{ExperimentError, Result};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -86,7 +86,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 fn sha256_file(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = std::fs::read(path).map_err(ExperimentError::io("read", path))?;
     Ok(sha256_hex(&bytes))
 }
 
@@ -96,12 +96,12 @@ fn sha256_file(path: &Path) -> Result<String> {
 fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         let mut entries: Vec<_> = std::fs::read_dir(dir)
-            .with_context(|| format!("cannot list {}", dir.display()))?
-            .collect::<std::io::Result<_>>()?;
+            .and_then(|d| d.collect::<std::io::Result<_>>())
+            .map_err(ExperimentError::io("list", dir))?;
         entries.sort_by_key(|e| e.file_name());
         for e in entries {
             let p = e.path();
-            if e.file_type()?.is_dir() {
+            if e.file_type().map_err(ExperimentError::io("list", dir))?.is_dir() {
                 if p.strip_prefix(root).is_ok_and(|r| r == Path::new(super::checkpoint::CHECKPOINT_DIR)) {
                     continue;
                 }
@@ -135,14 +135,14 @@ pub fn command_line() -> Vec<String> {
 /// `run/spec.ron`.
 pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
     let spec_path = run.join("spec.ron");
-    let spec_bytes = std::fs::read(&spec_path).with_context(|| format!("cannot read {}", spec_path.display()))?;
+    let spec_bytes = std::fs::read(&spec_path).map_err(ExperimentError::io("read", &spec_path))?;
     let spec = crate::spec::parse_str(&String::from_utf8_lossy(&spec_bytes), &spec_path.display().to_string())
-        .with_context(|| format!("{} is not a valid spec", spec_path.display()))?;
+        .map_err(|source| ExperimentError::RunSpec { path: spec_path.clone(), source })?;
     let path = run.join(MANIFEST);
     let (first_commit, mut stages) = match std::fs::read(&path) {
         Ok(bytes) => {
             let old = serde_json::from_slice::<Manifest>(&bytes)
-                .with_context(|| format!("{} is not a manifest; move it away to record a new one", path.display()))?;
+                .map_err(|source| ExperimentError::NotManifest { path: path.clone(), hint: "; move it away to record a new one", source })?;
             (old.git_commit, old.stages)
         }
         Err(_) => (build_commit(), BTreeMap::new()),
@@ -189,9 +189,9 @@ fn expand_outputs(names: &[String], files: &BTreeMap<String, String>) -> Vec<Str
 pub fn read_manifest(run: &Path) -> Result<Option<Manifest>> {
     let path = run.join(MANIFEST);
     match std::fs::read(&path) {
-        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).with_context(|| format!("{} is not a manifest", path.display())),
+        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|source| ExperimentError::NotManifest { path, hint: "", source }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+        Err(e) => Err(ExperimentError::io("read", path)(e)),
     }
 }
 
@@ -208,11 +208,11 @@ pub fn stage_finished(m: &Manifest, run: &Path, name: &str) -> bool {
 /// the file.
 pub fn read_recorded(m: &Manifest, run: &Path, rel: &str) -> Result<Vec<u8>> {
     let path = run.join(rel);
-    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = std::fs::read(&path).map_err(ExperimentError::io("read", &path))?;
     match m.files.get(rel) {
         Some(sha) if *sha == sha256_hex(&bytes) => Ok(bytes),
-        Some(_) => anyhow::bail!("{} does not match the sha256 its manifest records: it changed after it was written", path.display()),
-        None => anyhow::bail!("{} is not recorded in {}", path.display(), run.join(MANIFEST).display()),
+        Some(_) => Err(ExperimentError::Changed { path }),
+        None => Err(ExperimentError::NotRecorded { path, manifest: run.join(MANIFEST) }),
     }
 }
 

@@ -1,6 +1,7 @@
 //! Episodes, training and evaluation loops, and their CSV outputs.
 
 mod episode;
+mod error;
 mod output;
 mod baseline_run;
 pub mod checkpoint;
@@ -25,3 +26,4 @@ pub use episode::{Controller, EpisodeRecorder, EpisodeSummary, RobotSummary, run
 pub use output::{write_atomic, CsvSink, Fixed, F6};
 pub use staging::Staging;
 pub use faults::Faults;
+pub use error::ExperimentError;

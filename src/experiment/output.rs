@@ -1,7 +1,7 @@
 //! Output files are written to a temporary name and renamed into place, so an
 //! interrupted run never leaves a truncated file where a good one was.
 
-use anyhow::{Context, Result};
+use super::error::{ExperimentError, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 /// the new contents, never a mix. On an error (a full disk) the temporary
 /// file is removed, so it keeps no space.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    write_via_tmp(path, |f, tmp| f.write_all(bytes).with_context(|| format!("cannot write {}", tmp.display())))
+    write_via_tmp(path, |f, tmp| f.write_all(bytes).map_err(ExperimentError::io("write", tmp)))
 }
 
 /// Like [`write_atomic`], but writes `bytes` in two halves and calls
@@ -21,10 +21,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 pub fn write_atomic_split(path: &Path, bytes: &[u8], between: impl FnOnce() -> Result<()>) -> Result<()> {
     write_via_tmp(path, |f, tmp| {
         let half = bytes.len() / 2;
-        f.write_all(&bytes[..half]).with_context(|| format!("cannot write {}", tmp.display()))?;
-        f.flush()?;
+        f.write_all(&bytes[..half]).and_then(|_| f.flush()).map_err(ExperimentError::io("write", tmp))?;
         between()?;
-        f.write_all(&bytes[half..]).with_context(|| format!("cannot write {}", tmp.display()))
+        f.write_all(&bytes[half..]).map_err(ExperimentError::io("write", tmp))
     })
 }
 
@@ -33,7 +32,7 @@ pub fn write_atomic_split(path: &Path, bytes: &[u8], between: impl FnOnce() -> R
 fn write_via_tmp(path: &Path, fill: impl FnOnce(&mut File, &Path) -> Result<()>) -> Result<()> {
     let tmp = tmp_path(path);
     let result = File::create(&tmp)
-        .with_context(|| format!("cannot write {}", tmp.display()))
+        .map_err(ExperimentError::io("write", &tmp))
         .and_then(|mut f| {
             fill(&mut f, &tmp)?;
             move_into_place(f, &tmp, path)
@@ -47,9 +46,9 @@ fn write_via_tmp(path: &Path, fill: impl FnOnce(&mut File, &Path) -> Result<()>)
 /// fsync of the complete temporary file, rename onto `path`, fsync of the
 /// directory.
 fn move_into_place(f: File, tmp: &Path, path: &Path) -> Result<()> {
-    f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
+    f.sync_all().map_err(ExperimentError::io("sync", tmp))?;
     drop(f);
-    std::fs::rename(tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(tmp, path).map_err(ExperimentError::moving(tmp, path, ""))?;
     sync_dir(path);
     Ok(())
 }
@@ -88,7 +87,7 @@ impl CsvSink {
     /// header and rows cannot drift apart.
     pub fn for_rows(path: &Path) -> Result<Self> {
         let tmp = tmp_path(path);
-        let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let f = File::create(&tmp).map_err(ExperimentError::io("create", &tmp))?;
         let w = csv::WriterBuilder::new().has_headers(true).from_writer(BufWriter::new(f));
         Ok(CsvSink { path: path.to_path_buf(), tmp, w })
     }
@@ -97,9 +96,9 @@ impl CsvSink {
     /// depend on the robot count), filled with [`CsvSink::row`].
     pub fn create(path: &Path, header: &[&str]) -> Result<Self> {
         let tmp = tmp_path(path);
-        let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let f = File::create(&tmp).map_err(ExperimentError::io("create", &tmp))?;
         let mut w = csv::Writer::from_writer(BufWriter::new(f));
-        w.write_record(header)?;
+        w.write_record(header).map_err(ExperimentError::csv("write", &tmp))?;
         Ok(CsvSink { path: path.to_path_buf(), tmp, w })
     }
 
@@ -107,14 +106,13 @@ impl CsvSink {
     /// first `len` bytes (what its last checkpoint had seen), for appending.
     pub fn resume(path: &Path, len: u64) -> Result<Self> {
         let tmp = tmp_path(path);
-        let f = std::fs::OpenOptions::new().read(true).write(true).open(&tmp).with_context(|| format!("cannot reopen {} to resume", tmp.display()))?;
-        let have = f.metadata()?.len();
+        let f = std::fs::OpenOptions::new().read(true).write(true).open(&tmp).map_err(reopen(&tmp))?;
+        let have = f.metadata().map_err(reopen(&tmp))?.len();
         if have < len {
-            anyhow::bail!("{} has {have} bytes but its checkpoint saw {len}: the log was cut short, the run cannot resume", tmp.display());
+            return Err(ExperimentError::LogCutShort { path: tmp, have, len });
         }
-        f.set_len(len)?;
         let mut f = f;
-        std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
+        f.set_len(len).and_then(|_| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))).map_err(reopen(&tmp))?;
         // A typed file whose checkpoint saw no row yet has no header either:
         // the csv crate then writes it with the first row, as for a fresh file.
         let w = csv::WriterBuilder::new().has_headers(len == 0).from_writer(BufWriter::new(f));
@@ -123,15 +121,15 @@ impl CsvSink {
 
     /// Flushes every row to disk (fsync) and returns the file's length.
     pub fn sync(&mut self) -> Result<u64> {
-        self.w.flush().with_context(|| format!("cannot flush {}", self.tmp.display()))?;
+        self.w.flush().map_err(ExperimentError::io("flush", &self.tmp))?;
         let f = self.w.get_ref().get_ref();
-        f.sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))?;
-        Ok(f.metadata()?.len())
+        f.sync_data().map_err(ExperimentError::io("sync", &self.tmp))?;
+        Ok(f.metadata().map_err(ExperimentError::io("sync", &self.tmp))?.len())
     }
 
     /// Appends one typed row (see [`CsvSink::for_rows`]).
     pub fn record<R: serde::Serialize>(&mut self, row: &R) -> Result<()> {
-        self.w.serialize(row).with_context(|| format!("cannot write {}", self.tmp.display()))
+        self.w.serialize(row).map_err(ExperimentError::csv("write", &self.tmp))
     }
 
     pub fn row<I, S>(&mut self, fields: I) -> Result<()>
@@ -139,15 +137,16 @@ impl CsvSink {
         I: IntoIterator<Item = S>,
         S: AsRef<[u8]>,
     {
-        self.w.write_record(fields).with_context(|| format!("cannot write {}", self.tmp.display()))
+        self.w.write_record(fields).map_err(ExperimentError::csv("write", &self.tmp))
     }
 
     /// Flushes and syncs the complete file under its `.partial` name, for a
     /// [`super::staging::Staging`] to rename with the rest of its stage.
     pub fn close(self) -> Result<()> {
-        let mut inner = self.w.into_inner().map_err(|e| anyhow::anyhow!("cannot flush {}: {}", self.tmp.display(), e))?;
-        inner.flush().with_context(|| format!("cannot flush {}", self.tmp.display()))?;
-        inner.get_ref().sync_data().with_context(|| format!("cannot sync {}", self.tmp.display()))
+        let flush = ExperimentError::io("flush", &self.tmp);
+        let mut inner = self.w.into_inner().map_err(|e| flush(std::io::Error::new(e.error().kind(), e.error().to_string())))?;
+        inner.flush().map_err(ExperimentError::io("flush", &self.tmp))?;
+        inner.get_ref().sync_data().map_err(ExperimentError::io("sync", &self.tmp))
     }
 
     /// [`CsvSink::close`], then the rename onto the final name (a file that
@@ -155,10 +154,16 @@ impl CsvSink {
     pub fn finish(self) -> Result<()> {
         let (tmp, path) = (self.tmp.clone(), self.path.clone());
         self.close()?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+        std::fs::rename(&tmp, &path).map_err(ExperimentError::moving(&tmp, &path, ""))?;
         sync_dir(&path);
         Ok(())
     }
+}
+
+/// A failure to reopen `tmp` of an interrupted run for appending.
+fn reopen(tmp: &Path) -> impl FnOnce(std::io::Error) -> ExperimentError {
+    let path = tmp.to_path_buf();
+    move |source| ExperimentError::Reopen { path, source }
 }
 
 /// Fixed-precision formatting for CSV fields (stable across platforms).

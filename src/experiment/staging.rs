@@ -11,7 +11,7 @@
 //! entries, removed on failure only when no checkpoint stands.
 
 use super::output::{sync_folder, tmp_path, CsvSink};
-use anyhow::{Context, Result};
+use super::error::{ExperimentError, Result};
 use std::path::{Path, PathBuf};
 
 /// The outputs of one stage, under their `.partial` names until committed.
@@ -75,15 +75,15 @@ impl Staging {
             f.write_all(bytes)?;
             f.sync_all()
         };
-        write().with_context(|| format!("cannot write {}", tmp.display()))
+        write().map_err(ExperimentError::io("write", tmp))
     }
 
     /// An output directory, created empty under its `.partial` name (a
     /// stale one from an earlier failure is replaced); returns that path.
     pub fn dir(&mut self, name: &str) -> Result<PathBuf> {
         let tmp = self.register(name, false);
-        remove_entry(&tmp).with_context(|| format!("cannot remove the stale {}", tmp.display()))?;
-        std::fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        remove_entry(&tmp).map_err(ExperimentError::io("remove the stale", &tmp))?;
+        std::fs::create_dir_all(&tmp).map_err(ExperimentError::io("create", &tmp))?;
         Ok(tmp)
     }
 
@@ -96,7 +96,7 @@ impl Staging {
         let tmp = self.register(name, true);
         let done = self.final_path(name);
         if !tmp.exists() && done.exists() {
-            std::fs::rename(&done, &tmp).with_context(|| format!("cannot move {} back to {} to resume", done.display(), tmp.display()))?;
+            std::fs::rename(&done, &tmp).map_err(|source| ExperimentError::MoveBack { from: done, to: tmp.clone(), source })?;
         }
         Ok(tmp)
     }
@@ -131,9 +131,9 @@ impl Staging {
 /// anything else in the way is an error naming it.
 fn move_into_place(tmp: &Path, done: &Path) -> Result<()> {
     if tmp.is_dir() && done.is_dir() {
-        std::fs::remove_dir_all(done).with_context(|| format!("cannot remove the older {}", done.display()))?;
+        std::fs::remove_dir_all(done).map_err(ExperimentError::io("remove the older", done))?;
     }
-    std::fs::rename(tmp, done).with_context(|| format!("cannot move {} to {} (remove what is in the way and run the command again)", tmp.display(), done.display()))
+    std::fs::rename(tmp, done).map_err(ExperimentError::moving(tmp, done, " (remove what is in the way and run the command again)"))
 }
 
 /// Removes a file or directory; a missing one is fine.
@@ -203,7 +203,7 @@ mod tests {
         let mut s = Staging::new(&d);
         s.write("log.csv", b"rows").unwrap();
         s.dir("policies").unwrap();
-        let e = format!("{:#}", s.commit().unwrap_err());
+        let e = crate::error::Chain(&s.commit().unwrap_err()).to_string();
         assert!(e.contains(&d.join("policies").display().to_string()), "{e}");
         assert_eq!(names(&d), ["policies"], "log.csv moved back and then removed with the failed stage");
         std::fs::remove_dir_all(&d).ok();

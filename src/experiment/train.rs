@@ -12,7 +12,7 @@ use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
 use super::faults::Faults;
-use anyhow::{bail, Context, Result};
+use super::error::{ExperimentError, Result};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -178,17 +178,17 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
         } else {
             "it holds a run:".to_string()
         };
-        bail!("{} already has {} — {hint} pass --force to delete it and start over", out.display(), existing.join(", "));
+        return Err(ExperimentError::RunExists { out: out.to_path_buf(), existing: existing.join(", "), hint });
     }
     for f in existing {
         let p = out.join(f);
         let r = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
-        r.with_context(|| format!("cannot remove {}", p.display()))?;
+        r.map_err(ExperimentError::io("remove", &p))?;
     }
-    for e in std::fs::read_dir(out)?.flatten() {
+    for e in std::fs::read_dir(out).map_err(ExperimentError::io("list", out))?.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if is_derived_output(&name) {
-            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove {}", e.path().display()))?;
+            std::fs::remove_file(e.path()).map_err(ExperimentError::io("remove", e.path()))?;
         }
     }
     Ok(())
@@ -222,7 +222,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     if opts.resume {
         super::checkpoint::ensure_resumable(out)?;
     } else {
-        std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
+        std::fs::create_dir_all(out).map_err(ExperimentError::io("create output directory", out))?;
         prepare_fresh_dir(out, opts.force)?;
         write_atomic(&out.join("spec.ron"), to_ron_string(&spec).as_bytes())?;
     }
@@ -275,7 +275,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         learners.start_episode();
         faults.before_episode(ep, &mut learners);
         let result = run_episode(&mut env, spec.eval.success_window, &mut learners, &mut ())
-            .and_then(|s| learners.check_finite_params().map(|_| s).context("after the last step"));
+            .and_then(|s| learners.check_finite_params().map(|_| s).map_err(|source| ExperimentError::AfterLastStep { source }));
         let s = match result {
             Ok(s) => s,
             Err(e) => {
@@ -286,7 +286,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
                 } else {
                     "; no checkpoint was written yet, so nothing is kept".to_string()
                 };
-                return Err(e.context(format!("training {} stopped in episode {ep}{kept}", spec.name)));
+                return Err(ExperimentError::TrainingStopped { name: spec.name.clone(), episode: ep, kept, source: Box::new(e) });
             }
         };
         progress.env_steps += s.steps as u64;
@@ -328,9 +328,8 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     if progress.episodes_done > resumed_at {
         checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
     }
-    let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults).with_context(|| {
-        format!("training {} ran every episode, but its final outputs could not be written; its log and checkpoint are kept: continue with `{}`", spec.name, resume_hint(opts))
-    })?;
+    let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults)
+        .map_err(|e| ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) })?;
     files.insert(0, "spec.ron".to_string());
     if let Some(b) = bar {
         b.finish();
@@ -342,7 +341,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     record_stage(out, "train", train_stage.with_files(files))?;
     let ckpt_dir = out.join(super::checkpoint::CHECKPOINT_DIR);
     if ckpt_dir.exists() {
-        std::fs::remove_dir_all(&ckpt_dir).with_context(|| format!("cannot remove {}", ckpt_dir.display()))?;
+        std::fs::remove_dir_all(&ckpt_dir).map_err(ExperimentError::io("remove", &ckpt_dir))?;
     }
     Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
 }

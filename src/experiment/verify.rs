@@ -9,7 +9,7 @@
 //! cause rather than a consequence.
 
 use super::manifest::{sha256_hex, Manifest, MANIFEST};
-use anyhow::{bail, Context, Result};
+use super::error::{ExperimentError, Result};
 use std::path::{Path, PathBuf};
 
 /// The outcome of comparing a run with a reference run.
@@ -59,10 +59,10 @@ fn pipeline_rank(file: &str) -> u8 {
 /// Compares `run` with the committed `reference` run.
 pub fn verify(run: &Path, reference: &Path) -> Result<Verification> {
     let manifest_path = reference.join(MANIFEST);
-    let bytes = std::fs::read(&manifest_path).with_context(|| format!("cannot read {} (the reference run's manifest)", manifest_path.display()))?;
-    let manifest: Manifest = serde_json::from_slice(&bytes).with_context(|| format!("{} is not a manifest", manifest_path.display()))?;
+    let bytes = std::fs::read(&manifest_path).map_err(|source| ExperimentError::ReferenceManifest { path: manifest_path.clone(), source })?;
+    let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|source| ExperimentError::NotManifest { path: manifest_path.clone(), hint: "", source })?;
     if manifest.files.is_empty() {
-        bail!("{} (the reference run's manifest) lists no files: there is nothing to verify against", manifest_path.display());
+        return Err(ExperimentError::EmptyReference { manifest: manifest_path });
     }
     let mut files: Vec<(&String, &String)> = manifest.files.iter().collect();
     files.sort_by_key(|(f, _)| (pipeline_rank(f), f.to_string()));

@@ -101,7 +101,7 @@ fn write_robot_curves(curves: &RobotCurves, path: &Path) -> Result<()> {
             })?;
         }
     }
-    sink.finish()
+    Ok(sink.finish()?)
 }
 
 /// Reads a `robot_curves.csv`, refusing what a compaction cannot have
@@ -298,7 +298,7 @@ fn write_curves(curves: &Curves, path: &Path) -> Result<()> {
             enclosed_sd: c("enclosed_sd", i),
         })?;
     }
-    sink.finish()
+    Ok(sink.finish()?)
 }
 
 /// The columns of `curves.csv`, in the order [`write_curves`] writes them.

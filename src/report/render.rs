@@ -541,7 +541,7 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
             })?;
         }
     }
-    sink.finish()
+    Ok(sink.finish()?)
 }
 
 /// Wall time and core-hours per simulation, from the cells' manifests.

@@ -27,15 +27,29 @@ impl SpecError {
 
 impl fmt::Display for SpecError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", if self.file.is_empty() { "<string>" } else { &self.file })?;
-        if let Some((l, c)) = self.position {
-            write!(f, ":{l}:{c}")?;
-        }
-        if !self.field.is_empty() {
-            write!(f, ": field `{}`", self.field)?;
-        }
-        write!(f, ": {}", self.message)
+        write_located(f, &self.file, self.position, &self.field, &self.message)
     }
 }
 
+/// `file:line:column: field `a.b`: message`, the form of every input-file
+/// error (spec, study, claims); an empty file is `<string>`, and the
+/// position and field are left out when unknown.
+pub fn write_located(f: &mut fmt::Formatter<'_>, file: &str, position: Option<(usize, usize)>, field: &str, message: &str) -> fmt::Result {
+    write!(f, "{}", if file.is_empty() { "<string>" } else { file })?;
+    if let Some((l, c)) = position {
+        write!(f, ":{l}:{c}")?;
+    }
+    if !field.is_empty() {
+        write!(f, ": field `{field}`")?;
+    }
+    write!(f, ": {message}")
+}
+
 impl std::error::Error for SpecError {}
+
+impl crate::error::ExitCode for SpecError {
+    /// A spec no run can start from is bad input.
+    fn exit_code(&self) -> i32 {
+        crate::error::BAD_INPUT
+    }
+}

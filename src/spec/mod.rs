@@ -15,7 +15,7 @@ mod validate;
 mod world;
 
 pub use episode::{EpisodeSpec, TerminationSpec};
-pub use error::SpecError;
+pub use error::{write_located, SpecError};
 pub use eval::{EvalPathSpec, EvalSpec};
 pub use formation::FormationSpec;
 pub use learner::{ActorOutput, CriticInput, LearnerSpec, NoiseBound, NoiseSpec};

@@ -217,7 +217,7 @@ fn write_cells(staged: &mut Staging, cells: &[Cell], values: &[[f64; 10]]) -> Re
             eval_collisions_per_episode: f(9),
         })?;
     }
-    csv.close()
+    Ok(csv.close()?)
 }
 
 /// Every cell's eval tables in one long table: `cell, name, label` and the
@@ -242,7 +242,7 @@ fn write_evals(staged: &mut Staging, study: &Study, cells: &[Cell], out: &Path) 
             }
         }
     }
-    sink.expect("a study has at least one cell").close()
+    Ok(sink.expect("a study has at least one cell").close()?)
 }
 
 /// Mean, sample standard deviation (0 for one seed), min and max.
@@ -289,7 +289,7 @@ fn write_variants(staged: &mut Staging, study: &Study, cells: &[Cell], values: &
         md.push('\n');
     }
     csv.close()?;
-    staged.write("variants.md", md.as_bytes())
+    Ok(staged.write("variants.md", md.as_bytes())?)
 }
 
 /// Element-wise mean of several runs' series (cut to the shortest).
