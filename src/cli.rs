@@ -1,7 +1,9 @@
-//! Command-line interface. Exit codes are decided here: 0 success (warnings
-//! included), 1 a run failed, 2 the spec or the arguments are invalid, 3
-//! training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP) after
-//! writing a checkpoint, so `train --resume` continues it.
+//! Command-line interface. Exit codes: 0 success (warnings included), 1 a
+//! run failed, 2 the spec, study or claims file or the arguments are
+//! invalid, 3 training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP)
+//! after writing a checkpoint, so `train --resume` continues it. A library
+//! error brings its own code ([`crate::error::ExitCode`]); this file only
+//! decides the codes of its own checks (usage errors).
 
 use crate::check::{feasibility, refusal, summary};
 use crate::experiment::run_baseline;
@@ -349,9 +351,10 @@ impl<E: ExitCode + std::error::Error + Send + Sync + 'static> From<E> for Failur
     }
 }
 
+/// A failure of the CLI's own making (not a usage error).
 impl From<anyhow::Error> for Failure {
     fn from(e: anyhow::Error) -> Self {
-        Failure { code: 1, error: e }
+        Failure { code: crate::error::FAILED, error: e }
     }
 }
 
@@ -429,7 +432,7 @@ impl SpecOverrides {
 
 /// A usage error (exit code 2).
 fn usage(message: impl Into<String>) -> Failure {
-    Failure { code: 2, error: anyhow::anyhow!(message.into()) }
+    Failure { code: crate::error::BAD_INPUT, error: anyhow::anyhow!(message.into()) }
 }
 
 /// The resolved spec a run directory was trained under, with an error in the
@@ -475,7 +478,7 @@ enum StudyAction {
 fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_scale: bool, allow_dirty: bool) -> Result<(), Failure> {
     let (study, cells) = crate::study::load_study_at(file, paper_scale)?;
     if matches!(action, StudyAction::Cell(_) | StudyAction::Jobs(_) | StudyAction::Slurm(..)) {
-        crate::study::provenance::ensure_clean_build(allow_dirty).map_err(|e| usage(e.to_string()))?;
+        crate::study::provenance::ensure_clean_build(allow_dirty)?;
     }
     let out = || out.expect("clap requires --out unless --list");
     match action {
@@ -487,7 +490,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
         StudyAction::Cell(k) => {
             let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
             let resume = crate::study::study_command_line(file, out(), paper_scale, allow_dirty, &format!("--cell {k}"));
-            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1, &resume).map_err(training_failure)?;
+            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1, &resume)?;
             match outcome {
                 crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
                 crate::study::CellOutcome::Ran { resumed } => {
@@ -495,7 +498,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty).map_err(training_failure)?,
+        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
         StudyAction::Aggregate => {
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
@@ -524,7 +527,6 @@ fn collapse(opts: crate::report::collapse::CollapseOptions) -> Result<(), Failur
     if !opts.study_dir.is_dir() {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
-    crate::study::load_study(&opts.study)?;
     let (compacted, groups, files) = crate::report::collapse::collapse_report(&opts)?;
     let (cells, collapsed): (usize, usize) = groups.iter().fold((0, 0), |(n, k), g| (n + g.cells.len(), k + g.collapsed()));
     println!("{cells} cells with data ({compacted} compacted or copied from {}), {collapsed} collapsed", opts.study_dir.display());
@@ -538,8 +540,8 @@ fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
     if !opts.study_dir.is_dir() {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
-    // Bad input (the claims or the study file) is a usage error, exit 2.
-    crate::report::check_input(&opts)?;
+    // Bad input (the claims or the study file) is a ClaimsError or a
+    // StudyError, which exits with 2 (see crate::error::ExitCode).
     let r = crate::report::report(&opts)?;
     println!("{} of {} cells have data ({} compacted or copied from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
     let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();
@@ -576,12 +578,11 @@ fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
 
 /// `encircle replay`: arguments the run cannot honour exit with code 2.
 fn replay(run: &Path, path: Option<&str>, opts: &crate::plot::ReplayOptions) -> Result<(), Failure> {
-    let code = |e: anyhow::Error| Failure { code: if e.is::<crate::plot::BadArgument>() { 2 } else { 1 }, error: e };
-    crate::plot::check_run_dir(run).map_err(code)?;
+    crate::plot::check_run_dir(run)?;
     let spec_file = run.join("spec.ron");
     let spec = load_file(&spec_file)?;
     let motion = resolve_path(&spec, &spec_file, path)?;
-    let r = crate::plot::replay(run, &spec, motion, path.unwrap_or("train"), opts).map_err(code)?;
+    let r = crate::plot::replay(run, &spec, motion, path.unwrap_or("train"), opts)?;
     for e in &r.episodes {
         let last = e.steps.last().expect("an episode has its reset state");
         let by_robot: Vec<String> = e.summary.robots.iter().map(|r| r.collisions.to_string()).collect();
@@ -716,13 +717,6 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A failed training or study as a [`Failure`]: exit 3 when a signal
-/// stopped it after a checkpoint (resumable), 1 otherwise.
-fn training_failure(error: anyhow::Error) -> Failure {
-    let stopped = error.downcast_ref::<crate::experiment::ExperimentError>().is_some_and(|e| e.is_interrupted()) || error.downcast_ref::<crate::study::StudyInterrupted>().is_some();
-    Failure { code: if stopped { crate::experiment::Interrupted::EXIT_CODE } else { 1 }, error }
-}
-
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
     let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
     let r = crate::experiment::train(spec, &opts)?;
@@ -758,7 +752,7 @@ pub fn resolve_path<'a>(spec: &'a Spec, file: &Path, name: Option<&str>) -> Resu
         Some(n) => spec.eval.paths.iter().find(|p| p.name == n).map(|p| &p.motion).ok_or_else(|| {
             let known: Vec<&str> = spec.eval.paths.iter().map(|p| p.name.as_str()).collect();
             Failure {
-                code: 2,
+                code: crate::error::BAD_INPUT,
                 error: anyhow::anyhow!("{}: field `eval.paths`: no path named {n:?}; the spec has {known:?}", file.display()),
             }
         }),

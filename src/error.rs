@@ -20,9 +20,9 @@ pub trait ExitCode {
     fn exit_code(&self) -> i32;
 }
 
-/// An error and its causes on one line, `outer: cause: root cause`, as the
-/// CLI prints them (the same text as `anyhow`'s `{:#}`). For messages that
-/// end up in a file, such as a report's note on a failed measure.
+/// An error and its causes on one line, `outer: cause: root cause`, the
+/// text the CLI prints (`{:#}` of its error chain). For messages that end
+/// up in a file, such as a report's note on a failed measure.
 pub struct Chain<'a>(pub &'a (dyn std::error::Error + 'static));
 
 impl fmt::Display for Chain<'_> {

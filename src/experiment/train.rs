@@ -50,7 +50,7 @@ pub struct Interrupted {
 impl Interrupted {
     /// The process exit status of an interrupted, resumable run (neither
     /// success nor failure: a scheduler may requeue it).
-    pub const EXIT_CODE: i32 = 3;
+    pub const EXIT_CODE: i32 = crate::error::INTERRUPTED;
 }
 
 /// What a training run measured.

@@ -7,7 +7,7 @@
 //! with unchanged pixels transparent: a 300-frame episode costs little more
 //! than its moving parts.
 
-use anyhow::{Context, Result};
+use super::error::{PlotError, Result};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -97,10 +97,10 @@ pub(crate) struct GifWriter {
 
 impl GifWriter {
     pub fn create(out: &Path, size: (u32, u32), palette: Palette) -> Result<Self> {
-        let w = u16::try_from(size.0).context("GIF width above 65535")?;
-        let h = u16::try_from(size.1).context("GIF height above 65535")?;
+        let w = u16::try_from(size.0).map_err(|_| PlotError::GifSize("width"))?;
+        let h = u16::try_from(size.1).map_err(|_| PlotError::GifSize("height"))?;
         let tmp = out.with_extension("partial.gif");
-        let file = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+        let file = File::create(&tmp).map_err(PlotError::io("write", &tmp))?;
         let mut enc = gif::Encoder::new(BufWriter::new(file), w, h, &palette.table()).map_err(|e| gif_err(&tmp, e))?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(|e| gif_err(&tmp, e))?;
         Ok(GifWriter { enc, palette, size: (w, h), prev: Vec::new(), cur: Vec::new(), tmp, out: out.to_path_buf(), frames: 0 })
@@ -138,16 +138,16 @@ impl GifWriter {
     pub fn finish(self) -> Result<u64> {
         let (tmp, out) = (self.tmp.clone(), self.out.clone());
         let w = self.enc.into_inner().map_err(|e| gif_err(&tmp, e))?;
-        let f = w.into_inner().map_err(|e| anyhow::anyhow!("cannot flush {}: {e}", tmp.display()))?;
-        f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
-        let bytes = f.metadata()?.len();
-        std::fs::rename(&tmp, &out).with_context(|| format!("cannot move {} to {}", tmp.display(), out.display()))?;
+        let f = w.into_inner().map_err(|e| PlotError::io("flush", &tmp)(e.into_error()))?;
+        f.sync_all().map_err(PlotError::io("sync", &tmp))?;
+        let bytes = f.metadata().map_err(PlotError::io("sync", &tmp))?.len();
+        std::fs::rename(&tmp, &out).map_err(|source| PlotError::Move { from: tmp, to: out, source })?;
         Ok(bytes)
     }
 }
 
-fn gif_err(path: &Path, e: gif::EncodingError) -> anyhow::Error {
-    anyhow::anyhow!("cannot write {}: {e}", path.display())
+fn gif_err(path: &Path, source: gif::EncodingError) -> PlotError {
+    PlotError::Gif { path: path.to_path_buf(), source }
 }
 
 #[cfg(test)]

@@ -3,12 +3,15 @@
 //! `ab_glyph` route and the DejaVu Sans font embedded in the binary, so the
 //! PNG and GIF bytes are the same on every machine.
 
+mod error;
 mod gif_writer;
 mod replay;
 mod scene;
 mod series;
 mod training;
 
+pub use error::PlotError;
+use error::Result;
 pub use replay::{check_run_dir, replay, BadArgument, ReplayOptions, ReplayReport};
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
@@ -28,9 +31,27 @@ pub fn register_font() {
     });
 }
 
-/// A plotters error as an anyhow error.
-pub(crate) fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plotting failed: {e}")
+/// A plotters error as a [`PlotError`].
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
+/// A CSV file opened for reading, with its header.
+pub(crate) fn open_csv(path: &std::path::Path) -> Result<(csv::Reader<std::fs::File>, csv::StringRecord)> {
+    let csv_err = |source| PlotError::Csv { path: path.to_path_buf(), source };
+    let mut r = csv::Reader::from_path(path).map_err(csv_err)?;
+    let h = r.headers().map_err(csv_err)?.clone();
+    Ok((r, h))
+}
+
+/// The index of column `name` of the header `h` of `path`.
+pub(crate) fn column(path: &std::path::Path, h: &csv::StringRecord, name: &str) -> Result<usize> {
+    h.iter().position(|c| c == name).ok_or_else(|| PlotError::malformed(path, format!("no column {name:?}")))
+}
+
+/// The number in column `name` of row `line` (from 0, after the header) of `path`.
+pub(crate) fn number(path: &std::path::Path, line: usize, name: &str, v: &str) -> Result<f64> {
+    v.parse::<f64>().map_err(|e| PlotError::malformed(path, format!("row {}: column {name:?} is not a number: {v:?}: {e}", line + 2)))
 }
 
 /// A white `size` canvas to draw on.
@@ -38,7 +59,7 @@ pub(crate) type Canvas<'a> = plotters::drawing::DrawingArea<plotters::prelude::B
 
 /// Renders a `size` PNG with `draw` under a temporary name, then renames it
 /// to `out`: an interrupted plot never leaves a half-written figure.
-pub(crate) fn render_png(out: &std::path::Path, size: (u32, u32), draw: impl FnOnce(&Canvas<'_>) -> anyhow::Result<()>) -> anyhow::Result<()> {
+pub(crate) fn render_png(out: &std::path::Path, size: (u32, u32), draw: impl FnOnce(&Canvas<'_>) -> Result<()>) -> Result<()> {
     use plotters::prelude::*;
     register_font();
     let tmp = out.with_extension("partial.png");
@@ -48,5 +69,5 @@ pub(crate) fn render_png(out: &std::path::Path, size: (u32, u32), draw: impl FnO
         draw(&root)?;
         root.present().map_err(err)?;
     }
-    std::fs::rename(&tmp, out).map_err(|e| anyhow::anyhow!("cannot move {} to {}: {e}", tmp.display(), out.display()))
+    std::fs::rename(&tmp, out).map_err(|source| PlotError::Move { from: tmp.clone(), to: out.to_path_buf(), source })
 }

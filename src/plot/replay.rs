@@ -14,7 +14,7 @@ use super::{err, register_font};
 use crate::experiment::{manifest, record_eval_episode, Driver, RecordedEpisode, StepRecord};
 use crate::math::Vec2;
 use crate::spec::{Spec, TargetMotion};
-use anyhow::Result;
+use super::error::{PlotError, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -33,7 +33,7 @@ impl std::fmt::Display for BadArgument {
 
 impl std::error::Error for BadArgument {}
 
-fn bad(msg: String) -> anyhow::Error {
+fn bad(msg: String) -> PlotError {
     BadArgument(msg).into()
 }
 
@@ -411,9 +411,9 @@ mod tests {
         assert_eq!(frame_delay(0.1, 3, None).unwrap(), 30);
         assert_eq!(frame_delay(0.1, 1, Some(25.0)).unwrap(), 4);
         for bad in [Some(0.0), Some(-1.0), Some(f64::NAN), Some(100.0)] {
-            assert!(frame_delay(0.1, 1, bad).unwrap_err().is::<BadArgument>(), "{bad:?}");
+            assert!(matches!(frame_delay(0.1, 1, bad).unwrap_err(), PlotError::BadArgument(_)), "{bad:?}");
         }
-        assert!(frame_delay(0.1, 0, None).unwrap_err().is::<BadArgument>());
+        assert!(matches!(frame_delay(0.1, 0, None).unwrap_err(), PlotError::BadArgument(_)));
         assert!(frame_delay(0.1, 10_000, None).unwrap_err().to_string().contains("--stride 10000"));
         // The defaults are real time: one frame lasts one step of world.dt.
         let d = ReplayOptions::default();

@@ -4,7 +4,7 @@
 
 use super::{err, render_png};
 use crate::math;
-use anyhow::{bail, Context, Result};
+use super::error::{PlotError, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
@@ -32,15 +32,14 @@ impl Track {
 
 /// Reads every episode of a trajectory CSV (the `TrajectoryRow` columns of `experiment::eval`).
 pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let h = r.headers()?.clone();
-    let col = |name: &str| h.iter().position(|c| c == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let (mut r, h) = super::open_csv(path)?;
+    let col = |name: &str| super::column(path, &h, name);
     let (ep_c, st_c, t_c, body_c, x_c, y_c, r_c) = (col("episode")?, col("step")?, col("time")?, col("body")?, col("x")?, col("y")?, col("radius")?);
     let mut tracks: Vec<Track> = Vec::new();
     for (line, rec) in r.records().enumerate() {
-        let rec = rec.with_context(|| format!("{}: bad row {}", path.display(), line + 2))?;
+        let rec = rec.map_err(|e| PlotError::malformed(path, format!("bad row {}: {e}", line + 2)))?;
         let num = |i: usize| -> Result<f64> {
-            rec[i].parse::<f64>().with_context(|| format!("{}: row {}: column {:?} is not a number: {:?}", path.display(), line + 2, &h[i], &rec[i]))
+            super::number(path, line, &h[i], &rec[i])
         };
         let episode = num(ep_c)? as usize;
         let step = num(st_c)? as usize;
@@ -53,13 +52,13 @@ pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
         let body = &rec[body_c];
         if body == "target" {
             if step != t.time.len() {
-                bail!("{}: row {}: episode {episode} step {step} out of order", path.display(), line + 2);
+                return Err(PlotError::malformed(path, format!("row {}: episode {episode} step {step} out of order", line + 2)));
             }
             t.time.push(num(t_c)?);
             t.target.push(p);
             t.target_radius = radius;
         } else if let Some(i) = body.strip_prefix("robot_") {
-            let i: usize = i.parse().with_context(|| format!("{}: row {}: bad body {body:?}", path.display(), line + 2))?;
+            let i: usize = i.parse().map_err(|e| PlotError::malformed(path, format!("row {}: bad body {body:?}: {e}", line + 2)))?;
             if t.robots.len() <= i {
                 t.robots.resize(i + 1, Vec::new());
             }
@@ -68,15 +67,15 @@ pub fn read_trajectory_csv(path: &Path) -> Result<Vec<Track>> {
         } else if body.starts_with("obstacle_") {
             t.obstacles.push((p, radius));
         } else {
-            bail!("{}: row {}: unknown body {body:?}", path.display(), line + 2);
+            return Err(PlotError::malformed(path, format!("row {}: unknown body {body:?}", line + 2)));
         }
     }
     if tracks.is_empty() {
-        bail!("{}: no trajectory rows", path.display());
+        return Err(PlotError::malformed(path, "no trajectory rows"));
     }
     for t in &tracks {
         if t.robots.iter().any(|r| r.len() != t.steps()) {
-            bail!("{}: episode {}: robots and target have different numbers of steps", path.display(), t.episode);
+            return Err(PlotError::malformed(path, format!("episode {}: robots and target have different numbers of steps", t.episode)));
         }
     }
     Ok(tracks)

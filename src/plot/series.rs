@@ -1,4 +1,4 @@
-use anyhow::{bail, Context, Result};
+use super::error::{PlotError, Result};
 use std::path::Path;
 
 /// One learner's per-episode training curves, read from `episodes.csv`.
@@ -15,9 +15,8 @@ pub struct TrainingSeries {
 /// Reads learner `learner`'s rows (e.g. "0" for robot 1 of the paper).
 /// The error curves are the episode means of |e| (Figs. 7, 8, 10, 13 a-c).
 pub fn read_training_csv(path: &Path, learner: &str) -> Result<TrainingSeries> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let h = r.headers()?.clone();
-    let col = |name: &str| h.iter().position(|c| c == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let (mut r, h) = super::open_csv(path)?;
+    let col = |name: &str| super::column(path, &h, name);
     let (ep, lr, er, ep_, eo, co, re) = (
         col("episode")?,
         col("learner")?,
@@ -29,12 +28,12 @@ pub fn read_training_csv(path: &Path, learner: &str) -> Result<TrainingSeries> {
     );
     let mut s = TrainingSeries::default();
     for (line, rec) in r.records().enumerate() {
-        let rec = rec.with_context(|| format!("{}: bad row {}", path.display(), line + 2))?;
+        let rec = rec.map_err(|e| PlotError::malformed(path, format!("bad row {}: {e}", line + 2)))?;
         if &rec[lr] != learner {
             continue;
         }
         let num = |i: usize| -> Result<f64> {
-            rec[i].parse::<f64>().with_context(|| format!("{}: row {}: column {:?} is not a number: {:?}", path.display(), line + 2, &h[i], &rec[i]))
+            super::number(path, line, &h[i], &rec[i])
         };
         s.episode.push(num(ep)?);
         s.e_rho.push(num(er)?);
@@ -44,7 +43,7 @@ pub fn read_training_csv(path: &Path, learner: &str) -> Result<TrainingSeries> {
         s.reward.push(num(re)?);
     }
     if s.episode.is_empty() {
-        bail!("{}: no rows for learner {learner}", path.display());
+        return Err(PlotError::malformed(path, format!("no rows for learner {learner}")));
     }
     Ok(s)
 }

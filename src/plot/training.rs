@@ -1,5 +1,5 @@
 use super::{err, moving_average, render_png, Canvas, TrainingSeries};
-use anyhow::Result;
+use super::error::Result;
 use plotters::prelude::*;
 use plotters::coord::types::RangedCoordf64;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! the paper as tests, each test a measure, a criterion and the groups of
 //! cells (readings) it is decided on.
 
-use crate::spec::SpecError;
+use std::fmt;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -290,10 +290,37 @@ fn no_labels(labels: &[String]) -> Result<(), (String, String)> {
     }
 }
 
+/// A claims file that could not be read, parsed or checked (against its
+/// study's groups too): bad input, exit status 2. Every message names the
+/// file, the field and, where known, the line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClaimsError {
+    pub file: String,
+    /// `line:column` of the problem, if the parser or a search found it.
+    pub position: Option<(usize, usize)>,
+    /// Dotted field path, e.g. `claims[0].tests[1].rows[2].group`.
+    pub field: String,
+    pub message: String,
+}
+
+impl fmt::Display for ClaimsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        crate::spec::write_located(f, &self.file, self.position, &self.field, &self.message)
+    }
+}
+
+impl std::error::Error for ClaimsError {}
+
+impl crate::error::ExitCode for ClaimsError {
+    fn exit_code(&self) -> i32 {
+        crate::error::BAD_INPUT
+    }
+}
+
 /// Every group a claims file names (a row's group or the group it is
 /// compared with) must be one of the study's: a misspelt group would only
 /// show up as a row noted "the study has no group".
-pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) -> Result<(), SpecError> {
+pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) -> Result<(), ClaimsError> {
     let text = std::fs::read_to_string(claims_path).unwrap_or_default();
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
@@ -304,7 +331,7 @@ pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) 
                 });
                 for (field, g) in named {
                     if !groups.contains(g) {
-                        return Err(SpecError {
+                        return Err(ClaimsError {
                             file: claims_path.display().to_string(),
                             position: line_of(&text, &format!("{g:?}")).map(|l| (l, 1)),
                             field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
@@ -328,11 +355,11 @@ fn check_window(from: f64, to: f64) -> Result<(), String> {
 }
 
 /// Reads a claims file; the study path it names comes back resolved.
-pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
+pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
     let file = path.display().to_string();
-    let fail = |field: &str, message: String| SpecError { file: file.clone(), position: None, field: field.to_string(), message };
+    let fail = |field: &str, message: String| ClaimsError { file: file.clone(), position: None, field: field.to_string(), message };
     let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the claims file: {e}")))?;
-    let claims: ClaimsFile = ron::from_str(&text).map_err(|e| SpecError {
+    let claims: ClaimsFile = ron::from_str(&text).map_err(|e| ClaimsError {
         file: file.clone(),
         position: Some((e.span.start.line, e.span.start.col)),
         field: String::new(),
@@ -349,7 +376,7 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), SpecError> {
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
             let field = format!("claims[{i}].tests[{j}]");
-            let at = |e: SpecError| SpecError { position: line_of(&text, &format!("id: {:?}", t.id)).map(|l| (l, 1)), ..e };
+            let at = |e: ClaimsError| ClaimsError { position: line_of(&text, &format!("id: {:?}", t.id)).map(|l| (l, 1)), ..e };
             check_measure(&t.measure, &t.decide).map_err(|(f, m)| at(fail(&format!("{field}.{f}"), format!("test {}: {m}", t.id))))?;
             if ids.contains(&t.id.as_str()) {
                 return Err(fail(&field, format!("test id {:?} is used twice", t.id)));

@@ -22,7 +22,7 @@
 use super::compact::{read_robot_curves, Curves, Table, ROBOT_CURVES};
 use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
 use crate::study::Cell;
-use anyhow::{Context, Result};
+use super::error::{ReportError, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -93,7 +93,7 @@ fn window_mean(c: &Curves, column: &str, window: f64) -> Result<f64> {
     let values = c.column(column)?;
     let total = c.total();
     let from = total - ((total as f64 * window).ceil() as usize).clamp(1, total);
-    let last_start = *c.block_start.last().context("no blocks")?;
+    let last_start = *c.block_start.last().ok_or_else(|| ReportError::Data("no blocks".into()))?;
     let (mut sum, mut n) = (0.0, 0usize);
     for ((&start, &eps), &v) in c.block_start.iter().zip(&c.episodes).zip(values) {
         if start >= from.min(last_start) {
@@ -120,8 +120,8 @@ fn probes(t: &Table, robot: usize) -> Result<Vec<Probe>> {
     t.rows_where("learner", &label)?
         .map(|r| {
             Ok(Probe {
-                episode: t.get(r, "episode")?.parse().with_context(|| format!("{}: row {}: episode", t.file, r + 2))?,
-                updates: t.get(r, "updates")?.parse().with_context(|| format!("{}: row {}: updates", t.file, r + 2))?,
+                episode: t.get(r, "episode")?.parse().map_err(|e| ReportError::malformed(&t.file, format!("row {}: episode: {e}", r + 2)))?,
+                updates: t.get(r, "updates")?.parse().map_err(|e| ReportError::malformed(&t.file, format!("row {}: updates: {e}", r + 2)))?,
                 mean_action: [t.number(r, "mean_action_0")?, t.number(r, "mean_action_1")?],
                 saturated_share: t.number(r, "saturated_share")?,
                 mean_abs_preact: t.number(r, "mean_abs_preact")?,
@@ -145,7 +145,7 @@ fn median(mut xs: Vec<f64>) -> Option<f64> {
 pub fn cell_collapse(cell: &Cell, dir: &Path, rule: &CollapseRule) -> Result<CellCollapse> {
     let curves_path = dir.join(ROBOT_CURVES);
     if !curves_path.is_file() {
-        anyhow::bail!("{} is missing: the cell has no per-robot curves (compacted before they were kept; run the cell again)", curves_path.display());
+        return Err(ReportError::Data(format!("{} is missing: the cell has no per-robot curves (compacted before they were kept; run the cell again)", curves_path.display())));
     }
     let robots = read_robot_curves(&curves_path)?;
     let bound = rule.factor * cell.spec.episode.terminate.rho;
@@ -154,7 +154,7 @@ pub fn cell_collapse(cell: &Cell, dir: &Path, rule: &CollapseRule) -> Result<Cel
     let mut out = CellCollapse { cell: cell.name.clone(), seed: cell.seed, robot_final_abs_e_rho: Vec::new(), collapsed: Vec::new(), healthy_saturated_share: None };
     let mut healthy_saturation = Vec::new();
     for (robot, c) in robots.robots.iter().enumerate() {
-        let level = window_mean(c, "final_abs_e_rho", rule.window).with_context(|| format!("{}: robot {robot}", curves_path.display()))?;
+        let level = window_mean(c, "final_abs_e_rho", rule.window).map_err(ReportError::within(format!("{}: robot {robot}", curves_path.display())))?;
         out.robot_final_abs_e_rho.push(level);
         let probes = match &table {
             Some(t) => probes(t, robot)?,
@@ -275,7 +275,7 @@ pub fn cell_collapses(cells: &[Cell], dir: &Path, rule: &CollapseRule, allow_mis
         if !cell_dir.join("curves.csv").is_file() || (allow_missing && !cell_dir.join(ROBOT_CURVES).is_file()) {
             continue;
         }
-        out.insert(c.name.clone(), cell_collapse(c, &cell_dir, rule).with_context(|| format!("cell {} ({})", c.index, c.name))?);
+        out.insert(c.name.clone(), cell_collapse(c, &cell_dir, rule).map_err(ReportError::within(format!("cell {} ({})", c.index, c.name)))?);
     }
     Ok(out)
 }

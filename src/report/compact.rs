@@ -15,7 +15,7 @@
 
 use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
 use crate::experiment::{write_atomic, CsvSink, F6, Fixed};
-use anyhow::{bail, Context, Result};
+use super::error::{ReportError, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -50,20 +50,19 @@ pub struct RobotCurves {
 /// Block means of each robot's rows of a training log `episodes.csv`, in
 /// the same blocks as [`curves_from_log`].
 pub fn robot_curves_from_log(path: &Path, block: usize) -> Result<RobotCurves> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let headers = r.headers()?.clone();
-    let col = |name: &str| headers.iter().position(|h| h == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let (mut r, headers) = open_log(path)?;
+    let col = |name: &str| headers.iter().position(|h| h == name).ok_or_else(|| ReportError::malformed(path.display(), format!("no column {name:?}")));
     let (episode, learner) = (col("episode")?, col("learner")?);
     let idx: Vec<usize> = ROBOT_CURVE_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
     // (robot, block start) -> column sums and rows, in a fixed order.
     let mut sums: BTreeMap<(usize, usize), ([f64; ROBOT_CURVE_COLUMNS.len()], usize)> = BTreeMap::new();
     for (line, rec) in r.records().enumerate() {
-        let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
+        let rec = rec.map_err(|e| ReportError::malformed(path.display(), format!("row {}: {e}", line + 2)))?;
         let Ok(robot) = rec[learner].parse::<usize>() else { continue };
-        let ep: usize = rec[episode].parse().with_context(|| format!("{}: row {}: episode", path.display(), line + 2))?;
+        let ep: usize = rec[episode].parse().map_err(|e| ReportError::malformed(path.display(), format!("row {}: episode: {e}", line + 2)))?;
         let entry = sums.entry((robot, ep / block * block)).or_insert(([0.0; ROBOT_CURVE_COLUMNS.len()], 0));
         for (k, &i) in idx.iter().enumerate() {
-            entry.0[k] += rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, ROBOT_CURVE_COLUMNS[k]))?;
+            entry.0[k] += rec[i].parse::<f64>().map_err(|e| ReportError::malformed(path.display(), format!("row {}: {}: {e}", line + 2, ROBOT_CURVE_COLUMNS[k])))?;
         }
         entry.1 += 1;
     }
@@ -80,7 +79,7 @@ pub fn robot_curves_from_log(path: &Path, block: usize) -> Result<RobotCurves> {
         }
     }
     if out.robots.is_empty() {
-        bail!("{} has no robot rows", path.display());
+        return Err(ReportError::Data(format!("{} has no robot rows", path.display())));
     }
     Ok(out)
 }
@@ -128,7 +127,7 @@ pub fn read_robot_curves(path: &Path) -> Result<RobotCurves> {
     }
     for (robot, c) in out.robots.iter().enumerate() {
         if c.block_start.is_empty() {
-            bail!("{}: no rows of robot {robot}", t.file);
+            return Err(ReportError::Data(format!("{}: no rows of robot {robot}", t.file)));
         }
         let blocks: Vec<(usize, usize)> = c.block_start.iter().copied().zip(c.episodes.iter().copied()).collect();
         check_tiling(&t.file, &blocks, &lines[robot])?;
@@ -183,16 +182,15 @@ impl Curves {
     }
 
     pub fn column(&self, name: &str) -> Result<&[f64]> {
-        self.columns.get(name).map(|v| v.as_slice()).with_context(|| format!("curves.csv has no column {name:?} (it has {})", CURVE_COLUMNS.join(", ")))
+        self.columns.get(name).map(|v| v.as_slice()).ok_or_else(|| ReportError::Data(format!("curves.csv has no column {name:?} (it has {})", CURVE_COLUMNS.join(", "))))
     }
 }
 
 /// Block means of the robots' rows of a training log `episodes.csv`
 /// (the learned target's rows are left out).
 pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let headers = r.headers()?.clone();
-    let col = |name: &str| headers.iter().position(|h| h == name).with_context(|| format!("{}: no column {name:?}", path.display()));
+    let (mut r, headers) = open_log(path)?;
+    let col = |name: &str| headers.iter().position(|h| h == name).ok_or_else(|| ReportError::malformed(path.display(), format!("no column {name:?}")));
     let episode = col("episode")?;
     let learner = col("learner")?;
     let idx: Vec<usize> = CURVE_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
@@ -201,11 +199,11 @@ pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
     let mut episode_acc = EpisodeAcc::default();
     let (mut current, mut last_episode) = (usize::MAX, usize::MAX);
     for (line, rec) in r.records().enumerate() {
-        let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
+        let rec = rec.map_err(|e| ReportError::malformed(path.display(), format!("row {}: {e}", line + 2)))?;
         if rec[learner].parse::<usize>().is_err() {
             continue; // the learned target
         }
-        let ep: usize = rec[episode].parse().with_context(|| format!("{}: row {}: episode", path.display(), line + 2))?;
+        let ep: usize = rec[episode].parse().map_err(|e| ReportError::malformed(path.display(), format!("row {}: episode: {e}", line + 2)))?;
         if ep != last_episode {
             episode_acc.flush_into(&mut block_acc);
             last_episode = ep;
@@ -216,7 +214,7 @@ pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
             current = b;
         }
         for (k, &i) in idx.iter().enumerate() {
-            let v = rec[i].parse::<f64>().with_context(|| format!("{}: row {}: {}", path.display(), line + 2, CURVE_COLUMNS[k]))?;
+            let v = rec[i].parse::<f64>().map_err(|e| ReportError::malformed(path.display(), format!("row {}: {}: {e}", line + 2, CURVE_COLUMNS[k])))?;
             block_acc.sums[k] += v;
             episode_acc.sums[k] += v;
         }
@@ -226,7 +224,7 @@ pub fn curves_from_log(path: &Path, block: usize) -> Result<Curves> {
     episode_acc.flush_into(&mut block_acc);
     block_acc.flush_into(&mut curves, current);
     if curves.block_start.is_empty() {
-        bail!("{} has no robot rows", path.display());
+        return Err(ReportError::Data(format!("{} has no robot rows", path.display())));
     }
     Ok(curves)
 }
@@ -327,7 +325,7 @@ fn curve_range(column: &str) -> Option<(f64, f64)> {
 /// blocks that start at episode 0 and follow each other without a gap.
 fn check_header(t: &Table, want: &[String]) -> Result<()> {
     if t.headers != want {
-        bail!("{}: its columns are {:?}, not the {:?} a compaction writes", t.file, t.headers, want);
+        return Err(ReportError::Data(format!("{}: its columns are {:?}, not the {:?} a compaction writes", t.file, t.headers, want)));
     }
     Ok(())
 }
@@ -335,9 +333,9 @@ fn check_header(t: &Table, want: &[String]) -> Result<()> {
 /// A block column, parsed; a block of no episodes is an error.
 fn block_field(t: &Table, row: usize, column: &str) -> Result<usize> {
     let v = t.get(row, column)?;
-    let n: usize = v.parse().with_context(|| format!("{}: line {}, column {column}: {v:?} is not a count", t.file, row + 2))?;
+    let n: usize = v.parse().map_err(|e| ReportError::malformed(&t.file, format!("line {}, column {column}: {v:?} is not a count: {e}", row + 2)))?;
     if column == "episodes" && n == 0 {
-        bail!("{}: line {}: a block of 0 episodes", t.file, row + 2);
+        return Err(ReportError::Data(format!("{}: line {}: a block of 0 episodes", t.file, row + 2)));
     }
     Ok(n)
 }
@@ -348,7 +346,7 @@ fn check_tiling(file: &str, blocks: &[(usize, usize)], lines: &[usize]) -> Resul
     let mut next = 0;
     for (&(start, episodes), &line) in blocks.iter().zip(lines) {
         if start != next {
-            bail!("{file}: line {line}: a block starting at episode {start} where {next} was due (a truncated or edited file)");
+            return Err(ReportError::Data(format!("{file}: line {line}: a block starting at episode {start} where {next} was due (a truncated or edited file)")));
         }
         next = start + episodes;
     }
@@ -360,7 +358,7 @@ fn curve_value(t: &Table, row: usize, column: &str) -> Result<f64> {
     let x = t.number(row, column)?;
     if let Some((lo, hi)) = curve_range(column) {
         if !(lo..=hi).contains(&x) {
-            bail!("{}: line {}, column {column}: {x} lies outside [{lo}, {hi}]", t.file, row + 2);
+            return Err(ReportError::Data(format!("{}: line {}, column {column}: {x} lies outside [{lo}, {hi}]", t.file, row + 2)));
         }
     }
     Ok(x)
@@ -395,14 +393,14 @@ pub struct Table {
 
 impl Table {
     pub fn read(path: &Path) -> Result<Table> {
-        let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let headers = r.headers()?.iter().map(str::to_string).collect();
-        let rows = r.records().map(|rec| rec.map(|r| r.iter().map(str::to_string).collect())).collect::<Result<_, _>>().with_context(|| format!("cannot read {}", path.display()))?;
+        let (mut r, headers) = open_log(path)?;
+        let headers = headers.iter().map(str::to_string).collect();
+        let rows = r.records().map(|rec| rec.map(|r| r.iter().map(str::to_string).collect())).collect::<Result<_, _>>().map_err(csv_error(path))?;
         Ok(Table { file: path.display().to_string(), headers, rows })
     }
 
     fn index(&self, column: &str) -> Result<usize> {
-        self.headers.iter().position(|h| h == column).with_context(|| format!("{} has no column {column:?}", self.file))
+        self.headers.iter().position(|h| h == column).ok_or_else(|| ReportError::Data(format!("{} has no column {column:?}", self.file)))
     }
 
     pub fn get(&self, row: usize, column: &str) -> Result<&str> {
@@ -413,11 +411,17 @@ impl Table {
     /// infinite values are errors naming the file, line and column.
     pub fn number(&self, row: usize, column: &str) -> Result<f64> {
         let v = self.get(row, column)?;
-        let x: f64 = v.parse().with_context(|| format!("{}: line {}, column {column}: {v:?} is not a number", self.file, row + 2))?;
+        let x: f64 = v.parse().map_err(|e| ReportError::malformed(&self.file, format!("line {}, column {column}: {v:?} is not a number: {e}", row + 2)))?;
         if !x.is_finite() {
-            bail!("{}: line {}, column {column}: {v:?} is not a finite number", self.file, row + 2);
+            return Err(ReportError::Data(format!("{}: line {}, column {column}: {v:?} is not a finite number", self.file, row + 2)));
         }
         Ok(x)
+    }
+
+    /// The column's value in `row` as a count (snapshot episodes).
+    pub fn count(&self, row: usize, column: &str) -> Result<usize> {
+        let v = self.get(row, column)?;
+        v.parse().map_err(|e| ReportError::malformed(&self.file, format!("line {}, column {column}: {v:?} is not a count: {e}", row + 2)))
     }
 
     /// Rows whose `column` equals `value`.
@@ -427,10 +431,21 @@ impl Table {
     }
 }
 
+/// A CSV file opened for reading, with its header.
+fn open_log(path: &Path) -> Result<(csv::Reader<std::fs::File>, csv::StringRecord)> {
+    let mut r = csv::Reader::from_path(path).map_err(csv_error(path))?;
+    let h = r.headers().map_err(csv_error(path))?.clone();
+    Ok((r, h))
+}
+
+fn csv_error(path: &Path) -> impl Fn(csv::Error) -> ReportError + '_ {
+    move |source| ReportError::Csv { path: path.to_path_buf(), source }
+}
+
 /// Files copied from a full cell into its compact directory.
 fn copied_files(run: &Path) -> Result<Vec<String>> {
     let mut names: Vec<String> = std::fs::read_dir(run)
-        .with_context(|| format!("cannot list {}", run.display()))?
+        .map_err(ReportError::io("list", run))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
         .filter(|n| {
             n.starts_with("eval_") && ["_episodes.csv", "_robots.csv", "_contacts.csv"].iter().any(|end| n.ends_with(end))
@@ -448,21 +463,21 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
 /// move a verdict silently.
 pub fn check_compact(dir: &Path, cell: &str) -> Result<()> {
     let path = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cell {cell}: cannot read its manifest {}", path.display()))?;
-    let manifest: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("cell {cell}: {} is not a manifest", path.display()))?;
-    let digests = manifest.get("files").and_then(|f| f.as_object()).with_context(|| format!("cell {cell}: {} records no files", path.display()))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read its manifest {}: {e}", path.display())))?;
+    let manifest: serde_json::Value = serde_json::from_str(&text).map_err(|e| ReportError::Data(format!("cell {cell}: {} is not a manifest: {e}", path.display())))?;
+    let digests = manifest.get("files").and_then(|f| f.as_object()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {} records no files", path.display())))?;
     if !dir.join("curves.csv").is_file() {
-        bail!("cell {cell}: {} is missing", dir.join("curves.csv").display());
+        return Err(ReportError::Data(format!("cell {cell}: {} is missing", dir.join("curves.csv").display())));
     }
     for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
-        let want = digests.get(&name).and_then(|d| d.as_str()).with_context(|| format!("cell {cell}: {name} is not recorded in its manifest"))?;
-        let bytes = std::fs::read(dir.join(&name)).with_context(|| format!("cell {cell}: cannot read {name}"))?;
+        let want = digests.get(&name).and_then(|d| d.as_str()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {name} is not recorded in its manifest")))?;
+        let bytes = std::fs::read(dir.join(&name)).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read {name}: {e}")))?;
         if crate::experiment::manifest::sha256_hex(&bytes) != want {
-            bail!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display());
+            return Err(ReportError::Data(format!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display())));
         }
     }
     if !dir.join("spec.ron").is_file() {
-        bail!("cell {cell}: {} is missing", dir.join("spec.ron").display());
+        return Err(ReportError::Data(format!("cell {cell}: {} is missing", dir.join("spec.ron").display())));
     }
     Ok(())
 }
@@ -474,10 +489,10 @@ pub fn is_compact(dir: &Path) -> bool {
 
 /// Copies the compact cell `from` into `to`, file by file.
 pub fn copy_compact(from: &Path, to: &Path) -> Result<()> {
-    std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
+    std::fs::create_dir_all(to).map_err(ReportError::io("create", to))?;
     let robot_curves = from.join(ROBOT_CURVES).is_file().then(|| ROBOT_CURVES.to_string());
     for name in std::iter::once("curves.csv".to_string()).chain(robot_curves).chain(copied_files(from)?) {
-        let bytes = std::fs::read(from.join(&name)).with_context(|| format!("cannot read {}", from.join(&name).display()))?;
+        let bytes = std::fs::read(from.join(&name)).map_err(ReportError::io("read", from.join(&name)))?;
         write_atomic(&to.join(&name), &bytes)?;
     }
     Ok(())
@@ -485,12 +500,12 @@ pub fn copy_compact(from: &Path, to: &Path) -> Result<()> {
 
 /// Writes the compact outputs of the finished run `run` into `out`.
 pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(ReportError::io("create", out))?;
     let curves = curves_from_log(&run.join("episodes.csv"), block)?;
     write_curves(&curves, &out.join("curves.csv"))?;
     write_robot_curves(&robot_curves_from_log(&run.join("episodes.csv"), block)?, &out.join(ROBOT_CURVES))?;
     for name in copied_files(run)? {
-        let bytes = std::fs::read(run.join(&name)).with_context(|| format!("cannot read {}", run.join(&name).display()))?;
+        let bytes = std::fs::read(run.join(&name)).map_err(ReportError::io("read", run.join(&name)))?;
         write_atomic(&out.join(&name), &bytes)?;
     }
     Ok(())

@@ -17,10 +17,10 @@ use super::claims::{Against, Per, Reduce};
 use super::compact::Curves;
 use super::measure::{eval_value, snapshot_curve, CellData};
 use super::render::Context;
-use crate::plot::{episode_panel, err, render_png, Canvas};
+use crate::plot::{episode_panel, err, render_png, Canvas, PlotError};
 use crate::rng::bootstrap_stream;
 use crate::stats::{stratified_bootstrap, BootstrapConfig, Statistic};
-use anyhow::Result;
+use super::error::Result;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -148,7 +148,7 @@ fn range(groups: &[&GroupCurves], panel: usize) -> (f64, f64) {
     crate::plot::range(&series)
 }
 
-fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_seeds: bool) -> Result<()> {
+fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_seeds: bool) -> Result<(), PlotError> {
     let (top, body) = root.split_vertically(50);
     top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 24).into_font())).map_err(err)?;
     let (row1, row2) = body.split_vertically((H - 50) / 2);
@@ -196,7 +196,7 @@ fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_see
 
 /// Panel (f): each robot's |e_rho| in each seed, thin; a collapsed robot
 /// bold and opaque.
-fn draw_robots(area: &Canvas<'_>, groups: &[&GroupCurves], x_max: f64) -> Result<()> {
+fn draw_robots(area: &Canvas<'_>, groups: &[&GroupCurves], x_max: f64) -> Result<(), PlotError> {
     let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.robots.iter().map(|r| r.y.as_slice())).collect();
     if series.is_empty() {
         area.draw(&Text::new("(f) no per-robot curves in these cells", (20, 30), ("sans-serif", 18).into_font())).map_err(err)?;
@@ -218,7 +218,7 @@ fn draw_robots(area: &Canvas<'_>, groups: &[&GroupCurves], x_max: f64) -> Result
     Ok(())
 }
 
-fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: &[f64], title: &str) -> Result<()> {
+fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: &[f64], title: &str) -> Result<(), PlotError> {
     let (top, body) = root.split_vertically(50);
     top.draw(&Text::new(title.to_string(), (20, 12), ("sans-serif", 22).into_font())).map_err(err)?;
     let all: Vec<f64> = per_seed.iter().flatten().map(|p| p.1).chain(untrained.iter().copied()).collect();

@@ -4,7 +4,7 @@
 use super::claims::{Against, Measure, Per, Reduce, Relative};
 use super::compact::{read_curves, read_robot_curves, sd_column, Curves, RobotCurves, Table, ROBOT_CURVES};
 use crate::spec::Spec;
-use anyhow::{bail, Context, Result};
+use super::error::{ReportError, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -64,7 +64,7 @@ impl CellData {
             // Named without the directory: the note lands in REPORT.md,
             // which must not depend on where the cells were reported from.
             if !path.is_file() {
-                bail!("the cell has no {file} (compacted before it was kept?)");
+                return Err(ReportError::Data(format!("the cell has no {file} (compacted before it was kept?)")));
             }
             let t = Table::read(&path)?;
             self.tables.insert(file.to_string(), t);
@@ -102,7 +102,7 @@ pub fn measure(m: &Measure, cell: &mut CellData, against: Option<&Against>) -> R
             let c = cell.curves()?;
             let (a, b) = (oscillation(c, column, *from, *relative_to)? / unit_a, oscillation(c, reference, *from, *relative_to)? / unit_b);
             if !(b > 0.0) {
-                bail!("{}: the reference column {reference} does not vary over the window, the ratio is undefined", cell.dir.display());
+                return Err(ReportError::Data(format!("{}: the reference column {reference} does not vary over the window, the ratio is undefined", cell.dir.display())));
             }
             Ok(vec![a / b])
         }
@@ -135,7 +135,7 @@ pub fn drift(c: &Curves, column: &str, from: f64) -> Result<f64> {
         .filter(|&(x, _)| x >= from * n)
         .collect();
     if points.len() < 2 {
-        bail!("{column}: fewer than 2 training blocks lie within [{from}, 1) of {n} episodes, no line to fit");
+        return Err(ReportError::Data(format!("{column}: fewer than 2 training blocks lie within [{from}, 1) of {n} episodes, no line to fit")));
     }
     let k = points.len() as f64;
     let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
@@ -144,7 +144,7 @@ pub fn drift(c: &Curves, column: &str, from: f64) -> Result<f64> {
     let sxx: f64 = points.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
     let level = points.iter().map(|p| p.1.abs()).sum::<f64>() / k;
     if !(level > 0.0) {
-        bail!("{column}: its mean magnitude over [{from}, 1) of training is {level}, a relative change is undefined");
+        return Err(ReportError::Data(format!("{column}: its mean magnitude over [{from}, 1) of training is {level}, a relative change is undefined")));
     }
     Ok((sxy / sxx * n * (1.0 - from) / level).abs())
 }
@@ -156,22 +156,22 @@ fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f6
     let robots_file = robots.file.clone();
     let mut off_ring: BTreeMap<usize, bool> = BTreeMap::new();
     for r in robots.rows_where("controller", controller)? {
-        let episode: usize = robots.get(r, "episode")?.parse().with_context(|| format!("{}: episode", robots.file))?;
+        let episode: usize = robots.get(r, "episode")?.parse().map_err(|e| ReportError::malformed(&robots.file, format!("episode: {e}")))?;
         let far = robots.number(r, "final_abs_e_rho")? > bound;
         *off_ring.entry(episode).or_insert(false) |= far;
     }
     let episodes = cell.eval(label)?;
     let (mut good, mut total) = (0usize, 0usize);
     for r in episodes.rows_where("controller", controller)? {
-        let episode: usize = episodes.get(r, "episode")?.parse().with_context(|| format!("{}: episode", episodes.file))?;
-        let far = *off_ring.get(&episode).with_context(|| format!("{robots_file} has no robot rows of {controller:?} episode {episode}"))?;
+        let episode: usize = episodes.get(r, "episode")?.parse().map_err(|e| ReportError::malformed(&episodes.file, format!("episode: {e}")))?;
+        let far = *off_ring.get(&episode).ok_or_else(|| ReportError::Data(format!("{robots_file} has no robot rows of {controller:?} episode {episode}")))?;
         total += 1;
         if episodes.number(r, "enclosed")? == 1.0 && !far {
             good += 1;
         }
     }
     if total == 0 {
-        bail!("{} has no rows of controller {controller:?}", episodes.file);
+        return Err(ReportError::Data(format!("{} has no rows of controller {controller:?}", episodes.file)));
     }
     Ok(good as f64 / total as f64)
 }
@@ -197,7 +197,7 @@ fn window_mean_by(c: &Curves, from: f64, to: f64, value: impl Fn(usize) -> Resul
         }
     }
     if weight == 0.0 {
-        bail!("no training block lies within [{from}, {to}) of {n} episodes");
+        return Err(ReportError::Data(format!("no training block lies within [{from}, {to}) of {n} episodes")));
     }
     Ok(sum / weight)
 }
@@ -225,7 +225,7 @@ pub fn oscillation(c: &Curves, column: &str, from: f64, relative_to: Relative) -
             let mean = c.column(column)?;
             window_mean_by(c, from, 1.0, |i| {
                 if !(mean[i] > 0.0) {
-                    bail!("{column}: block from episode {} has mean {}, its coefficient of variation is undefined", c.block_start[i], mean[i]);
+                    return Err(ReportError::Data(format!("{column}: block from episode {} has mean {}, its coefficient of variation is undefined", c.block_start[i], mean[i])));
                 }
                 Ok(sd[i] / mean[i])
             })
@@ -242,7 +242,7 @@ pub fn oscillation_unit(column: &str, relative_to: Relative, spec: &Spec) -> Res
         (Relative::Threshold, "final_abs_e_rho") => Per::TerminateRho,
         (Relative::Threshold, "final_abs_e_phi") => Per::TerminatePhi,
         (Relative::Threshold, "final_abs_e_omega") => Per::TerminateOmega,
-        (Relative::Threshold, _) => bail!("column {column:?} has no termination threshold: measure its oscillation relative_to: Level"),
+        (Relative::Threshold, _) => return Err(ReportError::Data(format!("column {column:?} has no termination threshold: measure its oscillation relative_to: Level"))),
     };
     Ok(per.of(spec))
 }
@@ -250,7 +250,7 @@ pub fn oscillation_unit(column: &str, relative_to: Relative, spec: &Spec) -> Res
 pub(crate) fn eval_value(t: &Table, controller: &str, column: &str, reduce: Reduce) -> Result<f64> {
     let rows: Vec<usize> = t.rows_where("controller", controller)?.collect();
     if rows.is_empty() {
-        bail!("{} has no rows of controller {controller:?}", t.file);
+        return Err(ReportError::Data(format!("{} has no rows of controller {controller:?}", t.file)));
     }
     let values: Vec<f64> = rows.iter().map(|&r| t.number(r, column)).collect::<Result<_>>()?;
     let n = values.len() as f64;
@@ -269,7 +269,7 @@ fn gap_difference(t: &Table, controller: &str) -> Result<f64> {
         }
     }
     if diffs.is_empty() {
-        bail!("{}: the target never moved in the episodes of {controller:?}; no gap ahead of it", t.file);
+        return Err(ReportError::Data(format!("{}: the target never moved in the episodes of {controller:?}; no gap ahead of it", t.file)));
     }
     Ok(diffs.iter().sum::<f64>() / diffs.len() as f64)
 }
@@ -277,17 +277,17 @@ fn gap_difference(t: &Table, controller: &str) -> Result<f64> {
 /// Mean obstacle distance of the untrained target minus the trained one,
 /// both against the final robots.
 fn target_learned(t: &Table) -> Result<f64> {
-    let robots_at: Vec<usize> = (0..t.rows.len()).map(|r| t.get(r, "robots_at").and_then(|v| v.parse().context("robots_at"))).collect::<Result<_>>()?;
-    let last = robots_at.iter().copied().max().with_context(|| format!("{} is empty", t.file))?;
+    let robots_at: Vec<usize> = (0..t.rows.len()).map(|r| t.count(r, "robots_at")).collect::<Result<_>>()?;
+    let last = robots_at.iter().copied().max().ok_or_else(|| ReportError::Data(format!("{} is empty", t.file)))?;
     let mean_at = |target_at: usize| -> Result<f64> {
         let mut xs = Vec::new();
         for r in 0..t.rows.len() {
-            if robots_at[r] == last && t.get(r, "target_at")?.parse::<usize>()? == target_at {
+            if robots_at[r] == last && t.count(r, "target_at")? == target_at {
                 xs.push(t.number(r, "target_obstacle_distance")?);
             }
         }
         if xs.is_empty() {
-            bail!("{} has no rows of the final robots against the target of episode {target_at}", t.file);
+            return Err(ReportError::Data(format!("{} has no rows of the final robots against the target of episode {target_at}", t.file)));
         }
         Ok(xs.iter().sum::<f64>() / xs.len() as f64)
     };
@@ -299,7 +299,7 @@ fn target_learned(t: &Table) -> Result<f64> {
 pub fn snapshot_curve(t: &Table) -> Result<Vec<(usize, f64)>> {
     let mut by: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
     for r in 0..t.rows.len() {
-        let (a, b): (usize, usize) = (t.get(r, "robots_at")?.parse()?, t.get(r, "target_at")?.parse()?);
+        let (a, b) = (t.count(r, "robots_at")?, t.count(r, "target_at")?);
         if a == b {
             let e = by.entry(a).or_insert((0.0, 0));
             e.0 += t.number(r, "target_obstacle_distance")?;

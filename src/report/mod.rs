@@ -18,17 +18,19 @@
 pub mod claims;
 pub mod collapse;
 pub mod compact;
+mod error;
 mod figures;
 pub mod measure;
 mod render;
 
+pub use error::ReportError;
 pub use render::verdict_word;
 
 use crate::rng::bootstrap_stream;
 use crate::stats::power::{smallest_decidable_effect, Design, PowerConfig};
 use crate::stats::{self, BootstrapConfig, Direction, Estimate, Statistic, Verdict};
 use crate::study::{cell_state, ensure_same_spec, load_study_at, Cell, CellState, Study};
-use anyhow::{bail, Context, Result};
+use error::Result;
 use claims::{Against, ClaimsFile, Decide, Test};
 use measure::CellData;
 use std::collections::BTreeMap;
@@ -187,11 +189,11 @@ pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, 
         // Both ends must be this cell under this study: neither a stale run
         // nor a committed cell of another study is mixed in or overwritten.
         ensure_same_spec(c, &from)?;
-        ensure_same_spec(c, &to).context("the report directory holds this cell under another spec: delete it there to replace it")?;
+        ensure_same_spec(c, &to).map_err(ReportError::within("the report directory holds this cell under another spec: delete it there to replace it".into()))?;
         if finished {
-            compact::compact_cell(&from, &to, block_for(block, c.spec.episode.episodes)).with_context(|| format!("compacting cell {} ({})", c.index, c.name))?;
+            compact::compact_cell(&from, &to, block_for(block, c.spec.episode.episodes)).map_err(ReportError::within(format!("compacting cell {} ({})", c.index, c.name)))?;
         } else {
-            compact::copy_compact(&from, &to).with_context(|| format!("copying compact cell {} ({})", c.index, c.name))?;
+            compact::copy_compact(&from, &to).map_err(ReportError::within(format!("copying compact cell {} ({})", c.index, c.name)))?;
         }
         n += 1;
     }
@@ -209,16 +211,6 @@ pub fn block_for(block: usize, episodes: usize) -> usize {
     block.min(episodes / 20).max(block.min(2))
 }
 
-/// Reads and checks the report's input files before anything runs: the
-/// claims file, the study file, and every group the claims name against
-/// the study's. A [`crate::spec::SpecError`] names the file, line and field.
-pub fn check_input(opts: &ReportOptions) -> Result<(), crate::spec::SpecError> {
-    let (claims, named) = claims::load_claims(&opts.claims)?;
-    let (_, cells) = load_study_at(opts.study.as_deref().unwrap_or(&named), opts.paper_scale)?;
-    let names: Vec<String> = groups(&cells).into_keys().collect();
-    claims::check_groups(&claims, &opts.claims, &names)
-}
-
 /// Reads the cell's curves (and its per-robot curves, if kept) and checks
 /// that their blocks cover every episode its spec trains: a file cut short
 /// at a block boundary tiles a shorter run.
@@ -226,11 +218,11 @@ fn check_curves_cover_the_run(d: &mut CellData, c: &Cell) -> Result<()> {
     let want = c.spec.episode.episodes;
     let total = d.curves()?.total();
     if total != want {
-        bail!("curves.csv covers {total} training episodes, its spec trains {want} (a truncated file)");
+        return Err(ReportError::Data(format!("curves.csv covers {total} training episodes, its spec trains {want} (a truncated file)")));
     }
     if let Some(robots) = d.robot_curves()? {
         if let Some((robot, r)) = robots.robots.iter().enumerate().find(|(_, r)| r.total() != want) {
-            bail!("{} covers {} training episodes of robot {robot}, its spec trains {want} (a truncated file)", compact::ROBOT_CURVES, r.total());
+            return Err(ReportError::Data(format!("{} covers {} training episodes of robot {robot}, its spec trains {want} (a truncated file)", compact::ROBOT_CURVES, r.total())));
         }
     }
     Ok(())
@@ -241,7 +233,10 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     let (claims, named_study) = claims::load_claims(&opts.claims)?;
     let study_file = opts.study.clone().unwrap_or(named_study);
     let (study, cells) = load_study_at(&study_file, opts.paper_scale)?;
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
+    // The input is checked before anything runs: a claims file naming a
+    // group the study lacks is bad input (a ClaimsError, exit status 2).
+    claims::check_groups(&claims, &opts.claims, &groups(&cells).into_keys().collect::<Vec<_>>())?;
+    std::fs::create_dir_all(&opts.out).map_err(ReportError::io("create", &opts.out))?;
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     for c in &cells {
@@ -254,7 +249,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
             // The derived curves have no digest: read them now, so that a
             // bad value fails the report instead of leaving a row undecided.
             let mut d = CellData::new(&dir, &c.spec);
-            check_curves_cover_the_run(&mut d, c).with_context(|| format!("cell {}", c.name))?;
+            check_curves_cover_the_run(&mut d, c).map_err(ReportError::within(format!("cell {}", c.name)))?;
             data.insert(c.name.clone(), d);
         }
     }
@@ -319,9 +314,9 @@ pub const REPORT_STAGING: &str = ".report.partial";
 fn fresh_staging(out: &Path) -> Result<PathBuf> {
     let staging = out.join(REPORT_STAGING);
     if staging.exists() {
-        std::fs::remove_dir_all(&staging).with_context(|| format!("cannot remove the stale {}", staging.display()))?;
+        std::fs::remove_dir_all(&staging).map_err(ReportError::io("remove the stale", &staging))?;
     }
-    std::fs::create_dir_all(&staging).with_context(|| format!("cannot create {}", staging.display()))?;
+    std::fs::create_dir_all(&staging).map_err(ReportError::io("create", &staging))?;
     Ok(staging)
 }
 
@@ -332,10 +327,10 @@ fn move_report_into_place(staging: &Path, out: &Path, staged: &[PathBuf]) -> Res
     for file in staged {
         let name = file.file_name().expect("a staged file has a name");
         let to = out.join(name);
-        std::fs::rename(file, &to).with_context(|| format!("cannot move {} to {}", file.display(), to.display()))?;
+        std::fs::rename(file, &to).map_err(|source| ReportError::Move { from: file.clone(), to: to.clone(), source })?;
         done.push(to);
     }
-    std::fs::remove_dir(staging).with_context(|| format!("cannot remove {}", staging.display()))?;
+    std::fs::remove_dir(staging).map_err(ReportError::io("remove", staging))?;
     Ok(done)
 }
 
@@ -355,7 +350,7 @@ fn group_values(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, CellDa
     let mut out = Vec::new();
     for c in group {
         if let Some(d) = data.get_mut(&c.name) {
-            out.push(measure::measure(&test.measure, d, against).with_context(|| format!("test {} on cell {}", test.id, c.name))?);
+            out.push(measure::measure(&test.measure, d, against).map_err(ReportError::within(format!("test {} on cell {}", test.id, c.name)))?);
         }
     }
     Ok(out)
@@ -415,7 +410,7 @@ fn decide_row(
         return r;
     }
     if let Err(e) = fill_row(&mut r, claims, test, row, group, groups, data, index) {
-        r.note = Some(format!("{e:#}"));
+        r.note = Some(crate::error::Chain(&e).to_string());
         r.verdict = None;
     }
     r
@@ -452,7 +447,7 @@ fn fill_row(
             let against = row.against.as_ref().expect("checked when the claims were loaded");
             let other = match against {
                 Against::Group(g) => {
-                    let cells = groups.get(g).with_context(|| format!("the study has no group {g:?} to compare with"))?;
+                    let cells = groups.get(g).ok_or_else(|| ReportError::Data(format!("the study has no group {g:?} to compare with")))?;
                     group_values(test, cells, data, None)?
                 }
                 Against::Controller(_) | Against::Window { .. } => group_values(test, group, data, Some(against))?,

@@ -8,7 +8,7 @@ use super::RowResult;
 use crate::experiment::{write_atomic, CsvSink};
 use crate::stats::Verdict;
 use crate::study::{Cell, Study};
-use anyhow::Result;
+use super::error::Result;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

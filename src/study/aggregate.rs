@@ -17,7 +17,7 @@ use super::cell::{cell_state, eval_labels, same_spec, CellState};
 use super::plan::{Cell, Study};
 use crate::experiment::manifest::{read_manifest, read_recorded};
 use crate::experiment::{CsvSink, Fixed, Staging, F6};
-use anyhow::{bail, Context, Result};
+use super::error::{Result, StudyError};
 use std::path::{Path, PathBuf};
 
 /// What [`aggregate`] wrote.
@@ -96,20 +96,14 @@ pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateR
         unfinished.push(format!("cell {} ({}): {why}", c.index, c.name));
     }
     if !unfinished.is_empty() {
-        bail!(
-            "{} of {} cells are not finished or not this study's, so there is nothing honest to aggregate yet:\n  {}\nrun them with `encircle study STUDY --out {} --jobs J` (or --cell K)",
-            unfinished.len(),
-            cells.len(),
-            unfinished.join("\n  "),
-            out.display()
-        );
+        return Err(StudyError::Unfinished { unfinished, cells: cells.len(), out: out.to_path_buf() });
     }
     for c in cells {
         check_recorded(study, c, out)?;
     }
     let values: Vec<[f64; 10]> = cells.iter().map(|c| cell_metrics(c, out)).collect::<Result<_>>()?;
     let dir = out.join("aggregate");
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(StudyError::io("create", &dir))?;
     let mut staged = Staging::new(&dir);
     write_cells(&mut staged, cells, &values)?;
     write_evals(&mut staged, study, cells, out)?;
@@ -124,11 +118,11 @@ pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateR
 /// the bytes its manifest records.
 fn check_recorded(study: &Study, c: &Cell, out: &Path) -> Result<()> {
     let dir = c.dir(out);
-    let m = read_manifest(&dir)?.with_context(|| format!("cell {} ({}): no manifest", c.index, c.name))?;
+    let m = read_manifest(&dir)?.ok_or_else(|| StudyError::NoManifest { index: c.index, name: c.name.clone() })?;
     let mut files = vec!["episodes.csv".to_string()];
     files.extend(eval_labels(&study.eval, c).iter().map(|l| format!("eval_{l}.csv")));
     for f in files {
-        read_recorded(&m, &dir, &f).with_context(|| format!("cell {} ({})", c.index, c.name))?;
+        read_recorded(&m, &dir, &f).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
     }
     Ok(())
 }
@@ -149,25 +143,24 @@ fn cell_metrics(c: &Cell, out: &Path) -> Result<[f64; 10]> {
 /// Means over the final window of (final |e_rho|, |e_phi|, |e_omega|,
 /// collisions, reward), each first averaged over the robots of an episode.
 fn train_window(path: &Path, episodes: usize) -> Result<[f64; 5]> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let h = r.headers()?.clone();
-    let col = |n: &str| h.iter().position(|c| c == n).with_context(|| format!("{}: no column {n:?}", path.display()));
+    let (mut r, h) = open_csv(path)?;
+    let col = |n: &str| h.iter().position(|c| c == n).ok_or_else(|| malformed(path, format!("no column {n:?}")));
     let cols = [col("final_abs_e_rho")?, col("final_abs_e_phi")?, col("final_abs_e_omega")?, col("collisions")?, col("reward")?];
     let (ep, learner) = (col("episode")?, col("learner")?);
     let first = episodes - window(episodes);
     let (mut sums, mut rows) = ([0.0f64; 5], 0usize);
     for rec in r.records() {
-        let rec = rec.with_context(|| format!("{}: bad row", path.display()))?;
+        let rec = rec.map_err(|e| malformed(path, format!("bad row: {e}")))?;
         if &rec[learner] == "target" || rec[ep].parse::<usize>().map(|e| e < first).unwrap_or(true) {
             continue;
         }
         for (s, &i) in sums.iter_mut().zip(&cols) {
-            *s += rec[i].parse::<f64>().with_context(|| format!("{}: column {:?} is not a number", path.display(), &h[i]))?;
+            *s += rec[i].parse::<f64>().map_err(|e| malformed(path, format!("column {:?} is not a number: {e}", &h[i])))?;
         }
         rows += 1;
     }
     if rows == 0 {
-        bail!("{}: no robot rows in the final {} episodes", path.display(), window(episodes));
+        return Err(malformed(path, format!("no robot rows in the final {} episodes", window(episodes))));
     }
     Ok(sums.map(|s| s / rows as f64))
 }
@@ -175,22 +168,21 @@ fn train_window(path: &Path, episodes: usize) -> Result<[f64; 5]> {
 /// The learned controller's row of an eval table: final |e_rho|, |e_phi|,
 /// |e_omega|, enclosure rate, collisions per episode.
 fn learned_eval(path: &Path) -> Result<[f64; 5]> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let h = r.headers()?.clone();
-    let col = |n: &str| h.iter().position(|c| c == n).with_context(|| format!("{}: no column {n:?}", path.display()));
+    let (mut r, h) = open_csv(path)?;
+    let col = |n: &str| h.iter().position(|c| c == n).ok_or_else(|| malformed(path, format!("no column {n:?}")));
     let cols = [col("final_abs_e_rho")?, col("final_abs_e_phi")?, col("final_abs_e_omega")?, col("enclosure_rate")?, col("collisions_per_episode")?];
     let ctl = col("controller")?;
     for rec in r.records() {
-        let rec = rec?;
+        let rec = rec.map_err(|e| malformed(path, format!("bad row: {e}")))?;
         if &rec[ctl] == "learned" {
             let mut v = [0.0; 5];
             for (x, &i) in v.iter_mut().zip(&cols) {
-                *x = rec[i].parse().with_context(|| format!("{}: column {:?} is not a number", path.display(), &h[i]))?;
+                *x = rec[i].parse().map_err(|e| malformed(path, format!("column {:?} is not a number: {e}", &h[i])))?;
             }
             return Ok(v);
         }
     }
-    bail!("{}: no row for the learned controller", path.display())
+    Err(malformed(path, "no row for the learned controller".into()))
 }
 
 fn write_cells(staged: &mut Staging, cells: &[Cell], values: &[[f64; 10]]) -> Result<()> {
@@ -227,15 +219,15 @@ fn write_evals(staged: &mut Staging, study: &Study, cells: &[Cell], out: &Path) 
     for c in cells {
         for label in eval_labels(&study.eval, c) {
             let file = c.dir(out).join(format!("eval_{label}.csv"));
-            let mut r = csv::Reader::from_path(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let (mut r, headers) = open_csv(&file)?;
             if sink.is_none() {
                 let mut header = vec!["cell".to_string(), "name".into(), "label".into()];
-                header.extend(r.headers()?.iter().map(str::to_string));
+                header.extend(headers.iter().map(str::to_string));
                 let h: Vec<&str> = header.iter().map(String::as_str).collect();
                 sink = Some(staged.table("evals.csv", &h)?);
             }
             for rec in r.records() {
-                let rec = rec?;
+                let rec = rec.map_err(|e| malformed(&file, format!("bad row: {e}")))?;
                 let mut row = vec![c.index.to_string(), c.name.clone(), label.clone()];
                 row.extend(rec.iter().map(str::to_string));
                 sink.as_mut().expect("created above").row(&row)?;
@@ -243,6 +235,18 @@ fn write_evals(staged: &mut Staging, study: &Study, cells: &[Cell], out: &Path) 
         }
     }
     Ok(sink.expect("a study has at least one cell").close()?)
+}
+
+/// A cell's CSV output opened for reading, with its header.
+fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, csv::StringRecord)> {
+    let csv_err = |source| StudyError::Csv { path: path.to_path_buf(), source };
+    let mut r = csv::Reader::from_path(path).map_err(csv_err)?;
+    let h = r.headers().map_err(csv_err)?.clone();
+    Ok((r, h))
+}
+
+fn malformed(path: &Path, reason: String) -> StudyError {
+    StudyError::Malformed { path: path.to_path_buf(), reason }
 }
 
 /// Mean, sample standard deviation (0 for one seed), min and max.
@@ -314,7 +318,7 @@ fn write_figures(study: &Study, cells: &[Cell], out: &Path, dir: &Path) -> Resul
     for spec in specs {
         let mut lines = Vec::new();
         for (group, members) in groups(cells).into_iter().filter(|(_, m)| cells[m[0]].spec_stem() == spec) {
-            let runs: Vec<_> = members.iter().map(|&i| crate::plot::read_training_csv(&cells[i].dir(out).join("episodes.csv"), "0")).collect::<Result<_>>()?;
+            let runs: Vec<_> = members.iter().map(|&i| crate::plot::read_training_csv(&cells[i].dir(out).join("episodes.csv"), "0")).collect::<Result<_, _>>()?;
             lines.push((format!("{} ({} seeds)", group, runs.len()), mean_series(&runs)));
         }
         let refs: Vec<(&str, &crate::plot::TrainingSeries)> = lines.iter().map(|(n, s)| (n.as_str(), s)).collect();

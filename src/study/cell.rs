@@ -6,7 +6,7 @@ use super::plan::{Cell, EvalPlan};
 use crate::experiment::manifest::{read_manifest, stage_finished, Manifest};
 use crate::experiment::{evaluate, evaluate_snapshots, train, TrainOptions};
 use crate::spec::TargetMotion;
-use anyhow::{bail, Context, Result};
+use super::error::{Result, StudyError};
 use std::path::Path;
 
 /// Where a cell stands, judged from its directory alone.
@@ -62,7 +62,7 @@ pub fn cell_state(cell: &Cell, out: &Path, plan: &EvalPlan) -> Result<CellState>
     if crate::experiment::checkpoint::latest_path(&dir).is_file() {
         return Ok(CellState::Interrupted);
     }
-    let m = read_manifest(&dir).with_context(|| format!("cell {} ({})", cell.index, cell.name))?;
+    let m = read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
     Ok(state_from(cell, &dir, plan, m.as_ref()))
 }
 
@@ -93,11 +93,7 @@ fn legacy_files(stage: &str) -> Vec<String> {
 /// edited after the cell ran) is refused rather than mixed in.
 pub fn ensure_same_spec(cell: &Cell, dir: &Path) -> Result<()> {
     if !same_spec(cell, dir)? {
-        bail!(
-            "{} was run under another spec than cell {} of this study now resolves to (was the study file edited?); delete the directory to run the cell again",
-            dir.display(),
-            cell.index
-        );
+        return Err(StudyError::OtherSpec { dir: dir.to_path_buf(), index: cell.index });
     }
     Ok(())
 }
@@ -109,7 +105,7 @@ pub fn same_spec(cell: &Cell, dir: &Path) -> Result<bool> {
     if !file.is_file() {
         return Ok(true);
     }
-    Ok(crate::spec::load_file(&file)? == cell.spec)
+    Ok(crate::spec::load_file(&file).map_err(StudyError::CellSpec)? == cell.spec)
 }
 
 /// The `encircle study` command line that runs `action` (`--cell K`,
@@ -135,10 +131,10 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume
     let resumed = state == CellState::Interrupted;
     if matches!(state, CellState::Fresh | CellState::Interrupted) {
         let opts = TrainOptions { out: dir.clone(), threads, progress: true, resume: resumed, force: !resumed, resume_with: Some(resume_with.to_string()) };
-        train(&cell.spec, &opts).with_context(|| format!("cell {} ({})", cell.index, cell.name))?;
+        train(&cell.spec, &opts).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
     }
     let episodes = plan.episodes.unwrap_or(cell.spec.eval.episodes);
-    let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir)?.is_some_and(|m| finished(&m, &dir, stage))) };
+    let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?.is_some_and(|m| finished(&m, &dir, stage))) };
     for label in eval_labels(plan, cell) {
         if done(&format!("eval_{label}"))? {
             continue;
@@ -148,10 +144,10 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume
         } else {
             &cell.spec.eval.paths.iter().find(|p| p.name == label).expect("checked when the study was loaded").motion
         };
-        evaluate(&dir, &cell.spec, motion, &label, episodes).with_context(|| format!("cell {} ({}): eval {label}", cell.index, cell.name))?;
+        evaluate(&dir, &cell.spec, motion, &label, episodes).map_err(StudyError::cell(cell.index, &cell.name, format!(": eval {label}")))?;
     }
     if has_snapshots(cell) && !done("eval_snapshots")? {
-        evaluate_snapshots(&dir, &cell.spec, episodes).with_context(|| format!("cell {} ({}): eval of the policy snapshots", cell.index, cell.name))?;
+        evaluate_snapshots(&dir, &cell.spec, episodes).map_err(StudyError::cell(cell.index, &cell.name, ": eval of the policy snapshots".into()))?;
     }
     Ok(CellOutcome::Ran { resumed })
 }

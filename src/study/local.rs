@@ -14,7 +14,7 @@
 use super::cell::{cell_state, study_command_line, CellState};
 use super::plan::{Cell, EvalPlan};
 use crate::experiment::{clock, Interrupted};
-use anyhow::{bail, Context, Result};
+use super::error::{Result, StudyError};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -85,11 +85,11 @@ struct Running {
 /// Cells already finished (by the state of their directories) are reported
 /// and not started again.
 pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize, paper_scale: bool, allow_dirty: bool) -> Result<()> {
-    let exe = std::env::current_exe().context("cannot find the encircle executable to run cells")?;
+    let exe = std::env::current_exe().map_err(|source| StudyError::NoExecutable { what: " to run cells", source })?;
     let _lock = crate::experiment::lock::lock_study(out, "encircle study --jobs")?;
     install_stop_handler();
     let logs = out.join("logs");
-    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    std::fs::create_dir_all(&logs).map_err(StudyError::io("create", &logs))?;
     let start = Instant::now();
     let (mut queue, mut finished) = (std::collections::VecDeque::new(), Vec::new());
     for c in cells {
@@ -121,7 +121,7 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
         while running.len() < jobs
             && let Some(k) = queue.pop_front()
         {
-            let log = std::fs::File::create(logs.join(format!("{}.log", cells[k].name))).with_context(|| format!("cannot create the log of cell {k}"))?;
+            let log = std::fs::File::create(logs.join(format!("{}.log", cells[k].name))).map_err(|source| StudyError::Child { action: "create the log of", cell: k, source })?;
             let child = cell_command(&exe)
                 .arg("study")
                 .arg(study)
@@ -131,16 +131,17 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
                 .args(paper_scale.then_some("--paper-scale"))
                 .args(allow_dirty.then_some("--allow-dirty"))
                 .stdin(Stdio::null())
-                .stdout(log.try_clone()?)
+                .stdout(log.try_clone().map_err(|source| StudyError::Child { action: "create the log of", cell: k, source })?)
                 .stderr(log)
                 .spawn()
-                .with_context(|| format!("cannot start cell {k}"))?;
+                .map_err(|source| StudyError::Child { action: "start", cell: k, source })?;
             running.push(Running { cell: k, child, started: Instant::now() });
         }
         std::thread::sleep(Duration::from_millis(50));
         let mut i = 0;
         while i < running.len() {
-            let Some(status) = running[i].child.try_wait()? else {
+            let cell = running[i].cell;
+            let Some(status) = running[i].child.try_wait().map_err(|source| StudyError::Child { action: "wait for", cell, source })? else {
                 i += 1;
                 continue;
             };
@@ -167,7 +168,7 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
         }
     }
     if !failed.is_empty() {
-        bail!("{} of {} cells failed:\n  {}", failed.len(), cells.len(), failed.join("\n  "));
+        return Err(StudyError::CellsFailed { failed, cells: cells.len() });
     }
     if !stopped.is_empty() || forwarded {
         let resume = study_command_line(study, out, paper_scale, allow_dirty, &format!("--jobs {jobs}"));

@@ -31,7 +31,8 @@
 //! override. Each cell evaluates the training motion and those of the
 //! plan's `eval.paths` its spec defines.
 
-use crate::spec::{parse_with_overrides, Override, Spec, SpecError};
+use super::error::{StudyError, StudyFileError};
+use crate::spec::{parse_with_overrides, Override, Spec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -196,17 +197,17 @@ fn stem(p: &Path) -> String {
 
 /// Reads a study file and expands it into its cells, each spec resolved and
 /// validated; errors name the study file (and the cell).
-pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), SpecError> {
+pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), StudyError> {
     load_study_at(path, false)
 }
 
 /// [`load_study`]; with `paper_scale` the study's `scale` is dropped, so
 /// every cell trains as long as its spec says (the paper's scale).
-pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>), SpecError> {
+pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>), StudyError> {
     let file = path.display().to_string();
-    let fail = |field: &str, message: String| SpecError { file: file.clone(), position: None, field: field.to_string(), message };
+    let fail = |field: &str, message: String| StudyError::File(StudyFileError { file: file.clone(), position: None, field: field.to_string(), message });
     let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the study file: {e}")))?;
-    let mut study: Study = ron::from_str(&text).map_err(|e| SpecError {
+    let mut study: Study = ron::from_str(&text).map_err(|e| StudyFileError {
         file: file.clone(),
         position: Some((e.span.start.line, e.span.start.col)),
         field: String::new(),
@@ -259,7 +260,7 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
             ));
         }
     }
-    let unknown_stem = |field: String, names: &[String]| -> Result<(), SpecError> {
+    let unknown_stem = |field: String, names: &[String]| -> Result<(), StudyError> {
         match names.iter().find(|n| !stems.contains(n)) {
             Some(n) => Err(fail(&field, format!("{n:?} names no spec of this study (its specs' file stems: {})", stems.join(", ")))),
             None => Ok(()),
@@ -372,7 +373,7 @@ mod tests {
         let (_, paper) = load_study_at(&study, true).unwrap();
         assert!(paper.iter().all(|c| c.spec.episode.episodes != 7 && c.spec.episode.episodes != 5), "--paper-scale drops both scales");
         let twice = write(&d, "t.ron", r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", seeds: [4, 4])])"#);
-        let e = load_study(&twice).unwrap_err();
+        let Err(StudyError::File(e)) = load_study(&twice) else { panic!("a study-file error") };
         assert_eq!(e.field, "variants[0].seeds[1]", "{e}");
     }
 

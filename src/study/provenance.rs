@@ -18,6 +18,13 @@ pub struct DirtyBuild {
     what: &'static str,
 }
 
+impl crate::error::ExitCode for DirtyBuild {
+    /// Refused like a usage error: `--allow-dirty` or a clean build fixes it.
+    fn exit_code(&self) -> i32 {
+        crate::error::BAD_INPUT
+    }
+}
+
 /// Whether `commit` (as build.rs records it) names a committed tree.
 pub fn is_clean(commit: &str) -> bool {
     commit != "unknown" && !commit.ends_with("-dirty")

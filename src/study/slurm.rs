@@ -14,7 +14,7 @@
 
 use super::plan::Cell;
 use crate::experiment::clock;
-use anyhow::{bail, Context, Result};
+use super::error::{Result, StudyError};
 use std::path::{Path, PathBuf};
 
 /// The throughput assumed when no manifest tells one (env-steps/s per cell,
@@ -125,16 +125,16 @@ pub fn time_limit(cells: &[Cell], rates_from: &Path) -> Result<(u64, String)> {
     }
     let minutes = (worst.0 * 1.5 / 60.0).ceil() + 10.0;
     if minutes > MAX_TIME_LIMIT_MINUTES as f64 {
-        bail!(
+        return Err(StudyError::Script(format!(
             "{}: a time limit of {minutes:.3e} minutes, more than the {MAX_TIME_LIMIT_MINUTES} minutes any Slurm time limit can hold: lower episode.episodes x episode.steps (or the study's scale.episodes)",
             worst.1
-        );
+        )));
     }
     Ok((minutes as u64, worst.1))
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
-    std::path::absolute(p).with_context(|| format!("cannot make {} absolute", p.display()))
+    std::path::absolute(p).map_err(StudyError::io("make absolute", p))
 }
 
 fn slurm_time(minutes: u64) -> String {
@@ -169,7 +169,7 @@ fn shell_quote(p: &Path) -> String {
 fn sbatch_quote(p: &Path) -> Result<String> {
     let s = p.display().to_string();
     if s.contains('"') {
-        bail!("{s}: a path in an #SBATCH line cannot hold a double quote");
+        return Err(StudyError::Script(format!("{s}: a path in an #SBATCH line cannot hold a double quote")));
     }
     Ok(format!("\"{s}\""))
 }
@@ -178,7 +178,7 @@ fn sbatch_quote(p: &Path) -> Result<String> {
 /// and inject the rest as a line of its own.
 fn one_line(what: &str, s: &str) -> Result<()> {
     if s.contains('\n') || s.contains('\r') {
-        bail!("{what} {s:?} holds a line break, which would inject a line into the Slurm script");
+        return Err(StudyError::Script(format!("{what} {s:?} holds a line break, which would inject a line into the Slurm script")));
     }
     Ok(())
 }
@@ -189,11 +189,14 @@ fn job_exe(exe: Option<&Path>) -> Result<PathBuf> {
     use std::os::unix::fs::PermissionsExt;
     let exe = match exe {
         Some(p) => absolute(p)?,
-        None => std::env::current_exe().context("cannot find the encircle executable")?,
+        None => std::env::current_exe().map_err(|source| StudyError::NoExecutable { what: "", source })?,
     };
-    let meta = std::fs::metadata(&exe).with_context(|| format!("--exe {}: no such file", exe.display()))?;
+    let meta = match std::fs::metadata(&exe) {
+        Ok(m) => m,
+        Err(e) => return Err(StudyError::Exe { exe, reason: "no such file", source: Some(e) }),
+    };
     if !meta.is_file() || meta.permissions().mode() & 0o111 == 0 {
-        bail!("--exe {}: not an executable file", exe.display());
+        return Err(StudyError::Exe { exe, reason: "not an executable file", source: None });
     }
     Ok(exe)
 }
@@ -222,7 +225,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     };
     let logs = out.join("logs");
     let (array_log, aggregate_log) = (sbatch_quote(&logs.join("slurm-%A_%a.log"))?, sbatch_quote(&logs.join("slurm-aggregate-%j.log"))?);
-    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    std::fs::create_dir_all(&logs).map_err(StudyError::io("create", &logs))?;
     let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
     let sbatch_lines = |lines: &[String]| -> String { lines.iter().map(|l| format!("#SBATCH {l}\n")).collect() };
     let q = shell_quote;
@@ -318,9 +321,9 @@ fn with_suffix(p: &Path, suffix: &str) -> PathBuf {
 
 fn set_executable(p: &Path) -> Result<()> {
     use std::os::unix::fs::PermissionsExt;
-    let mut perm = std::fs::metadata(p)?.permissions();
+    let mut perm = std::fs::metadata(p).map_err(StudyError::io("make executable", p))?.permissions();
     perm.set_mode(0o755);
-    std::fs::set_permissions(p, perm).with_context(|| format!("cannot make {} executable", p.display()))
+    std::fs::set_permissions(p, perm).map_err(StudyError::io("make executable", p))
 }
 
 #[cfg(test)]
