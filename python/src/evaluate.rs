@@ -5,10 +5,11 @@
 
 use crate::raw_env::{agent_names, Task};
 use encircle::env::{Env, StepOutcome};
-use encircle::experiment::{evaluate_with, Controller, Learners};
+use encircle::experiment::{evaluate_with, Controller, ExperimentError, Learners};
 use encircle::math::Vec2;
 use numpy::PyArray1;
 use pyo3::exceptions::{PyFileExistsError, PyRuntimeError, PyValueError};
+use encircle::error::Chain;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::PathBuf;
@@ -73,9 +74,9 @@ impl Controller for PythonPolicy<'_> {
         }
     }
 
-    fn observe(&mut self, _env: &Env<'_>, _outcome: &StepOutcome) -> anyhow::Result<()> {
+    fn observe(&mut self, _env: &Env<'_>, _outcome: &StepOutcome) -> Result<(), ExperimentError> {
         match &self.error {
-            Some(e) => anyhow::bail!("the Python policy failed: {e}"),
+            Some(e) => Err(ExperimentError::Controller(format!("the Python policy failed: {e}"))),
             None => Ok(()),
         }
     }
@@ -96,7 +97,7 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     let task = Task::load(&spec, &overrides, path, None)?;
     let learners = if spec.join("policies").is_dir() {
         let mut l = Learners::new(&task.spec, 1);
-        l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {e:#}", spec.display())))?;
+        l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", spec.display(), Chain(&e))))?;
         l.set_training(false);
         Some(l)
     } else {
@@ -111,7 +112,7 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     if let Some(e) = ctl.error.take() {
         return Err(e);
     }
-    let rows = result.map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;
+    let rows = result.map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?;
     rows.iter()
         .map(|r| {
             let d = PyDict::new(py);
@@ -138,6 +139,6 @@ fn write_spec(out: &std::path::Path, task: &Task) -> PyResult<()> {
     match std::fs::read_to_string(&file) {
         Ok(old) if old == text => Ok(()),
         Ok(_) => Err(PyFileExistsError::new_err(format!("{}: holds another spec; evaluate into a fresh directory", file.display()))),
-        Err(_) => encircle::experiment::write_atomic(&file, text.as_bytes()).map_err(|e| PyRuntimeError::new_err(format!("{e:#}"))),
+        Err(_) => encircle::experiment::write_atomic(&file, text.as_bytes()).map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e)))),
     }
 }

@@ -9,6 +9,7 @@ use encircle::spec::load_file;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
+use encircle::error::Chain;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -32,7 +33,7 @@ impl Policy {
         }
         let spec = load_file(&file).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let mut learners = Learners::new(&spec, 1);
-        learners.load(&run.join("policies")).map_err(|e| PyFileNotFoundError::new_err(format!("cannot load the policies of {}: {e:#}", run.display())))?;
+        learners.load(&run.join("policies")).map_err(|e| PyFileNotFoundError::new_err(format!("cannot load the policies of {}: {}", run.display(), Chain(&e))))?;
         learners.set_training(false);
         let caches = learners.agents.iter().map(|a| a.act_scratch()).collect();
         Ok(Policy { robots: spec.world.robots, learners, caches })
@@ -87,7 +88,7 @@ fn driver(name: &str) -> PyResult<Driver> {
 pub fn record_eval_episode<'py>(py: Python<'py>, run: PathBuf, episode: usize, driver_name: &str, path: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
     let d = driver(driver_name)?;
     let task = Task::load(&run, &[], path, None)?;
-    let mut eps = record(&run, &task.spec, &task.motion, episode, &[d]).map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+    let mut eps = record(&run, &task.spec, &task.motion, episode, &[d]).map_err(|e| PyValueError::new_err(format!("{}", Chain(&e))))?;
     let e = eps.pop().expect("one driver, one episode");
     let (t, n) = (e.steps.len(), task.robots());
     let out = PyDict::new(py);

@@ -12,6 +12,7 @@ use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
 use pyo3::intern;
+use encircle::error::Chain;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::{Path, PathBuf};
@@ -118,7 +119,7 @@ pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Op
     } else {
         Vec2::ZERO
     };
-    env.step(buf, target).map_err(|e| format!("{e:#}"))
+    env.step(buf, target).map_err(|e| format!("{}", Chain(&e)))
 }
 
 /// Every agent's observation into row `agent` of `out` (robots first).
@@ -202,7 +203,7 @@ impl RawEnv {
             None if seed.is_some() || self.eval_episode.is_some() => self.env = self.task.train_env(self.seed),
             None => {}
         }
-        self.env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {e:#}")))?;
+        self.env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
         self.phase = Phase::Running;
         self.eval_episode = eval_episode;
         self.last = StepOutcome::default();
@@ -372,7 +373,7 @@ impl RawEnv {
             Some(k) => format!("{}, {} motion, evaluation episode {k}", self.task.spec.name, self.task.label),
             None => format!("{}, {} motion, training stream of seed {}", self.task.spec.name, self.task.label, self.seed),
         };
-        let (rgb, (w, h)) = encircle::plot::render_frame(&self.task.spec, &self.task.label, &title, &r.episode, s).map_err(|e| PyRuntimeError::new_err(format!("render: {e:#}")))?;
+        let (rgb, (w, h)) = encircle::plot::render_frame(&self.task.spec, &self.task.label, &title, &r.episode, s).map_err(|e| PyRuntimeError::new_err(format!("render: {}", Chain(&e))))?;
         let flat = rgb.into_pyarray(py);
         flat.reshape([h as usize, w as usize, 3])
     }

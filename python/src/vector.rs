@@ -11,6 +11,7 @@ use encircle::math::Vec2;
 use numpy::ndarray::ArrayView2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use encircle::error::Chain;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -92,7 +93,7 @@ fn step_one(env: &mut Env<'static>, actions: &[f32], accels: &mut Vec<Vec2>, out
     *out.terminated = outcome.terminated;
     *out.truncated = outcome.truncated;
     if outcome.terminated || outcome.truncated {
-        env.reset().map_err(|e| format!("auto-reset: {e:#}"))?;
+        env.reset().map_err(|e| format!("auto-reset: {}", Chain(&e)))?;
         observe_rows(env, out.robot_obs, (!out.target_obs.is_empty()).then_some(&mut *out.target_obs));
     } else {
         out.robot_obs.copy_from_slice(out.final_robot_obs);
@@ -145,7 +146,7 @@ impl RawVectorEnv {
         let l = self.layout;
         let mut b = Batch::new(self.envs.len(), l);
         for (env, r) in self.envs.iter_mut().zip(b.rows(l)) {
-            env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {e:#}")))?;
+            env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
             observe_rows(env, r.robot_obs, (l.target_dim > 0).then_some(r.target_obs));
         }
         self.started = true;
@@ -266,7 +267,7 @@ pub fn time_rust_steps(py: Python<'_>, spec: PathBuf, steps: usize, num_envs: us
     let mut obs: Vec<Vec<f32>> = dims.iter().map(|&d| vec![0.0; d]).collect();
     let mut accels = Vec::new();
     for env in &mut envs {
-        env.reset().map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;
+        env.reset().map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?;
     }
     py.detach(|| {
         let start = std::time::Instant::now();
@@ -281,7 +282,7 @@ pub fn time_rust_steps(py: Python<'_>, spec: PathBuf, steps: usize, num_envs: us
                     env.observe(i, ob);
                 }
                 if o.terminated || o.truncated {
-                    env.reset().map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;
+                    env.reset().map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?;
                 }
             }
         }

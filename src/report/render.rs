@@ -8,7 +8,7 @@ use super::RowResult;
 use crate::experiment::{write_atomic, CsvSink};
 use crate::stats::Verdict;
 use crate::study::{Cell, Study};
-use anyhow::Result;
+use super::error::Result;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -541,7 +541,7 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
             })?;
         }
     }
-    sink.finish()
+    Ok(sink.finish()?)
 }
 
 /// Wall time and core-hours per simulation, from the cells' manifests.
