@@ -18,6 +18,11 @@ env-step and the ratio to the rows named in the notes.
 
 from __future__ import annotations
 
+import os
+
+# numpy's BLAS threads spin beside the timed loops otherwise; one is enough.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import pathlib
 import time

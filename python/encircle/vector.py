@@ -22,8 +22,8 @@ class VectorEnv:
     ``terminated``/``truncated`` bool ``(num_envs,)``. With a learned target
     (Sim III) its observations are ``infos["target_obs"]``, ``(num_envs,
     target_obs_dim)``, and its action is row ``robots`` of ``actions``.
-    ``threads`` steps blocks of sub-environments in parallel (the bits do not
-    depend on it)."""
+    ``threads`` steps blocks of at least 256 sub-environments in parallel
+    (fewer are not worth a thread; the bits do not depend on it)."""
 
     def __init__(self, spec, num_envs, seed=None, overrides=(), path=None, threads=1):
         self._raw = _encircle.RawVectorEnv(str(spec), int(num_envs), list(overrides), path, seed, int(threads))

@@ -15,6 +15,9 @@ use encircle::error::Chain;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
+/// The fewest sub-environments worth a thread of their own.
+const MIN_ENVS_PER_THREAD: usize = 256;
+
 /// What one step of every sub-environment wrote (flat, row-major).
 struct Batch {
     robot_obs: Vec<f32>,
@@ -173,7 +176,10 @@ impl RawVectorEnv {
         }
         let acts = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a C-contiguous float32 array"))?;
         let mut b = Batch::new(e, l);
-        let threads = self.threads.min(e);
+        // A thread is started per call: below about 256 environments a
+        // block costs more to start than it saves (measured here: 64
+        // environments on 2 threads ran at 0.7x of 1 thread).
+        let threads = self.threads.min(e.div_ceil(MIN_ENVS_PER_THREAD));
         let envs = &mut self.envs;
         let result = py.detach(|| step_all(envs, acts, &mut b, l, threads));
         result.map_err(|(i, msg)| PyValueError::new_err(format!("sub-environment {i}: {msg}")))?;

@@ -47,13 +47,14 @@ def test_sub_environments_are_lone_environments_across_resets(name):
 
 
 def test_threads_change_no_bit():
-    rng = np.random.default_rng(1)
+    # 600 environments: three blocks of at least 256 on 3 threads.
+    e = 600
     outs = []
-    for threads in (1, 2):
-        vec = encircle.vector_env(SPECS / "sim2_moving.ron", 7, seed=3, overrides=["episode.steps=10"], threads=threads)
+    for threads in (1, 3):
+        vec = encircle.vector_env(SPECS / "sim2_moving.ron", e, seed=3, overrides=["episode.steps=10"], threads=threads)
         vec.reset()
         r = np.random.default_rng(1)
-        outs.append([vec.step(random_actions(r, 7, len(vec.agents))) for _ in range(25)])
+        outs.append([vec.step(random_actions(r, e, len(vec.agents))) for _ in range(25)])
     for a, b in zip(*outs):
         assert all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4])) and np.array_equal(a[4]["final_obs"], b[4]["final_obs"])
 

@@ -30,15 +30,28 @@ fn normal(a: Vec2, b: Vec2) -> (Vec2, f64) {
     if n > 0.0 { (d / n, n) } else { (Vec2::new(1.0, 0.0), 0.0) }
 }
 
-fn separate_pair(a: &mut Body, b: &mut Body) {
+/// Whether discs whose radii sum to `r`, centres `d` apart, certainly do
+/// not overlap: |d|^2 exceeds r^2 by far more than rounding accounts for,
+/// so the exact test below (`r - |d| <= 0` on the correctly rounded norm)
+/// would skip them too. It spares far pairs the square root and division,
+/// and changes no bit.
+fn certainly_apart(d: Vec2, r: f64) -> bool {
+    d.norm_sq() > r * r * (1.0 + 1e-9)
+}
+
+/// Pushes an overlapping pair apart; whether it changed either body.
+fn separate_pair(a: &mut Body, b: &mut Body) -> bool {
+    if certainly_apart(b.pos - a.pos, a.radius + b.radius) {
+        return false;
+    }
     let (n, dist) = normal(a.pos, b.pos);
     let overlap = a.radius + b.radius - dist;
     if overlap <= 0.0 {
-        return;
+        return false;
     }
     let (wa, wb) = inverse_mass_shares(a.mass, b.mass);
     if wa == 0.0 && wb == 0.0 {
-        return;
+        return false;
     }
     a.pos -= n * (overlap * wa);
     b.pos += n * (overlap * wb);
@@ -47,6 +60,7 @@ fn separate_pair(a: &mut Body, b: &mut Body) {
         a.vel += n * (vn * wa);
         b.vel -= n * (vn * wb);
     }
+    true
 }
 
 /// Shares of a correction taken by each body, from inverse masses.
@@ -57,9 +71,10 @@ fn inverse_mass_shares(ma: f64, mb: f64) -> (f64, f64) {
     if s == 0.0 { (0.0, 0.0) } else { (ia / s, ib / s) }
 }
 
-fn push_out_of_obstacle(b: &mut Body, o: &Obstacle) {
-    if !b.mass.is_finite() {
-        return;
+/// Pushes `b` out of `o`; whether it moved.
+fn push_out_of_obstacle(b: &mut Body, o: &Obstacle) -> bool {
+    if !b.mass.is_finite() || certainly_apart(b.pos - o.pos, o.radius + b.radius) {
+        return false;
     }
     let (n, dist) = normal(o.pos, b.pos);
     let overlap = o.radius + b.radius - dist;
@@ -69,53 +84,71 @@ fn push_out_of_obstacle(b: &mut Body, o: &Obstacle) {
         if vn < 0.0 {
             b.vel -= n * vn;
         }
+        return true;
     }
+    false
 }
 
-fn keep_in_arena(b: &mut Body, half: f64) {
+/// Keeps `b` inside the walls; whether it moved.
+fn keep_in_arena(b: &mut Body, half: f64) -> bool {
     if !b.mass.is_finite() {
-        return;
+        return false;
     }
     let lim = half - b.radius;
-    clamp_axis(&mut b.pos.x, &mut b.vel.x, lim);
-    clamp_axis(&mut b.pos.y, &mut b.vel.y, lim);
+    let x = clamp_axis(&mut b.pos.x, &mut b.vel.x, lim);
+    let y = clamp_axis(&mut b.pos.y, &mut b.vel.y, lim);
+    x || y
 }
 
-/// Clamps one coordinate to `[-lim, lim]`, dropping velocity into the wall.
-fn clamp_axis(p: &mut f64, v: &mut f64, lim: f64) {
+/// Clamps one coordinate to `[-lim, lim]`, dropping velocity into the
+/// wall; whether it was outside.
+fn clamp_axis(p: &mut f64, v: &mut f64, lim: f64) -> bool {
     if *p < -lim {
         *p = -lim;
         *v = v.max(0.0);
+        true
     } else if *p > lim {
         *p = lim;
         *v = v.min(0.0);
+        true
+    } else {
+        false
     }
 }
 
 /// Resolves every overlap among `bodies` (robots, then the target) and
 /// against `obstacles` and the walls of the arena `[-half, half]^2`.
+/// A pass that moves nothing leaves the state as it found it, so every
+/// later pass would too: the loop stops there, with the same bits.
 pub fn resolve_contacts(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) {
     const PASSES: usize = 8;
     for _ in 0..PASSES {
+        let mut moved = false;
         for i in 0..bodies.len() {
             let (head, tail) = bodies.split_at_mut(i + 1);
             let a = &mut head[i];
             for b in tail.iter_mut() {
-                separate_pair(a, b);
+                moved |= separate_pair(a, b);
             }
         }
-        obstacles_and_walls(bodies, obstacles, half);
+        moved |= obstacles_and_walls(bodies, obstacles, half);
+        if !moved {
+            return;
+        }
     }
     obstacles_and_walls(bodies, obstacles, half);
 }
 
-fn obstacles_and_walls(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) {
+/// One pass over the obstacles and walls; whether it moved any body.
+fn obstacles_and_walls(bodies: &mut [Body], obstacles: &[Obstacle], half: f64) -> bool {
+    let mut moved = false;
     for b in bodies.iter_mut() {
         for o in obstacles {
-            push_out_of_obstacle(b, o);
+            moved |= push_out_of_obstacle(b, o);
         }
-        keep_in_arena(b, half);
+        moved |= keep_in_arena(b, half);
     }
+    moved
 }
 
 #[cfg(test)]
