@@ -388,10 +388,16 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 (_, Some(k), ..) => StudyAction::Cell(k),
                 (_, _, Some(j), ..) => StudyAction::Jobs(j),
                 (_, _, _, true, _) => StudyAction::Aggregate,
-                (.., Some(file)) => StudyAction::Slurm(
+                (.., Some(file)) => {
+                    // Refuse a bad claims file now, not hours later in the last job.
+                    if let Some(claims) = &with_report {
+                        crate::report::claims::load_claims(claims)?;
+                    }
+                    StudyAction::Slurm(
                     file,
-                    crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
-                ),
+                        crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
+                    )
+                }
                 _ => unreachable!("clap requires one action"),
             };
             study_command(&study, out.as_deref(), action, paper_scale, allow_dirty)

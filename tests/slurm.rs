@@ -406,6 +406,20 @@ fn paper_scale_scripts_run_every_cell_without_the_study_scale() {
 }
 
 #[test]
+fn a_bad_claims_file_for_the_aggregate_job_is_refused_before_any_script_is_written() {
+    // No Slurm needed: the refusal comes before anything is emitted.
+    let d = tmp("slurm-bad-claims");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/studies/claims_smoke.ron");
+    let claims = d.join("claims.ron");
+    std::fs::write(&claims, "(study: \"studies/claims_smoke.ron\", nonsense: 1)").unwrap();
+    let script = d.join("claims.sbatch");
+    let o = bin().args(["study", "--allow-dirty"]).arg(&study).arg("--out").arg(d.join("study")).arg("--emit-slurm").arg(&script).arg("--with-report").arg(&claims).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "a bad claims file is bad input: {}", stderr(&o));
+    assert!(stderr(&o).contains("claims.ron"), "the error names the file: {}", stderr(&o));
+    assert!(!script.exists() && !d.join("study").exists(), "nothing is written");
+}
+
+#[test]
 fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
     // No Slurm needed: the cells run locally, then the emitted aggregate
     // script runs under bash, as the dependent job would.

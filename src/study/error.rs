@@ -36,9 +36,6 @@ pub enum StudyError {
     /// A spec the study names, resolved for one of its cells.
     #[error(transparent)]
     Spec(#[from] SpecError),
-    /// The claims file a Slurm aggregate job is to decide.
-    #[error(transparent)]
-    Claims(#[from] crate::report::claims::ClaimsError),
     /// A signal stopped the study's cells after their checkpoints.
     #[error(transparent)]
     Interrupted(#[from] StudyInterrupted),
@@ -100,7 +97,7 @@ impl ExitCode for StudyError {
     /// A bad study, spec or claims file is 2, a stopped study or cell 3.
     fn exit_code(&self) -> i32 {
         match self {
-            StudyError::File(_) | StudyError::Spec(_) | StudyError::Claims(_) => BAD_INPUT,
+            StudyError::File(_) | StudyError::Spec(_) => BAD_INPUT,
             StudyError::Interrupted(_) => INTERRUPTED,
             StudyError::Cell { source, .. } | StudyError::Experiment(source) => source.exit_code(),
             _ => FAILED,

@@ -277,8 +277,8 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let commands = match &opts.report {
         None => format!("exec {aggregate_cmd}\n"),
         Some(claims) => {
-            // Refuse a bad claims file now, not hours later in the last job.
-            crate::report::claims::load_claims(claims)?;
+            // The caller has checked the claims file (study does not read
+            // claims: the report builds on the study, not the other way).
             format!(
                 "set -e\n{aggregate_cmd}\n# The claims decided over the cells' seeds (encircle report).\nexec {exe} report {out} --claims {claims} --study {study}{scale} --out {report}\n",
                 claims = q(&absolute(claims)?),
