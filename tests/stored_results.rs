@@ -6,7 +6,8 @@
 //! command its manifest records. Re-running the training itself takes
 //! hours; see README.
 
-use encircle::experiment::manifest::{sha256_hex, Manifest};
+use encircle::experiment::digest::sha256_hex;
+use encircle::experiment::manifest::Manifest;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

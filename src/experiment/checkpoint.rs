@@ -15,7 +15,7 @@
 //! caught before anything is restored.
 
 use super::learners::Learners;
-use super::manifest::sha256_hex;
+use super::digest::sha256_hex;
 use super::faults::Faults;
 use crate::codec::{Reader, Writer};
 use crate::sim::World;

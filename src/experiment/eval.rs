@@ -3,6 +3,7 @@
 //! index = episode). With a learned target (Sim III) the target always runs
 //! its trained policy, whoever drives the robots.
 
+pub use super::driver::Driver;
 use super::episode::{run_episode, Controller, EpisodeRecorder, EpisodeSummary};
 use crate::env::StepMetrics;
 use super::learners::Learners;
@@ -20,24 +21,6 @@ use crate::sim::World;
 use crate::spec::{Spec, TargetMotion};
 use super::error::{ExperimentError, Result};
 use std::path::Path;
-
-/// Which controller drives the robots.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Driver {
-    Learned,
-    Baseline,
-    DoNothing,
-}
-
-impl Driver {
-    pub fn name(self) -> &'static str {
-        match self {
-            Driver::Learned => "learned",
-            Driver::Baseline => "baseline",
-            Driver::DoNothing => "do_nothing",
-        }
-    }
-}
 
 struct EvalController<'a> {
     driver: Driver,

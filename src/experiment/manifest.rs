@@ -10,7 +10,7 @@
 use super::output::write_atomic;
 use super::error::{ExperimentError, Result};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
+use super::digest::sha256_hex;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -78,11 +78,6 @@ pub struct Manifest {
     pub stages: BTreeMap<String, Stage>,
     /// sha256 of every other file in the run, by path relative to the run.
     pub files: BTreeMap<String, String>,
-}
-
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let digest = Sha256::digest(bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn sha256_file(path: &Path) -> Result<String> {

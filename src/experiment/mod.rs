@@ -6,6 +6,8 @@ mod output;
 mod baseline_run;
 pub mod checkpoint;
 pub mod diagnostics;
+pub mod digest;
+mod driver;
 mod eval;
 mod faults;
 mod learners;

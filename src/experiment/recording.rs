@@ -5,7 +5,7 @@
 
 use super::episode::{EpisodeRecorder, EpisodeSummary};
 use crate::env::StepMetrics;
-use super::eval::Driver;
+use super::driver::Driver;
 use crate::formation::FormationState;
 use crate::math::Vec2;
 use crate::sim::{Who, World};

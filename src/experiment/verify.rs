@@ -8,7 +8,8 @@
 //! log, policies, evaluation, figures), so the first difference named is the
 //! cause rather than a consequence.
 
-use super::manifest::{sha256_hex, Manifest, MANIFEST};
+use super::digest::sha256_hex;
+use super::manifest::{Manifest, MANIFEST};
 use super::error::{ExperimentError, Result};
 use std::path::{Path, PathBuf};
 

@@ -472,7 +472,7 @@ pub fn check_compact(dir: &Path, cell: &str) -> Result<()> {
     for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
         let want = digests.get(&name).and_then(|d| d.as_str()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {name} is not recorded in its manifest")))?;
         let bytes = std::fs::read(dir.join(&name)).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read {name}: {e}")))?;
-        if crate::experiment::manifest::sha256_hex(&bytes) != want {
+        if crate::experiment::digest::sha256_hex(&bytes) != want {
             return Err(ReportError::Data(format!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display())));
         }
     }
