@@ -613,9 +613,13 @@ fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz:
     }
     println!("learners: obs {obs_dim} -> 64 -> 64 -> 64 -> 2 (actor), critic (obs + action) -> 64 -> 64 -> 64 -> 1, batch {batch}, {threads} threads");
     println!("peak = {ghz} GHz x flops/cycle without FMA x {cores} cores; the sse2 rows are the baseline build of the same kernels");
-    println!("| robots | kernels | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak | vs sse2 |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("env alone: the default spec's task with that many robots, random actions, one core (crate::experiment::throughput)");
+    println!("| robots | kernels | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak | vs sse2 | env alone, env-steps/s |");
+    println!("|---|---|---|---|---|---|---|---|");
     for n in counts {
+        let mut task = Spec::default();
+        task.world.robots = n;
+        let alone = crate::experiment::throughput::env_steps_per_sec(&task, seconds.min(1.0)).map(|r| format!("{r:.0}")).unwrap_or_else(|| "spawn fails".into());
         let mut base = None;
         for &path in &paths {
             KernelPath::force(path);
@@ -627,7 +631,7 @@ fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz:
                 base = Some(sps);
             }
             println!(
-                "| {n} | {} | {sps:.0} | {:.0} | {:.1} | {:.0} % of {peak:.0} | {ratio} |",
+                "| {n} | {} | {sps:.0} | {:.0} | {:.1} | {:.0} % of {peak:.0} | {ratio} | {alone} |",
                 path.name(),
                 r.updates_per_sec_per_learner,
                 r.gflops,

@@ -134,6 +134,9 @@ fn bench_prints_its_table_with_the_sse2_baseline_row() {
     for r in rows {
         let rate: f64 = r.split('|').nth(3).unwrap().trim().parse().unwrap();
         assert!(rate > 0.0, "{r}");
+        // The environment alone, beside the updates that dominate training.
+        let alone: f64 = r.split('|').nth(8).unwrap().trim().parse().unwrap();
+        assert!(alone > rate, "stepping the environment is cheaper than updating its learners: {r}");
     }
     // The per-kernel table: every call of one update, and their total.
     assert!(out.contains("dense kernels of one update"), "{out}");

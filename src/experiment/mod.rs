@@ -17,6 +17,7 @@ pub mod manifest;
 mod recording;
 mod staging;
 mod train;
+pub mod throughput;
 pub mod verify;
 
 pub use baseline_run::{episode_header, episode_row, run_baseline};
