@@ -86,6 +86,25 @@ def raw_row(spec, seconds):
     return timed(step, seconds)
 
 
+def raw_into_row(spec, seconds):
+    raw = _encircle.RawEnv(str(spec), [], None, 1)
+    raw.reset()
+    rng = np.random.default_rng(0)
+    pool = rng.uniform(-1, 1, (1000, len(raw.obs_dims), 2)).astype(np.float32)
+    obs = np.zeros((raw.robots, raw.obs_dims[0]), np.float32)
+    rew = np.zeros(len(raw.obs_dims))
+    target = np.zeros(raw.obs_dims[-1], np.float32) if raw.learned_target else None
+    k = [0]
+
+    def step():
+        if raw.ended:
+            raw.reset()
+        raw.step_into(pool[k[0] % 1000], obs, rew, target)
+        k[0] += 1
+
+    return timed(step, seconds)
+
+
 def vector_row(spec, seconds, e, threads):
     vec = encircle.vector_env(spec, e, seed=1, threads=threads)
     vec.reset()
@@ -160,6 +179,8 @@ def main():
     rows.append(("Env from Rust alone, 1,024 envs", rust_many, f"{rust_many / rust1:.2f}x Rust 1 env"))
     raw = raw_row(spec, s)
     rows.append(("encircle RawEnv (numpy)", raw, f"Python overhead {rust1 / raw:.2f}x Rust"))
+    raw_into = raw_into_row(spec, s)
+    rows.append(("encircle RawEnv.step_into (preallocated arrays)", raw_into, f"Python overhead {rust1 / raw_into:.2f}x Rust"))
     par = parallel_row(spec, s, sample=False)
     rows.append(("encircle ParallelEnv", par, f"{rust1 / par:.2f}x Rust"))
     par_sample = parallel_row(spec, s, sample=True)

@@ -235,6 +235,43 @@ impl RawEnv {
         Ok((r.into_pyarray(py), outcome.terminated, outcome.truncated))
     }
 
+    /// `step` without allocating: the robots' observations into `robot_obs`
+    /// (float32, C-contiguous, (robots, obs_dim)), a learned target's into
+    /// `target_obs` ((target_obs_dim,)), the rewards into `rewards` (float64,
+    /// (agents,)); returns (terminated, truncated). For loops that reuse
+    /// their arrays.
+    #[pyo3(signature = (actions, robot_obs, rewards, target_obs = None))]
+    fn step_into<'py>(&mut self, actions: PyReadonlyArray2<'py, f32>, mut robot_obs: numpy::PyReadwriteArray2<'py, f32>, mut rewards: numpy::PyReadwriteArray1<'py, f64>, target_obs: Option<numpy::PyReadwriteArray1<'py, f32>>) -> PyResult<(bool, bool)> {
+        self.require_running()?;
+        check_pairs("actions", actions.shape(), self.task.agents())?;
+        let dims = observation_dims(&self.task.spec);
+        let n = self.task.robots();
+        if robot_obs.shape() != [n, dims[0]] {
+            return Err(PyValueError::new_err(format!("robot_obs: expected shape ({n}, {}), got {}", dims[0], shape_tuple(robot_obs.shape()))));
+        }
+        if rewards.shape() != [self.task.agents()] {
+            return Err(PyValueError::new_err(format!("rewards: expected shape ({},), got {}", self.task.agents(), shape_tuple(rewards.shape()))));
+        }
+        let mut target_obs = match (target_obs, self.task.learned_target()) {
+            (Some(t), true) if t.shape() == [dims[n]] => Some(t),
+            (Some(t), true) => return Err(PyValueError::new_err(format!("target_obs: expected shape ({},), got {}", dims[n], shape_tuple(t.shape())))),
+            (None, true) => return Err(PyValueError::new_err("target_obs: this task's target learns: pass its observation array")),
+            (Some(_), false) => return Err(PyValueError::new_err("target_obs: this task has no learned target")),
+            (None, false) => None,
+        };
+        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        self.after_step(outcome);
+        let obs = robot_obs.as_slice_mut().map_err(|_| PyValueError::new_err("robot_obs: expected a C-contiguous array"))?;
+        let t = match target_obs.as_mut() {
+            Some(t) => Some(t.as_slice_mut().map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
+            None => None,
+        };
+        observe_rows(&self.env, obs, t);
+        let r = rewards.as_slice_mut().map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
+        crate::raw_env::rewards(&self.env, &outcome, r);
+        Ok((outcome.terminated, outcome.truncated))
+    }
+
     /// PettingZoo's `step` in one call: `actions` is `{agent: (2,)}` for
     /// every agent (robots may be left out when `accelerations` drives
     /// them); returns the dicts (observations, rewards, terminations,

@@ -72,3 +72,29 @@ def test_vector_input_errors_name_the_problem():
     bad[1, 2, 0] = np.nan
     with pytest.raises(ValueError, match="sub-environment 1: the action of robot_2 is not finite"):
         vec.step(bad)
+
+
+@pytest.mark.parametrize("name", ["sim1_priority.ron", "sim3_escaping.ron"])
+def test_step_into_writes_what_step_and_observe_return(name):
+    over = ["episode.steps=30"]
+    a = encircle._encircle.RawEnv(str(SPECS / name), over, None, 4)
+    b = encircle._encircle.RawEnv(str(SPECS / name), over, None, 4)
+    a.reset()
+    b.reset()
+    n, dims = a.robots, a.obs_dims
+    obs = np.zeros((n, dims[0]), np.float32)
+    rew = np.zeros(len(dims))
+    target = np.zeros(dims[-1], np.float32) if a.learned_target else None
+    rng = np.random.default_rng(2)
+    while not a.ended:
+        act = rng.uniform(-1, 1, (len(dims), 2)).astype(np.float32)
+        ends = a.step_into(act, obs, rew, target)
+        r, term, trunc = b.step(act)
+        o = b.observe()
+        assert ends == (term, trunc) and np.array_equal(rew, r)
+        assert np.array_equal(obs, np.stack(o[:n])) and (target is None or np.array_equal(target, o[n]))
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        a.step_into(act, obs, rew, target)
+    a.reset()
+    with pytest.raises(ValueError, match=r"robot_obs: expected shape"):
+        a.step_into(act, np.zeros((n, 3), np.float32), rew, target)
