@@ -404,7 +404,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Replay { run, path, episode, out, fps, stride, with_baseline } => {
-            replay(&run, path.as_deref(), &crate::plot::ReplayOptions { episode, out, fps, stride, with_baseline })
+            replay(&run, path.as_deref(), &crate::replay::ReplayOptions { episode, out, fps, stride, with_baseline })
         }
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
             bench(robots, batch, threads, seconds, ghz, !no_baseline);
@@ -583,12 +583,12 @@ fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
 }
 
 /// `encircle replay`: arguments the run cannot honour exit with code 2.
-fn replay(run: &Path, path: Option<&str>, opts: &crate::plot::ReplayOptions) -> Result<(), Failure> {
-    crate::plot::check_run_dir(run)?;
+fn replay(run: &Path, path: Option<&str>, opts: &crate::replay::ReplayOptions) -> Result<(), Failure> {
+    crate::replay::check_run_dir(run)?;
     let spec_file = run.join("spec.ron");
     let spec = load_file(&spec_file)?;
     let motion = resolve_path(&spec, &spec_file, path)?;
-    let r = crate::plot::replay(run, &spec, motion, path.unwrap_or("train"), opts)?;
+    let r = crate::replay::replay(run, &spec, motion, path.unwrap_or("train"), opts)?;
     for e in &r.episodes {
         let last = e.steps.last().expect("an episode has its reset state");
         let by_robot: Vec<String> = e.summary.robots.iter().map(|r| r.collisions.to_string()).collect();

@@ -25,3 +25,4 @@ pub mod study;
 pub mod report;
 pub mod cli;
 pub mod plot;
+pub mod replay;

@@ -12,7 +12,8 @@ mod training;
 
 pub use error::PlotError;
 use error::Result;
-pub use replay::{check_run_dir, render_frame, replay, BadArgument, ReplayOptions, ReplayReport};
+pub(crate) use replay::bad;
+pub use replay::{frame_delay, render_frame, write_replay_gif, BadArgument};
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};

@@ -1,7 +1,9 @@
-//! `encircle replay`: one seeded evaluation episode as an animated GIF.
+//! The drawing of `encircle replay`: recorded evaluation episodes as an
+//! animated GIF (and one frame of it for the Python binding's `render`).
 //!
-//! The episode is recorded by `experiment::record_eval_episode` on the loop
-//! `encircle eval` scores; this module only draws it. Each frame shows the
+//! The episodes are recorded by `experiment::record_eval_episode` on the
+//! loop `encircle eval` scores (`crate::replay` runs them); this module
+//! only draws them. Each frame shows the
 //! arena and obstacles, the target with its velocity arrow, the robots with
 //! fading trails, the rho* ring, this step's contacts within safe radii in
 //! red, and a header line with the errors, the contacts so far and whether
@@ -11,14 +13,14 @@
 use super::gif_writer::{GifWriter, Palette};
 use super::scene::{circle_points, SceneGeometry, OBSTACLE_COLOUR, P, RING_COLOUR, ROBOT_COLOURS, TARGET_COLOUR};
 use super::{err, register_font};
-use crate::experiment::{manifest, record_eval_episode, Driver, RecordedEpisode, StepRecord};
+use crate::experiment::{Driver, RecordedEpisode, StepRecord};
 use crate::math::Vec2;
-use crate::spec::{Spec, TargetMotion};
+use crate::spec::Spec;
 use super::error::{PlotError, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// An argument that names something the run does not have (the CLI exits
 /// with code 2, as for an invalid spec).
@@ -33,68 +35,14 @@ impl std::fmt::Display for BadArgument {
 
 impl std::error::Error for BadArgument {}
 
-fn bad(msg: String) -> PlotError {
+pub(crate) fn bad(msg: String) -> PlotError {
     BadArgument(msg).into()
-}
-
-/// What `encircle replay` was asked for.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ReplayOptions {
-    /// Evaluation episode index (stream `Purpose::Eval`, index = episode).
-    pub episode: usize,
-    /// Output file; default `RUN/replay_<path>_<episode>.gif`.
-    pub out: Option<PathBuf>,
-    /// Frames per second; default real time (one frame per `stride` steps of `world.dt`).
-    pub fps: Option<f64>,
-    /// Steps per frame (trails and contacts still use every step).
-    pub stride: usize,
-    /// Draw the classical controller on the same episode beside the learned one.
-    pub with_baseline: bool,
-}
-
-impl Default for ReplayOptions {
-    /// Episode 0, learned policies only, real time, every step.
-    fn default() -> Self {
-        ReplayOptions { episode: 0, out: None, fps: None, stride: 1, with_baseline: false }
-    }
-}
-
-/// What a replay wrote.
-#[derive(Clone, Debug)]
-pub struct ReplayReport {
-    pub out: PathBuf,
-    pub frames: usize,
-    /// Frame delay in hundredths of a second.
-    pub delay_cs: u16,
-    pub size: (u32, u32),
-    pub bytes: u64,
-    /// The recorded episode of each controller drawn (learned first).
-    pub episodes: Vec<RecordedEpisode>,
-}
-
-/// Refuses a RUN that `encircle train` did not write (no `spec.ron` or no
-/// `policies/`) before anything is loaded.
-pub fn check_run_dir(run: &Path) -> Result<()> {
-    if !run.join("spec.ron").is_file() || !run.join("policies").is_dir() {
-        return Err(bad(format!("{} is not a run directory: it needs spec.ron and policies/ (written by `encircle train`)", run.display())));
-    }
-    Ok(())
-}
-
-/// Episode `k` must be one `encircle eval` scores by default: `0..eval.episodes`.
-fn check_episode(run: &Path, spec: &Spec, k: usize) -> Result<()> {
-    let n = spec.eval.episodes;
-    if k >= n {
-        let range = if n == 0 { "none".to_string() } else { format!("0 to {}", n - 1) };
-        return Err(bad(format!("--episode {k} is out of range: {} has field `eval.episodes` = {n} (episodes {range})", run.join("spec.ron").display())));
-    }
-    Ok(())
 }
 
 /// The frame delay in hundredths of a second: `100 / fps`, or real time
 /// (`stride` steps of `dt`) by default. GIF delays are whole hundredths and
 /// viewers slow anything below 2 down to 10, so 2 is the shortest accepted.
-fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
+pub fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
     if stride == 0 {
         return Err(bad("--stride 0: a frame must advance at least 1 step".into()));
     }
@@ -111,39 +59,6 @@ fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
         return Err(bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.0016 to 50")));
     }
     Ok(cs as u16)
-}
-
-/// `replay_<label>_<episode>.gif`, with `_vs_baseline` when both are drawn.
-fn default_name(label: &str, episode: usize, with_baseline: bool) -> String {
-    format!("replay_{label}_{episode}{}.gif", if with_baseline { "_vs_baseline" } else { "" })
-}
-
-/// Writes the GIF of evaluation episode `opts.episode` of the run in `run`
-/// on `motion` (named `label`). An output inside the run is recorded in its
-/// manifest as a stage named after the file, like eval and plot outputs.
-pub fn replay(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, opts: &ReplayOptions) -> Result<ReplayReport> {
-    let start = std::time::Instant::now();
-    check_episode(run, spec, opts.episode)?;
-    let delay_cs = frame_delay(spec.world.dt, opts.stride, opts.fps)?;
-    let out = opts.out.clone().unwrap_or_else(|| run.join(default_name(label, opts.episode, opts.with_baseline)));
-    // Writing into the run (and its manifest) takes the run's lock.
-    let _lock = if in_dir(&out, run) { Some(crate::experiment::lock::lock_run(run, "encircle replay")?) } else { None };
-    let drivers: &[Driver] = if opts.with_baseline { &[Driver::Learned, Driver::Baseline] } else { &[Driver::Learned] };
-    let episodes = record_eval_episode(run, spec, motion, opts.episode, drivers)?;
-    let style = Style::new(spec, label);
-    let (frames, size, bytes) = render_gif(&episodes, &style, opts.stride, delay_cs, &out)?;
-    if in_dir(&out, run) {
-        let env_steps = episodes.iter().map(|e| e.summary.steps as u64).sum();
-        let name = out.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-        manifest::record_stage(run, &name, manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)))?;
-    }
-    Ok(ReplayReport { out, frames, delay_cs, size, bytes, episodes })
-}
-
-/// Whether file `f` (already written) lies directly in directory `dir`.
-fn in_dir(f: &Path, dir: &Path) -> bool {
-    let parent = f.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    matches!((parent.canonicalize(), dir.canonicalize()), (Ok(a), Ok(b)) if a == b)
 }
 
 /// Panel size: a 540 x 540 px arena under a two-line header, over a legend.
@@ -203,6 +118,13 @@ fn frame_steps(len: usize, stride: usize) -> Vec<usize> {
         v.push(len - 1);
     }
     v
+}
+
+/// Draws `episodes` side by side (learned first) as the GIF `out`: every
+/// `stride`-th step, `delay_cs` hundredths of a second a frame. Returns the
+/// frame count, the image size and the file size.
+pub fn write_replay_gif(episodes: &[RecordedEpisode], spec: &Spec, label: &str, stride: usize, delay_cs: u16, out: &Path) -> Result<(usize, (u32, u32), u64)> {
+    render_gif(episodes, &Style::new(spec, label), stride, delay_cs, out)
 }
 
 /// Renders every frame into one RGB buffer (static parts copied from a
@@ -432,7 +354,7 @@ mod tests {
         assert!(matches!(frame_delay(0.1, 0, None).unwrap_err(), PlotError::BadArgument(_)));
         assert!(frame_delay(0.1, 10_000, None).unwrap_err().to_string().contains("--stride 10000"));
         // The defaults are real time: one frame lasts one step of world.dt.
-        let d = ReplayOptions::default();
+        let d = crate::replay::ReplayOptions::default();
         for (dt, cs) in [(0.1, 10), (0.05, 5), (0.25, 25)] {
             assert_eq!(frame_delay(dt, d.stride, d.fps).unwrap(), cs, "world.dt {dt} s");
         }
