@@ -759,13 +759,7 @@ fn check(path: &Path, overrides: &[Override]) -> Result<(), Failure> {
 pub fn resolve_path<'a>(spec: &'a Spec, file: &Path, name: Option<&str>) -> Result<&'a TargetMotion, Failure> {
     match name {
         None => Ok(&spec.target_motion),
-        Some(n) => spec.eval.paths.iter().find(|p| p.name == n).map(|p| &p.motion).ok_or_else(|| {
-            let known: Vec<&str> = spec.eval.paths.iter().map(|p| p.name.as_str()).collect();
-            Failure {
-                code: crate::error::BAD_INPUT,
-                error: anyhow::anyhow!("{}: field `eval.paths`: no path named {n:?}; the spec has {known:?}", file.display()),
-            }
-        }),
+        Some(n) => spec.eval.path_motion(n).map_err(|why| Failure { code: crate::error::BAD_INPUT, error: anyhow::anyhow!("{}: {why}", file.display()) }),
     }
 }
 

@@ -325,7 +325,7 @@ pub fn evaluate_with(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str
     evaluate_locked(run, spec, motion, label, episodes, policy)
 }
 
-fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize, learners: &mut dyn Controller) -> Result<Vec<EvalRow>> {
+fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize, policy: &mut dyn Controller) -> Result<Vec<EvalRow>> {
     let start = std::time::Instant::now();
     let faults = Faults::from_env();
     let mut env_steps = 0u64;
@@ -338,7 +338,7 @@ fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, 
     let mut trajectories = staged.rows(&format!("trajectory_{label}.csv"))?;
     let mut done = 0;
     for driver in [Driver::Learned, Driver::Baseline, Driver::DoNothing] {
-        let mut ctl = EvalController { driver, policy: &mut *learners, spec, gains: BaselineGains::default() };
+        let mut ctl = EvalController { driver, policy: &mut *policy, spec, gains: BaselineGains::default() };
         let mut eps = Vec::with_capacity(episodes);
         let mut probes = Vec::with_capacity(episodes);
         for ep in 0..episodes {

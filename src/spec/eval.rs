@@ -17,6 +17,18 @@ pub struct EvalSpec {
     pub paths: Vec<EvalPathSpec>,
 }
 
+impl EvalSpec {
+    /// The motion of the evaluation path named `name`, or why there is
+    /// none (naming the field and the paths the spec has). `encircle eval`,
+    /// `replay`, `baseline` and the Python binding resolve `--path` here.
+    pub fn path_motion(&self, name: &str) -> Result<&TargetMotion, String> {
+        self.paths.iter().find(|p| p.name == name).map(|p| &p.motion).ok_or_else(|| {
+            let known: Vec<&str> = self.paths.iter().map(|p| p.name.as_str()).collect();
+            format!("field `eval.paths`: no path named {name:?}; the spec has {known:?}")
+        })
+    }
+}
+
 impl Default for EvalSpec {
     fn default() -> Self {
         EvalSpec { episodes: 20, steps: None, success_window: 10, paths: Vec::new() }
