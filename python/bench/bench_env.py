@@ -7,8 +7,8 @@ says `sample()`; an episode that ends is reset, inside the timing):
   - encircle ParallelEnv (dict in, dicts out), and with action_space.sample();
   - encircle RawEnv (numpy arrays, no dicts): what the ParallelEnv adds to;
   - encircle vector_env at 1, 64 and 1,024 environments, 1 and 2 threads;
-  - Env stepped from Rust alone (same actions, observations written), the
-    cost Python's overhead is measured against;
+  - Env stepped from Rust alone (experiment::throughput: random actions,
+    observations written), the cost Python's overhead is measured against;
   - mpe2 simple_spread_v4 (3 agents, continuous) as a ParallelEnv, and VMAS
     simple_spread on CPU, if installed (pip install mpe2 / vmas).
 Each row is timed for about S seconds after a short warm-up; the table gives
@@ -69,11 +69,15 @@ def parallel_row(spec, seconds, sample):
     return timed(step, seconds)
 
 
-def raw_row(spec, seconds):
+def raw_setup(spec):
     raw = _encircle.RawEnv(str(spec), [], None, 1)
     raw.reset()
-    rng = np.random.default_rng(0)
-    pool = rng.uniform(-1, 1, (1000, len(raw.obs_dims), 2)).astype(np.float32)
+    pool = np.random.default_rng(0).uniform(-1, 1, (1000, len(raw.obs_dims), 2)).astype(np.float32)
+    return raw, pool
+
+
+def raw_row(spec, seconds):
+    raw, pool = raw_setup(spec)
     k = [0]
 
     def step():
@@ -87,10 +91,7 @@ def raw_row(spec, seconds):
 
 
 def raw_into_row(spec, seconds):
-    raw = _encircle.RawEnv(str(spec), [], None, 1)
-    raw.reset()
-    rng = np.random.default_rng(0)
-    pool = rng.uniform(-1, 1, (1000, len(raw.obs_dims), 2)).astype(np.float32)
+    raw, pool = raw_setup(spec)
     obs = np.zeros((raw.robots, raw.obs_dims[0]), np.float32)
     rew = np.zeros(len(raw.obs_dims))
     target = np.zeros(raw.obs_dims[-1], np.float32) if raw.learned_target else None
@@ -119,13 +120,8 @@ def vector_row(spec, seconds, e, threads):
     return timed(step, seconds, batch=e)
 
 
-def rust_row(spec, seconds, e):
-    steps = max(1, int(2000 / e))
-    while True:
-        el = _encircle.time_rust_steps(str(spec), steps, e)
-        if el >= seconds:
-            return steps * e / el
-        steps *= 2
+def rust_row(spec, seconds):
+    return _encircle.rust_env_steps_per_sec(str(spec), seconds)
 
 
 def mpe2_row(seconds):
@@ -173,10 +169,8 @@ def main():
     args = ap.parse_args()
     s, spec = args.seconds, args.spec
     rows = []
-    rust1 = rust_row(spec, s, 1)
-    rows.append(("Env from Rust alone, 1 env", rust1, "1.00x Rust"))
-    rust_many = rust_row(spec, s, 1024)
-    rows.append(("Env from Rust alone, 1,024 envs", rust_many, f"{rust_many / rust1:.2f}x Rust 1 env"))
+    rust1 = rust_row(spec, s)
+    rows.append(("Env from Rust alone (encircle bench's env-alone column)", rust1, "1.00x Rust"))
     raw = raw_row(spec, s)
     rows.append(("encircle RawEnv (numpy)", raw, f"Python overhead {rust1 / raw:.2f}x Rust"))
     raw_into = raw_into_row(spec, s)

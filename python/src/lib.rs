@@ -23,7 +23,7 @@ fn _encircle(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::Policy>()?;
     m.add_class::<vector::RawVectorEnv>()?;
     m.add_function(wrap_pyfunction!(policy::record_eval_episode, m)?)?;
-    m.add_function(wrap_pyfunction!(vector::time_rust_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(vector::rust_env_steps_per_sec, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

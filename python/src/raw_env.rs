@@ -43,13 +43,10 @@ impl Task {
         }
         let (motion, label) = match path {
             None | Some("train") => (spec.target_motion.clone(), "train".to_string()),
-            Some(name) => match spec.eval.paths.iter().find(|p| p.name == name) {
-                Some(p) => (p.motion.clone(), p.name.clone()),
-                None => {
-                    let known: Vec<&str> = spec.eval.paths.iter().map(|p| p.name.as_str()).collect();
-                    return Err(PyValueError::new_err(format!("{}: field `eval.paths`: no path named {name:?}; the spec has {known:?} (or \"train\")", file.display())));
-                }
-            },
+            Some(name) => {
+                let m = spec.eval.path_motion(name).map_err(|why| PyValueError::new_err(format!("{}: {why} (or \"train\")", file.display())))?;
+                (m.clone(), name.to_string())
+            }
         };
         Ok(Task { spec, motion, label })
     }
@@ -89,8 +86,9 @@ pub fn check_pairs(what: &str, shape: &[usize], rows: usize) -> PyResult<()> {
 
 /// Steps `env` once: robots from `accels` (m/s^2, exactly as a hand-written
 /// controller gives them) if given, else from their actions; a learned
-/// target always from its action (row `robots`). Non-finite values are
-/// refused before the world moves, naming the agent.
+/// target always from its action (row `robots`). Non-finite actions are
+/// refused here, by agent name; non-finite accelerations by `Env::step`,
+/// both before the world moves.
 pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Option<ArrayView2<'_, f64>>, buf: &mut Vec<Vec2>) -> Result<StepOutcome, String> {
     let n = env.spec().world.robots;
     buf.clear();
@@ -105,9 +103,6 @@ pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Op
                 env.accel(i, &[x, y])
             }
         };
-        if !(a.x.is_finite() && a.y.is_finite()) {
-            return Err(format!("the acceleration of robot_{i} is not finite ({}, {})", a.x, a.y));
-        }
         buf.push(a);
     }
     let target = if env.agents() > n {
@@ -244,30 +239,39 @@ impl RawEnv {
     fn step_into<'py>(&mut self, actions: PyReadonlyArray2<'py, f32>, mut robot_obs: numpy::PyReadwriteArray2<'py, f32>, mut rewards: numpy::PyReadwriteArray1<'py, f64>, target_obs: Option<numpy::PyReadwriteArray1<'py, f32>>) -> PyResult<(bool, bool)> {
         self.require_running()?;
         check_pairs("actions", actions.shape(), self.task.agents())?;
-        let dims = observation_dims(&self.task.spec);
+        // Lengths from the observation buffers: no allocation per step.
+        let (robot_dim, target_dim) = (self.obs_buf[0].len(), self.obs_buf[self.obs_buf.len() - 1].len());
         let n = self.task.robots();
-        if robot_obs.shape() != [n, dims[0]] {
-            return Err(PyValueError::new_err(format!("robot_obs: expected shape ({n}, {}), got {}", dims[0], shape_tuple(robot_obs.shape()))));
+        if robot_obs.shape() != [n, robot_dim] {
+            return Err(PyValueError::new_err(format!("robot_obs: expected shape ({n}, {}), got {}", robot_dim, shape_tuple(robot_obs.shape()))));
         }
         if rewards.shape() != [self.task.agents()] {
             return Err(PyValueError::new_err(format!("rewards: expected shape ({},), got {}", self.task.agents(), shape_tuple(rewards.shape()))));
         }
         let mut target_obs = match (target_obs, self.task.learned_target()) {
-            (Some(t), true) if t.shape() == [dims[n]] => Some(t),
-            (Some(t), true) => return Err(PyValueError::new_err(format!("target_obs: expected shape ({},), got {}", dims[n], shape_tuple(t.shape())))),
+            (Some(t), true) if t.shape() == [target_dim] => Some(t),
+            (Some(t), true) => return Err(PyValueError::new_err(format!("target_obs: expected shape ({},), got {}", target_dim, shape_tuple(t.shape())))),
             (None, true) => return Err(PyValueError::new_err("target_obs: this task's target learns: pass its observation array")),
             (Some(_), false) => return Err(PyValueError::new_err("target_obs: this task has no learned target")),
             (None, false) => None,
         };
-        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
-        self.after_step(outcome);
+        // Every output is checked before the world moves: a refused step
+        // changes nothing. `as_slice_mut` would also take an F-ordered
+        // array, whose rows are not the memory order written here.
+        for (what, c) in [("robot_obs", robot_obs.is_c_contiguous()), ("rewards", rewards.is_c_contiguous()), ("target_obs", target_obs.as_ref().is_none_or(|t| t.is_c_contiguous()))] {
+            if !c {
+                return Err(PyValueError::new_err(format!("{what}: expected a C-contiguous array")));
+            }
+        }
         let obs = robot_obs.as_slice_mut().map_err(|_| PyValueError::new_err("robot_obs: expected a C-contiguous array"))?;
         let t = match target_obs.as_mut() {
             Some(t) => Some(t.as_slice_mut().map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
             None => None,
         };
-        observe_rows(&self.env, obs, t);
         let r = rewards.as_slice_mut().map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
+        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        self.after_step(outcome);
+        observe_rows(&self.env, obs, t);
         crate::raw_env::rewards(&self.env, &outcome, r);
         Ok((outcome.terminated, outcome.truncated))
     }
@@ -325,33 +329,6 @@ impl RawEnv {
                 v.into_pyarray(py)
             })
             .collect())
-    }
-
-    /// The last step's measurements (after a reset: the spawn's errors,
-    /// zero contacts and rewards).
-    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.require_started("metrics()")?;
-        let f = self.env.formation();
-        let m = self.env.metrics();
-        let d = PyDict::new(py);
-        let col = |g: &dyn Fn(usize) -> f64| (0..f.robots.len()).map(g).collect::<Vec<f64>>().into_pyarray(py);
-        d.set_item("e_rho", col(&|i| f.robots[i].e_rho))?;
-        d.set_item("e_phi", col(&|i| f.robots[i].e_phi))?;
-        d.set_item("e_omega", col(&|i| f.robots[i].e_omega))?;
-        d.set_item("rho", col(&|i| f.robots[i].rho))?;
-        d.set_item("phi", col(&|i| f.robots[i].phi))?;
-        d.set_item("contacts", m.iter().map(|x| x.contacts as i64).collect::<Vec<_>>().into_pyarray(py))?;
-        d.set_item("reward_collision", col(&|i| m[i].reward.collision))?;
-        d.set_item("reward_rho", col(&|i| m[i].reward.rho))?;
-        d.set_item("reward_phi", col(&|i| m[i].reward.phi))?;
-        d.set_item("reward_omega", col(&|i| m[i].reward.omega))?;
-        d.set_item("reward_target", col(&|i| m[i].reward.target))?;
-        d.set_item("enclosed", f.enclosed)?;
-        d.set_item("within", self.last.within)?;
-        d.set_item("target_contacts", self.last.target_contacts)?;
-        d.set_item("step", self.env.steps_taken())?;
-        d.set_item("time", self.env.world().state.time)?;
-        Ok(d)
     }
 
     /// Positions and velocities (float64): robots (robots, 2) twice, then
@@ -499,8 +476,9 @@ impl RawEnv {
 
     /// Fills `act_buf` from `{agent: action}`, naming whatever is wrong.
     fn read_actions(&mut self, py: Python<'_>, actions: &Bound<'_, PyDict>, robots_optional: bool) -> PyResult<()> {
-        if actions.len() > self.names.len() || actions.keys().iter().any(|k| !self.names.iter().any(|n| n.bind(py).as_any().eq(&k).unwrap_or(false))) {
-            let unknown: Vec<String> = actions.keys().iter().filter(|k| !self.names.iter().any(|n| n.bind(py).as_any().eq(k).unwrap_or(false))).map(|k| k.repr().map(|r| r.to_string()).unwrap_or_default()).collect();
+        let known = |k: &Bound<'_, PyAny>| self.names.iter().any(|n| n.bind(py).as_any().eq(k).unwrap_or(false));
+        let unknown: Vec<String> = actions.keys().iter().filter(|k| !known(k)).map(|k| k.repr().map(|r| r.to_string()).unwrap_or_default()).collect();
+        if !unknown.is_empty() {
             let known: Vec<String> = self.names.iter().map(|n| n.bind(py).to_string()).collect();
             return Err(PyValueError::new_err(format!("actions: unknown agents [{}]; the agents are {known:?}", unknown.join(", "))));
         }

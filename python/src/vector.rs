@@ -174,6 +174,10 @@ impl RawVectorEnv {
         if actions.shape() != [e, l.agents, 2] {
             return Err(PyValueError::new_err(format!("actions: expected shape ({e}, {}, 2), got {}", l.agents, shape_tuple(actions.shape()))));
         }
+        // `as_slice` would also take an F-ordered array, read here in the wrong order.
+        if !actions.is_c_contiguous() {
+            return Err(PyValueError::new_err("actions: expected a C-contiguous float32 array"));
+        }
         let acts = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a C-contiguous float32 array"))?;
         let mut b = Batch::new(e, l);
         // A thread is started per call: below about 256 environments a
@@ -257,41 +261,12 @@ fn step_all(envs: &mut [Env<'static>], actions: &[f32], b: &mut Batch, l: Layout
     results.into_iter().collect::<Result<Vec<()>, _>>().map(|_| ())
 }
 
-/// Steps one environment of `spec` from Rust alone for `steps` steps, with
-/// uniform random actions drawn beforehand (stream `seed`), resetting at
-/// each episode end; returns the seconds spent stepping and observing. The
-/// baseline that Python's overhead is measured against (bench/).
+/// Env-steps per second of the task of `spec` stepped from Rust alone for
+/// about `seconds` (`encircle::experiment::throughput`, the `env alone`
+/// column of `encircle bench`): the cost Python's overhead is measured
+/// against (bench/).
 #[pyfunction]
-#[pyo3(signature = (spec, steps, num_envs = 1, seed = 0))]
-pub fn time_rust_steps(py: Python<'_>, spec: PathBuf, steps: usize, num_envs: usize, seed: u64) -> PyResult<f64> {
+pub fn rust_env_steps_per_sec(py: Python<'_>, spec: PathBuf, seconds: f64) -> PyResult<f64> {
     let task = Task::load(&spec, &[], None, None)?;
-    let l = task.agents();
-    let mut rng = encircle::rng::env_stream(seed);
-    let actions: Vec<f32> = (0..steps.min(4096) * l * 2).map(|_| encircle::rng::uniform(&mut rng, -1.0, 1.0) as f32).collect();
-    let mut envs: Vec<Env<'static>> = (0..num_envs as u64).map(|i| task.train_env(seed + i)).collect();
-    let dims = observation_dims(&task.spec);
-    let mut obs: Vec<Vec<f32>> = dims.iter().map(|&d| vec![0.0; d]).collect();
-    let mut accels = Vec::new();
-    for env in &mut envs {
-        env.reset().map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?;
-    }
-    py.detach(|| {
-        let start = std::time::Instant::now();
-        let per = l * 2;
-        let rows = actions.len() / per;
-        for t in 0..steps {
-            let a = &actions[(t % rows) * per..(t % rows + 1) * per];
-            for env in envs.iter_mut() {
-                let view = ArrayView2::from_shape((l, 2), a).expect("shape");
-                let o = step_env(env, view, None, &mut accels).map_err(PyRuntimeError::new_err)?;
-                for (i, ob) in obs.iter_mut().enumerate() {
-                    env.observe(i, ob);
-                }
-                if o.terminated || o.truncated {
-                    env.reset().map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?;
-                }
-            }
-        }
-        Ok(start.elapsed().as_secs_f64())
-    })
+    py.detach(|| encircle::experiment::throughput::env_steps_per_sec(&task.spec, seconds)).ok_or_else(|| PyRuntimeError::new_err(format!("{}: the spawn failed", spec.display())))
 }

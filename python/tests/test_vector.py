@@ -72,6 +72,9 @@ def test_vector_input_errors_name_the_problem():
     bad[1, 2, 0] = np.nan
     with pytest.raises(ValueError, match="sub-environment 1: the action of robot_2 is not finite"):
         vec.step(bad)
+    # The Rust layer takes no F-ordered actions (their memory order is not the rows').
+    with pytest.raises(ValueError, match="C-contiguous"):
+        vec._raw.step(np.asfortranarray(np.zeros((2, 3, 2), np.float32)))
 
 
 @pytest.mark.parametrize("name", ["sim1_priority.ron", "sim3_escaping.ron"])
@@ -98,3 +101,7 @@ def test_step_into_writes_what_step_and_observe_return(name):
     a.reset()
     with pytest.raises(ValueError, match=r"robot_obs: expected shape"):
         a.step_into(act, np.zeros((n, 3), np.float32), rew, target)
+    # A refused output array is refused before the world moves.
+    with pytest.raises(ValueError, match="robot_obs: expected a C-contiguous array"):
+        a.step_into(act, np.zeros((dims[0], n), np.float32).T, rew, target)
+    assert a.steps_taken == 0
