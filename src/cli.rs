@@ -490,7 +490,8 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
     match action {
         StudyAction::List => {
             for c in &cells {
-                println!("{:>4}  {:<40} spec {}  variant {}  seed {}", c.index, c.name, c.spec_file.display(), c.variant, c.seed);
+                let by = c.trained_by.as_ref().map(|t| format!("  trained by {t}")).unwrap_or_default();
+                println!("{:>4}  {:<40} spec {}  variant {}  seed {}{by}", c.index, c.name, c.spec_file.display(), c.variant, c.seed);
             }
         }
         StudyAction::Cell(k) => {
@@ -509,6 +510,9 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
             let r = crate::study::aggregate(&study, &cells, out())?;
             for f in r.files {
                 println!("wrote {}", f.display());
+            }
+            if !r.left_out.is_empty() {
+                println!("left out {} cells trained outside encircle (no training log; `encircle report` decides claims on their evaluations): {}", r.left_out.len(), r.left_out.join(", "));
             }
         }
         StudyAction::Slurm(script, opts) => {

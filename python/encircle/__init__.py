@@ -11,7 +11,7 @@ bit.
 """
 
 from ._encircle import __version__
-from .evaluate import evaluate
+from .evaluate import evaluate, evaluate_cell, study_cells
 from .parallel import OBSERVATION_LAYOUT, EncircleParallelEnv, env, parallel_env
 from .policies import BaselinePolicy, TrainedPolicy, baseline_policy, load_policy
 from .single import SingleAgentEnv
@@ -23,6 +23,8 @@ __all__ = [
     "EncircleParallelEnv",
     "env",
     "evaluate",
+    "evaluate_cell",
+    "study_cells",
     "parallel_env",
     "BaselinePolicy",
     "TrainedPolicy",

@@ -21,3 +21,27 @@ def evaluate(policy, spec_or_run, out, episodes=None, path=None, overrides=()):
     controller's aggregate row as a dict. An exception in ``policy`` is
     raised as it was, and leaves no evaluation files."""
     return _encircle.evaluate(policy, os.fspath(spec_or_run), os.fspath(out), episodes, path, list(overrides))
+
+
+def study_cells(study, paper_scale=False):
+    """The cells of the study file ``study`` (as ``encircle study --list``
+    numbers them), each a dict with ``index``, ``name``, ``group``,
+    ``variant``, ``seed``, ``spec_file``, ``overrides``, ``trained_by``,
+    ``eval_paths`` and ``eval_episodes``. ``parallel_env(cell["spec_file"],
+    overrides=cell["overrides"])`` is the cell's task, spec for spec; the
+    cells whose ``trained_by`` is set are the ones a learner outside
+    encircle trains and ``evaluate_cell`` scores."""
+    return _encircle.study_cells(os.fspath(study), paper_scale)
+
+
+def evaluate_cell(policy, study, cell, out, paper_scale=False):
+    """Scores ``policy`` (as in ``evaluate``) on every evaluation cell
+    ``cell`` (its index, or a dict from ``study_cells``) of the study file
+    ``study`` carries, with the study's episodes, into ``out/cells/<name>/``:
+    the layout ``encircle study --out out`` writes, so that ``encircle report
+    out --claims FILE`` compares this policy with encircle's learners and
+    the baseline. Only a cell of a variant with ``trained_by`` is taken;
+    evaluations its manifest already records are skipped. Returns the
+    aggregate rows written, each with its ``path``."""
+    index = cell["index"] if isinstance(cell, dict) else cell
+    return _encircle.evaluate_cell(policy, os.fspath(study), int(index), os.fspath(out), paper_scale)

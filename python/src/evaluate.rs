@@ -12,7 +12,7 @@ use pyo3::exceptions::{PyFileExistsError, PyRuntimeError, PyValueError};
 use encircle::error::Chain;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A Python callable `{agent: obs} -> {agent: action}` as a controller.
 /// With a run's learners, those drive a learned target (as in `encircle
@@ -91,9 +91,7 @@ impl Controller for PythonPolicy<'_> {
 #[pyfunction]
 #[pyo3(signature = (policy, spec, out, episodes = None, path = None, overrides = Vec::new()))]
 pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, out: PathBuf, episodes: Option<usize>, path: Option<&str>, overrides: Vec<String>) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    if !policy.is_callable() {
-        return Err(PyValueError::new_err("policy: expected a callable {agent: obs} -> {agent: action}"));
-    }
+    check_callable(&policy)?;
     let task = Task::load(&spec, &overrides, path, None)?;
     let learners = if spec.join("policies").is_dir() {
         let mut l = Learners::new(&task.spec, 1);
@@ -104,11 +102,24 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
         None
     };
     write_spec(&out, &task)?;
-    let dims = encircle::env::observation_dims(&task.spec);
-    let names = agent_names(&task).iter().map(|n| PyString::intern(py, n)).collect();
-    let mut ctl = PythonPolicy { py, callable: policy, learners, names, obs: dims.iter().map(|&d| vec![0.0; d]).collect(), error: None };
     let episodes = episodes.unwrap_or(task.spec.eval.episodes);
-    let result = evaluate_with(&out, &task.spec, &task.motion, &task.label, episodes, &mut ctl);
+    score(py, policy, &task, learners, &out, episodes)
+}
+
+fn check_callable(policy: &Bound<'_, PyAny>) -> PyResult<()> {
+    if !policy.is_callable() {
+        return Err(PyValueError::new_err("policy: expected a callable {agent: obs} -> {agent: action}"));
+    }
+    Ok(())
+}
+
+/// Runs `policy` on `task`'s evaluation episodes into `out` and returns the
+/// controllers' aggregate rows as dicts.
+fn score<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, task: &Task, learners: Option<Learners>, out: &Path, episodes: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let dims = encircle::env::observation_dims(&task.spec);
+    let names = agent_names(task).iter().map(|n| PyString::intern(py, n)).collect();
+    let mut ctl = PythonPolicy { py, callable: policy, learners, names, obs: dims.iter().map(|&d| vec![0.0; d]).collect(), error: None };
+    let result = evaluate_with(out, &task.spec, &task.motion, &task.label, episodes, &mut ctl);
     if let Some(e) = ctl.error.take() {
         return Err(e);
     }
@@ -116,6 +127,7 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     rows.iter()
         .map(|r| {
             let d = PyDict::new(py);
+            d.set_item("path", &task.label)?;
             d.set_item("controller", r.driver.name())?;
             d.set_item("episodes", r.episodes)?;
             d.set_item("abs_e_rho", r.abs_e_rho)?;
@@ -128,6 +140,79 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
             Ok(d)
         })
         .collect()
+}
+
+fn study_error(e: encircle::study::StudyError) -> PyErr {
+    PyValueError::new_err(format!("{}", Chain(&e)))
+}
+
+/// The cells of the study file `study` (see `encircle study --list`), each
+/// a dict: `index`, `name`, `group`, `variant`, `seed`, `spec_file`,
+/// `overrides` (the `--set` list that resolves `spec_file` to the cell's
+/// spec, for `parallel_env`), `trained_by` (`None`: encircle trains it),
+/// `eval_paths` (the evaluations the cell carries) and `eval_episodes`.
+#[pyfunction]
+#[pyo3(signature = (study, paper_scale = false))]
+pub fn study_cells(py: Python<'_>, study: PathBuf, paper_scale: bool) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    let (plan, cells) = encircle::study::load_study_at(&study, paper_scale).map_err(study_error)?;
+    cells
+        .iter()
+        .map(|c| {
+            let d = PyDict::new(py);
+            d.set_item("index", c.index)?;
+            d.set_item("name", &c.name)?;
+            d.set_item("group", c.group())?;
+            d.set_item("variant", &c.variant)?;
+            d.set_item("seed", c.seed)?;
+            d.set_item("spec_file", c.spec_file.display().to_string())?;
+            d.set_item("overrides", &c.overrides)?;
+            d.set_item("trained_by", &c.trained_by)?;
+            d.set_item("eval_paths", encircle::study::eval_labels(&plan.eval, c))?;
+            d.set_item("eval_episodes", plan.eval.episodes.unwrap_or(c.spec.eval.episodes))?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// Writes every evaluation that cell `cell` of the study `study` carries
+/// (its training motion and the plan's paths its spec defines, the plan's
+/// episodes) with `policy` into `out/cells/<name>/`, the layout `encircle
+/// study --out out` writes, so that `encircle report out` decides claims
+/// on it. Only a cell of a variant with `trained_by` (trained outside
+/// encircle) is taken. Evaluations already recorded in the cell's
+/// manifest are skipped. Returns every aggregate row written, with its
+/// `path`.
+#[pyfunction]
+#[pyo3(signature = (policy, study, cell, out, paper_scale = false))]
+pub fn evaluate_cell<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, study: PathBuf, cell: usize, out: PathBuf, paper_scale: bool) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    check_callable(&policy)?;
+    let (plan, cells) = encircle::study::load_study_at(&study, paper_scale).map_err(study_error)?;
+    let c = cells.get(cell).ok_or_else(|| PyValueError::new_err(format!("{}: no cell {cell}; the study has cells 0..{}", study.display(), cells.len().saturating_sub(1))))?;
+    if c.trained_here() {
+        return Err(PyValueError::new_err(format!(
+            "cell {cell} ({}) is trained by encircle (its variant has no trained_by): `encircle study {} --out {} --cell {cell}` trains and evaluates it",
+            c.name,
+            study.display(),
+            out.display()
+        )));
+    }
+    let dir = c.dir(&out);
+    encircle::study::ensure_same_spec(c, &dir).map_err(study_error)?;
+    let episodes = plan.eval.episodes.unwrap_or(c.spec.eval.episodes);
+    let mut rows = Vec::new();
+    for label in encircle::study::eval_labels(&plan.eval, c) {
+        let recorded = encircle::experiment::manifest::read_manifest(&dir)
+            .map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?
+            .is_some_and(|m| encircle::experiment::manifest::stage_finished(&m, &dir, &format!("eval_{label}")));
+        if recorded {
+            continue;
+        }
+        let motion = if label == "train" { c.spec.target_motion.clone() } else { c.spec.eval.path_motion(&label).map_err(PyValueError::new_err)?.clone() };
+        let task = Task { spec: c.spec.clone(), motion, label };
+        write_spec(&dir, &task)?;
+        rows.extend(score(py, policy.clone(), &task, None, &dir, episodes)?);
+    }
+    Ok(rows)
 }
 
 /// `out/spec.ron`: written if absent; an existing one must be this task's

@@ -25,6 +25,8 @@ fn _encircle(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policy::record_eval_episode, m)?)?;
     m.add_function(wrap_pyfunction!(vector::rust_env_steps_per_sec, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::evaluate_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::study_cells, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

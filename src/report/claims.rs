@@ -18,7 +18,18 @@ pub struct ClaimsFile {
     /// When a robot counts as collapsed (PAPER.md, "Learner collapse").
     #[serde(default)]
     pub collapse: super::collapse::CollapseRule,
+    /// REPORT.md's title.
+    #[serde(default = "default_title")]
+    pub title: String,
+    /// What the rows' readings mean (REPORT.md's "Readings" paragraph;
+    /// empty: none).
+    #[serde(default)]
+    pub readings: String,
     pub claims: Vec<Claim>,
+}
+
+fn default_title() -> String {
+    "The paper's claims, decided over seeds".into()
 }
 
 /// The bootstrap of every interval in the report.
@@ -338,6 +349,40 @@ pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) 
                             message: format!("test {}: the study has no group {g:?} (its groups: {})", t.id, groups.join(", ")),
                         });
                     }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Measure {
+    /// Whether the measure reads evaluations only (no training log, no
+    /// policy snapshots): the only kind a cell trained outside encircle has.
+    pub fn is_evaluation(&self) -> bool {
+        matches!(self, Measure::Eval { .. } | Measure::EvalGap { .. } | Measure::EvalEnclosed { .. })
+    }
+}
+
+/// Refuses a test that needs training data on a group trained outside
+/// encircle (`elsewhere`, whose cells hold evaluations only), as its row's
+/// `group` or as the group it is compared with.
+pub fn check_evaluation_only(claims: &ClaimsFile, claims_path: &Path, elsewhere: &[String]) -> Result<(), ClaimsError> {
+    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+    for (i, c) in claims.claims.iter().enumerate() {
+        for (j, t) in c.tests.iter().enumerate().filter(|(_, t)| !t.measure.is_evaluation()) {
+            for (k, r) in t.rows.iter().enumerate() {
+                let named = std::iter::once(("group", &r.group)).chain(match &r.against {
+                    Some(Against::Group(g)) => Some(("against", g)),
+                    _ => None,
+                });
+                for (field, g) in named.filter(|(_, g)| elsewhere.contains(g)) {
+                    return Err(ClaimsError {
+                        file: claims_path.display().to_string(),
+                        position: line_of(&text, &format!("{g:?}")).map(|l| (l, 1)),
+                        field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
+                        message: format!("test {}: group {g:?} is trained outside encircle (its cells hold evaluations only), and this test's measure reads training data: use an Eval, EvalGap or EvalEnclosed measure", t.id),
+                    });
                 }
             }
         }

@@ -231,10 +231,11 @@ pub struct CollapseOptions {
 
 /// The collapse outcome of every group of `cells` (groups in study
 /// order) from the per-cell outcomes `by_cell`; the robot-mean curves of
-/// the healthy cells are read from `dir/cells/`.
+/// the healthy cells are read from `dir/cells/`. Groups trained outside
+/// encircle have no training curves and are left out.
 pub fn collapse_groups(cells: &[Cell], dir: &Path, rule: &CollapseRule, by_cell: &super::CollapseByCell) -> Result<Vec<GroupCollapse>> {
     let mut order: Vec<String> = Vec::new();
-    for c in cells {
+    for c in cells.iter().filter(|c| c.trained_here()) {
         if !order.contains(&c.group()) {
             order.push(c.group());
         }

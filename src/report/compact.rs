@@ -458,15 +458,15 @@ fn copied_files(run: &Path) -> Result<Vec<String>> {
 
 /// Checks a compact cell before any of its numbers is read: its manifest
 /// exists, every file copied from the full run matches the sha256 the
-/// manifest recorded for it, and the derived curves are there. A file
-/// edited after the run (a value changed, a line dropped) would otherwise
-/// move a verdict silently.
-pub fn check_compact(dir: &Path, cell: &str) -> Result<()> {
+/// manifest recorded for it, and the derived curves are there (`curves`:
+/// for a cell encircle trained). A file edited after the run (a value
+/// changed, a line dropped) would otherwise move a verdict silently.
+pub fn check_compact(dir: &Path, cell: &str, curves: bool) -> Result<()> {
     let path = dir.join("manifest.json");
     let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read its manifest {}: {e}", path.display())))?;
     let manifest: serde_json::Value = serde_json::from_str(&text).map_err(|e| ReportError::Data(format!("cell {cell}: {} is not a manifest: {e}", path.display())))?;
     let digests = manifest.get("files").and_then(|f| f.as_object()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {} records no files", path.display())))?;
-    if !dir.join("curves.csv").is_file() {
+    if curves && !dir.join("curves.csv").is_file() {
         return Err(ReportError::Data(format!("cell {cell}: {} is missing", dir.join("curves.csv").display())));
     }
     for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
@@ -487,13 +487,31 @@ pub fn is_compact(dir: &Path) -> bool {
     dir.join("curves.csv").is_file() && !dir.join("episodes.csv").exists()
 }
 
-/// Copies the compact cell `from` into `to`, file by file.
+/// Copies the compact cell `from` into `to`, file by file (a cell trained
+/// outside encircle has no curves: its evaluations, spec and manifest are
+/// its compact form).
 pub fn copy_compact(from: &Path, to: &Path) -> Result<()> {
     std::fs::create_dir_all(to).map_err(ReportError::io("create", to))?;
-    let robot_curves = from.join(ROBOT_CURVES).is_file().then(|| ROBOT_CURVES.to_string());
-    for name in std::iter::once("curves.csv".to_string()).chain(robot_curves).chain(copied_files(from)?) {
+    let curves = ["curves.csv", ROBOT_CURVES].into_iter().filter(|f| from.join(f).is_file()).map(String::from);
+    for name in curves.chain(copied_files(from)?) {
         let bytes = std::fs::read(from.join(&name)).map_err(ReportError::io("read", from.join(&name)))?;
         write_atomic(&to.join(&name), &bytes)?;
+    }
+    Ok(())
+}
+
+/// Copies a cell trained outside encircle (evaluations only: a few hundred
+/// kB) whole: every file its manifest records, and the manifest, so that
+/// the copy is finished by the same test as the original.
+pub fn copy_recorded(from: &Path, to: &Path) -> Result<()> {
+    let path = from.join("manifest.json");
+    let m = crate::experiment::manifest::read_manifest(from)
+        .map_err(|e| ReportError::Data(format!("{}: {}", path.display(), crate::error::Chain(&e))))?
+        .ok_or_else(|| ReportError::Data(format!("{} is missing", path.display())))?;
+    std::fs::create_dir_all(to).map_err(ReportError::io("create", to))?;
+    for name in m.files.keys().map(String::as_str).chain(["manifest.json"]) {
+        let bytes = std::fs::read(from.join(name)).map_err(ReportError::io("read", from.join(name)))?;
+        write_atomic(&to.join(name), &bytes)?;
     }
     Ok(())
 }

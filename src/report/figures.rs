@@ -262,9 +262,9 @@ fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: 
     Ok(())
 }
 
-/// Groups with data, in name order.
+/// Groups with training curves (trained by encircle, with data), in name order.
 fn groups_with_data(ctx: &Context<'_>, data: &BTreeMap<String, CellData>) -> Vec<String> {
-    ctx.groups.iter().filter(|(_, cells)| cells.iter().any(|c| data.contains_key(&c.name))).map(|(g, _)| g.clone()).collect()
+    ctx.groups.iter().filter(|(_, cells)| cells.iter().any(|c| c.trained_here() && data.contains_key(&c.name))).map(|(g, _)| g.clone()).collect()
 }
 
 /// Pairs (group, other) of the group comparisons with data on both sides.

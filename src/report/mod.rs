@@ -183,14 +183,18 @@ pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, 
     for c in cells {
         let (from, to) = (c.dir(study_dir), c.dir(out));
         let finished = cell_state(c, study_dir, &study.eval)? == CellState::Finished;
-        if !finished && !compact::is_compact(&from) {
+        if !finished && (!c.trained_here() || !compact::is_compact(&from)) {
             continue;
         }
+
         // Both ends must be this cell under this study: neither a stale run
         // nor a committed cell of another study is mixed in or overwritten.
         ensure_same_spec(c, &from)?;
         ensure_same_spec(c, &to).map_err(ReportError::within("the report directory holds this cell under another spec: delete it there to replace it".into()))?;
-        if finished {
+        if !c.trained_here() {
+            // Evaluations only: the cell is its own compact form.
+            compact::copy_recorded(&from, &to).map_err(ReportError::within(format!("copying cell {} ({})", c.index, c.name)))?;
+        } else if finished {
             compact::compact_cell(&from, &to, block_for(block, c.spec.episode.episodes)).map_err(ReportError::within(format!("compacting cell {} ({})", c.index, c.name)))?;
         } else {
             compact::copy_compact(&from, &to).map_err(ReportError::within(format!("copying compact cell {} ({})", c.index, c.name)))?;
@@ -209,6 +213,17 @@ pub const DEFAULT_BLOCK: usize = 50;
 /// at least 2 (unless `block` is 1), so that every block has a spread.
 pub fn block_for(block: usize, episodes: usize) -> usize {
     block.min(episodes / 20).max(block.min(2))
+}
+
+/// Whether the report directory `out` holds `cell`'s compact outputs: its
+/// training curves, or for a cell trained outside encircle, every
+/// evaluation of the study's plan (by its manifest).
+pub(crate) fn has_data(cell: &Cell, out: &Path, plan: &crate::study::EvalPlan) -> bool {
+    if cell.trained_here() {
+        cell.dir(out).join("curves.csv").is_file()
+    } else {
+        matches!(cell_state(cell, out, plan), Ok(CellState::Finished))
+    }
 }
 
 /// Reads the cell's curves (and its per-robot curves, if kept) and checks
@@ -236,20 +251,24 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     // The input is checked before anything runs: a claims file naming a
     // group the study lacks is bad input (a ClaimsError, exit status 2).
     claims::check_groups(&claims, &opts.claims, &groups(&cells).into_keys().collect::<Vec<_>>())?;
+    let elsewhere: Vec<String> = groups(&cells).into_iter().filter(|(_, cs)| cs.iter().any(|c| !c.trained_here())).map(|(g, _)| g).collect();
+    claims::check_evaluation_only(&claims, &opts.claims, &elsewhere)?;
     std::fs::create_dir_all(&opts.out).map_err(ReportError::io("create", &opts.out))?;
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     for c in &cells {
         let dir = c.dir(&opts.out);
-        if dir.join("curves.csv").is_file() {
+        if has_data(c, &opts.out, &study.eval) {
             // A compact cell of an earlier study file or another scale is
             // refused, not mixed in; one whose files changed after its run too.
             ensure_same_spec(c, &dir)?;
-            compact::check_compact(&dir, &c.name)?;
+            compact::check_compact(&dir, &c.name, c.trained_here())?;
             // The derived curves have no digest: read them now, so that a
             // bad value fails the report instead of leaving a row undecided.
             let mut d = CellData::new(&dir, &c.spec);
-            check_curves_cover_the_run(&mut d, c).map_err(ReportError::within(format!("cell {}", c.name)))?;
+            if c.trained_here() {
+                check_curves_cover_the_run(&mut d, c).map_err(ReportError::within(format!("cell {}", c.name)))?;
+            }
             data.insert(c.name.clone(), d);
         }
     }
@@ -278,6 +297,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
         claims: &claims,
         study: &study,
         study_file: &study_file,
+        claims_file: &opts.claims,
         cells: &cells,
         groups: &groups,
         rows: &rows,

@@ -24,6 +24,9 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Debug)]
 pub struct AggregateReport {
     pub files: Vec<PathBuf>,
+    /// Cells trained outside encircle, left out (they have no training
+    /// log): `encircle report` decides claims on their evaluations.
+    pub left_out: Vec<String>,
 }
 
 /// The metrics of one cell, in `cells.csv` column order.
@@ -77,6 +80,9 @@ struct VariantRow<'a> {
 /// under another spec than the study now resolves to, or holds a file that
 /// no longer matches the sha256 its manifest records; nothing is written then.
 pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateReport> {
+    let left_out: Vec<String> = cells.iter().filter(|c| !c.trained_here()).map(|c| c.name.clone()).collect();
+    let own: Vec<Cell> = cells.iter().filter(|c| c.trained_here()).cloned().collect();
+    let cells = own.as_slice();
     let mut unfinished = Vec::new();
     for c in cells {
         if !same_spec(c, &c.dir(out))? {
@@ -111,7 +117,7 @@ pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateR
     let figures = write_figures(study, cells, out, &dir)?;
     let mut files: Vec<PathBuf> = staged.commit()?.iter().map(|f| dir.join(f)).collect();
     files.extend(figures);
-    Ok(AggregateReport { files })
+    Ok(AggregateReport { files, left_out })
 }
 
 /// Every file of a finished cell that the aggregate reads must still hold

@@ -39,9 +39,10 @@ pub fn eval_labels(plan: &EvalPlan, cell: &Cell) -> Vec<String> {
 /// The evaluation of the policy snapshots (see [`evaluate_snapshots`]).
 pub const SNAPSHOT_EVAL: &str = "eval_snapshots_episodes.csv";
 
-/// Whether `cell` keeps policy snapshots of a learned target to evaluate.
+/// Whether `cell` keeps policy snapshots of a learned target to evaluate
+/// (only encircle's own training writes them).
 pub fn has_snapshots(cell: &Cell) -> bool {
-    cell.spec.episode.policy_snapshot_every > 0 && matches!(cell.spec.target_motion, TargetMotion::Learned)
+    cell.trained_here() && cell.spec.episode.policy_snapshot_every > 0 && matches!(cell.spec.target_motion, TargetMotion::Learned)
 }
 
 /// The manifest stages a finished cell holds after training: one
@@ -67,7 +68,9 @@ pub fn cell_state(cell: &Cell, out: &Path, plan: &EvalPlan) -> Result<CellState>
 }
 
 fn state_from(cell: &Cell, dir: &Path, plan: &EvalPlan, m: Option<&Manifest>) -> CellState {
-    let Some(m) = m.filter(|m| finished(m, dir, "train")) else { return CellState::Fresh };
+    // A cell trained outside encircle has no train stage: its evaluations
+    // are all there is.
+    let Some(m) = m.filter(|m| !cell.trained_here() || finished(m, dir, "train")) else { return CellState::Fresh };
     if eval_stages(plan, cell).iter().all(|s| finished(m, dir, s)) { CellState::Finished } else { CellState::Trained }
 }
 
@@ -127,6 +130,9 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume
     }
     if state == CellState::Finished {
         return Ok(CellOutcome::Skipped);
+    }
+    if let Some(by) = &cell.trained_by {
+        return Err(StudyError::TrainedElsewhere { index: cell.index, name: cell.name.clone(), by: by.clone() });
     }
     let resumed = state == CellState::Interrupted;
     if matches!(state, CellState::Fresh | CellState::Interrupted) {

@@ -62,6 +62,9 @@ pub enum StudyError {
     /// The aggregate needs every cell finished.
     #[error("{} of {cells} cells are not finished or not this study's, so there is nothing honest to aggregate yet:\n  {}\nrun them with `encircle study STUDY --out {} --jobs J` (or --cell K)", unfinished.len(), unfinished.join("\n  "), out.display())]
     Unfinished { unfinished: Vec<String>, cells: usize, out: PathBuf },
+    /// `--cell K` on an unfinished cell that a learner outside encircle trains.
+    #[error("cell {index} ({name}) is trained outside encircle (trained_by: {by:?}) and has not been evaluated yet: train it there and write its evaluations with `encircle.evaluate_cell` (README, \"From Python\"); `encircle study` never trains it")]
+    TrainedElsewhere { index: usize, name: String, by: String },
     #[error("cell {index} ({name}): no manifest")]
     NoManifest { index: usize, name: String },
     #[error("cannot read {}", path.display())]
@@ -97,7 +100,7 @@ impl ExitCode for StudyError {
     /// A bad study, spec or claims file is 2, a stopped study or cell 3.
     fn exit_code(&self) -> i32 {
         match self {
-            StudyError::File(_) | StudyError::Spec(_) => BAD_INPUT,
+            StudyError::File(_) | StudyError::Spec(_) | StudyError::TrainedElsewhere { .. } => BAD_INPUT,
             StudyError::Interrupted(_) => INTERRUPTED,
             StudyError::Cell { source, .. } | StudyError::Experiment(source) => source.exit_code(),
             _ => FAILED,

@@ -91,12 +91,14 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(StudyError::io("create", &logs))?;
     let start = Instant::now();
-    let (mut queue, mut finished) = (std::collections::VecDeque::new(), Vec::new());
+    let (mut queue, mut finished, mut elsewhere) = (std::collections::VecDeque::new(), Vec::new(), Vec::new());
     for c in cells {
         if cell_state(c, out, plan)? == CellState::Finished {
             finished.push(c);
-        } else {
+        } else if c.trained_here() {
             queue.push_back(c.index);
+        } else {
+            elsewhere.push(c);
         }
     }
     let (jobs, capped) = cap_jobs(jobs, queue.len());
@@ -108,6 +110,10 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     for c in finished {
         done += 1;
         eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
+    }
+    for c in elsewhere {
+        done += 1;
+        eprintln!("[{done}/{}] cell {} {}: trained outside encircle ({}), not evaluated yet: not run here", cells.len(), c.index, c.name, c.trained_by.as_deref().unwrap_or_default());
     }
     let mut running: Vec<Running> = Vec::new();
     let (mut failed, mut stopped, mut forwarded) = (Vec::new(), Vec::new(), false);

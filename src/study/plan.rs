@@ -78,6 +78,15 @@ pub struct VariantSpec {
     /// This variant's seeds (empty: its specs' seeds, see [`Study::seeds_for`]).
     #[serde(default)]
     pub seeds: Vec<u64>,
+    /// What trains this variant's cells outside encircle, e.g. a Python
+    /// learner through the `encircle` package (`None`: encircle's own
+    /// learners). Such a cell holds evaluations only (written by
+    /// `encircle.evaluate_cell`): `study` never trains it, it is finished
+    /// when every evaluation of the plan is in its manifest, and the report
+    /// decides only evaluation measures on its group. Its spec's learner
+    /// fields are not what trained it; this text is.
+    #[serde(default)]
+    pub trained_by: Option<String>,
 }
 
 impl VariantSpec {
@@ -172,6 +181,12 @@ pub struct Cell {
     pub variant: String,
     pub seed: u64,
     pub spec: Spec,
+    /// The overrides that resolve the spec file to `spec`, in the order
+    /// they apply, as `--set PATH=VALUE` takes them (what a learner outside
+    /// encircle passes to `encircle.parallel_env` to train on this cell).
+    pub overrides: Vec<String>,
+    /// The variant's `trained_by`: the cell is trained outside encircle.
+    pub trained_by: Option<String>,
 }
 
 impl Cell {
@@ -188,6 +203,11 @@ impl Cell {
     /// The (spec, variant) group this cell's seed belongs to.
     pub fn group(&self) -> String {
         format!("{}-{}", self.spec_stem(), self.variant)
+    }
+
+    /// Whether encircle trains this cell (not a learner outside it).
+    pub fn trained_here(&self) -> bool {
+        self.trained_by.is_none()
     }
 }
 
@@ -236,6 +256,9 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
         if study.variants[..i].iter().any(|w| w.name == v.name) {
             return Err(fail(&format!("variants[{i}].name"), format!("{:?} is used twice", v.name)));
         }
+        if v.trained_by.as_deref().is_some_and(|t| t.trim().is_empty()) {
+            return Err(fail(&format!("variants[{i}].trained_by"), "is empty: say what trains the variant's cells (e.g. the script), or leave it out".into()));
+        }
     }
     let seed_lists = std::iter::once(("seeds".to_string(), &study.seeds))
         .chain(study.spec_set.iter().enumerate().map(|(i, s)| (format!("spec_set[{i}].seeds"), &s.seeds)))
@@ -283,7 +306,8 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
                 let name = format!("{spec_stem}-{}-s{seed}", variant.name);
                 let overrides = cell_overrides(&study, &spec_stem, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
                 let spec = parse_with_overrides(&spec_text, &format!("{} (cell {index}, {name})", spec_file.display()), &overrides)?;
-                cells.push(Cell { index, name, spec_file: spec_file.clone(), variant: variant.name.clone(), seed, spec });
+                let overrides = overrides.iter().map(|o| format!("{}={}", o.path, o.value)).collect();
+                cells.push(Cell { index, name, spec_file: spec_file.clone(), variant: variant.name.clone(), seed, spec, overrides, trained_by: variant.trained_by.clone() });
             }
         }
     }

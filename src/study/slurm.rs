@@ -201,6 +201,21 @@ fn job_exe(exe: Option<&Path>) -> Result<PathBuf> {
     Ok(exe)
 }
 
+/// The array's task ids: the cells encircle trains, as ranges (`0-9,13-20`).
+fn array_indices(cells: &[Cell]) -> Result<String> {
+    let mut ranges: Vec<(usize, usize)> = Vec::new();
+    for c in cells.iter().filter(|c| c.trained_here()) {
+        match ranges.last_mut() {
+            Some((_, hi)) if *hi + 1 == c.index => *hi = c.index,
+            _ => ranges.push((c.index, c.index)),
+        }
+    }
+    if ranges.is_empty() {
+        return Err(StudyError::Script("every cell of the study is trained outside encircle: there is nothing for Slurm to run".into()));
+    }
+    Ok(ranges.iter().map(|&(lo, hi)| if lo == hi { lo.to_string() } else { format!("{lo}-{hi}") }).collect::<Vec<_>>().join(","))
+}
+
 /// Writes the array script to `file`, the aggregate job to
 /// `<file>.aggregate`, and `<file>.submit` (submits both, the aggregate
 /// after every task succeeded); returns the three paths and the time-limit
@@ -215,11 +230,14 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     for l in opts.extra.iter().chain(&opts.extra_aggregate).chain(&opts.time) {
         one_line("the option", l)?;
     }
+    // The array runs (and is sized for) the cells encircle trains.
+    let indices = array_indices(cells)?;
+    let own: Vec<Cell> = cells.iter().filter(|c| c.trained_here()).cloned().collect();
     let (time, why) = match &opts.time {
         Some(t) => (t.clone(), format!("--time {t}")),
         None => {
             let rates = opts.rates_from.clone().unwrap_or_else(|| default_rates_dir(&study));
-            let (minutes, why) = time_limit(cells, &rates)?;
+            let (minutes, why) = time_limit(&own, &rates)?;
             (slurm_time(minutes), format!("{why}, x 1.5 + 10 min"))
         }
     };
@@ -235,12 +253,12 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let dirty = if opts.allow_dirty { " --allow-dirty" } else { "" };
     let array = format!(
         "#!/bin/bash\n\
-         # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`).\n\
+         # encircle study {study_name}: {n} cells, one array task each (written by `encircle study --emit-slurm`){elsewhere}.\n\
          # Time limit from {why}; a cell that needs longer goes on in the next allocation.\n\
          # Memory: the largest cell's replay buffers twice (the checkpoint is encoded beside them) + 128 MiB, x 1.5.\n\
          # Running the submit script again is safe: finished cells are skipped.\n\
          #SBATCH --job-name=encircle-{study_name}\n\
-         #SBATCH --array=0-{last}{parallel}\n\
+         #SBATCH --array={indices}{parallel}\n\
          #SBATCH --ntasks=1\n\
          #SBATCH --cpus-per-task=1\n\
          #SBATCH --time={time}\n\
@@ -267,9 +285,12 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          \x20 scontrol requeue \"$task\"\n\
          fi\n\
          exit \"$status\"\n",
-        n = cells.len(),
-        last = cells.len() - 1,
-        mem = mem_mib(cells),
+        n = cells.iter().filter(|c| c.trained_here()).count(),
+        elsewhere = match cells.iter().filter(|c| !c.trained_here()).count() {
+            0 => String::new(),
+            k => format!("; {k} cells trained outside encircle are not in the array"),
+        },
+        mem = mem_mib(&own),
         signal = opts.signal_before,
         extra = sbatch_lines(&opts.extra),
     );
@@ -333,7 +354,22 @@ mod tests {
     fn cell(episodes: usize) -> Cell {
         let mut spec = crate::spec::Spec::default();
         spec.episode.episodes = episodes;
-        Cell { index: 0, name: "a-x-s1".into(), spec_file: PathBuf::from("a.ron"), variant: "x".into(), seed: 1, spec }
+        Cell { index: 0, name: "a-x-s1".into(), spec_file: PathBuf::from("a.ron"), variant: "x".into(), seed: 1, spec, overrides: Vec::new(), trained_by: None }
+    }
+
+    #[test]
+    fn the_array_leaves_out_the_cells_trained_elsewhere() {
+        let cells: Vec<Cell> = (0..7)
+            .map(|i| {
+                let mut c = cell(10);
+                c.index = i;
+                c.trained_by = [2, 3, 6].contains(&i).then(|| "a script".to_string());
+                c
+            })
+            .collect();
+        assert_eq!(array_indices(&cells).unwrap(), "0-1,4-5");
+        assert_eq!(array_indices(&cells[..1]).unwrap(), "0");
+        assert!(array_indices(&cells[2..4]).is_err(), "nothing to run is refused");
     }
 
     #[test]
