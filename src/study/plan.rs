@@ -378,6 +378,26 @@ mod tests {
     }
 
     #[test]
+    fn cells_trained_elsewhere_carry_their_trainer_and_overrides_that_resolve_their_spec() {
+        let d = scratch("elsewhere");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron"], seeds: [3], set: ["episode.steps=17"],
+            variants: [(name: "x"), (name: "py", trained_by: Some("a script"), set: ["episode.episodes=9"])], scale: Some((episodes: Some(5), warmup: Some(100))))"#);
+        let (_, cells) = load_study(&study).unwrap();
+        assert!(cells[0].trained_here() && !cells[1].trained_here());
+        assert_eq!(cells[1].trained_by.as_deref(), Some("a script"));
+        assert_eq!(cells[1].overrides, ["seed=3", "episode.episodes=5", "learner.warmup=Some(100)", "episode.steps=17", "episode.episodes=9"]);
+        // The `--set` list a learner outside encircle is handed resolves
+        // the spec file to exactly the cell's spec.
+        for c in &cells {
+            let sets: Vec<Override> = c.overrides.iter().map(|o| Override::parse_set(o).unwrap()).collect();
+            assert_eq!(crate::spec::load_file_with(&c.spec_file, &sets).unwrap(), c.spec, "{}", c.name);
+        }
+        let empty = write(&d, "e.ron", r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", trained_by: Some(" "))])"#);
+        let Err(StudyError::File(e)) = load_study(&empty) else { panic!("a study-file error") };
+        assert_eq!(e.field, "variants[0].trained_by", "{e}");
+    }
+
+    #[test]
     fn seeds_and_scale_follow_the_variant_then_the_spec_set_then_the_study() {
         let d = scratch("seeds");
         let study = write(&d, "s.ron", r#"(name: "t", specs: ["a.ron", "b.ron"], seeds: [1, 2],
