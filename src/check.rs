@@ -2,8 +2,8 @@
 //! Definition 1 be met at all with these speed and acceleration limits, in
 //! this many steps? Reported by `encircle check`: mostly warnings (a run is
 //! still possible, some objective is not), and errors for a spec no run can
-//! honour at all (more robots than fit on the ring, a training length that
-//! overflows the step counter).
+//! honour at all (more robots than fit on the ring; a training length that
+//! overflows the step counter is refused by validation, for every command).
 
 use crate::math::{sin, PI};
 use crate::spec::{Spec, TargetMotion};
@@ -245,13 +245,9 @@ fn arena_size(spec: &Spec) -> Finding {
 fn warm_up(spec: &Spec) -> Finding {
     let (episodes, steps) = (spec.episode.episodes, spec.episode.steps);
     let warmup = spec.learner.warmup.unwrap_or(spec.learner.buffer_capacity);
-    let Some(total) = (episodes as u64).checked_mul(steps as u64) else {
-        return Finding {
-            level: Level::Error,
-            topic: "learner warm-up",
-            detail: format!("episode.episodes x episode.steps = {episodes} x {steps} env steps overflows u64 (at most {}): lower episode.episodes", u64::MAX),
-        };
-    };
+    // Validation refuses a length that overflows; saturate rather than wrap
+    // for a spec built in code.
+    let total = (episodes as u64).saturating_mul(steps as u64);
     let ok = (warmup as u64) < total;
     Finding::warn_unless(
         ok,

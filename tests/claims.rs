@@ -173,6 +173,57 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     assert_reports_identical(&root().join("results/claims"), &full, "the full study's report after the refused smoke report");
 }
 
+#[test]
+fn missing_or_forged_compact_files_are_refused_and_no_cell_is_left_half_copied() {
+    let (dir, copy, study) = quick_copy("claims-missing");
+    let before = std::fs::read(copy.join("REPORT.md")).unwrap();
+    let run = || report_output(&copy, &study, &copy, &[]);
+    // A deleted file of a compact cell would drop a seed or turn rows
+    // undecided: each is refused, naming the cell and the file.
+    let cell = copy.join("cells/sim1_priority-base-s1");
+    for name in ["curves.csv", "robot_curves.csv", "eval_train_episodes.csv", "eval_train_robots.csv", "eval_train_contacts.csv", "learner_diagnostics.csv"] {
+        std::fs::rename(cell.join(name), dir.join(name)).unwrap();
+        let out = run();
+        assert_eq!(out.status.code(), Some(1), "{name}: {}", stderr(&out));
+        assert!(stderr(&out).contains("cell sim1_priority-base-s1:") && stderr(&out).contains(&format!("{name} is missing")), "{name}: {}", stderr(&out));
+        std::fs::rename(dir.join(name), cell.join(name)).unwrap();
+    }
+    // A value out of range with its digest forged to match is refused too,
+    // naming the line and column.
+    let other = copy.join("cells/sim2_moving-base-s2");
+    let episodes = other.join("eval_train_episodes.csv");
+    let text = std::fs::read_to_string(&episodes).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let contacts = header.iter().position(|h| *h == "contacts").unwrap();
+    let forged = edit_line(&text, 1, |l| {
+        let mut f: Vec<String> = l.split(',').map(String::from).collect();
+        f[contacts] = "-5".into();
+        Some(f.join(","))
+    });
+    std::fs::write(&episodes, &forged).unwrap();
+    let manifest = other.join("manifest.json");
+    let m = std::fs::read_to_string(&manifest).unwrap();
+    let (old, new) = (encircle::experiment::digest::sha256_hex(text.as_bytes()), encircle::experiment::digest::sha256_hex(forged.as_bytes()));
+    std::fs::write(&manifest, m.replace(&old, &new)).unwrap();
+    let out = run();
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cell sim2_moving-base-s2:") && stderr(&out).contains("line 2, column contacts: -5"), "{}", stderr(&out));
+    std::fs::write(&episodes, &text).unwrap();
+    std::fs::write(&manifest, m).unwrap();
+    assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "refused reports leave the old one intact");
+    // A cell that fails half-way through its copy leaves nothing of itself
+    // in the report directory (it is written beside it and renamed whole).
+    let out_dir = dir.join("fresh");
+    let broken = copy.join("cells/sim1_priority-base-s2/eval_train_robots.csv");
+    std::fs::remove_file(&broken).unwrap();
+    std::fs::create_dir(&broken).unwrap();
+    let out = report_output(&copy, &study, &out_dir, &[]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(!out_dir.join("cells/sim1_priority-base-s2").exists(), "no half-copied cell");
+    let left: Vec<String> = std::fs::read_dir(out_dir.join("cells")).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".partial")).collect();
+    assert!(left.is_empty(), "staging left behind: {left:?}");
+}
+
 /// A fresh directory `name` with a copy of the committed smoke report at
 /// `claims/`, and the smoke study: (directory, copy, study).
 fn quick_copy(name: &str) -> (PathBuf, PathBuf, PathBuf) {
@@ -280,6 +331,7 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
         (claims.replacen("decide: AtMost(1.0)", "decide: AtMost(NaN)", 1), "field `claims[0].tests[0].decide`: test C1.1: the threshold must be a finite number"),
         (claims.replacen("group: \"sim1_no_priority-base\"", "group: \"sim1_no_priority-bsae\"", 1), "field `claims[0].tests[0].rows[0].group`: test C1.1: the study has no group \"sim1_no_priority-bsae\""),
         (claims.replacen("Some(Group(\"sim1_no_priority-base\"))", "Some(Group(\"sim1-base\"))", 1), "rows[0].against`: test C2.1: the study has no group \"sim1-base\""),
+        (claims.replacen("labels: [\"circle\", \"figure_eight\"]", "labels: [\"circel\", \"figure_eight\"]", 1), "measure.labels[0]`: test C3.6: group \"sim2_moving-base\" has no evaluation \"circel\""),
     ];
     for (text, expect) in cases {
         assert_ne!(text, claims, "the edit for {expect:?} must apply");

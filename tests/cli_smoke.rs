@@ -241,9 +241,20 @@ fn check_with(sets: &[&str]) -> (Option<i32>, String, String) {
 fn check_errors_when_episodes_times_steps_overflows() {
     let (code, out, err) = check_with(&["episode.episodes=18446744073709551615"]);
     assert_eq!(code, Some(2), "{out}\n{err}");
-    assert!(out.contains("ERROR learner warm-up") && out.contains("1 errors"), "{out}");
-    assert!(err.contains("sim1_priority.ron") && err.contains("episode.episodes x episode.steps = 18446744073709551615 x 60 env steps overflows u64"), "{err}");
+    assert!(err.contains("sim1_priority.ron") && err.contains("episode.episodes") && err.contains("18446744073709551615 episodes x episode.steps 60 env steps overflows u64"), "{err}");
     assert!(!out.contains("collects at most"), "no wrapped total: {out}");
+}
+
+/// A training length that overflows is refused by every command, not only
+/// by `check`: `train` would otherwise start a run that never ends.
+#[test]
+fn train_refuses_a_training_length_that_overflows() {
+    let dir = std::env::temp_dir().join(format!("encircle-overflow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = bin().args(["train", &repro("sim1_priority.ron").display().to_string(), "--out", &dir.display().to_string(), "--set", "episode.episodes=18446744073709551615"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("overflows u64"));
+    assert!(!dir.exists(), "nothing written");
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 use std::fmt;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A claims file.
@@ -82,6 +83,17 @@ pub struct Row {
     /// section, never in the verdict table or the README's.
     #[serde(default)]
     pub by_design: Option<String>,
+}
+
+impl Row {
+    /// The groups the row reads, with the field naming each: its `group`,
+    /// and the compared group of a group comparison.
+    pub fn groups(&self) -> impl Iterator<Item = (&'static str, &String)> {
+        std::iter::once(("group", &self.group)).chain(match &self.against {
+            Some(Against::Group(g)) => Some(("against", g)),
+            _ => None,
+        })
+    }
 }
 
 /// What a `Lower` / `Higher` test compares a group with.
@@ -336,10 +348,7 @@ pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) 
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
             for (k, r) in t.rows.iter().enumerate() {
-                let named = std::iter::once(("group", &r.group)).chain(match &r.against {
-                    Some(Against::Group(g)) => Some(("against", g)),
-                    _ => None,
-                });
+                let named = r.groups();
                 for (field, g) in named {
                     if !groups.contains(g) {
                         return Err(ClaimsError {
@@ -372,10 +381,7 @@ pub fn check_evaluation_only(claims: &ClaimsFile, claims_path: &Path, elsewhere:
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate().filter(|(_, t)| !t.measure.is_evaluation()) {
             for (k, r) in t.rows.iter().enumerate() {
-                let named = std::iter::once(("group", &r.group)).chain(match &r.against {
-                    Some(Against::Group(g)) => Some(("against", g)),
-                    _ => None,
-                });
+                let named = r.groups();
                 for (field, g) in named.filter(|(_, g)| elsewhere.contains(g)) {
                     return Err(ClaimsError {
                         file: claims_path.display().to_string(),
@@ -383,6 +389,36 @@ pub fn check_evaluation_only(claims: &ClaimsFile, claims_path: &Path, elsewhere:
                         field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
                         message: format!("test {}: group {g:?} is trained outside encircle (its cells hold evaluations only), and this test's measure reads training data: use an Eval, EvalGap or EvalEnclosed measure", t.id),
                     });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Refuses an evaluation measure naming a label (an evaluation path) that
+/// some row's group does not carry (`labels`: by group, the evaluations
+/// every cell of it writes): a misspelled path would otherwise leave the
+/// row undecided.
+pub fn check_labels(claims: &ClaimsFile, claims_path: &Path, labels: &BTreeMap<String, Vec<String>>) -> Result<(), ClaimsError> {
+    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+    for (i, c) in claims.claims.iter().enumerate() {
+        for (j, t) in c.tests.iter().enumerate() {
+            let named = match &t.measure {
+                Measure::Eval { labels, .. } | Measure::EvalGap { labels, .. } | Measure::EvalEnclosed { labels, .. } => labels,
+                _ => continue,
+            };
+            for r in &t.rows {
+                for (_, g) in r.groups() {
+                    let carried = labels.get(g).map(Vec::as_slice).unwrap_or(&[]);
+                    if let Some((k, l)) = named.iter().enumerate().find(|(_, l)| !carried.contains(l)) {
+                        return Err(ClaimsError {
+                            file: claims_path.display().to_string(),
+                            position: line_of(&text, &format!("{l:?}")).map(|l| (l, 1)),
+                            field: format!("claims[{i}].tests[{j}].measure.labels[{k}]"),
+                            message: format!("test {}: group {g:?} has no evaluation {l:?} (its cells evaluate: {})", t.id, carried.join(", ")),
+                        });
+                    }
                 }
             }
         }

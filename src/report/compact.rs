@@ -442,18 +442,58 @@ fn csv_error(path: &Path) -> impl Fn(csv::Error) -> ReportError + '_ {
     move |source| ReportError::Csv { path: path.to_path_buf(), source }
 }
 
+/// Whether a file of a full cell is copied into its compact directory.
+fn is_copied(name: &str) -> bool {
+    name.starts_with("eval_") && ["_episodes.csv", "_robots.csv", "_contacts.csv"].iter().any(|end| name.ends_with(end))
+        || [DIAGNOSTICS_FILE, "spec.ron", "manifest.json"].contains(&name)
+}
+
 /// Files copied from a full cell into its compact directory.
 fn copied_files(run: &Path) -> Result<Vec<String>> {
     let mut names: Vec<String> = std::fs::read_dir(run)
         .map_err(ReportError::io("list", run))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
-        .filter(|n| {
-            n.starts_with("eval_") && ["_episodes.csv", "_robots.csv", "_contacts.csv"].iter().any(|end| n.ends_with(end))
-                || [DIAGNOSTICS_FILE, "spec.ron", "manifest.json"].contains(&n.as_str())
-        })
+        .filter(|n| is_copied(n))
         .collect();
     names.sort();
     Ok(names)
+}
+
+/// Columns of the copied tables that may be negative (a mean action, a
+/// value estimate, a separation between overlapping bodies) or that hold
+/// text; every other column is a count, an error magnitude, a distance or
+/// a norm.
+const SIGNED_COLUMNS: [&str; 4] = ["mean_action_0", "mean_action_1", "mean_q", "min_separation"];
+const TEXT_COLUMNS: [&str; 2] = ["controller", "learner"];
+/// Columns that are fractions or flags, in [0, 1].
+const UNIT_COLUMNS: [&str; 4] = ["enclosed", "success", "terminated", "saturated_share"];
+
+/// Every value of a copied table is a finite number in its column's range
+/// (an empty field is a value that does not apply, e.g. the gap ahead of a
+/// target that never moved). The digests prove a file is what the run
+/// wrote; this refuses a file whose digest was forged along with it, and
+/// names the line and column.
+fn check_values(t: &Table, cell: &str) -> Result<()> {
+    for (row, fields) in t.rows.iter().enumerate() {
+        for (h, v) in t.headers.iter().zip(fields) {
+            if v.is_empty() || TEXT_COLUMNS.contains(&h.as_str()) {
+                continue;
+            }
+            let bad = |why: String| ReportError::Data(format!("cell {cell}: {}: line {}, column {h}: {why}", t.file, row + 2));
+            let x: f64 = v.parse().map_err(|_| bad(format!("{v:?} is not a number")))?;
+            let (lo, hi) = if SIGNED_COLUMNS.contains(&h.as_str()) {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else if UNIT_COLUMNS.contains(&h.as_str()) {
+                (0.0, 1.0)
+            } else {
+                (0.0, f64::INFINITY)
+            };
+            if !x.is_finite() || !(lo..=hi).contains(&x) {
+                return Err(bad(format!("{x} is not finite or lies outside [{lo}, {hi}]")));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Checks a compact cell before any of its numbers is read: its manifest
@@ -466,14 +506,22 @@ pub fn check_compact(dir: &Path, cell: &str, curves: bool) -> Result<()> {
     let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read its manifest {}: {e}", path.display())))?;
     let manifest: serde_json::Value = serde_json::from_str(&text).map_err(|e| ReportError::Data(format!("cell {cell}: {} is not a manifest: {e}", path.display())))?;
     let digests = manifest.get("files").and_then(|f| f.as_object()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {} records no files", path.display())))?;
-    if curves && !dir.join("curves.csv").is_file() {
-        return Err(ReportError::Data(format!("cell {cell}: {} is missing", dir.join("curves.csv").display())));
+    // Every derived curve and every file the compaction copies that the run
+    // recorded must be there: a deleted file would silently drop a seed or
+    // turn a row undecided.
+    let derived = if curves { vec!["curves.csv".to_string(), ROBOT_CURVES.to_string()] } else { Vec::new() };
+    let recorded = digests.keys().filter(|n| is_copied(n)).cloned();
+    if let Some(missing) = derived.into_iter().chain(recorded).find(|n| !dir.join(n).is_file()) {
+        return Err(ReportError::Data(format!("cell {cell}: {} is missing (its manifest records it, or the compaction writes it)", dir.join(missing).display())));
     }
     for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
         let want = digests.get(&name).and_then(|d| d.as_str()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {name} is not recorded in its manifest")))?;
         let bytes = std::fs::read(dir.join(&name)).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read {name}: {e}")))?;
         if crate::experiment::digest::sha256_hex(&bytes) != want {
             return Err(ReportError::Data(format!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display())));
+        }
+        if name.ends_with(".csv") {
+            check_values(&Table::read(&dir.join(&name))?, cell)?;
         }
     }
     if !dir.join("spec.ron").is_file() {

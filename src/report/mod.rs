@@ -191,17 +191,60 @@ pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, 
         // nor a committed cell of another study is mixed in or overwritten.
         ensure_same_spec(c, &from)?;
         ensure_same_spec(c, &to).map_err(ReportError::within("the report directory holds this cell under another spec: delete it there to replace it".into()))?;
-        if !c.trained_here() {
-            // Evaluations only: the cell is its own compact form.
-            compact::copy_recorded(&from, &to).map_err(ReportError::within(format!("copying cell {} ({})", c.index, c.name)))?;
-        } else if finished {
-            compact::compact_cell(&from, &to, block_for(block, c.spec.episode.episodes)).map_err(ReportError::within(format!("compacting cell {} ({})", c.index, c.name)))?;
-        } else {
-            compact::copy_compact(&from, &to).map_err(ReportError::within(format!("copying compact cell {} ({})", c.index, c.name)))?;
+        // Written beside the cell and renamed into place whole: a report
+        // that fails half-way (a full disk) leaves no half-copied cell.
+        let staged = out.join("cells").join(format!(".{}.partial", c.name));
+        let written = remove_stale(&staged).and_then(|()| {
+            if !c.trained_here() {
+                // Evaluations only: the cell is its own compact form.
+                compact::copy_recorded(&from, &staged).map_err(ReportError::within(format!("copying cell {} ({})", c.index, c.name)))
+            } else if finished {
+                compact::compact_cell(&from, &staged, block_for(block, c.spec.episode.episodes)).map_err(ReportError::within(format!("compacting cell {} ({})", c.index, c.name)))
+            } else {
+                compact::copy_compact(&from, &staged).map_err(ReportError::within(format!("copying compact cell {} ({})", c.index, c.name)))
+            }
+        });
+        if let Err(e) = written.and_then(|()| replace_dir(&staged, &to)) {
+            let _ = std::fs::remove_dir_all(&staged);
+            return Err(e);
         }
         n += 1;
     }
     Ok(n)
+}
+
+/// The evaluations every cell of a group carries (see
+/// [`crate::study::eval_labels`]; `snapshots` where every cell keeps policy
+/// snapshots), by group.
+fn group_labels(study: &Study, cells: &[Cell]) -> BTreeMap<String, Vec<String>> {
+    let mut out: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for (g, cs) in groups(cells) {
+        let of = |c: &Cell| {
+            let mut l = crate::study::eval_labels(&study.eval, c);
+            if crate::study::has_snapshots(c) {
+                l.push("snapshots".to_string());
+            }
+            l
+        };
+        let first = of(cs[0]);
+        out.insert(g, first.into_iter().filter(|l| cs.iter().all(|c| of(c).contains(l))).collect());
+    }
+    out
+}
+
+/// Removes what a crashed report left at `path`, if anything.
+fn remove_stale(path: &Path) -> Result<()> {
+    if path.exists() {
+        std::fs::remove_dir_all(path).map_err(ReportError::io("remove the stale", path))?;
+    }
+    Ok(())
+}
+
+/// Puts the directory `staged` in the place of `to` (removed first if it
+/// exists: a rename cannot replace a non-empty directory).
+fn replace_dir(staged: &Path, to: &Path) -> Result<()> {
+    remove_stale(to)?;
+    std::fs::rename(staged, to).map_err(|source| ReportError::Move { from: staged.to_path_buf(), to: to.to_path_buf(), source })
 }
 
 /// Episodes per block of the compact curves when no claims file says
@@ -216,11 +259,14 @@ pub fn block_for(block: usize, episodes: usize) -> usize {
 }
 
 /// Whether the report directory `out` holds `cell`'s compact outputs: its
-/// training curves, or for a cell trained outside encircle, every
-/// evaluation of the study's plan (by its manifest).
+/// training curves or manifest, or for a cell trained outside encircle,
+/// every evaluation of the study's plan (by its manifest).
 pub(crate) fn has_data(cell: &Cell, out: &Path, plan: &crate::study::EvalPlan) -> bool {
     if cell.trained_here() {
-        cell.dir(out).join("curves.csv").is_file()
+        // A compact cell with a manifest and no curves is not "not run":
+        // it is checked, and refused for its missing curves.
+        let dir = cell.dir(out);
+        dir.join("curves.csv").is_file() || dir.join("manifest.json").is_file()
     } else {
         matches!(cell_state(cell, out, plan), Ok(CellState::Finished))
     }
@@ -253,10 +299,24 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     claims::check_groups(&claims, &opts.claims, &groups(&cells).into_keys().collect::<Vec<_>>())?;
     let elsewhere: Vec<String> = groups(&cells).into_iter().filter(|(_, cs)| cs.iter().any(|c| !c.trained_here())).map(|(g, _)| g).collect();
     claims::check_evaluation_only(&claims, &opts.claims, &elsewhere)?;
+    claims::check_labels(&claims, &opts.claims, &group_labels(&study, &cells))?;
+    let created = !opts.out.exists();
     std::fs::create_dir_all(&opts.out).map_err(ReportError::io("create", &opts.out))?;
+    let result = decide_and_write(opts, &claims, &study_file, &study, &cells);
+    if result.is_err() && created {
+        // A refused report leaves no empty directory behind (remove_dir
+        // removes only empty ones: nothing written is lost).
+        let _ = std::fs::remove_dir(opts.out.join("cells"));
+        let _ = std::fs::remove_dir(&opts.out);
+    }
+    result
+}
+
+/// [`report`] once its input files are loaded and checked.
+fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path, study: &Study, cells: &[Cell]) -> Result<ReportSummary> {
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
-    for c in &cells {
+    for c in cells {
         let dir = c.dir(&opts.out);
         if has_data(c, &opts.out, &study.eval) {
             // A compact cell of an earlier study file or another scale is
@@ -333,9 +393,7 @@ pub const REPORT_STAGING: &str = ".report.partial";
 /// Creates the report's staging directory empty.
 fn fresh_staging(out: &Path) -> Result<PathBuf> {
     let staging = out.join(REPORT_STAGING);
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging).map_err(ReportError::io("remove the stale", &staging))?;
-    }
+    remove_stale(&staging)?;
     std::fs::create_dir_all(&staging).map_err(ReportError::io("create", &staging))?;
     Ok(staging)
 }

@@ -195,6 +195,11 @@ fn validate_episode(s: &Spec) -> Check {
     let e = &s.episode;
     ensure(e.episodes >= 1, "episode.episodes", || "must be at least 1".into())?;
     ensure(e.steps >= 1 && e.steps <= 100_000, "episode.steps", || format!("must lie in [1, 100000], got {}", e.steps))?;
+    // Step counters (the noise decay, the replay, the time limits of a
+    // cluster) are u64: a training length beyond them would wrap.
+    ensure((e.episodes as u64).checked_mul(e.steps as u64).is_some(), "episode.episodes", || {
+        format!("{} episodes x episode.steps {} env steps overflows u64 (at most {}): lower it", e.episodes, e.steps, u64::MAX)
+    })?;
     let t = &e.terminate;
     in_unit(t.rho, s.formation.rho_star, "episode.terminate.rho")?;
     in_unit(t.phi, PI, "episode.terminate.phi")?;
