@@ -6,6 +6,8 @@ Rows (uniform random actions in [-1, 1] drawn before timing, unless a row
 says `sample()`; an episode that ends is reset, inside the timing):
   - encircle ParallelEnv (dict in, dicts out), and with action_space.sample();
   - encircle RawEnv (numpy arrays, no dicts): what the ParallelEnv adds to;
+    its step_into (caller's arrays) and step_bound (arrays bound once, no
+    argument per step), timed in a bare loop;
   - encircle vector_env at 1, 64 and 1,024 environments, 1 and 2 threads;
   - Env stepped from Rust alone (experiment::throughput: random actions,
     observations written), the cost Python's overhead is measured against;
@@ -90,20 +92,48 @@ def raw_row(spec, seconds):
     return timed(step, seconds)
 
 
+def bare_loop(raw, step, seconds):
+    """Env-steps/s of `step()` in a bare loop (no closure call, no action
+    indexing per step: what the loop itself costs stays out of the row),
+    resetting an episode that ends."""
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(1000):
+            term, trunc = step()
+            if term or trunc:
+                raw.reset()
+        n += 1000
+    return n / (time.perf_counter() - start)
+
+
 def raw_into_row(spec, seconds):
     raw, pool = raw_setup(spec)
     obs = np.zeros((raw.robots, raw.obs_dims[0]), np.float32)
     rew = np.zeros(len(raw.obs_dims))
     target = np.zeros(raw.obs_dims[-1], np.float32) if raw.learned_target else None
-    k = [0]
+    actions = iter(())
 
     def step():
-        if raw.ended:
-            raw.reset()
-        raw.step_into(pool[k[0] % 1000], obs, rew, target)
-        k[0] += 1
+        nonlocal actions
+        a = next(actions, None)
+        if a is None:
+            actions = iter(pool)
+            a = next(actions)
+        return raw.step_into(a, obs, rew, target)
 
-    return timed(step, seconds)
+    return bare_loop(raw, step, seconds)
+
+
+def raw_bound_row(spec, seconds):
+    raw, pool = raw_setup(spec)
+    obs = np.zeros((raw.robots, raw.obs_dims[0]), np.float32)
+    rew = np.zeros(len(raw.obs_dims))
+    target = np.zeros(raw.obs_dims[-1], np.float32) if raw.learned_target else None
+    actions = pool[0].copy()
+    raw.bind(actions, obs, rew, target)
+    # One fixed random action per agent: a policy would write into
+    # `actions` in place, which is its own cost, not the environment's.
+    return bare_loop(raw, raw.step_bound, seconds)
 
 
 def vector_row(spec, seconds, e, threads):
@@ -175,6 +205,8 @@ def main():
     rows.append(("encircle RawEnv (numpy)", raw, f"Python overhead {rust1 / raw:.2f}x Rust"))
     raw_into = raw_into_row(spec, s)
     rows.append(("encircle RawEnv.step_into (preallocated arrays)", raw_into, f"Python overhead {rust1 / raw_into:.2f}x Rust"))
+    raw_bound = raw_bound_row(spec, s)
+    rows.append(("encircle RawEnv.step_bound (arrays bound once)", raw_bound, f"Python overhead {rust1 / raw_bound:.2f}x Rust"))
     par = parallel_row(spec, s, sample=False)
     rows.append(("encircle ParallelEnv", par, f"{rust1 / par:.2f}x Rust"))
     par_sample = parallel_row(spec, s, sample=True)

@@ -168,6 +168,36 @@ pub struct RawEnv {
     names: Vec<Py<PyString>>,
     obs_buf: Vec<Vec<f32>>,
     act_buf: Array2<f32>,
+    /// The caller's arrays of `bind()`.
+    bound: Option<BoundArrays>,
+}
+
+/// The arrays `RawEnv.bind` keeps: actions read, observations and rewards
+/// written at every `step_bound()`.
+struct BoundArrays {
+    actions: Py<PyArray2<f32>>,
+    robot_obs: Py<PyArray2<f32>>,
+    rewards: Py<PyArray1<f64>>,
+    target_obs: Option<Py<PyArray1<f32>>>,
+}
+
+/// The bytes an array's elements span, `[lo, hi)` (for the overlap test).
+fn byte_span<T: numpy::Element, D: numpy::ndarray::Dimension>(a: &Bound<'_, numpy::PyArray<T, D>>) -> (usize, usize) {
+    let lo = a.data() as usize;
+    (lo, lo + a.len() * std::mem::size_of::<T>())
+}
+
+/// Whether numpy lets the array be written.
+fn writeable<T: numpy::Element, D: numpy::ndarray::Dimension>(a: &Bound<'_, numpy::PyArray<T, D>>) -> bool {
+    // SAFETY: reads the flags field of a live array object (the Bound
+    // keeps it alive).
+    unsafe { (*a.as_array_ptr()).flags & numpy::npyffi::NPY_ARRAY_WRITEABLE != 0 }
+}
+
+/// A bound array that is borrowed elsewhere (e.g. the same array bound
+/// twice, once read and once written).
+fn borrow_error(what: &'static str) -> impl Fn(numpy::BorrowError) -> PyErr {
+    move |e| PyValueError::new_err(format!("{what}: {e} (each bound array must be its own array)"))
 }
 
 #[pymethods]
@@ -181,7 +211,7 @@ impl RawEnv {
         let names = agent_names(&task).into_iter().map(|n| PyString::intern(py, &n).unbind()).collect();
         let obs_buf = observation_dims(&task.spec).into_iter().map(|d| vec![0.0; d]).collect();
         let act_buf = Array2::zeros((task.agents(), 2));
-        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, names, obs_buf, act_buf, task })
+        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, names, obs_buf, act_buf, bound: None, task })
     }
 
     /// Starts an episode. `eval_episode=k`: evaluation episode `k` of the
@@ -237,43 +267,90 @@ impl RawEnv {
     /// their arrays.
     #[pyo3(signature = (actions, robot_obs, rewards, target_obs = None))]
     fn step_into<'py>(&mut self, actions: PyReadonlyArray2<'py, f32>, mut robot_obs: numpy::PyReadwriteArray2<'py, f32>, mut rewards: numpy::PyReadwriteArray1<'py, f64>, target_obs: Option<numpy::PyReadwriteArray1<'py, f32>>) -> PyResult<(bool, bool)> {
-        self.require_running()?;
+        let mut target_obs = target_obs;
+        self.step_arrays(&actions, &mut robot_obs, &mut rewards, target_obs.as_mut())
+    }
+
+    /// Binds the arrays of `step_into` to this environment once: then
+    /// `step_bound()` steps with the actions the caller wrote into
+    /// `actions` (float32, (agents, 2)) and writes the observations and
+    /// rewards into the others, with no argument to convert per step (the
+    /// cheapest step from Python). `observe_bound()` fills the observation
+    /// arrays after a `reset()`. The shapes are checked here and again at
+    /// every step (an array can be reshaped in place).
+    #[pyo3(signature = (actions, robot_obs, rewards, target_obs = None))]
+    fn bind(&mut self, actions: Bound<'_, PyArray2<f32>>, robot_obs: Bound<'_, PyArray2<f32>>, rewards: Bound<'_, PyArray1<f64>>, target_obs: Option<Bound<'_, PyArray1<f32>>>) -> PyResult<()> {
         check_pairs("actions", actions.shape(), self.task.agents())?;
-        // Lengths from the observation buffers: no allocation per step.
-        let (robot_dim, target_dim) = (self.obs_buf[0].len(), self.obs_buf[self.obs_buf.len() - 1].len());
-        let n = self.task.robots();
-        if robot_obs.shape() != [n, robot_dim] {
-            return Err(PyValueError::new_err(format!("robot_obs: expected shape ({n}, {}), got {}", robot_dim, shape_tuple(robot_obs.shape()))));
+        self.check_outputs(&robot_obs, &rewards, target_obs.as_ref())?;
+        let mut spans = vec![("actions", byte_span(&actions), true), ("robot_obs", byte_span(&robot_obs), writeable(&robot_obs)), ("rewards", byte_span(&rewards), writeable(&rewards))];
+        if let Some(t) = &target_obs {
+            spans.push(("target_obs", byte_span(t), writeable(t)));
         }
-        if rewards.shape() != [self.task.agents()] {
-            return Err(PyValueError::new_err(format!("rewards: expected shape ({},), got {}", self.task.agents(), shape_tuple(rewards.shape()))));
-        }
-        let mut target_obs = match (target_obs, self.task.learned_target()) {
-            (Some(t), true) if t.shape() == [target_dim] => Some(t),
-            (Some(t), true) => return Err(PyValueError::new_err(format!("target_obs: expected shape ({},), got {}", target_dim, shape_tuple(t.shape())))),
-            (None, true) => return Err(PyValueError::new_err("target_obs: this task's target learns: pass its observation array")),
-            (Some(_), false) => return Err(PyValueError::new_err("target_obs: this task has no learned target")),
-            (None, false) => None,
-        };
-        // Every output is checked before the world moves: a refused step
-        // changes nothing. `as_slice_mut` would also take an F-ordered
-        // array, whose rows are not the memory order written here.
-        for (what, c) in [("robot_obs", robot_obs.is_c_contiguous()), ("rewards", rewards.is_c_contiguous()), ("target_obs", target_obs.as_ref().is_none_or(|t| t.is_c_contiguous()))] {
-            if !c {
-                return Err(PyValueError::new_err(format!("{what}: expected a C-contiguous array")));
+        for (k, (what, (lo, hi), w)) in spans.iter().enumerate() {
+            if !w {
+                return Err(PyValueError::new_err(format!("{what}: the array is read-only")));
+            }
+            if let Some((other, _, _)) = spans[..k].iter().find(|(_, (l, h), _)| l < hi && lo < h) {
+                return Err(PyValueError::new_err(format!("{what} and {other} share memory: bind arrays of their own")));
             }
         }
+        if !actions.is_c_contiguous() {
+            return Err(PyValueError::new_err("actions: expected a C-contiguous array"));
+        }
+        self.bound = Some(BoundArrays { actions: actions.unbind(), robot_obs: robot_obs.unbind(), rewards: rewards.unbind(), target_obs: target_obs.map(Bound::unbind) });
+        Ok(())
+    }
+
+    /// `step_into` on the arrays given to `bind()`.
+    fn step_bound(&mut self, py: Python<'_>) -> PyResult<(bool, bool)> {
+        let b = self.bound.as_ref().ok_or_else(|| PyRuntimeError::new_err("step_bound() before bind(): bind the arrays first"))?;
+        let (actions, robot_obs, rewards) = (b.actions.bind(py).clone(), b.robot_obs.bind(py).clone(), b.rewards.bind(py).clone());
+        let target_obs = b.target_obs.as_ref().map(|t| t.bind(py).clone());
+        // An array can be reshaped, re-ordered or made read-only after
+        // bind(): the same checks as step_into's, every step.
+        self.require_running()?;
+        check_pairs("actions", actions.shape(), self.task.agents())?;
+        self.check_outputs(&robot_obs, &rewards, target_obs.as_ref())?;
+        if !actions.is_c_contiguous() || ![&robot_obs].iter().all(|a| writeable(a)) || !writeable(&rewards) || !target_obs.as_ref().is_none_or(writeable) {
+            return Err(PyValueError::new_err("bound arrays: no longer C-contiguous or writeable; bind() them again"));
+        }
+        // SAFETY: the GIL is held for this whole call, so no Python code
+        // reads or writes these arrays meanwhile; bind() refused arrays
+        // that share memory (a reallocation by `resize(refcheck=False)`
+        // gives fresh memory, and the data pointers are read anew here),
+        // so the one read and the writes below never alias; and no Rust
+        // borrow of them outlives a call of this package, so skipping
+        // rust-numpy's borrow registry (a lookup per array, a third of the
+        // step's cost from Python) breaks no borrow. Shapes, order and
+        // writeability were checked just above.
+        let a = unsafe { actions.as_array() };
+        let obs = unsafe { robot_obs.as_slice_mut() }.map_err(|_| PyValueError::new_err("robot_obs: expected a C-contiguous array"))?;
+        let r = unsafe { rewards.as_slice_mut() }.map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
+        let t = match &target_obs {
+            Some(t) => Some(unsafe { t.as_slice_mut() }.map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
+            None => None,
+        };
+        let outcome = step_env(&mut self.env, a, None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        self.after_step(outcome);
+        observe_rows(&self.env, obs, t);
+        crate::raw_env::rewards(&self.env, &outcome, r);
+        Ok((outcome.terminated, outcome.truncated))
+    }
+
+    /// The current observations into the arrays given to `bind()` (after
+    /// a `reset()`).
+    fn observe_bound(&mut self, py: Python<'_>) -> PyResult<()> {
+        self.require_started("observe_bound()")?;
+        let b = self.bound.as_ref().ok_or_else(|| PyRuntimeError::new_err("observe_bound() before bind(): bind the arrays first"))?;
+        let mut robot_obs = b.robot_obs.bind(py).try_readwrite().map_err(borrow_error("robot_obs"))?;
+        let mut target_obs = b.target_obs.as_ref().map(|t| t.bind(py).try_readwrite()).transpose().map_err(borrow_error("target_obs"))?;
         let obs = robot_obs.as_slice_mut().map_err(|_| PyValueError::new_err("robot_obs: expected a C-contiguous array"))?;
         let t = match target_obs.as_mut() {
             Some(t) => Some(t.as_slice_mut().map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
             None => None,
         };
-        let r = rewards.as_slice_mut().map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
-        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
-        self.after_step(outcome);
         observe_rows(&self.env, obs, t);
-        crate::raw_env::rewards(&self.env, &outcome, r);
-        Ok((outcome.terminated, outcome.truncated))
+        Ok(())
     }
 
     /// PettingZoo's `step` in one call: `actions` is `{agent: (2,)}` for
@@ -456,6 +533,53 @@ impl RawEnv {
 }
 
 impl RawEnv {
+    /// The output arrays of `step_into`, checked before the world moves:
+    /// shapes, and C order (`as_slice_mut` would also take an F-ordered
+    /// array, whose rows are not the memory order written here).
+    fn check_outputs(&self, robot_obs: &Bound<'_, PyArray2<f32>>, rewards: &Bound<'_, PyArray1<f64>>, target_obs: Option<&Bound<'_, PyArray1<f32>>>) -> PyResult<()> {
+        // Lengths from the observation buffers: no allocation per step.
+        let (robot_dim, target_dim) = (self.obs_buf[0].len(), self.obs_buf[self.obs_buf.len() - 1].len());
+        let n = self.task.robots();
+        if robot_obs.shape() != [n, robot_dim] {
+            return Err(PyValueError::new_err(format!("robot_obs: expected shape ({n}, {}), got {}", robot_dim, shape_tuple(robot_obs.shape()))));
+        }
+        if rewards.shape() != [self.task.agents()] {
+            return Err(PyValueError::new_err(format!("rewards: expected shape ({},), got {}", self.task.agents(), shape_tuple(rewards.shape()))));
+        }
+        match (target_obs, self.task.learned_target()) {
+            (Some(t), true) if t.shape() == [target_dim] => {}
+            (Some(t), true) => return Err(PyValueError::new_err(format!("target_obs: expected shape ({},), got {}", target_dim, shape_tuple(t.shape())))),
+            (None, true) => return Err(PyValueError::new_err("target_obs: this task's target learns: pass its observation array")),
+            (Some(_), false) => return Err(PyValueError::new_err("target_obs: this task has no learned target")),
+            (None, false) => {}
+        }
+        for (what, c) in [("robot_obs", robot_obs.is_c_contiguous()), ("rewards", rewards.is_c_contiguous()), ("target_obs", target_obs.is_none_or(|t| t.is_c_contiguous()))] {
+            if !c {
+                return Err(PyValueError::new_err(format!("{what}: expected a C-contiguous array")));
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of `step_into`: every input and output checked first, so
+    /// that a refused step changes nothing.
+    fn step_arrays(&mut self, actions: &PyReadonlyArray2<'_, f32>, robot_obs: &mut numpy::PyReadwriteArray2<'_, f32>, rewards: &mut numpy::PyReadwriteArray1<'_, f64>, target_obs: Option<&mut numpy::PyReadwriteArray1<'_, f32>>) -> PyResult<(bool, bool)> {
+        self.require_running()?;
+        check_pairs("actions", actions.shape(), self.task.agents())?;
+        self.check_outputs(robot_obs, rewards, target_obs.as_deref().map(|t| &***t))?;
+        let obs = robot_obs.as_slice_mut().map_err(|_| PyValueError::new_err("robot_obs: expected a C-contiguous array"))?;
+        let t = match target_obs {
+            Some(t) => Some(t.as_slice_mut().map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
+            None => None,
+        };
+        let r = rewards.as_slice_mut().map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
+        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        self.after_step(outcome);
+        observe_rows(&self.env, obs, t);
+        crate::raw_env::rewards(&self.env, &outcome, r);
+        Ok((outcome.terminated, outcome.truncated))
+    }
+
     fn require_running(&self) -> PyResult<()> {
         match self.phase {
             Phase::Fresh => Err(PyRuntimeError::new_err("step() before reset(): call reset() first")),

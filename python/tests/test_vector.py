@@ -105,3 +105,53 @@ def test_step_into_writes_what_step_and_observe_return(name):
     with pytest.raises(ValueError, match="robot_obs: expected a C-contiguous array"):
         a.step_into(act, np.zeros((dims[0], n), np.float32).T, rew, target)
     assert a.steps_taken == 0
+
+
+@pytest.mark.parametrize("name", ["sim1_priority.ron", "sim3_escaping.ron"])
+def test_step_bound_is_step_into_on_bound_arrays(name):
+    over = ["episode.steps=30"]
+    a = encircle._encircle.RawEnv(str(SPECS / name), over, None, 4)
+    b = encircle._encircle.RawEnv(str(SPECS / name), over, None, 4)
+    n, dims = a.robots, a.obs_dims
+    act = np.zeros((len(dims), 2), np.float32)
+    obs = np.zeros((n, dims[0]), np.float32)
+    rew = np.zeros(len(dims))
+    target = np.zeros(dims[-1], np.float32) if a.learned_target else None
+    with pytest.raises(RuntimeError, match="before bind"):
+        a.step_bound()
+    a.bind(act, obs, rew, target)
+    a.reset()
+    b.reset()
+    a.observe_bound()
+    assert np.array_equal(obs, np.stack(b.observe()[:n]))
+    obs_b, rew_b = np.zeros_like(obs), np.zeros_like(rew)
+    target_b = None if target is None else np.zeros_like(target)
+    rng = np.random.default_rng(2)
+    for _ in range(2):  # two episodes, the second after a reset
+        while not a.ended:
+            act[...] = rng.uniform(-1, 1, act.shape)  # written in place: the bound array
+            ends = a.step_bound()
+            assert ends == b.step_into(act, obs_b, rew_b, target_b)
+            assert np.array_equal(obs, obs_b) and np.array_equal(rew, rew_b) and (target is None or np.array_equal(target, target_b))
+        with pytest.raises(RuntimeError, match="after the episode ended"):
+            a.step_bound()
+        a.reset()
+        b.reset()
+    # What would make the unchecked access unsound is refused: arrays that
+    # share memory, read-only outputs, and arrays changed after bind().
+    ro = np.zeros_like(obs)
+    ro.flags.writeable = False
+    with pytest.raises(ValueError, match="read-only"):
+        a.bind(act, ro, rew, target)
+    shared = np.zeros((n + 1) * dims[0], np.float32)
+    with pytest.raises(ValueError, match="share memory"):
+        a.bind(shared[: 2 * len(dims)].reshape(len(dims), 2), shared[: n * dims[0]].reshape(n, dims[0]), rew, target)
+    a.bind(act, obs, rew, target)
+    obs.flags.writeable = False
+    with pytest.raises(ValueError, match="bind\\(\\) them again"):
+        a.step_bound()
+    obs.flags.writeable = True
+    obs.shape = (dims[0], n)
+    with pytest.raises(ValueError, match="robot_obs: expected shape"):
+        a.step_bound()
+    assert a.steps_taken == 0, "a refused step leaves the world as it was"
