@@ -29,6 +29,45 @@ pub struct StudyInterrupted {
     pub resume: String,
 }
 
+/// A progress line on stderr: a closed or full stderr loses the line and
+/// stops nothing (`eprintln!` would panic the parent mid-study).
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
+/// How a child process ended, in a person's words: `exit 1`, or `killed by
+/// signal 9 (SIGKILL)`.
+pub fn exit_description(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit {code}"),
+        (None, Some(sig)) => match signal_name(sig) {
+            Some(name) => format!("killed by signal {sig} ({name})"),
+            None => format!("killed by signal {sig}"),
+        },
+        (None, None) => format!("ended with wait status {}", status.into_raw()),
+    }
+}
+
+/// The usual name of signal `sig`, for the common ones.
+fn signal_name(sig: i32) -> Option<&'static str> {
+    Some(match sig {
+        libc::SIGHUP => "SIGHUP",
+        libc::SIGINT => "SIGINT",
+        libc::SIGQUIT => "SIGQUIT",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGPIPE => "SIGPIPE",
+        libc::SIGTERM => "SIGTERM",
+        _ => return None,
+    })
+}
+
 /// Set by the parent's handler of SIGINT, SIGTERM and SIGHUP.
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -103,23 +142,23 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     }
     let (jobs, capped) = cap_jobs(jobs, queue.len());
     if let Some(note) = capped {
-        eprintln!("{note}");
+        note!("{note}");
     }
     let (mut done, mut ran_seconds, mut ran) = (0usize, 0.0f64, 0usize);
-    eprintln!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
+    note!("study {}: {} cells, {jobs} at a time, one thread each; logs in {}", study.display(), cells.len(), logs.display());
     for c in finished {
         done += 1;
-        eprintln!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
+        note!("[{done}/{}] cell {} {}: already finished", cells.len(), c.index, c.name);
     }
     for c in elsewhere {
         done += 1;
-        eprintln!("[{done}/{}] cell {} {}: trained outside encircle ({}), not evaluated yet: not run here", cells.len(), c.index, c.name, c.trained_by.as_deref().unwrap_or_default());
+        note!("[{done}/{}] cell {} {}: trained outside encircle ({}), not evaluated yet: not run here", cells.len(), c.index, c.name, c.trained_by.as_deref().unwrap_or_default());
     }
     let mut running: Vec<Running> = Vec::new();
     let (mut failed, mut stopped, mut forwarded) = (Vec::new(), Vec::new(), false);
     while !queue.is_empty() || !running.is_empty() {
         if STOP.load(Ordering::SeqCst) && !forwarded {
-            eprintln!("stopping: every running cell writes a checkpoint and exits; no new cell starts");
+            note!("stopping: every running cell writes a checkpoint and exits; no new cell starts");
             forward_stop(&running);
             queue.clear();
             forwarded = true;
@@ -165,12 +204,12 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
                 stopped.push(format!("cell {} ({})", c.index, c.name));
                 "interrupted, checkpoint written".to_string()
             } else if !status.success() {
-                failed.push(format!("cell {} ({}): exit {:?}, see {}", c.index, c.name, status.code(), log.display()));
+                failed.push(format!("cell {} ({}): {}, see {}", c.index, c.name, exit_description(status), log.display()));
                 "FAILED".to_string()
             } else {
                 format!("done in {}", clock(secs))
             };
-            eprintln!("[{done}/{}] cell {} {}: {what}; elapsed {}, ETA {}", cells.len(), c.index, c.name, clock(start.elapsed().as_secs_f64()), clock(eta));
+            note!("[{done}/{}] cell {} {}: {what}; elapsed {}, ETA {}", cells.len(), c.index, c.name, clock(start.elapsed().as_secs_f64()), clock(eta));
         }
     }
     if !failed.is_empty() {
@@ -205,4 +244,16 @@ mod tests {
         assert_eq!(cap_jobs(2, 8), (2, None));
         assert_eq!(cap_jobs(4, 0), (4, None), "nothing to run: nothing to cap");
     }
+
+    #[test]
+    fn a_failed_cell_is_described_by_its_exit_code_or_its_signal() {
+        use std::os::unix::process::ExitStatusExt;
+        use std::process::ExitStatus;
+        // Wait statuses as waitpid(2) gives them: code << 8, or the signal.
+        assert_eq!(exit_description(ExitStatus::from_raw(1 << 8)), "exit 1");
+        assert_eq!(exit_description(ExitStatus::from_raw(101 << 8)), "exit 101");
+        assert_eq!(exit_description(ExitStatus::from_raw(libc::SIGKILL)), "killed by signal 9 (SIGKILL)");
+        assert_eq!(exit_description(ExitStatus::from_raw(libc::SIGUSR1)), format!("killed by signal {}", libc::SIGUSR1));
+    }
 }
+
