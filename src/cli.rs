@@ -223,15 +223,18 @@ pub enum Command {
         #[arg(long, value_name = "OPTION", requires = "emit_slurm")]
         sbatch_aggregate: Vec<String>,
         /// With --emit-slurm: the encircle binary the jobs run (default: this
-        /// one); it must be reachable under this path on the compute nodes.
+        /// one); it must answer `--version` as encircle does, and be
+        /// reachable under this path on the compute nodes.
         #[arg(long, value_name = "PATH", requires = "emit_slurm")]
         exe: Option<PathBuf>,
-        /// With --emit-slurm: the array's time limit in Slurm's format (e.g.
+        /// With --emit-slurm: the array's time limit in one of Slurm's
+        /// formats (minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS, e.g.
         /// 0-04:00:00) instead of the estimate from recorded rates.
         #[arg(long, value_name = "TIME", requires = "emit_slurm")]
         time: Option<String>,
         /// With --emit-slurm: seconds before the time limit Slurm signals a
-        /// task to checkpoint and requeue itself.
+        /// task to checkpoint and requeue itself: at most 65535, and less
+        /// than the time limit.
         #[arg(long, value_name = "SECONDS", requires = "emit_slurm", default_value_t = crate::study::DEFAULT_SIGNAL_BEFORE)]
         signal_before: u64,
         /// With --emit-slurm: the aggregate job also decides the claims of

@@ -449,7 +449,8 @@ fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
 }
 
 /// A stand-in for encircle and `scontrol` under `dir/bin`, recording into
-/// `$FAKE_DIR` (`dir/record`): the fake encircle records its arguments and
+/// `$FAKE_DIR` (`dir/record`): the fake encircle answers `--version` as
+/// encircle does (which `--exe` checks), records its arguments and
 /// exits `$FAKE_EXIT`, or with `FAKE_MODE=wait` waits for SIGTERM and exits
 /// 3, as a checkpointing cell does; the fake `scontrol` records its arguments.
 fn fakes(dir: &Path) -> PathBuf {
@@ -458,7 +459,7 @@ fn fakes(dir: &Path) -> PathBuf {
     std::fs::create_dir_all(&bin_dir).unwrap();
     std::fs::create_dir_all(dir.join("record")).unwrap();
     let scripts = [
-        ("fake-encircle", "#!/bin/bash\nprintf '%s\\n' \"$@\" > \"$FAKE_DIR/args\"\nif [ \"$FAKE_MODE\" = wait ]; then\n  sleep 60 & s=$!\n  trap 'kill $s; exit 3' TERM\n  touch \"$FAKE_DIR/started\"\n  wait $s\nfi\nexit \"${FAKE_EXIT:-0}\"\n"),
+        ("fake-encircle", "#!/bin/bash\nif [ \"$1\" = --version ]; then echo 'encircle 0.0.0 (a stand-in)'; exit 0; fi\nprintf '%s\\n' \"$@\" > \"$FAKE_DIR/args\"\nif [ \"$FAKE_MODE\" = wait ]; then\n  sleep 60 & s=$!\n  trap 'kill $s; exit 3' TERM\n  touch \"$FAKE_DIR/started\"\n  wait $s\nfi\nexit \"${FAKE_EXIT:-0}\"\n"),
         ("scontrol", "#!/bin/bash\necho \"$@\" >> \"$FAKE_DIR/scontrol\"\n"),
     ];
     for (name, text) in scripts {
@@ -533,16 +534,46 @@ fn an_emitted_task_passes_signals_on_and_requeues_itself_when_its_cell_stopped()
 fn paths_that_would_break_a_script_and_a_missing_exe_are_refused_before_writing() {
     let d = tmp("slurm-refusals");
     let script = d.join("s.sbatch");
-    let cases: [(PathBuf, Vec<String>, &str); 3] = [
-        (d.join("a\nb"), vec![], "holds a line break"),
-        (d.join("out"), vec!["--exe".into(), "/no/such/encircle".into()], "--exe /no/such/encircle: no such file"),
-        (d.join("out"), vec!["--sbatch=--comment=x\n#SBATCH --array=0-99".into()], "holds a line break"),
+    let args = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+    let cases: Vec<(PathBuf, Vec<String>, &str)> = vec![
+        (d.join("a\nb"), vec![], "--out \""),
+        (d.join("out"), args(&["--exe", "/no/such/encircle"]), "--exe /no/such/encircle: no such file"),
+        // An executable that is not encircle: the tasks would do nothing and the aggregate refuse.
+        (d.join("out"), args(&["--exe", "/bin/true"]), "--exe /bin/true: not an encircle binary: `/bin/true --version` printed \"true"),
+        (d.join("out"), args(&["--sbatch=--comment=x\n#SBATCH --array=0-99"]), "--sbatch \"--comment=x\\n#SBATCH --array=0-99\" holds a line break"),
+        (d.join("out"), args(&["--sbatch-aggregate=--comment=x\ny"]), "--sbatch-aggregate \"--comment=x\\ny\" holds a line break"),
+        (d.join("out"), args(&["--time", "01:00:00\n#SBATCH --array=0-99"]), "--time \"01:00:00\\n#SBATCH --array=0-99\" holds a line break"),
+        // A time Slurm cannot read would be copied into the script.
+        (d.join("out"), args(&["--time", "banana"]), "--time \"banana\": \"banana\" is not a number; Slurm takes minutes, MM:SS"),
+        // Slurm's --signal takes at most 65535 seconds.
+        (d.join("out"), args(&["--time", "30-00:00:00", "--signal-before", "70000"]), "--signal-before 70000: Slurm's --signal takes at most 65535 seconds"),
+        // A warning at least as long as the limit: signalled at once, requeued forever.
+        (d.join("out"), args(&["--time", "00:01:00"]), "--signal-before 300 is not shorter than the time limit --time 00:01:00 (60 s)"),
+        (d.join("out"), args(&["--signal-before", "3000"]), "--signal-before 3000 is not shorter than the time limit 0-00:"),
     ];
     for (out, extra, why) in cases {
         let o = bin().args(["study", "--allow-dirty"]).arg(smoke()).arg("--out").arg(&out).arg("--emit-slurm").arg(&script).args(&extra).output().unwrap();
-        assert!(!o.status.success() && stderr(&o).contains(why), "{why}: {}", stderr(&o));
-        assert!(!script.exists(), "{why}: nothing written");
+        assert_eq!(o.status.code(), Some(2), "{why}: bad input: {}", stderr(&o));
+        assert!(stderr(&o).contains(why), "{why}: {}", stderr(&o));
+        assert!(!script.exists() && !out.exists(), "{why}: nothing written");
     }
+}
+
+#[test]
+fn a_percent_in_out_is_a_literal_percent_in_the_log_paths() {
+    // No Slurm needed: only the emitted text. sbatch expands %j, %A, ... in
+    // --output and reads %% as one %.
+    let d = tmp("slurm-percent");
+    let out = d.join("run%j 100%");
+    let script = d.join("p.sbatch");
+    emit(&smoke(), &out, &script, &[]);
+    let logs = format!("{}/logs", out.display()).replace('%', "%%");
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains(&format!("#SBATCH --output=\"{logs}/slurm-%A_%a.log\"\n")), "{text}");
+    let aggregate = std::fs::read_to_string(d.join("p.sbatch.aggregate")).unwrap();
+    assert!(aggregate.contains(&format!("#SBATCH --output=\"{logs}/slurm-aggregate-%j.log\"\n")), "{aggregate}");
+    // The commands take the path as it is (in single quotes for bash).
+    assert!(text.contains(&format!(" --out '{}' ", out.display())), "{text}");
 }
 
 /// The header line and the `#SBATCH --time=` line of an array script

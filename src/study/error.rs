@@ -75,9 +75,14 @@ pub enum StudyError {
     /// A Slurm script that could not be written safely or honestly.
     #[error("{0}")]
     Script(String),
-    /// `--exe` names no executable file (`source`: why, if the system said).
+    /// `--exe` names no executable file, or one that is not encircle
+    /// (`source`: why, if the system said).
     #[error("--exe {}: {reason}", exe.display())]
-    Exe { exe: PathBuf, reason: &'static str, source: Option<std::io::Error> },
+    Exe { exe: PathBuf, reason: String, source: Option<std::io::Error> },
+    /// An option or path given to `--emit-slurm` that the scripts cannot
+    /// honour (bad input: exit status 2); the message names the flag.
+    #[error("{0}")]
+    Option(String),
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
 }
@@ -100,7 +105,7 @@ impl ExitCode for StudyError {
     /// A bad study, spec or claims file is 2, a stopped study or cell 3.
     fn exit_code(&self) -> i32 {
         match self {
-            StudyError::File(_) | StudyError::Spec(_) | StudyError::TrainedElsewhere { .. } => BAD_INPUT,
+            StudyError::File(_) | StudyError::Spec(_) | StudyError::TrainedElsewhere { .. } | StudyError::Option(_) | StudyError::Exe { .. } => BAD_INPUT,
             StudyError::Interrupted(_) => INTERRUPTED,
             StudyError::Cell { source, .. } | StudyError::Experiment(source) => source.exit_code(),
             _ => FAILED,

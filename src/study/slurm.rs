@@ -32,6 +32,10 @@ pub const CONSERVATIVE_SHARE: f64 = 0.5;
 /// checkpoint of the largest spec's replay buffers takes seconds.
 pub const DEFAULT_SIGNAL_BEFORE: u64 = 300;
 
+/// The largest `sig_time` of `--signal=B:TERM@S` Slurm takes (sbatch(1):
+/// "an integer value between 0 and 65535").
+pub const MAX_SIGNAL_BEFORE: u64 = 65535;
+
 /// Settings of the emitted scripts.
 #[derive(Clone, Debug)]
 pub struct SlurmOptions {
@@ -137,6 +141,66 @@ fn absolute(p: &Path) -> Result<PathBuf> {
     std::path::absolute(p).map_err(StudyError::io("make absolute", p))
 }
 
+/// Seconds of a time limit in one of Slurm's formats (sbatch(1), `--time`):
+/// `minutes`, `minutes:seconds`, `hours:minutes:seconds`, `days-hours`,
+/// `days-hours:minutes`, `days-hours:minutes:seconds`. The first field may
+/// be any number; a later one is at most 59 (hours after days: 23). `0` is
+/// Slurm's "no time limit". Anything else is refused, naming `--time`.
+pub fn parse_slurm_time(t: &str) -> Result<u64> {
+    let bad = |why: &str| {
+        StudyError::Option(format!(
+            "--time {t:?}: {why}; Slurm takes minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS (e.g. 90, 0-04:00:00)"
+        ))
+    };
+    let number = |f: &str| -> Result<u64> {
+        if f.is_empty() || !f.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad(&format!("{f:?} is not a number")));
+        }
+        f.parse::<u64>().map_err(|_| bad(&format!("{f} is too large")))
+    };
+    let (days, rest) = match t.split_once('-') {
+        Some((d, rest)) => (Some(number(d)?), rest),
+        None => (None, t),
+    };
+    let fields: Vec<u64> = rest.split(':').map(number).collect::<Result<_>>()?;
+    // Each field's share in seconds and its largest value after the first.
+    let units: &[(u64, u64)] = match (days.is_some(), fields.len()) {
+        (false, 1) => &[(60, u64::MAX)],
+        (false, 2) => &[(60, u64::MAX), (1, 59)],
+        (false, 3) => &[(3600, u64::MAX), (60, 59), (1, 59)],
+        (true, 1) => &[(3600, 23)],
+        (true, 2) => &[(3600, 23), (60, 59)],
+        (true, 3) => &[(3600, 23), (60, 59), (1, 59)],
+        _ => return Err(bad("too many fields")),
+    };
+    let mut secs = days.map_or(Some(0), |d| d.checked_mul(86_400)).ok_or_else(|| bad("too long"))?;
+    for (i, (&v, &(unit, max))) in fields.iter().zip(units).enumerate() {
+        if (i > 0 || days.is_some()) && v > max {
+            return Err(bad(&format!("{v} is more than {max}")));
+        }
+        secs = v.checked_mul(unit).and_then(|s| s.checked_add(secs)).ok_or_else(|| bad("too long"))?;
+    }
+    Ok(secs)
+}
+
+/// Refuses a `--signal-before` Slurm cannot take, or one that would warn
+/// the task as soon as it starts: it would checkpoint, requeue and start
+/// again forever without progress. `limit` is the array's time limit in
+/// seconds (0: none) and `from` says where it came from.
+fn check_signal_before(signal_before: u64, limit: u64, from: &str) -> Result<()> {
+    if signal_before > MAX_SIGNAL_BEFORE {
+        return Err(StudyError::Option(format!("--signal-before {signal_before}: Slurm's --signal takes at most {MAX_SIGNAL_BEFORE} seconds")));
+    }
+    // Slurm counts time limits in minutes, rounding seconds up.
+    let limit = limit.div_ceil(60) * 60;
+    if limit > 0 && signal_before >= limit {
+        return Err(StudyError::Option(format!(
+            "--signal-before {signal_before} is not shorter than the time limit {from} ({limit} s): every task would be told to checkpoint as soon as it starts and requeue itself forever without progress; give a longer --time or a smaller --signal-before"
+        )));
+    }
+    Ok(())
+}
+
 fn slurm_time(minutes: u64) -> String {
     format!("{}-{:02}:{:02}:00", minutes / 1440, minutes / 60 % 24, minutes % 60)
 }
@@ -165,20 +229,27 @@ fn shell_quote(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
 }
 
-/// `p` for an `#SBATCH` line: in double quotes, which sbatch strips.
-fn sbatch_quote(p: &Path) -> Result<String> {
-    let s = p.display().to_string();
-    if s.contains('"') {
-        return Err(StudyError::Script(format!("{s}: a path in an #SBATCH line cannot hold a double quote")));
+/// The log file `name` (a Slurm filename pattern such as `slurm-%j.log`)
+/// in directory `dir`, for an `#SBATCH --output` line: in double quotes,
+/// which sbatch strips, with every `%` of `dir` written `%%`, which sbatch
+/// reads as a literal `%` (sbatch(1), "filename pattern"), so that a
+/// directory named e.g. `run%j` is not expanded. A backslash, which makes
+/// sbatch expand no pattern at all, and a double quote are refused.
+fn sbatch_log_path(dir: &Path, name: &str) -> Result<String> {
+    let s = dir.display().to_string();
+    for (c, why) in [('"', "a double quote"), ('\\', "a backslash (sbatch then expands no %A, %a or %j in the log name)")] {
+        if s.contains(c) {
+            return Err(StudyError::Option(format!("{s}: a path in an #SBATCH line cannot hold {why}")));
+        }
     }
-    Ok(format!("\"{s}\""))
+    Ok(format!("\"{}/{name}\"", s.replace('%', "%%")))
 }
 
 /// Refuses a path or option with a line break: it would end its script line
 /// and inject the rest as a line of its own.
 fn one_line(what: &str, s: &str) -> Result<()> {
     if s.contains('\n') || s.contains('\r') {
-        return Err(StudyError::Script(format!("{what} {s:?} holds a line break, which would inject a line into the Slurm script")));
+        return Err(StudyError::Option(format!("{what} {s:?} holds a line break, which would inject a line into the Slurm script")));
     }
     Ok(())
 }
@@ -193,12 +264,55 @@ fn job_exe(exe: Option<&Path>) -> Result<PathBuf> {
     };
     let meta = match std::fs::metadata(&exe) {
         Ok(m) => m,
-        Err(e) => return Err(StudyError::Exe { exe, reason: "no such file", source: Some(e) }),
+        Err(e) => return Err(StudyError::Exe { exe, reason: "no such file".into(), source: Some(e) }),
     };
     if !meta.is_file() || meta.permissions().mode() & 0o111 == 0 {
-        return Err(StudyError::Exe { exe, reason: "not an executable file", source: None });
+        return Err(StudyError::Exe { exe, reason: "not an executable file".into(), source: None });
     }
-    Ok(exe)
+    match version_line(&exe) {
+        Ok(v) if v.starts_with("encircle ") => Ok(exe),
+        Ok(v) => Err(StudyError::Exe { reason: format!("not an encircle binary: `{} --version` printed {v:?}, not \"encircle VERSION\"", exe.display()), exe, source: None }),
+        Err((why, source)) => Err(StudyError::Exe { reason: format!("not an encircle binary: `{} --version` {why}", exe.display()), exe, source }),
+    }
+}
+
+/// How long `EXE --version` may take before the binary is refused.
+const VERSION_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// The first line `exe --version` prints on stdout (at most 4 KiB are
+/// read), or why there is none: it could not start, failed, or did not
+/// answer within [`VERSION_TIMEOUT`] (it is then killed).
+fn version_line(exe: &Path) -> Result<String, (String, Option<std::io::Error>)> {
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(exe).arg("--version").stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().map_err(|e| ("could not be started".to_string(), Some(e)))?;
+    let mut stdout = child.stdout.take().expect("piped");
+    // Read on a thread: a binary that never ends its output cannot hold this up.
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        let _ = (&mut stdout).take(4096).read_to_end(&mut buf);
+        let _ = tx.send(buf);
+    });
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if t0.elapsed() < VERSION_TIMEOUT => std::thread::sleep(std::time::Duration::from_millis(10)),
+            Ok(None) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err((format!("did not end within {} s", VERSION_TIMEOUT.as_secs()), None));
+            }
+            Err(e) => return Err(("could not be waited for".to_string(), Some(e))),
+        }
+    };
+    let out = rx.recv_timeout(std::time::Duration::from_secs(1)).unwrap_or_default();
+    let line = String::from_utf8_lossy(&out).lines().next().unwrap_or("").to_string();
+    if !status.success() {
+        return Err((format!("failed ({}) after printing {line:?}", crate::study::exit_description(status)), None));
+    }
+    Ok(line)
 }
 
 /// The array's task ids: the cells encircle trains, as ranges (`0-9,13-20`).
@@ -227,22 +341,29 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     for (what, p) in [("--exe", &exe), ("the study file", &study), ("--out", &out), ("--emit-slurm", &file.to_path_buf())] {
         one_line(what, &p.display().to_string())?;
     }
-    for l in opts.extra.iter().chain(&opts.extra_aggregate).chain(&opts.time) {
-        one_line("the option", l)?;
+    for (flag, values) in [("--sbatch", &opts.extra[..]), ("--sbatch-aggregate", &opts.extra_aggregate[..]), ("--time", opts.time.as_slice())] {
+        for v in values {
+            one_line(flag, v)?;
+        }
     }
     // The array runs (and is sized for) the cells encircle trains.
     let indices = array_indices(cells)?;
     let own: Vec<Cell> = cells.iter().filter(|c| c.trained_here()).cloned().collect();
     let (time, why) = match &opts.time {
-        Some(t) => (t.clone(), format!("--time {t}")),
+        Some(t) => {
+            check_signal_before(opts.signal_before, parse_slurm_time(t)?, &format!("--time {t}"))?;
+            (t.clone(), format!("--time {t}"))
+        }
         None => {
             let rates = opts.rates_from.clone().unwrap_or_else(|| default_rates_dir(&study));
             let (minutes, why) = time_limit(&own, &rates)?;
-            (slurm_time(minutes), format!("{why}, x 1.5 + 10 min"))
+            let time = slurm_time(minutes);
+            check_signal_before(opts.signal_before, minutes * 60, &format!("{time} estimated"))?;
+            (time, format!("{why}, x 1.5 + 10 min"))
         }
     };
     let logs = out.join("logs");
-    let (array_log, aggregate_log) = (sbatch_quote(&logs.join("slurm-%A_%a.log"))?, sbatch_quote(&logs.join("slurm-aggregate-%j.log"))?);
+    let (array_log, aggregate_log) = (sbatch_log_path(&logs, "slurm-%A_%a.log")?, sbatch_log_path(&logs, "slurm-aggregate-%j.log")?);
     std::fs::create_dir_all(&logs).map_err(StudyError::io("create", &logs))?;
     let parallel = opts.max_parallel.map(|k| format!("%{k}")).unwrap_or_default();
     let sbatch_lines = |lines: &[String]| -> String { lines.iter().map(|l| format!("#SBATCH {l}\n")).collect() };
@@ -397,6 +518,65 @@ mod tests {
         let row = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m)) + 2 + 2 * (n - 1);
         let bytes = n as f64 * 1e6 * (8.0 * row as f64 + 6.0);
         assert_eq!(mem_mib(&[small, big]), (1.5 * (2.0 * bytes / 1048576.0 + 128.0)).ceil() as u64, "the largest cell decides");
+    }
+
+    #[test]
+    fn slurm_time_formats_parse_to_seconds_and_others_are_refused_naming_time() {
+        for (t, secs) in [("90", 5400), ("0", 0), ("10:30", 630), ("01:15:00", 4500), ("2-3", 2 * 86400 + 3 * 3600), ("1-02:30", 86400 + 9000), ("0-00:01:00", 60), ("1-01:00:00", 90000)] {
+            assert_eq!(parse_slurm_time(t).unwrap(), secs, "{t}");
+        }
+        for t in ["banana", "", "1:2:3:4", "-5", "1-", "1-2:3:4:5", "10:60", "1:75:00", "1-24", "1.5", " 10", "99999999999999999999", "999999999999999999-0"] {
+            let e = parse_slurm_time(t).unwrap_err();
+            assert!(matches!(e, StudyError::Option(_)) && e.to_string().starts_with(&format!("--time {t:?}: ")), "{t}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_signal_slurm_cannot_send_or_that_comes_at_once_is_refused_naming_both_values() {
+        assert!(check_signal_before(300, 660, "x").is_ok());
+        assert!(check_signal_before(20, 60, "x").is_ok());
+        assert!(check_signal_before(300, 0, "--time 0").is_ok(), "no time limit: nothing to be early for");
+        assert!(check_signal_before(280, 270, "--time 4:30").is_ok(), "Slurm rounds 4:30 up to 5 minutes");
+        let e = check_signal_before(65536, 1_000_000, "x").unwrap_err().to_string();
+        assert!(e.contains("--signal-before 65536") && e.contains("65535"), "{e}");
+        let e = check_signal_before(3000, 660, "0-00:11:00 estimated").unwrap_err().to_string();
+        assert!(e.contains("--signal-before 3000 is not shorter than the time limit 0-00:11:00 estimated (660 s)"), "{e}");
+        let e = check_signal_before(300, 60, "--time 00:01:00").unwrap_err().to_string();
+        assert!(e.contains("--signal-before 300") && e.contains("--time 00:01:00 (60 s)"), "{e}");
+        assert!(check_signal_before(60, 60, "x").is_err(), "equal is not shorter");
+    }
+
+    #[test]
+    fn a_percent_in_a_log_directory_is_a_literal_percent_for_sbatch() {
+        assert_eq!(sbatch_log_path(Path::new("/s/run%j 50%/logs"), "slurm-%A_%a.log").unwrap(), "\"/s/run%%j 50%%/logs/slurm-%A_%a.log\"");
+        assert_eq!(sbatch_log_path(Path::new("/s/plain"), "slurm-aggregate-%j.log").unwrap(), "\"/s/plain/slurm-aggregate-%j.log\"");
+        for bad in ["/s/a\"b", "/s/a\\b"] {
+            assert!(matches!(sbatch_log_path(Path::new(bad), "x.log"), Err(StudyError::Option(_))), "{bad}");
+        }
+    }
+
+    #[test]
+    fn an_exe_that_is_not_encircle_is_refused_naming_what_it_printed() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("encircle-exe-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let script = |name: &str, body: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, format!("#!/bin/sh\n{body}\n")).unwrap();
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+            p
+        };
+        let silent = script("silent", "exit 0");
+        let e = job_exe(Some(&silent)).unwrap_err().to_string();
+        assert_eq!(e, format!("--exe {0}: not an encircle binary: `{0} --version` printed \"\", not \"encircle VERSION\"", silent.display()));
+        let failing = script("failing", "echo 'encircle 0.1.0'; exit 4");
+        let e = job_exe(Some(&failing)).unwrap_err().to_string();
+        assert!(e.contains("not an encircle binary") && e.contains("failed (exit 4) after printing \"encircle 0.1.0\""), "{e}");
+        let other = script("other", "echo 'encircler 2'");
+        assert!(job_exe(Some(&other)).unwrap_err().to_string().contains("printed \"encircler 2\""));
+        let fine = script("fine", "echo 'encircle 0.1.0 (a wrapper)'");
+        assert_eq!(job_exe(Some(&fine)).unwrap(), fine);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
