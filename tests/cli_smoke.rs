@@ -298,3 +298,34 @@ fn eval_names_a_missing_policy_file_and_its_cause_once() {
     assert!(err.contains(&format!("cannot read {}", d.join("policies/robot_0.bin").display())), "{err}");
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
 }
+
+fn smoke_study() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/studies/smoke.ron")
+}
+
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_quietly_as_unix_tools_do() {
+    use std::os::unix::process::ExitStatusExt;
+    // `encircle study S --list | head -0`: the reader is gone before the
+    // first line. The command dies of SIGPIPE, as `ls | head` does, without
+    // a panic (which exited 101 with "failed printing to stdout").
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = bin().args(["study"]).arg(smoke_study()).arg("--list").stdout(writer).output().unwrap();
+    assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "status {:?}: {}", o.status, stderr(&o));
+    assert_eq!(stderr(&o), "", "no panic message");
+}
+
+#[test]
+fn a_full_stderr_keeps_the_real_exit_code() {
+    // An aggregate of cells that never ran fails (exit 1); its error report
+    // cannot be written to /dev/full, which made it panic (exit 101).
+    let d = tmp("stderr-full");
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let o = bin().args(["study"]).arg(smoke_study()).arg("--out").arg(d.join("out")).arg("--aggregate").stderr(full).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{:?}", o.status);
+    // The same command with a working stderr says why.
+    let o = bin().args(["study"]).arg(smoke_study()).arg("--out").arg(d.join("out")).arg("--aggregate").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("cells are not finished"), "{}", stderr(&o));
+}

@@ -13,7 +13,7 @@ use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
 use super::faults::Faults;
 use super::error::{ExperimentError, Result};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -383,7 +383,9 @@ impl ProgressLog {
         self.next = next_report(done, episodes);
         let per_episode = seconds / (done - self.first).max(1) as f64;
         let eta = per_episode * (episodes - done) as f64;
-        eprintln!(
+        // A closed or full stderr loses the line, not the run.
+        let _ = writeln!(
+            std::io::stderr(),
             "episode {done}/{episodes} ({:.0} %), {rate:.0} env-steps/s, elapsed {}, ETA {}",
             100.0 * done as f64 / episodes as f64,
             clock(seconds),
