@@ -19,6 +19,10 @@ pub enum PlotError {
     /// plotters failed to draw (its errors carry no file).
     #[error("plotting failed: {0}")]
     Draw(String),
+    /// plotters failed to draw or write the figure `path` (a full disk, a
+    /// missing directory): a [`PlotError::Draw`] with the file it was for.
+    #[error("cannot draw {}: {reason}", path.display())]
+    Render { path: PathBuf, reason: String },
     #[error("cannot {action} {}", path.display())]
     Io { action: &'static str, path: PathBuf, source: std::io::Error },
     #[error("cannot move {} to {}", from.display(), to.display())]

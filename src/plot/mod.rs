@@ -59,16 +59,44 @@ pub(crate) fn number(path: &std::path::Path, line: usize, name: &str, v: &str) -
 pub(crate) type Canvas<'a> = plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'a>, plotters::coord::Shift>;
 
 /// Renders a `size` PNG with `draw` under a temporary name, then renames it
-/// to `out`: an interrupted plot never leaves a half-written figure.
+/// to `out`: an interrupted plot never leaves a half-written figure, and a
+/// failed one (a full disk) leaves none and names `out` in its error, which
+/// plotters' own errors do not.
 pub(crate) fn render_png(out: &std::path::Path, size: (u32, u32), draw: impl FnOnce(&Canvas<'_>) -> Result<()>) -> Result<()> {
     use plotters::prelude::*;
     register_font();
     let tmp = out.with_extension("partial.png");
-    {
+    let drawn = (|| {
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         draw(&root)?;
-        root.present().map_err(err)?;
+        root.present().map_err(err)
+    })();
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(match e {
+            PlotError::Draw(reason) => PlotError::Render { path: out.to_path_buf(), reason },
+            e => e,
+        });
     }
     std::fs::rename(&tmp, out).map_err(|source| PlotError::Move { from: tmp.clone(), to: out.to_path_buf(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_figure_that_cannot_be_written_names_its_file_and_leaves_nothing() {
+        let dir = std::env::temp_dir().join(format!("encircle-render-{}", std::process::id()));
+        let out = dir.join("no such directory").join("training.png");
+        let e = render_png(&out, (64, 48), |_| Ok(())).unwrap_err();
+        assert!(matches!(e, PlotError::Render { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(msg.starts_with(&format!("cannot draw {}: ", out.display())), "{msg}");
+        assert!(!out.with_extension("partial.png").exists() && !out.exists());
+        // A drawing error of the figure's own (not plotters') passes unchanged.
+        let e = render_png(&out, (64, 48), |_| Err(PlotError::malformed(std::path::Path::new("x.csv"), "no column"))).unwrap_err();
+        assert!(matches!(e, PlotError::Malformed { .. }), "{e:?}");
+    }
 }
