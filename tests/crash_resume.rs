@@ -340,6 +340,9 @@ fn a_checkpoint_that_cannot_be_written_leaves_no_partial_file_and_the_run_resume
     let o = train(&spec, &out, Some("fail-checkpoint:4"), "1");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("no space left on device"), "{}", stderr(&o));
+    // The message says how to go on, as an interrupted run's does.
+    let hint = format!("its checkpoint could not be written; the last good checkpoint is kept: free some space and continue with `encircle train --resume {}`", out.display());
+    assert!(stderr(&o).contains(&hint), "{}", stderr(&o));
     assert!(!out.join("checkpoints/latest.ckpt.partial").exists(), "the half-written checkpoint is removed");
     assert!(out.join("checkpoints/latest.ckpt").is_file(), "the checkpoint of episode 2 stands");
     let o = resume(&out, None, "1");

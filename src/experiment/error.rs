@@ -40,6 +40,10 @@ pub enum ExperimentError {
     /// A training episode failed; `kept` says what of the run is left.
     #[error("training {name} stopped in episode {episode}{kept}")]
     TrainingStopped { name: String, episode: usize, kept: String, source: Box<ExperimentError> },
+    /// A checkpoint could not be written (a full disk); `kept` says what
+    /// the run can resume from.
+    #[error("training {name} stopped after episode {episode}: its checkpoint could not be written{kept}")]
+    CheckpointFailed { name: String, episode: usize, kept: String, source: Box<ExperimentError> },
     #[error("training {name} ran every episode, but its final outputs could not be written; its log and checkpoint are kept: continue with `{resume}`")]
     FinalOutputs { name: String, resume: String, source: Box<ExperimentError> },
     /// A fresh run would land on an existing one.

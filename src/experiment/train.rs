@@ -265,7 +265,16 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let mut p = *progress;
         p.seconds += start.elapsed().as_secs_f64();
         let bytes = super::checkpoint::encode(&spec_sha, &p, world, learners);
-        super::checkpoint::write(out, &bytes, &faults, p.episodes_done)
+        super::checkpoint::write(out, &bytes, &faults, p.episodes_done).map_err(|e| {
+            // The write removed its partial file; an earlier checkpoint, if
+            // any, stands, and the log beyond it is cut back on resume.
+            let kept = if super::checkpoint::latest_path(out).exists() {
+                format!("; the last good checkpoint is kept: free some space and continue with `{}`", resume_hint(opts))
+            } else {
+                "; no checkpoint was written before it, so there is nothing to resume".to_string()
+            };
+            ExperimentError::CheckpointFailed { name: spec.name.clone(), episode: p.episodes_done, kept, source: Box::new(e) }
+        })
     };
     let resumed_at = progress.episodes_done;
     if progress.episodes_done == 0 {
