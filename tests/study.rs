@@ -212,6 +212,15 @@ fn the_aggregate_refuses_a_cell_of_another_spec_or_with_a_changed_file_naming_it
     std::fs::write(&eval, String::from_utf8(good.clone()).unwrap().replacen("learned,", "learned ,", 1)).unwrap();
     refused(&[], "eval_train.csv does not match the sha256 its manifest records");
     std::fs::write(&eval, good).unwrap();
+    // A recorded file the aggregate does not read: the cell is still not what its manifest says.
+    let episodes = out.join("cells/sim1_priority-printed-s3/eval_train_episodes.csv");
+    let good = std::fs::read(&episodes).unwrap();
+    std::fs::write(&episodes, String::from_utf8(good.clone()).unwrap().replacen("learned,", "learned ,", 1)).unwrap();
+    refused(&[], "eval_train_episodes.csv does not match the sha256 its manifest records");
+    // Gone altogether, its evaluation is not finished.
+    std::fs::remove_file(&episodes).unwrap();
+    refused(&[], "trained, evaluation missing");
+    std::fs::write(&episodes, good).unwrap();
     ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
 }
 

@@ -120,13 +120,16 @@ pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateR
     Ok(AggregateReport { files, left_out })
 }
 
-/// Every file of a finished cell that the aggregate reads must still hold
-/// the bytes its manifest records.
+/// A finished cell must still hold the bytes its manifest records: the
+/// files the aggregate reads (which must be recorded), and every other file
+/// the manifest lists (`eval_train_episodes.csv`, the policies, ...), which
+/// the aggregate does not read but vouches for by counting the cell.
 fn check_recorded(study: &Study, c: &Cell, out: &Path) -> Result<()> {
     let dir = c.dir(out);
     let m = read_manifest(&dir)?.ok_or_else(|| StudyError::NoManifest { index: c.index, name: c.name.clone() })?;
     let mut files = vec!["episodes.csv".to_string()];
     files.extend(eval_labels(&study.eval, c).iter().map(|l| format!("eval_{l}.csv")));
+    files.extend(m.files.keys().filter(|f| !files.contains(f)).cloned().collect::<Vec<_>>());
     for f in files {
         read_recorded(&m, &dir, &f).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
     }
