@@ -12,12 +12,16 @@
 //! | `LearnerInit` | learner | network initialisation of learner `index` |
 //! | `LearnerNoise` | learner | exploration noise of learner `index` |
 //! | `LearnerSampling` | learner | replay minibatch sampling of learner `index` |
+//! | `LearnerSmoothing` | learner | TD3's target policy smoothing noise of learner `index` (DDPG draws none) |
 //! | `Eval` | episode | evaluation episode layouts (independent of training) |
 //! | `Baseline` | episode | baseline controller episodes |
 //! | `Bootstrap` | statistic | bootstrap resampling of seeds ([`crate::stats`]); one index per interval a report computes |
 //!
 //! Learner indices are robot indices `0..n`; the Sim III target learner is `n`.
-//! The functions below ([`learner_streams`], [`env_stream`], [`eval_stream`],
+//! A TD3 learner ([`crate::rl::Td3Agent`]) takes DDPG's three streams as
+//! DDPG uses them (its init stream draws the actor, critic 1, then critic
+//! 2) and [`learner_smoothing_stream`] for the smoothing noise.
+//! The functions below ([`learner_streams`], [`learner_smoothing_stream`], [`env_stream`], [`eval_stream`],
 //! [`baseline_stream`], [`bootstrap_stream`]) are the only place this table is applied; the
 //! learners, the world and the loops receive their streams ready-made.
 //! Samplers below use only integer draws, `libm` and fixed formulas, so the
@@ -38,6 +42,7 @@ pub enum Purpose {
     Eval = 5,
     Baseline = 6,
     Bootstrap = 7,
+    LearnerSmoothing = 8,
 }
 
 /// The three streams of one DDPG learner.
@@ -58,6 +63,11 @@ pub fn learner_streams(seed: u64, index: u32) -> LearnerStreams {
         noise: stream(seed, Purpose::LearnerNoise, index),
         sampling: stream(seed, Purpose::LearnerSampling, index),
     }
+}
+
+/// The target policy smoothing stream of TD3 learner `index`.
+pub fn learner_smoothing_stream(seed: u64, index: u32) -> Stream {
+    stream(seed, Purpose::LearnerSmoothing, index)
 }
 
 /// The training environment's stream.
@@ -160,14 +170,14 @@ mod tests {
         for bit in [0, 16, 31] {
             assert_ne!(first(0, Purpose::Env, 1u32 << bit), a, "index bit {bit}");
         }
-        let purposes = [Purpose::Env, Purpose::LearnerInit, Purpose::LearnerNoise, Purpose::LearnerSampling, Purpose::Eval, Purpose::Baseline];
+        let purposes = [Purpose::Env, Purpose::LearnerInit, Purpose::LearnerNoise, Purpose::LearnerSampling, Purpose::Eval, Purpose::Baseline, Purpose::Bootstrap, Purpose::LearnerSmoothing];
         for w in purposes.windows(2) {
             assert_ne!(first(3, w[0], u32::MAX), first(3, w[1], 0), "{:?} / {:?}", w[0], w[1]);
         }
         let mut all: Vec<u64> = purposes.iter().flat_map(|&p| (0..4).map(move |i| first(3, p, i))).collect();
         all.sort_unstable();
         all.dedup();
-        assert_eq!(all.len(), purposes.len() * 4, "24 streams, 24 different first draws");
+        assert_eq!(all.len(), purposes.len() * 4, "32 streams, 32 different first draws");
     }
 
     #[test]

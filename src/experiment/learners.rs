@@ -1,14 +1,15 @@
-//! The DDPG learners of one experiment as a [`Controller`]: robots act on
-//! their own local observation; in training every learner stores its
-//! transition and is updated once per environment step (Section 4.1).
+//! The learners of one experiment (DDPG, or TD3 as `learner.algorithm`
+//! says) as a [`Controller`]: robots act on their own local observation; in
+//! training every learner stores its transition and is updated once per
+//! environment step (Section 4.1).
 
 use super::episode::Controller;
 use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, Transition, UpdatePool};
-use crate::rng::learner_streams;
-use crate::spec::{CriticInput, Spec, TargetMotion};
+use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, Td3Agent, Td3Config, Transition, UpdatePool};
+use crate::rng::{learner_smoothing_stream, learner_streams};
+use crate::spec::{Algorithm, CriticInput, Spec, TargetMotion};
 use super::error::{ExperimentError, Result};
 use std::path::Path;
 
@@ -17,6 +18,16 @@ const ACT: usize = 2;
 /// The spec's learner section as the agents' configuration.
 pub fn ddpg_config(spec: &Spec) -> DdpgConfig {
     DdpgConfig::from_learner_spec(&spec.learner, spec.world.dt)
+}
+
+/// Learner `index` of `spec` (its algorithm, its streams).
+fn build_learner(spec: &Spec, dims: AgentDims, index: u32) -> Box<dyn Learner> {
+    let ddpg = ddpg_config(spec);
+    let streams = learner_streams(spec.seed, index);
+    match spec.learner.algorithm {
+        Algorithm::Ddpg => Box::new(DdpgAgent::new(dims, &ddpg, streams, index)),
+        Algorithm::Td3(t) => Box::new(Td3Agent::new(dims, &Td3Config::new(ddpg, &t), streams, learner_smoothing_stream(spec.seed, index), index)),
+    }
 }
 
 /// Robots `0..n` and, in Sim III, the target as learner `n`.
@@ -45,14 +56,13 @@ impl Learners {
         let n = spec.world.robots;
         let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
-        let cfg = ddpg_config(spec);
         let agents: Vec<Box<dyn Learner>> = observation_dims(spec)
             .into_iter()
             .enumerate()
             .map(|(i, obs_dim)| {
                 // Only robots see the other robots' actions in their critic.
                 let others_act_dim = if i < n && all_actions { ACT * (n - 1) } else { 0 };
-                Box::new(DdpgAgent::new(AgentDims { obs_dim, act_dim: ACT, others_act_dim }, &cfg, learner_streams(spec.seed, i as u32), i as u32)) as Box<dyn Learner>
+                build_learner(spec, AgentDims { obs_dim, act_dim: ACT, others_act_dim }, i as u32)
             })
             .collect();
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();

@@ -16,6 +16,7 @@
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
 use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
+use crate::rl::policy_file;
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{LearnerStreams, Stream};
 use crate::spec::{ActorOutput, LearnerSpec, NoiseSpec};
@@ -101,7 +102,7 @@ pub struct UpdateStats {
 
 /// Writes `actions` (`rows x ad`) into columns `od..od + ad` of the
 /// `rows x cin` matrix `m`, clipped to [-1, 1] if `clip`.
-fn set_action_columns(m: &mut [f32], cin: usize, od: usize, actions: &[f32], ad: usize, clip: bool) {
+pub(super) fn set_action_columns(m: &mut [f32], cin: usize, od: usize, actions: &[f32], ad: usize, clip: bool) {
     for (row, a) in m.chunks_exact_mut(cin).zip(actions.chunks_exact(ad)) {
         for (d, &v) in row[od..od + ad].iter_mut().zip(a) {
             *d = if clip { v.clamp(-1.0, 1.0) } else { v };
@@ -128,50 +129,89 @@ pub fn invert_gradients(d: &mut [f32], a: &[f32]) {
 pub const SATURATION_PREACT: f32 = 3.0;
 
 /// L2 norm of `params`, summed in order in f64.
-fn l2_norm(params: &[f32]) -> f64 {
+pub(super) fn l2_norm(params: &[f32]) -> f64 {
     params.iter().map(|&p| (p as f64) * (p as f64)).sum::<f64>().sqrt()
 }
 
-/// Preallocated per-update buffers.
+/// Preallocated per-update buffers (TD3 shares them: its critics have one
+/// shape).
 #[derive(Clone, Debug)]
-struct Scratch {
+pub(super) struct Scratch {
     idx: Vec<usize>,
     /// Rows `[obs | action | others]`; the actors read the `obs` prefix.
-    critic_in: Vec<f32>,
+    pub(super) critic_in: Vec<f32>,
     /// Rows `[next_obs | target action | next_others]`.
-    next_critic_in: Vec<f32>,
-    reward: Vec<f32>,
-    terminated: Vec<bool>,
-    y: Vec<f32>,
+    pub(super) next_critic_in: Vec<f32>,
+    pub(super) reward: Vec<f32>,
+    pub(super) terminated: Vec<bool>,
+    /// TD targets.
+    pub(super) y: Vec<f32>,
+    /// dLoss/dQ of the critic step, then of the actor step.
     dq: Vec<f32>,
     dqda: Vec<f32>,
     /// Gradient of the pre-activation penalty (`batch x act_dim`).
     dz_penalty: Vec<f32>,
-    actor_cache: MlpCache,
-    critic_cache: MlpCache,
+    pub(super) actor_cache: MlpCache,
+    pub(super) critic_cache: MlpCache,
     actor_grads: MlpGrads,
     critic_grads: MlpGrads,
     act_cache: MlpCache,
 }
 
+/// `y = r`, or `r + gamma * q_next` unless the transition is *terminated*
+/// (truncation never masks).
+#[inline(always)]
+pub(super) fn td_target(reward: f32, terminated: bool, gamma: f32, q_next: f32) -> f32 {
+    if terminated { reward } else { reward + gamma * q_next }
+}
+
+/// The critic step's forward pass on the minibatch rows of `s.critic_in`:
+/// fills `s.dq` with dLoss/dQ of `mean((Q - y)^2)` and returns the loss and
+/// the mean Q (summed in row order in f64).
+pub(super) fn critic_error(critic: &Mlp, s: &mut Scratch, b: usize, cin: usize) -> (f64, f64) {
+    let q = critic.forward_rows(Rows { data: &s.critic_in, ld: cin }, b, &mut s.critic_cache);
+    let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
+    let scale = 2.0 / b as f32;
+    for r in 0..b {
+        let e = q[r] - s.y[r];
+        loss += (e as f64) * (e as f64);
+        sum_q += q[r] as f64;
+        s.dq[r] = scale * e;
+    }
+    (loss / b as f64, sum_q / b as f64)
+}
+
+/// The critic's Adam step on the gradient of its last [`critic_error`];
+/// with `target`, the soft update `θ' ← τθ + (1−τ)θ'` of that target
+/// network rides along in the same pass.
+pub(super) fn critic_step(critic: &mut Mlp, opt: &mut Adam, target: Option<&mut Mlp>, tau: f32, s: &mut Scratch, cin: usize) {
+    critic.backward_rows(&s.critic_cache, Rows { data: &s.critic_in, ld: cin }, &s.dq, &mut s.critic_grads, None);
+    match target {
+        Some(t) => opt.step_with_target(critic.params_mut(), &s.critic_grads.g, t.params_mut(), tau),
+        None => opt.step(critic.params_mut(), &s.critic_grads.g),
+    }
+}
+
 /// One DDPG learner: networks, optimisers, replay, noise and its own streams.
+/// [`crate::rl::Td3Agent`] holds one as its actor, first critic, buffer,
+/// noise and sampling stream.
 #[derive(Clone, Debug)]
 pub struct DdpgAgent {
     pub dims: AgentDims,
     pub config: DdpgConfig,
     pub learner_index: u32,
-    actor: Mlp,
-    critic: Mlp,
-    actor_target: Mlp,
-    critic_target: Mlp,
+    pub(super) actor: Mlp,
+    pub(super) critic: Mlp,
+    pub(super) actor_target: Mlp,
+    pub(super) critic_target: Mlp,
     actor_opt: Adam,
-    critic_opt: Adam,
-    buffer: ReplayBuffer,
+    pub(super) critic_opt: Adam,
+    pub(super) buffer: ReplayBuffer,
     noise: Noise,
-    sampling: Stream,
-    updates: u64,
+    pub(super) sampling: Stream,
+    pub(super) updates: u64,
     last_stats: Option<UpdateStats>,
-    s: Scratch,
+    pub(super) s: Scratch,
 }
 
 impl DdpgAgent {
@@ -179,9 +219,15 @@ impl DdpgAgent {
     /// `init` draws the actor's then the critic's initial weights (targets
     /// are copies), `noise` the exploration, `sampling` the minibatches.
     pub fn new(dims: AgentDims, config: &DdpgConfig, streams: LearnerStreams, learner_index: u32) -> Self {
+        let LearnerStreams { mut init, noise, sampling } = streams;
+        Self::from_init(dims, config, &mut init, noise, sampling, learner_index)
+    }
+
+    /// [`new`](Self::new) drawing the initial weights from `init`, which
+    /// stays the caller's (TD3 draws its second critic from it next).
+    pub(super) fn from_init(dims: AgentDims, config: &DdpgConfig, init: &mut Stream, noise: Stream, sampling: Stream, learner_index: u32) -> Self {
         assert!(dims.obs_dim > 0 && dims.act_dim > 0, "obs_dim and act_dim must be positive");
         assert!(config.batch_size > 0);
-        let LearnerStreams { mut init, noise, sampling } = streams;
         let cin = dims.obs_dim + dims.act_dim + dims.others_act_dim;
         let mut asz = vec![dims.obs_dim];
         asz.extend_from_slice(&config.hidden);
@@ -193,8 +239,8 @@ impl DdpgAgent {
             ActorOutput::Tanh => Activation::Tanh,
             ActorOutput::LinearInvertingGradients => Activation::Identity,
         };
-        let actor = Mlp::new(&asz, out_act, &mut init);
-        let critic = Mlp::new(&csz, Activation::Identity, &mut init);
+        let actor = Mlp::new(&asz, out_act, init);
+        let critic = Mlp::new(&csz, Activation::Identity, init);
         let b = config.batch_size;
         let s = Scratch {
             idx: vec![0; b],
@@ -275,7 +321,7 @@ impl DdpgAgent {
     }
 
     /// Whether the actor's raw output needs clipping to [-1, 1].
-    fn linear_actor(&self) -> bool {
+    pub(super) fn linear_actor(&self) -> bool {
         self.config.actor_output == ActorOutput::LinearInvertingGradients
     }
 
@@ -312,26 +358,21 @@ impl DdpgAgent {
         self.buffer.push(t);
     }
 
-    fn non_finite(&self, quantity: &'static str, value: f64) -> LearnerError {
+    pub(super) fn non_finite(&self, quantity: &'static str, value: f64) -> LearnerError {
         LearnerError::NonFinite { learner: self.learner_index, quantity, value, update: self.updates }
     }
 
-    /// One DDPG update (see the module docs). `Ok(None)` until the buffer
-    /// holds `config.warmup_len()` transitions. Errors if a loss or Q value
-    /// is NaN/inf; the networks are then left as they were before the
-    /// failing optimiser step.
-    pub fn update(&mut self) -> Result<Option<UpdateStats>, LearnerError> {
-        self.last_stats = None;
-        if self.buffer.len() < self.config.warmup_len() {
-            return Ok(None);
-        }
+    /// Whether the buffer holds `config.warmup_len()` transitions.
+    pub(super) fn warmed_up(&self) -> bool {
+        self.buffer.len() >= self.config.warmup_len()
+    }
+
+    /// Step 1: samples a minibatch (sampling stream) and gathers its two
+    /// critic-input rows per transition, rewards and termination flags.
+    pub(super) fn gather_minibatch(&mut self) {
         let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
         let cin = od + ad + kd;
-        let b = self.config.batch_size;
-        let gamma = self.config.gamma;
         let s = &mut self.s;
-
-        // 1. sample and gather: two record rows per transition
         self.buffer.sample_indices(&mut self.sampling, &mut s.idx);
         for &i in &s.idx {
             self.buffer.prefetch(i);
@@ -342,51 +383,36 @@ impl DdpgAgent {
             s.next_critic_in[r * cin..(r + 1) * cin].copy_from_slice(next);
             (s.reward[r], s.terminated[r]) = self.buffer.reward_terminated(i);
         }
+    }
+
+    /// Errors naming the first non-finite minibatch mean: TD target, Q,
+    /// critic loss (in that order).
+    pub(super) fn check_critic_stats(&self, mean_y: f64, mean_q: f64, loss: f64) -> Result<(), LearnerError> {
+        if !mean_y.is_finite() {
+            return Err(self.non_finite("TD target", mean_y));
+        }
+        if !mean_q.is_finite() {
+            return Err(self.non_finite("mean Q", mean_q));
+        }
+        if !loss.is_finite() {
+            return Err(self.non_finite("critic loss", loss));
+        }
+        Ok(())
+    }
+
+    /// Step 4: one Adam step of the actor on `-mean Q(s, [mu(s), others])`
+    /// through the (updated) critic, plus the actor's pre-activation
+    /// penalty, with the soft update of the target actor in the same pass.
+    /// Returns the actor loss; errors (before the step) if it is not finite.
+    pub(super) fn actor_step(&mut self) -> Result<f64, LearnerError> {
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let cin = od + ad + kd;
+        let b = self.config.batch_size;
+        let linear = self.linear_actor();
+        let s = &mut self.s;
+        // The actor reads the obs prefix of `critic_in`; only the action
+        // columns change here.
         let obs = Rows { data: &s.critic_in, ld: cin };
-        let next_obs = Rows { data: &s.next_critic_in, ld: cin };
-
-        // 2. TD targets. The target passes borrow the online networks'
-        // caches: the TD targets are copied out before steps 3 and 4
-        // overwrite them, and a smaller working set keeps two learners per
-        // core in cache.
-        let a_next = self.actor_target.forward_rows(next_obs, b, &mut s.actor_cache);
-        let linear = self.config.actor_output == ActorOutput::LinearInvertingGradients;
-        set_action_columns(&mut s.next_critic_in, cin, od, a_next, ad, linear);
-        let q_next = self.critic_target.forward_rows(Rows { data: &s.next_critic_in, ld: cin }, b, &mut s.critic_cache);
-        let mut sum_y = 0.0f64;
-        for r in 0..b {
-            s.y[r] = if s.terminated[r] { s.reward[r] } else { s.reward[r] + gamma * q_next[r] };
-            sum_y += s.y[r] as f64;
-        }
-
-        // 3. critic step
-        let q = self.critic.forward_rows(obs, b, &mut s.critic_cache);
-        let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
-        let scale = 2.0 / b as f32;
-        for r in 0..b {
-            let e = q[r] - s.y[r];
-            loss += (e as f64) * (e as f64);
-            sum_q += q[r] as f64;
-            s.dq[r] = scale * e;
-        }
-        let stats_q = (loss / b as f64, sum_q / b as f64, sum_y / b as f64);
-        if !stats_q.2.is_finite() {
-            return Err(self.non_finite("TD target", stats_q.2));
-        }
-        if !stats_q.1.is_finite() {
-            return Err(self.non_finite("mean Q", stats_q.1));
-        }
-        if !stats_q.0.is_finite() {
-            return Err(self.non_finite("critic loss", stats_q.0));
-        }
-        self.critic.backward_rows(&s.critic_cache, obs, &s.dq, &mut s.critic_grads, None);
-        // The soft update of the target critic rides along (step 5): the
-        // actor step below does not read the target critic.
-        let tau = self.config.tau;
-        self.critic_opt.step_with_target(self.critic.params_mut(), &s.critic_grads.g, self.critic_target.params_mut(), tau);
-
-        // 4. actor step through the updated critic. The actor reads the obs
-        // prefix of `critic_in`; only the action columns change here.
         let a_pi = self.actor.forward_rows(obs, b, &mut s.actor_cache);
         // A linear actor's raw output goes to the critic: the inverted
         // gradients below need to see where it stands, in or beyond the box.
@@ -400,6 +426,7 @@ impl DdpgAgent {
         if !actor_loss.is_finite() {
             return Err(self.non_finite("actor loss", actor_loss));
         }
+        let s = &mut self.s;
         s.dq.fill(-1.0 / b as f32);
         self.critic.backward_input(&s.critic_cache, &s.dq, &mut s.critic_grads, od..od + ad, &mut s.dqda);
         if linear {
@@ -417,10 +444,54 @@ impl DdpgAgent {
         } else {
             self.actor.backward_rows(&s.actor_cache, obs, &s.dqda, &mut s.actor_grads, None);
         }
-        self.actor_opt.step_with_target(self.actor.params_mut(), &s.actor_grads.g, self.actor_target.params_mut(), tau);
+        self.actor_opt.step_with_target(self.actor.params_mut(), &s.actor_grads.g, self.actor_target.params_mut(), self.config.tau);
+        Ok(actor_loss)
+    }
+
+    /// One DDPG update (see the module docs). `Ok(None)` until the buffer
+    /// holds `config.warmup_len()` transitions. Errors if a loss or Q value
+    /// is NaN/inf; the networks are then left as they were before the
+    /// failing optimiser step.
+    pub fn update(&mut self) -> Result<Option<UpdateStats>, LearnerError> {
+        self.last_stats = None;
+        if !self.warmed_up() {
+            return Ok(None);
+        }
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let cin = od + ad + kd;
+        let b = self.config.batch_size;
+        let gamma = self.config.gamma;
+
+        // 1. sample and gather: two record rows per transition
+        self.gather_minibatch();
+
+        // 2. TD targets. The target passes borrow the online networks'
+        // caches: the TD targets are copied out before steps 3 and 4
+        // overwrite them, and a smaller working set keeps two learners per
+        // core in cache.
+        let linear = self.linear_actor();
+        let s = &mut self.s;
+        let a_next = self.actor_target.forward_rows(Rows { data: &s.next_critic_in, ld: cin }, b, &mut s.actor_cache);
+        set_action_columns(&mut s.next_critic_in, cin, od, a_next, ad, linear);
+        let q_next = self.critic_target.forward_rows(Rows { data: &s.next_critic_in, ld: cin }, b, &mut s.critic_cache);
+        let mut sum_y = 0.0f64;
+        for r in 0..b {
+            s.y[r] = td_target(s.reward[r], s.terminated[r], gamma, q_next[r]);
+            sum_y += s.y[r] as f64;
+        }
+
+        // 3. critic step. The soft update of the target critic rides along
+        // (step 5): the actor step below does not read the target critic.
+        let (loss, mean_q) = critic_error(&self.critic, s, b, cin);
+        let mean_y = sum_y / b as f64;
+        self.check_critic_stats(mean_y, mean_q, loss)?;
+        critic_step(&mut self.critic, &mut self.critic_opt, Some(&mut self.critic_target), self.config.tau, &mut self.s, cin);
+
+        // 4. actor step through the updated critic (its target rides along).
+        let actor_loss = self.actor_step()?;
 
         self.updates += 1;
-        let st = UpdateStats { critic_loss: stats_q.0, mean_q: stats_q.1, mean_target: stats_q.2, actor_loss };
+        let st = UpdateStats { critic_loss: loss, mean_q, mean_target: mean_y, actor_loss };
         self.last_stats = Some(st);
         Ok(Some(st))
     }
@@ -430,6 +501,14 @@ impl DdpgAgent {
     /// the networks and the buffer only: no stream is drawn and nothing
     /// changes, so probing never alters training.
     pub fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+        let cin = self.critic.in_dim();
+        self.diagnostics_with(rows, |next, k, cache| self.critic_target.forward_rows(Rows { data: next, ld: cin }, k, cache).to_vec())
+    }
+
+    /// [`diagnostics`](Self::diagnostics) with the target Q values of the
+    /// probed next rows (target actions in place) from `target_q`: DDPG's
+    /// target critic, or TD3's lower twin.
+    pub(super) fn diagnostics_with(&self, rows: usize, target_q: impl FnOnce(&[f32], usize, &mut MlpCache) -> Vec<f32>) -> Option<LearnerDiagnostics> {
         let k = rows.min(self.buffer.len());
         if k == 0 {
             return None;
@@ -463,12 +542,12 @@ impl DdpgAgent {
         // The TD error of the stored actions, as in an update.
         let a_next = self.actor_target.forward_rows(Rows { data: &next, ld: cin }, k, &mut actor_cache);
         set_action_columns(&mut next, cin, od, a_next, ad, linear);
-        let q_next = self.critic_target.forward_rows(Rows { data: &next, ld: cin }, k, &mut critic_cache).to_vec();
+        let q_next = target_q(&next, k, &mut critic_cache);
         let q = self.critic.forward_rows(Rows { data: &cur, ld: cin }, k, &mut critic_cache);
         let gamma = self.config.gamma;
         let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
         for ((&q, &qn), &(r, terminated)) in q.iter().zip(&q_next).zip(&reward_terminated) {
-            let y = if terminated { r } else { r + gamma * qn };
+            let y = td_target(r, terminated, gamma, qn);
             loss += ((q - y) as f64) * ((q - y) as f64);
             sum_q += q as f64;
         }
@@ -503,74 +582,19 @@ impl DdpgAgent {
         h
     }
 
-    /// Parameter file bytes. Format (all little-endian): magic `ENCDDPG1`,
-    /// `u32` network count (4: actor, critic, target actor, target critic),
-    /// then per network: `u32` number of layer sizes, each size as `u32`,
-    /// `u32` output activation (0 Identity, 1 Relu, 2 Tanh), `u64` parameter
-    /// count, the parameters as `f32` in [`Mlp`] layout.
+    /// Parameter file bytes: [`policy_file`] format, magic
+    /// [`policy_file::DDPG`], 4 networks (actor, critic, target actor,
+    /// target critic).
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut v = b"ENCDDPG1".to_vec();
-        v.extend_from_slice(&4u32.to_le_bytes());
-        for n in self.nets() {
-            v.extend_from_slice(&(n.sizes().len() as u32).to_le_bytes());
-            for &sz in n.sizes() {
-                v.extend_from_slice(&(sz as u32).to_le_bytes());
-            }
-            let act = match n.out_act() {
-                Activation::Identity => 0u32,
-                Activation::Relu => 1,
-                Activation::Tanh => 2,
-            };
-            v.extend_from_slice(&act.to_le_bytes());
-            v.extend_from_slice(&(n.n_params() as u64).to_le_bytes());
-            for &p in n.params() {
-                v.extend_from_slice(&p.to_le_bytes());
-            }
-        }
-        v
+        policy_file::encode(policy_file::DDPG, &self.nets())
     }
 
     /// Replaces all four networks' parameters from [`to_bytes`](Self::to_bytes)
-    /// output; shapes must match this agent.
+    /// output; shapes must match this agent, and a TD3 file is refused by
+    /// name.
     pub fn load_bytes(&mut self, bytes: &[u8], path: &str) -> Result<(), LearnerError> {
-        let learner = self.learner_index;
-        let err = |reason: &str| LearnerError::Format { learner, path: path.to_string(), reason: reason.to_string() };
-        let mut pos = 0usize;
-        let mut take = |n: usize| -> Result<&[u8], LearnerError> {
-            let s = bytes.get(pos..pos + n).ok_or_else(|| err("truncated"))?;
-            pos += n;
-            Ok(s)
-        };
-        if take(8)? != b"ENCDDPG1" {
-            return Err(err("bad magic"));
-        }
-        let u32_of = |s: &[u8]| u32::from_le_bytes(s.try_into().unwrap());
-        if u32_of(take(4)?) != 4 {
-            return Err(err("expected 4 networks"));
-        }
-        let mut loaded: Vec<Vec<f32>> = Vec::with_capacity(4);
-        for n in self.nets() {
-            let ns = u32_of(take(4)?) as usize;
-            if ns != n.sizes().len() {
-                return Err(err("layer count mismatch"));
-            }
-            for &sz in n.sizes() {
-                if u32_of(take(4)?) as usize != sz {
-                    return Err(err("layer size mismatch"));
-                }
-            }
-            let _act = u32_of(take(4)?);
-            let np = u64::from_le_bytes(take(8)?.try_into().unwrap()) as usize;
-            if np != n.n_params() {
-                return Err(err("parameter count mismatch"));
-            }
-            let raw = take(4 * np)?;
-            loaded.push(raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect());
-        }
-        if pos != bytes.len() {
-            return Err(err("trailing bytes"));
-        }
-        let [a, c, at, ct]: [Vec<f32>; 4] = loaded.try_into().unwrap();
+        let loaded = policy_file::decode(bytes, policy_file::DDPG, &self.nets(), self.learner_index, path)?;
+        let [a, c, at, ct]: [Vec<f32>; 4] = loaded.try_into().expect("decode checks the count");
         self.actor.params_mut().copy_from_slice(&a);
         self.critic.params_mut().copy_from_slice(&c);
         self.actor_target.params_mut().copy_from_slice(&at);
@@ -661,6 +685,9 @@ impl Learner for DdpgAgent {
     }
     fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]) {
         DdpgAgent::act_noisy(self, obs, out)
+    }
+    fn act_random(&mut self, out: &mut [f32]) {
+        DdpgAgent::act_random(self, out)
     }
     fn reset_noise(&mut self) {
         DdpgAgent::reset_noise(self)

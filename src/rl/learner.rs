@@ -2,7 +2,7 @@
 //! without exploration), remembering transitions, one update per
 //! environment step, and its whole state to and from bytes (policies and
 //! checkpoints). [`crate::rl::UpdatePool`] updates any `Learner`; DDPG
-//! ([`crate::rl::DdpgAgent`]) is one implementation.
+//! ([`crate::rl::DdpgAgent`]) and TD3 ([`crate::rl::Td3Agent`]) implement it.
 
 use crate::nn::MlpCache;
 use crate::rl::replay::Transition;
@@ -72,6 +72,9 @@ pub trait Learner: Send {
     fn act(&self, obs: &[f32], out: &mut [f32], scratch: &mut MlpCache);
     /// The policy plus exploration noise, within [-1, 1] (one row).
     fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]);
+    /// A uniform random action in [-1, 1) from the exploration stream (a
+    /// warm-up phase that ignores the policy, as Pendulum's).
+    fn act_random(&mut self, out: &mut [f32]);
     /// Starts an episode's exploration anew.
     fn reset_noise(&mut self);
     /// Stores one transition.
@@ -130,6 +133,9 @@ impl Learner for Box<dyn Learner> {
     }
     fn act_noisy(&mut self, obs: &[f32], out: &mut [f32]) {
         (**self).act_noisy(obs, out)
+    }
+    fn act_random(&mut self, out: &mut [f32]) {
+        (**self).act_random(out)
     }
     fn reset_noise(&mut self) {
         (**self).reset_noise()

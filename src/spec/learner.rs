@@ -4,6 +4,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnerSpec {
+    /// The learning algorithm. Default `Ddpg` (the paper's). `Td3((...))`
+    /// is an alternative learner, not in the paper (PAPER.md, "TD3"). Left
+    /// out of the resolved spec while it is `Ddpg`, so the `spec.ron` of
+    /// every run made before this field existed keeps its bytes.
+    #[serde(skip_serializing_if = "Algorithm::is_ddpg")]
+    pub algorithm: Algorithm,
     /// Hidden layer widths of actor and critic. Default [64, 64, 64] (Fig. 4).
     pub hidden: Vec<usize>,
     /// Actor learning rate alpha_theta (eq. 15). Default 1e-3 (Section 5).
@@ -42,6 +48,7 @@ pub struct LearnerSpec {
 impl Default for LearnerSpec {
     fn default() -> Self {
         LearnerSpec {
+            algorithm: Algorithm::Ddpg,
             hidden: vec![64, 64, 64],
             actor_lr: 1e-3,
             critic_lr: 1e-3,
@@ -56,6 +63,54 @@ impl Default for LearnerSpec {
             actor_preact_l2: 0.0,
             noise_bound: NoiseBound::Clip,
         }
+    }
+}
+
+/// Which actor-critic learner each agent runs. Every other field of
+/// `learner` (networks, rates, replay, exploration noise, actor output)
+/// applies to both.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Algorithm {
+    /// DDPG (Lillicrap et al. 2016), as the paper trains (Section 4.1).
+    #[default]
+    Ddpg,
+    /// TD3 (Fujimoto, van Hoof & Meger 2018, "Addressing function
+    /// approximation error in actor-critic methods"): twin critics with the
+    /// clipped double-Q target, target policy smoothing, delayed actor and
+    /// target updates. In RON: `Td3((policy_noise: 0.2, noise_clip: 0.5,
+    /// policy_delay: 2))`; omitted fields take those defaults, so `Td3(())`
+    /// is the paper's TD3.
+    Td3(Td3Spec),
+}
+
+impl Algorithm {
+    /// Whether this is the default, DDPG (then the resolved spec omits it).
+    pub fn is_ddpg(&self) -> bool {
+        *self == Algorithm::Ddpg
+    }
+}
+
+/// TD3's own hyperparameters (defaults: Fujimoto et al. 2018, Section 6.1
+/// and their reference implementation). Noise is in action units: every
+/// action component lies in [-1, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Spec {
+    /// Standard deviation of the Gaussian noise added to the target actor's
+    /// action in the TD target (target policy smoothing). Default 0.2.
+    pub policy_noise: f64,
+    /// The smoothing noise is clipped to [-noise_clip, noise_clip] before
+    /// it is added; the noisy target action is then clipped to [-1, 1].
+    /// Default 0.5.
+    pub noise_clip: f64,
+    /// Critic updates per actor update; the target networks are updated
+    /// with the actor. Default 2.
+    pub policy_delay: u32,
+}
+
+impl Default for Td3Spec {
+    fn default() -> Self {
+        Td3Spec { policy_noise: 0.2, noise_clip: 0.5, policy_delay: 2 }
     }
 }
 

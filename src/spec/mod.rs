@@ -18,7 +18,7 @@ pub use episode::{EpisodeSpec, TerminationSpec};
 pub use error::{write_located, SpecError};
 pub use eval::{EvalPathSpec, EvalSpec};
 pub use formation::FormationSpec;
-pub use learner::{ActorOutput, CriticInput, LearnerSpec, NoiseBound, NoiseSpec};
+pub use learner::{ActorOutput, Algorithm, CriticInput, LearnerSpec, NoiseBound, NoiseSpec, Td3Spec};
 pub use load::{load_file, load_file_with, parse_str, to_ron_string};
 pub use overrides::{apply as apply_override, parse_with_overrides, Override};
 pub use reward::{CollisionGateScope, RewardSpec};

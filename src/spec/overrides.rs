@@ -8,10 +8,12 @@
 //! an override gets the error the file would, naming the override and the
 //! field. The replacement works on the canonical RON text of the resolved
 //! spec (one field per line, four spaces per level), so every field type,
-//! enums included, takes exactly the syntax it takes in a spec file.
+//! enums included, takes exactly the syntax it takes in a spec file. Fields
+//! the resolved text leaves out at their default (`learner.algorithm`) are
+//! written back in before the edit, so they can be set like any other.
 
 use super::load::parse_unvalidated;
-use super::{to_ron_string, validate, Spec, SpecError};
+use super::{to_ron_string, validate, Algorithm, Spec, SpecError};
 
 /// One field replacement, with the words the user typed for it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -62,7 +64,7 @@ fn with_origin(file: &str, o: &Override) -> String {
 
 /// `spec` with the field at `o.path` replaced by `o.value` (not validated).
 pub fn apply(spec: &Spec, o: &Override) -> Result<Spec, SpecError> {
-    let text = to_ron_string(spec);
+    let text = editable_text(spec);
     let segments: Vec<&str> = o.path.split('.').collect();
     let edited = replace_field(&text, &segments, &o.value).map_err(|m| SpecError::invalid(&o.path, m))?;
     parse_unvalidated(&edited, "").map_err(|e| {
@@ -72,6 +74,27 @@ pub fn apply(spec: &Spec, o: &Override) -> Result<Spec, SpecError> {
         e.message = format!("value {:?} does not fit: {}", o.value, e.message);
         e
     })
+}
+
+/// The resolved spec's canonical text with every field it omits at its
+/// default written out (in the struct's order: `algorithm` opens
+/// `learner`).
+fn editable_text(spec: &Spec) -> String {
+    let text = to_ron_string(spec);
+    if !spec.learner.algorithm.is_ddpg() {
+        return text;
+    }
+    let default = ron::to_string(&Algorithm::Ddpg).expect("an Algorithm always serialises");
+    let opening = "    learner: (";
+    let mut out = String::with_capacity(text.len() + 32);
+    for line in text.lines() {
+        out.push_str(line);
+        out.push('\n');
+        if line == opening {
+            out.push_str(&format!("        algorithm: {default},\n"));
+        }
+    }
+    out
 }
 
 /// Replaces the value of the field at `path` in the canonical pretty RON
@@ -153,6 +176,29 @@ mod tests {
         let mut expect: Spec = parse_with_overrides(&base(), "b", &[]).unwrap();
         expect.learner.batch_size = 128;
         assert_eq!(set("learner.batch_size=128").unwrap(), expect);
+    }
+
+    /// `learner.algorithm` is absent from the resolved text while it is
+    /// DDPG, yet can be set, whole or (once TD3) field by field.
+    #[test]
+    fn the_algorithm_is_set_although_the_resolved_spec_omits_its_default() {
+        assert!(!base().contains("algorithm"), "DDPG is left out of the resolved spec");
+        let td3 = super::super::Td3Spec::default();
+        assert_eq!(set("learner.algorithm=Td3(())").unwrap().learner.algorithm, Algorithm::Td3(td3));
+        let s = set("learner.algorithm=Td3((policy_delay: 3))").unwrap();
+        assert_eq!(s.learner.algorithm, Algorithm::Td3(super::super::Td3Spec { policy_delay: 3, ..td3 }));
+        let text = to_ron_string(&s);
+        let again = parse_with_overrides(&text, "td3.ron", &[Override::parse_set("learner.algorithm.policy_noise=0.3").unwrap()]).unwrap();
+        assert_eq!(again.learner.algorithm, Algorithm::Td3(super::super::Td3Spec { policy_delay: 3, policy_noise: 0.3, ..td3 }));
+        assert_eq!(set("learner.algorithm=Ddpg").unwrap(), parse_with_overrides(&base(), "b", &[]).unwrap());
+        let e = set("learner.algorithm=Td3((policy_delay: 0))").unwrap_err();
+        assert_eq!(e.field, "learner.algorithm.policy_delay", "{e}");
+        let e = set("learner.algorithm=Td3((policy_noise: -0.1))").unwrap_err();
+        assert_eq!(e.field, "learner.algorithm.policy_noise", "{e}");
+        let e = set("learner.algorithm=Td3((noise_clip: inf))").unwrap_err();
+        assert_eq!(e.field, "learner.algorithm.noise_clip", "{e}");
+        let e = set("learner.algorithm=Td3((delay: 2))").unwrap_err().to_string();
+        assert!(e.contains("delay") && e.contains("policy_delay"), "{e}");
     }
 
     #[test]

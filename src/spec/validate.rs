@@ -1,7 +1,7 @@
 //! Semantic checks of a parsed spec. No I/O; the first problem found is
 //! returned, naming the field and what would be valid.
 
-use super::{BodySpec, NoiseSpec, Spec, SpecError, TargetMotion};
+use super::{Algorithm, BodySpec, NoiseSpec, Spec, SpecError, TargetMotion};
 use crate::math::PI;
 
 type Check = Result<(), SpecError>;
@@ -222,6 +222,13 @@ fn validate_learner(s: &Spec) -> Check {
         })?;
     }
     non_negative(l.actor_preact_l2, "learner.actor_preact_l2")?;
+    if let Algorithm::Td3(t) = l.algorithm {
+        non_negative(t.policy_noise, "learner.algorithm.policy_noise")?;
+        non_negative(t.noise_clip, "learner.algorithm.noise_clip")?;
+        ensure(t.policy_delay >= 1, "learner.algorithm.policy_delay", || {
+            "must be at least 1 (critic updates per actor update; 1 updates the actor every step)".into()
+        })?;
+    }
     match l.noise {
         NoiseSpec::Gaussian { sigma_start, sigma_end, .. } => {
             non_negative(sigma_start, "learner.noise.sigma_start")?;
