@@ -49,12 +49,18 @@ fn baseline_writes_both_csv_files() {
 }
 
 fn train(threads: usize, out: &Path) {
+    train_with(threads, out, &[]);
+}
+
+/// Sim I with priority, 6 episodes, warm-up 100, plus `extra` arguments.
+fn train_with(threads: usize, out: &Path, extra: &[&str]) {
     ok(bin()
         .arg("train")
         .arg(repro("sim1_priority.ron"))
         .arg("--out")
         .arg(out)
         .args(["--episodes", "6", "--warmup", "100", "--threads", &threads.to_string()])
+        .args(extra)
         .output()
         .unwrap());
 }
@@ -71,6 +77,35 @@ fn training_is_byte_identical_for_one_and_two_threads() {
     }
     let csv = std::fs::read_to_string(a.join("episodes.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * 3);
+}
+
+/// TD3, selected by an override, trains to the same bytes on one and two
+/// threads, writes TD3 policy files and evaluates; a DDPG run's spec
+/// never names the algorithm.
+#[test]
+fn td3_training_is_byte_identical_for_one_and_two_threads_and_evaluates() {
+    let set = ["--set", "learner.algorithm=Td3(())"];
+    let (a, b) = (tmp("td3-t1"), tmp("td3-t2"));
+    train_with(1, &a, &set);
+    train_with(2, &b, &set);
+    for f in ["spec.ron", "episodes.csv", "learner_diagnostics.csv", "policies/robot_0.bin", "policies/robot_1.bin", "policies/robot_2.bin"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        assert!(!x.is_empty(), "{f} empty");
+        assert!(x == std::fs::read(b.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
+    }
+    assert!(std::fs::read_to_string(a.join("spec.ron")).unwrap().contains("algorithm: Td3(("));
+    assert_eq!(&std::fs::read(a.join("policies/robot_0.bin")).unwrap()[..8], b"ENCTD3_1");
+    let out = ok(bin().arg("eval").arg(&a).args(["--episodes", "2"]).output().unwrap());
+    assert!(out.contains("learned") && out.contains("baseline"), "{out}");
+    // A TD3 policy in a DDPG run is refused naming the file.
+    let c = tmp("td3-mismatch");
+    train(1, &c);
+    assert!(!std::fs::read_to_string(c.join("spec.ron")).unwrap().contains("algorithm"), "DDPG leaves the field out");
+    std::fs::copy(a.join("policies/robot_0.bin"), c.join("policies/robot_0.bin")).unwrap();
+    let o = bin().arg("eval").arg(&c).args(["--episodes", "1"]).output().unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("robot_0.bin") && e.contains("a TD3 policy file") && e.contains("this learner is DDPG"), "{e}");
 }
 
 #[test]

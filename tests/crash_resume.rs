@@ -28,10 +28,18 @@ fn tmp(name: &str) -> PathBuf {
 /// Sim III (five learners, AllActions critic) at smoke scale, `episodes`
 /// episodes of 30 steps with a checkpoint every `every`.
 fn spec_with(dir: &Path, seed: u64, episodes: usize, every: usize) -> PathBuf {
-    let episode = format!("episode: (episodes: {episodes}, steps: 30, checkpoint_every: {every}), learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: AllActions)");
+    spec_of(dir, seed, episodes, every, "Ddpg")
+}
+
+/// [`spec_with`] with `learner.algorithm: algorithm`.
+fn spec_of(dir: &Path, seed: u64, episodes: usize, every: usize, algorithm: &str) -> PathBuf {
+    let episode = format!(
+        "episode: (episodes: {episodes}, steps: 30, checkpoint_every: {every}), learner: (algorithm: {algorithm}, warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: AllActions)"
+    );
     let seed_line = format!("seed: {seed},");
     let edits = [("episode: (episodes: 60000, steps: 60)", episode.as_str()), ("seed: 3,", seed_line.as_str())];
-    common::edited_spec("sim3_escaping.ron", &edits, dir, &format!("spec_{seed}_{episodes}_{every}.ron"))
+    let name = format!("spec_{seed}_{episodes}_{every}_{}.ron", algorithm.split('(').next().unwrap_or(algorithm));
+    common::edited_spec("sim3_escaping.ron", &edits, dir, &name)
 }
 
 /// 12 episodes, a checkpoint every 2.
@@ -107,6 +115,28 @@ fn killed_runs_resume_to_identical_bytes() {
         assert!(o.status.success(), "{name}: resume failed: {}", stderr(&o));
         assert_same_outputs(&reference, &out, name);
     }
+}
+
+/// TD3 (twin critics, smoothing stream, delay counter) is as resumable and
+/// as thread-count independent as DDPG: killed on 2 threads after episode
+/// 5 and in the checkpoint of episode 8, resumed on 1 and 2, it ends with
+/// the bytes of an uninterrupted one-thread run.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_killed_td3_run_resumes_to_identical_bytes() {
+    let d = tmp("td3");
+    let spec = spec_of(&d, 3, 12, 2, "Td3((policy_delay: 3))");
+    let reference = d.join("reference");
+    let o = train(&spec, &reference, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(&std::fs::read(reference.join("policies/robot_0.bin")).unwrap()[..8], b"ENCTD3_1", "a TD3 run");
+    let out = d.join("killed");
+    assert!(!train(&spec, &out, Some("after-episode:5"), "2").status.success());
+    assert!(!resume(&out, Some("in-checkpoint:8"), "1").status.success());
+    let o = resume(&out, None, "2");
+    assert!(o.status.success(), "resume failed: {}", stderr(&o));
+    assert_same_outputs(&reference, &out, "TD3");
+    common::assert_same_file(&reference.join("learner_diagnostics.csv"), &out.join("learner_diagnostics.csv"), "TD3 diagnostics");
 }
 
 #[cfg(feature = "fault-injection")]

@@ -1,5 +1,5 @@
-//! Gymnasium `Pendulum-v1`, reimplemented exactly as documented, and a DDPG
-//! training routine used as the public learning check.
+//! Gymnasium `Pendulum-v1`, reimplemented exactly as documented, and the
+//! training routine of the public learning checks (DDPG and TD3).
 //!
 //! Dynamics (g = 10, m = l = 1, dt = 0.05): torque `u` clipped to ±2,
 //! `cost = angle_normalize(th)^2 + 0.1 thdot^2 + 0.001 u^2`,
@@ -10,7 +10,8 @@
 
 use crate::math::{self, PI};
 use crate::rl::ddpg::{DdpgAgent, DdpgConfig};
-use crate::rl::learner::AgentDims;
+use crate::rl::learner::{AgentDims, Learner};
+use crate::rl::td3::{Td3Agent, Td3Config};
 use crate::rl::noise::{NoiseConfig, NoiseProcess};
 use crate::rl::replay::Transition;
 use crate::rng::{self, Stream};
@@ -117,7 +118,7 @@ impl Default for PendulumSetup {
 /// come one after another from `rng::eval_stream(seed, 0)`. This is how
 /// Gymnasium-based evaluations (RL Zoo's included) draw them: the
 /// environment is seeded once and every `reset()` continues its generator.
-pub fn evaluate(agent: &DdpgAgent, seed: u64, episodes: u32) -> f64 {
+pub fn evaluate(agent: &impl Learner, seed: u64, episodes: u32) -> f64 {
     let mut scratch = agent.act_scratch();
     let mut total = 0.0;
     let mut a = [0.0f32];
@@ -137,11 +138,32 @@ pub fn evaluate(agent: &DdpgAgent, seed: u64, episodes: u32) -> f64 {
     total / episodes as f64
 }
 
-/// Trains a fresh agent (learner 0 of `seed`) for `steps` environment steps
-/// and returns it.
+/// The pendulum's learner dimensions.
+pub const DIMS: AgentDims = AgentDims { obs_dim: 3, act_dim: 1, others_act_dim: 0 };
+
+/// Trains a fresh DDPG agent (learner 0 of `seed`) for `steps` environment
+/// steps and returns it.
 pub fn train(seed: u64, steps: usize, setup: &PendulumSetup) -> DdpgAgent {
-    let dims = AgentDims { obs_dim: 3, act_dim: 1, others_act_dim: 0 };
-    let mut agent = DdpgAgent::new(dims, &setup.ddpg, rng::learner_streams(seed, 0), 0);
+    train_learner(DdpgAgent::new(DIMS, &setup.ddpg, rng::learner_streams(seed, 0), 0), seed, steps, setup)
+}
+
+/// The TD3 setup of the check: the DDPG setup's networks, rates, buffer and
+/// exploration, with TD3's defaults (Fujimoto et al. 2018: smoothing noise
+/// 0.2 clipped at 0.5, policy delay 2; as SB3's TD3).
+pub fn td3_config(setup: &PendulumSetup) -> Td3Config {
+    Td3Config::new(setup.ddpg.clone(), &crate::spec::Td3Spec::default())
+}
+
+/// Trains a fresh TD3 agent (learner 0 of `seed`, [`td3_config`]) for
+/// `steps` environment steps and returns it.
+pub fn train_td3(seed: u64, steps: usize, setup: &PendulumSetup) -> Td3Agent {
+    train_learner(Td3Agent::with_seed(DIMS, &td3_config(setup), seed, 0), seed, steps, setup)
+}
+
+/// Trains `agent` for `steps` environment steps on the environment of
+/// `seed`: `setup.random_steps` uniform random actions, then the noisy
+/// policy, `setup.updates_per_step` updates per step.
+pub fn train_learner<L: Learner>(mut agent: L, seed: u64, steps: usize, setup: &PendulumSetup) -> L {
     let mut env = Pendulum::new(rng::env_stream(seed));
     let mut obs = env.reset();
     agent.reset_noise();

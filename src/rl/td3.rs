@@ -358,3 +358,227 @@ impl Learner for Td3Agent {
         Learner::exploration_sigma(&self.base)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::LearnerSpec;
+
+    fn dims() -> AgentDims {
+        AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
+    }
+
+    /// The spec's defaults with hidden [16, 16], batch 8, a 50-transition
+    /// buffer, warm-up 20 and `policy_delay`.
+    fn config(policy_delay: u32) -> Td3Config {
+        let l = LearnerSpec { hidden: vec![16, 16], batch_size: 8, buffer_capacity: 50, warmup: Some(20), ..Default::default() };
+        Td3Config::new(DdpgConfig::from_learner_spec(&l, 0.1), &Td3Spec { policy_delay, ..Td3Spec::default() })
+    }
+
+    /// Learner `idx` of `seed` with `n` random transitions stored.
+    fn filled(seed: u64, idx: u32, n: usize, policy_delay: u32) -> Td3Agent {
+        let mut a = Td3Agent::with_seed(dims(), &config(policy_delay), seed, idx);
+        let mut r = rng::stream(seed, rng::Purpose::Env, idx);
+        let mut u = |k: usize| (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
+        for i in 0..n {
+            let (o, ac, ot, no, nt, rw) = (u(5), u(2), u(4), u(5), u(4), u(1));
+            let t = Transition { obs: &o, action: &ac, others_action: &ot, reward: rw[0], next_obs: &no, next_others_action: &nt, terminated: i % 7 == 0, truncated: i % 11 == 0 };
+            a.remember(&t);
+        }
+        a
+    }
+
+    #[test]
+    fn the_clipped_double_q_is_the_smaller_twin_and_never_hides_a_nan() {
+        assert_eq!(clipped_double_q(1.0, 2.0), 1.0);
+        assert_eq!(clipped_double_q(3.0, -1.0), -1.0);
+        assert!(clipped_double_q(f32::NAN, 0.0).is_nan());
+        assert!(clipped_double_q(0.0, f32::NAN).is_nan());
+    }
+
+    /// The smoothing noise is clipped to ±noise_clip before it is added, and
+    /// the smoothed action to [-1, 1]; with sd 0 it is the target action.
+    #[test]
+    fn smoothing_noise_is_clipped_and_the_action_stays_in_the_box() {
+        let mut r = rng::stream(1, rng::Purpose::LearnerSmoothing, 0);
+        let a = vec![0.0f32; 1000];
+        let mut out = vec![0.0f32; 1000];
+        smooth_target_actions(&a, &mut out, &mut r, 10.0, 0.5);
+        assert!(out.iter().all(|&v| (-0.5..=0.5).contains(&v)), "noise beyond the clip");
+        let at_clip = out.iter().filter(|v| v.abs() == 0.5).count();
+        assert!(at_clip > 900, "sd 10 clipped at 0.5: almost every draw sits at the clip, {at_clip} of 1000");
+        smooth_target_actions(&[0.9, -0.95, 1.7], &mut out[..3], &mut r, 10.0, 0.5);
+        assert!(out[..3].iter().all(|&v| (-1.0..=1.0).contains(&v)), "{:?}", &out[..3]);
+        assert_eq!(out[2], 1.0, "a linear actor's 1.7 plus at most 0.5 is still clipped to 1");
+        smooth_target_actions(&[0.3, -1.4], &mut out[..2], &mut r, 0.0, 0.5);
+        assert_eq!(&out[..2], &[0.3, -1.0]);
+    }
+
+    /// An update's TD target is `r + gamma min(Q1', Q2')` at the smoothed
+    /// target action, recomputed here from a copy of the learner.
+    #[test]
+    fn the_td_target_is_the_smaller_twin_at_the_smoothed_target_action() {
+        let mut a = filled(3, 0, 50, 2);
+        // Trained apart (the targets start as the initial networks), so that
+        // each twin is the smaller on some rows.
+        for _ in 0..300 {
+            a.update().unwrap();
+        }
+        let mut p = a.clone();
+        let st = a.update().unwrap().expect("past warm-up");
+        let (od, ad) = (5, 2);
+        let cin = 11;
+        let b = 8;
+        p.base.gather_minibatch();
+        let next_rows = p.base.s.next_critic_in.clone();
+        let mut cache = MlpCache::new(&p.base.actor, b);
+        let a_next = p.base.actor_target.forward_rows(Rows { data: &next_rows, ld: cin }, b, &mut cache).to_vec();
+        let mut smoothed = vec![0.0f32; b * ad];
+        smooth_target_actions(&a_next, &mut smoothed, &mut p.smoothing, 0.2, 0.5);
+        for (s, n) in smoothed.iter().zip(&a_next) {
+            assert!((s - n).abs() <= 0.5 + 1e-6 && s.abs() <= 1.0);
+        }
+        assert_ne!(smoothed, a_next, "the target action is smoothed");
+        let mut next = next_rows;
+        set_action_columns(&mut next, cin, od, &smoothed, ad, false);
+        let mut cc = MlpCache::new(&p.base.critic, b);
+        let q1 = p.base.critic_target.forward_rows(Rows { data: &next, ld: cin }, b, &mut cc).to_vec();
+        let q2 = p.critic2_target.forward_rows(Rows { data: &next, ld: cin }, b, &mut cc).to_vec();
+        assert!(q1.iter().zip(&q2).any(|(x, y)| x < y) && q1.iter().zip(&q2).any(|(x, y)| y < x), "both twins are the smaller somewhere: {q1:?} {q2:?}");
+        let gamma = p.config.ddpg.gamma;
+        let mut sum = 0.0f64;
+        for r in 0..b {
+            let (rew, term) = (p.base.s.reward[r], p.base.s.terminated[r]);
+            let y = td_target(rew, term, gamma, q1[r].min(q2[r]));
+            assert!(y <= td_target(rew, term, gamma, q1[r]) && y <= td_target(rew, term, gamma, q2[r]));
+            sum += y as f64;
+        }
+        assert_eq!(st.mean_target, sum / b as f64, "the update's mean target, to the bit");
+    }
+
+    /// Between delayed steps the actor and every target network stand still
+    /// while both critics learn; every `policy_delay`-th update moves them.
+    #[test]
+    fn the_actor_and_the_targets_move_only_every_policy_delay_updates() {
+        let mut a = filled(4, 1, 50, 3);
+        let frozen = |a: &Td3Agent| [a.actor(), a.actor_target(), a.critic(1).1, a.critic(2).1].map(|n| n.params().to_vec());
+        let critics = |a: &Td3Agent| [a.critic(1).0, a.critic(2).0].map(|n| n.params().to_vec());
+        for cycle in 0..3u64 {
+            for k in 1..=3u64 {
+                let (before, cbefore) = (frozen(&a), critics(&a));
+                let st = a.update().unwrap().unwrap();
+                let (after, cafter) = (frozen(&a), critics(&a));
+                assert!(cbefore[0] != cafter[0] && cbefore[1] != cafter[1], "both critics step every update");
+                if k < 3 {
+                    assert_eq!(before, after, "cycle {cycle}, update {k}: actor and targets unchanged");
+                    assert!(st.actor_loss.is_none());
+                } else {
+                    for (i, (x, y)) in before.iter().zip(&after).enumerate() {
+                        assert_ne!(x, y, "cycle {cycle}: network {i} moves on the delayed step");
+                    }
+                    assert!(st.actor_loss.is_some());
+                }
+                assert_eq!(a.actor_updates(), cycle + k / 3);
+            }
+        }
+        assert_eq!(a.updates(), 9);
+    }
+
+    /// A learner restored from a checkpoint taken between two delayed
+    /// steps continues to the same bytes as the original.
+    #[test]
+    fn a_restored_checkpoint_continues_to_identical_bytes() {
+        let mut a = filled(5, 2, 40, 2);
+        for _ in 0..5 {
+            a.update().unwrap();
+        }
+        let mut w = crate::codec::Writer::default();
+        Learner::write_state(&a, &mut w);
+        let mut restored = Td3Agent::with_seed(dims(), &config(2), 5, 2);
+        restored.read_state(&mut crate::codec::Reader::new(&w.bytes)).unwrap();
+        assert_eq!(restored.to_bytes(), a.to_bytes());
+        assert_eq!((restored.updates(), restored.actor_updates()), (5, 2));
+        for _ in 0..7 {
+            a.update().unwrap();
+            restored.update().unwrap();
+            a.act_noisy(&[0.1; 5], &mut [0.0; 2]);
+            restored.act_noisy(&[0.1; 5], &mut [0.0; 2]);
+        }
+        assert_eq!(restored.to_bytes(), a.to_bytes(), "networks after resuming");
+        let (mut w1, mut w2) = (crate::codec::Writer::default(), crate::codec::Writer::default());
+        a.write_state(&mut w1);
+        restored.write_state(&mut w2);
+        assert!(w1.bytes == w2.bytes, "the whole state (optimisers, buffer, every stream, counters)");
+        // A DDPG learner's state is no TD3 state, and vice versa.
+        let ddpg = DdpgAgent::new(dims(), &config(2).ddpg, rng::learner_streams(5, 2), 2);
+        let mut dw = crate::codec::Writer::default();
+        ddpg.write_state(&mut dw);
+        assert!(restored.read_state(&mut crate::codec::Reader::new(&dw.bytes)).is_err());
+        let mut ddpg = ddpg;
+        assert!(ddpg.read_state(&mut crate::codec::Reader::new(&w1.bytes)).is_err());
+    }
+
+    /// Policy files round-trip, and a file of the other algorithm is refused
+    /// naming the file and both algorithms.
+    #[test]
+    fn a_policy_file_of_the_other_algorithm_is_refused_by_name() {
+        let mut a = filled(6, 0, 40, 2);
+        for _ in 0..4 {
+            a.update().unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("encircle_td3_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (td3_file, ddpg_file) = (dir.join("td3.bin"), dir.join("ddpg.bin"));
+        a.save(&td3_file).unwrap();
+        let mut fresh = Td3Agent::with_seed(dims(), &config(2), 99, 0);
+        fresh.load(&td3_file).unwrap();
+        assert_eq!(fresh.to_bytes(), a.to_bytes());
+        let mut ddpg = DdpgAgent::new(dims(), &config(2).ddpg, rng::learner_streams(6, 0), 0);
+        ddpg.save(&ddpg_file).unwrap();
+        let e = fresh.load(&ddpg_file).unwrap_err().to_string();
+        assert!(e.contains(&ddpg_file.display().to_string()) && e.contains("a DDPG policy file") && e.contains("this learner is TD3"), "{e}");
+        let e = ddpg.load(&td3_file).unwrap_err().to_string();
+        assert!(e.contains(&td3_file.display().to_string()) && e.contains("a TD3 policy file") && e.contains("this learner is DDPG"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Same streams, same start: TD3's actor and critic 1 are DDPG's
+    /// initial networks, and critic 2 is drawn after them.
+    #[test]
+    fn the_actor_and_critic_1_start_as_ddpgs() {
+        let t = Td3Agent::with_seed(dims(), &config(2), 7, 1);
+        let d = DdpgAgent::new(dims(), &config(2).ddpg, rng::learner_streams(7, 1), 1);
+        assert_eq!(t.actor().params(), d.actor().params());
+        assert_eq!(t.critic(1).0.params(), d.critic().params());
+        assert_ne!(t.critic(2).0.params(), d.critic().params());
+    }
+
+    #[test]
+    fn probing_diagnostics_never_changes_training() {
+        let (mut a, mut b) = (filled(5, 1, 50, 2), filled(5, 1, 50, 2));
+        for k in 0..30 {
+            a.update().unwrap();
+            b.update().unwrap();
+            if k % 7 == 0 {
+                let d = b.diagnostics(256).unwrap();
+                assert_eq!(d.rows, 50);
+                assert!(d.critic_loss.is_finite() && d.actor_norm > 0.0);
+            }
+        }
+        assert_eq!(a.to_bytes(), b.to_bytes());
+    }
+
+    #[test]
+    fn a_nan_reward_is_reported_as_the_td_target() {
+        let mut a = Td3Agent::with_seed(dims(), &config(2), 8, 3);
+        let z = [0.0f32; 5];
+        for _ in 0..50 {
+            let t = Transition { obs: &z, action: &[0.0; 2], others_action: &[0.0; 4], reward: f32::NAN, next_obs: &z, next_others_action: &[0.0; 4], terminated: false, truncated: false };
+            a.remember(&t);
+        }
+        let before = a.to_bytes();
+        let e = a.update().unwrap_err().to_string();
+        assert!(e.contains("learner 3") && e.contains("TD target"), "{e}");
+        assert_eq!(a.to_bytes(), before, "no network moved");
+    }
+}
