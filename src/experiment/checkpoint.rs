@@ -10,7 +10,8 @@
 //!
 //! File layout (little-endian, see [`crate::codec`]): magic `ENCCKPT1`,
 //! format version, sha256 of the run's `spec.ron`, the counters, tagged
-//! sections `WRLD`, `LRNS` (one `AGNT` per learner), `END!`, and finally
+//! sections `WRLD`, `LRNS` (one `AGNT` per DDPG learner, one `TD3A`
+//! around an `AGNT` and its second critic per TD3 learner), `END!`, and finally
 //! the sha256 of everything before it, so truncation or corruption is
 //! caught before anything is restored.
 

@@ -1,6 +1,7 @@
 use serde::{Deserialize, Serialize};
 
-/// The DDPG learners of Section 4.1 (one per robot, and one for the target in Sim III).
+/// The learners of Section 4.1 (one per robot, and one for the target in
+/// Sim III): DDPG as printed, or TD3 (`algorithm`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnerSpec {
