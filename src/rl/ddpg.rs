@@ -129,7 +129,7 @@ pub fn invert_gradients(d: &mut [f32], a: &[f32]) {
 pub const SATURATION_PREACT: f32 = 3.0;
 
 /// L2 norm of `params`, summed in order in f64.
-pub(super) fn l2_norm(params: &[f32]) -> f64 {
+fn l2_norm(params: &[f32]) -> f64 {
     params.iter().map(|&p| (p as f64) * (p as f64)).sum::<f64>().sqrt()
 }
 
