@@ -38,6 +38,23 @@ fn tiny_training_run_of_sim3() {
     insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
 }
 
+/// TD3 (`learner.algorithm`) on Sim I with priority, 4 tiny episodes: pins
+/// its bytes (twin critics, smoothing stream, delay) as the run above pins
+/// DDPG's.
+#[test]
+fn tiny_td3_training_run_of_sim1() {
+    let mut sp = spec("sim1_priority.ron");
+    sp.learner.algorithm = encircle::spec::Algorithm::Td3(encircle::spec::Td3Spec::default());
+    sp.learner.warmup = Some(64);
+    sp.learner.batch_size = 32;
+    sp.episode.steps = 30;
+    sp.episode.episodes = 4;
+    let dir = std::env::temp_dir().join("encircle-snap-train-td3");
+    let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true, resume_with: None };
+    train(&sp, &opts).unwrap();
+    insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
+}
+
 /// The smoke-scale version of a reproduction spec: the same code path with
 /// 4 episodes of 30 steps, a 500-transition buffer, warm-up 64, batch 32,
 /// and 2 evaluation episodes of 30 steps.
