@@ -410,7 +410,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             replay(&run, path.as_deref(), &crate::replay::ReplayOptions { episode, out, fps, stride, with_baseline })
         }
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
-            bench(robots, batch, threads, seconds, ghz, !no_baseline);
+            print!("{}", crate::bench::tables(robots, batch, threads, seconds, ghz, !no_baseline));
             Ok(())
         }
     }
@@ -608,127 +608,18 @@ fn replay(run: &Path, path: Option<&str>, opts: &crate::replay::ReplayOptions) -
     Ok(())
 }
 
-fn bench(robots: Option<usize>, batch: usize, threads: usize, seconds: f64, ghz: f64, baseline: bool) {
-    use crate::nn::KernelPath;
-    let obs_dim = crate::formation::robot_obs_dim(4);
-    let counts = robots.map(|n| vec![n]).unwrap_or_else(|| vec![3, 4, 5, 8, 16]);
-    let cores = threads.min(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)) as f64;
-    let widest = KernelPath::current();
-    let mut paths = vec![widest];
-    if baseline && widest != KernelPath::Sse2 {
-        paths.insert(0, KernelPath::Sse2);
-    }
-    println!("learners: obs {obs_dim} -> 64 -> 64 -> 64 -> 2 (actor), critic (obs + action) -> 64 -> 64 -> 64 -> 1, batch {batch}, {threads} threads");
-    println!("peak = {ghz} GHz x flops/cycle without FMA x {cores} cores; the sse2 rows are the baseline build of the same kernels");
-    println!("env alone: the default spec's task with that many robots, random actions, one core (crate::experiment::throughput)");
-    println!("| robots | kernels | env-steps/s | updates/s per learner | GFLOP/s | share of no-FMA peak | vs sse2 | env alone, env-steps/s |");
-    println!("|---|---|---|---|---|---|---|---|");
-    for n in counts {
-        let mut task = Spec::default();
-        task.world.robots = n;
-        let alone = crate::experiment::throughput::env_steps_per_sec(&task, seconds.min(1.0)).map(|r| format!("{r:.0}")).unwrap_or_else(|| "spawn fails".into());
-        let mut base = None;
-        for &path in &paths {
-            KernelPath::force(path);
-            let r = crate::rl::bench::bench_updates(n, obs_dim, 2, 0, batch, threads, seconds);
-            let peak = ghz * path.flops_per_cycle() * cores;
-            let sps = r.env_steps_per_sec;
-            let ratio = base.map(|b: f64| format!("{:.2}x", sps / b)).unwrap_or_else(|| if path == KernelPath::Sse2 { "1.00x".into() } else { "-".into() });
-            if path == KernelPath::Sse2 {
-                base = Some(sps);
-            }
-            println!(
-                "| {n} | {} | {sps:.0} | {:.0} | {:.1} | {:.0} % of {peak:.0} | {ratio} | {alone} |",
-                path.name(),
-                r.updates_per_sec_per_learner,
-                r.gflops,
-                100.0 * r.gflops / peak
-            );
-        }
-    }
-    KernelPath::force(widest);
-    kernel_breakdown(obs_dim, batch, seconds, ghz, widest);
-}
-
-/// The dense kernels of one update, each timed alone on one core: the share
-/// of the core's no-FMA peak *inside* the kernels, next to the whole-update
-/// share of the table above.
-fn kernel_breakdown(obs_dim: usize, batch: usize, seconds: f64, ghz: f64, path: crate::nn::KernelPath) {
-    let rows = crate::rl::bench::kernel_table(obs_dim, 2, 0, batch, (seconds / 2.0).max(0.05));
-    let peak = ghz * path.flops_per_cycle();
-    println!();
-    println!("dense kernels of one update ({} path, 1 learner, each call timed alone on one core; peak {peak:.1} GFLOP/s):", path.name());
-    println!("| rows x cols x k | left operand | start, store | calls per update | µs per call | GFLOP/s | share of peak |");
-    println!("|---|---|---|---|---|---|---|");
-    let (mut micros, mut flops) = (0.0, 0.0);
-    for r in &rows {
-        let s = r.shape;
-        let g = r.flops() / r.micros * 1e-3;
-        let store = if s.init { format!("bias, {}", s.epilogue) } else { s.epilogue.to_string() };
-        println!(
-            "| {} x {} x {} | {:?} | {store} | {} | {:.2} | {g:.1} | {:.0} % |",
-            s.rows, s.cols, s.kdim, s.a_layout, r.calls, r.micros, 100.0 * g / peak
-        );
-        micros += r.calls as f64 * r.micros;
-        flops += r.calls as f64 * r.flops();
-    }
-    let g = flops / micros * 1e-3;
-    println!("| all kernels | | | {} | {micros:.1} per update | {g:.1} | {:.0} % |", rows.iter().map(|r| r.calls).sum::<usize>(), 100.0 * g / peak);
-}
-
-/// For every `trajectory_<label>.csv` of the run: the snapshot sequence
-/// (`snapshots_<label>.png`) and whole paths (`paths_<label>.png`).
-fn plot_scenes(run: &Path, name: &str) -> Result<(), Failure> {
-    let spec = run_spec(run)?;
-    let g = crate::plot::SceneGeometry { half: spec.world.arena_size / 2.0, rho_star: spec.formation.rho_star };
-    let mut labels: Vec<String> = std::fs::read_dir(run)
-        .map_err(|e| anyhow::anyhow!("cannot list {}: {e}", run.display()))?
-        .filter_map(|e| e.ok())
-        .filter_map(|e| {
-            let f = e.file_name().to_string_lossy().into_owned();
-            f.strip_prefix("trajectory_").and_then(|l| l.strip_suffix(".csv")).map(str::to_string)
-        })
-        .collect();
-    labels.sort();
-    for label in labels {
-        let tracks = crate::plot::read_trajectory_csv(&run.join(format!("trajectory_{label}.csv")))?;
-        let out = run.join(format!("snapshots_{label}.png"));
-        crate::plot::plot_snapshots(&tracks, g, &format!("{name}: learned policies enclosing the target ({label} motion)"), &out)?;
-        println!("wrote {}", out.display());
-        let out = run.join(format!("paths_{label}.png"));
-        crate::plot::plot_paths(&tracks, g, &format!("{name}: trajectories of robots and target ({label} motion)"), &out)?;
-        println!("wrote {}", out.display());
-    }
-    Ok(())
-}
-
-/// The experiment name recorded in a run's resolved spec.
-fn run_name(run: &Path) -> Result<String, Failure> {
-    Ok(run_spec(run)?.name)
-}
-
 fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     let mut series = Vec::new();
     for run in runs {
-        let start = std::time::Instant::now();
-        let name = run_name(run)?;
-        let _lock = crate::experiment::lock::lock_run(run, "encircle plot")?;
-        if !run.join("episodes.csv").is_file() {
-            return Err(usage(format!("{} has no episodes.csv yet (it is written when `encircle train` finishes)", run.display())));
+        let spec = run_spec(run)?;
+        let figures = crate::run_figures::plot_run(run, &spec)?;
+        for f in &figures.files {
+            println!("wrote {}", f.display());
         }
-        let s = crate::plot::read_training_csv(&run.join("episodes.csv"), "0")?;
-        let out = run.join("training.png");
-        crate::plot::plot_training(&s, &format!("{name}: training errors, collisions and reward of robot 1"), &out)?;
-        println!("wrote {}", out.display());
-        plot_scenes(run, &name)?;
-        let stage = crate::experiment::manifest::stage(start.elapsed().as_secs_f64(), 1, None);
-        crate::experiment::manifest::record_stage(run, "plot", stage)?;
-        series.push((name, s));
+        series.push((figures.name, figures.series));
     }
     if let Some(out) = compare {
-        let refs: Vec<(&str, &crate::plot::TrainingSeries)> = series.iter().map(|(n, s)| (n.as_str(), s)).collect();
-        let names: Vec<&str> = refs.iter().map(|r| r.0).collect();
-        crate::plot::plot_comparison(&refs, &format!("robot 1 in training: {}", names.join(" vs ")), out)?;
+        crate::run_figures::plot_runs_compared(&series, out)?;
         println!("wrote {}", out.display());
     }
     Ok(())

@@ -26,3 +26,5 @@ pub mod report;
 pub mod cli;
 pub mod plot;
 pub mod replay;
+pub mod bench;
+pub mod run_figures;
