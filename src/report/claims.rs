@@ -2,7 +2,7 @@
 //! the paper as tests, each test a measure, a criterion and the groups of
 //! cells (readings) it is decided on.
 
-use std::fmt;
+pub use super::error::ClaimsError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -310,33 +310,6 @@ fn no_labels(labels: &[String]) -> Result<(), (String, String)> {
         Err(("measure.labels".into(), "names no evaluation label".into()))
     } else {
         Ok(())
-    }
-}
-
-/// A claims file that could not be read, parsed or checked (against its
-/// study's groups too): bad input, exit status 2. Every message names the
-/// file, the field and, where known, the line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ClaimsError {
-    pub file: String,
-    /// `line:column` of the problem, if the parser or a search found it.
-    pub position: Option<(usize, usize)>,
-    /// Dotted field path, e.g. `claims[0].tests[1].rows[2].group`.
-    pub field: String,
-    pub message: String,
-}
-
-impl fmt::Display for ClaimsError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        crate::spec::write_located(f, &self.file, self.position, &self.field, &self.message)
-    }
-}
-
-impl std::error::Error for ClaimsError {}
-
-impl crate::error::ExitCode for ClaimsError {
-    fn exit_code(&self) -> i32 {
-        crate::error::BAD_INPUT
     }
 }
 

@@ -368,7 +368,8 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
         write_to: &staging,
     };
     let written = (|| -> Result<Vec<PathBuf>> {
-        let mut files = render::write_all(&ctx, &mut data)?;
+        let names = figures::names(&ctx, &mut data)?;
+        let mut files = render::write_all(&ctx, &mut data, &names)?;
         crate::experiment::Faults::from_env().in_report()?;
         files.extend(figures::write_all(&ctx, &mut data)?);
         Ok(files)

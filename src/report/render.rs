@@ -622,11 +622,11 @@ fn compute_md(ctx: &Context<'_>) -> String {
     s
 }
 
-/// Writes the text files; returns their paths.
-pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
-    let figures = super::figures::names(ctx, data)?;
+/// Writes the text files (REPORT.md lists `figures`, the file names the
+/// figures are written under); returns their paths.
+pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: &[String]) -> Result<Vec<PathBuf>> {
     let report = ctx.write_to.join("REPORT.md");
-    write_atomic(&report, report_md(ctx, data, &figures)?.as_bytes())?;
+    write_atomic(&report, report_md(ctx, data, figures)?.as_bytes())?;
     let summary = ctx.write_to.join("summary.md");
     write_atomic(&summary, summary_md(ctx).as_bytes())?;
     let verdicts = ctx.write_to.join("verdicts.csv");
