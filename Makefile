@@ -43,7 +43,7 @@ define verify
 	$(BIN) verify $(1) --against $(REF)
 endef
 
-.PHONY: build test python-test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims claims-readme figures store-results clean
+.PHONY: build test python-test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims reproduce-python-example claims-readme figures store-results clean
 
 build:
 	$(CARGO) build --release --locked
@@ -147,6 +147,22 @@ ifneq ($(QUICK),1)
 	@$(BIN) verify $(CLAIMS_RUNS)/cells/* --against $(CLAIMS_REF)/cells
 endif
 	@status=0; for f in $(CLAIMS_FILES); do 	  if cmp -s $(CLAIMS_OUT)/$$f $(CLAIMS_REF)/$$f; then echo "VERIFIED $(CLAIMS_OUT)/$$f: identical to $(CLAIMS_REF)/$$f"; 	  else echo "DIFFERS  $(CLAIMS_OUT)/$$f: not identical to $(CLAIMS_REF)/$$f"; status=1; fi; 	done; exit $$status
+
+# The worked example of claims decided on a policy trained in Python
+# (README, "From Python"): Stable-Baselines3's TD3 trained on the study's
+# sb3_td3 cells by examples/python/sb3_td3_sim1.py, beside the claims
+# study's committed DDPG cells (copied, not trained again), reported into
+# results/python_sb3. Needs a Python with the package and SB3 installed:
+# `pip install ./python stable-baselines3==2.9.2` (torch comes with it);
+# PYEXAMPLE=path/to/python. About 10 minutes a TD3 cell here.
+PYEXAMPLE ?= python3
+PYEXAMPLE_RUNS ?= runs/sb3_td3_study
+reproduce-python-example: build
+	@mkdir -p $(PYEXAMPLE_RUNS)/cells
+	@for c in results/claims/cells/sim1_priority-base-s* results/claims/cells/sim1_priority-remedied-s*; do \
+	  [ -d $(PYEXAMPLE_RUNS)/cells/$$(basename $$c) ] || cp -r $$c $(PYEXAMPLE_RUNS)/cells/; done
+	$(PYEXAMPLE) examples/python/sb3_td3_sim1.py --study examples/python/sb3_td3_study.ron --out $(PYEXAMPLE_RUNS)
+	$(BIN) report $(PYEXAMPLE_RUNS) --claims examples/python/sb3_td3_claims.ron --out results/python_sb3
 
 # Copy the verdict table of results/claims/summary.md into README.md,
 # between the claims markers (tests/claims.rs checks that they match).

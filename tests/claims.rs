@@ -112,6 +112,36 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims (report and collapse table) reported into another directory");
 }
 
+/// The worked example of a policy trained outside encircle
+/// (`results/python_sb3`): SB3 TD3 cells written from Python, reported
+/// beside the claims study's DDPG cells, regenerate byte for byte from the
+/// committed cells, here and into another directory; its DDPG cells are
+/// the claims report's own, byte for byte.
+#[test]
+fn committed_python_trained_report_regenerates_byte_for_byte() {
+    let dir = tmp("claims-python");
+    let copy = dir.join("python_sb3");
+    copy_dir(&root().join("results/python_sb3"), &copy);
+    let (study, claims) = (root().join("examples/python/sb3_td3_study.ron"), root().join("examples/python/sb3_td3_claims.ron"));
+    let claims_flag = ["--claims", claims.to_str().unwrap()];
+    ok(report_output(&copy, &study, &copy, &claims_flag));
+    assert_reports_identical(&root().join("results/python_sb3"), &copy, "results/python_sb3 regenerated");
+    let elsewhere = dir.join("elsewhere");
+    let log = ok(report_output(&copy, &study, &elsewhere, &claims_flag));
+    assert!(log.contains("25 of 25 cells have data (25 compacted or copied"), "{log}");
+    assert_reports_identical(&root().join("results/python_sb3"), &elsewhere, "results/python_sb3 reported into another directory");
+    for seed in 1..=10 {
+        for variant in ["base", "remedied"] {
+            let cell = format!("cells/sim1_priority-{variant}-s{seed}");
+            for f in common::outputs(&root().join("results/claims").join(&cell)) {
+                assert_same_file(&root().join("results/claims").join(&cell).join(&f), &root().join("results/python_sb3").join(&cell).join(&f), &format!("{cell}/{f}"));
+            }
+        }
+    }
+    let report = std::fs::read_to_string(root().join("results/python_sb3/REPORT.md")).unwrap();
+    assert!(report.contains("| P2.2 | final \\|e_phi\\| is lower | sb3_td3 vs encircle DDPG | 5/5 |"), "the TD3 rows are decided on all 5 Python-trained seeds");
+}
+
 #[test]
 fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     let (dir, copy, study) = quick_copy("claims-stale");
