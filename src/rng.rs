@@ -92,6 +92,13 @@ pub fn bootstrap_stream(seed: u64, index: u32) -> Stream {
     stream(seed, Purpose::Bootstrap, index)
 }
 
+/// A stream index named by `key` instead of by position: FNV-1a (32 bits)
+/// of its UTF-8 bytes, so that a report's interval keeps its stream when
+/// rows or groups are added before it.
+pub fn keyed_index(key: &str) -> u32 {
+    key.bytes().fold(0x811c_9dc5u32, |h, b| (h ^ b as u32).wrapping_mul(0x0100_0193))
+}
+
 /// The stream for `purpose` and `index` under `seed`.
 pub fn stream(seed: u64, purpose: Purpose, index: u32) -> Stream {
     let mut key = [0u8; 32];

@@ -443,6 +443,10 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
                 if t.decide.is_comparison() != r.against.is_some() {
                     return Err(fail(&format!("{field}.rows[{k}]"), "Lower / Higher need `against`, and only they take it".into()));
                 }
+                // A row's bootstrap stream is named by its test and reading.
+                if t.rows[..k].iter().any(|q| q.reading == r.reading) {
+                    return Err(fail(&format!("{field}.rows[{k}].reading"), format!("test {}: reading {:?} is used twice", t.id, r.reading)));
+                }
             }
             if let Measure::Training { from, to, .. } = t.measure {
                 check_window(from, to).map_err(|m| fail(&format!("{field}.measure"), m))?;

@@ -29,8 +29,12 @@ const W: u32 = 1500;
 const H: u32 = 900;
 /// Resamples of the pointwise bands (each block of each panel).
 const BAND_RESAMPLES: usize = 1000;
-/// Stream indices of the bands start here (the table's rows use 0..).
-const BAND_STREAM: u32 = 1 << 20;
+/// The stream of a group's pointwise bands, named by the group (see
+/// [`crate::rng::keyed_index`]): a figure does not change when groups are
+/// added to the study or run.
+fn band_stream(group: &str) -> u32 {
+    crate::rng::keyed_index(&format!("band\u{1f}{group}"))
+}
 
 const PANELS: [(&str, &str, &str); 5] = [
     ("final_abs_e_rho", "(a) |rho - rho*| at episode end", "m"),
@@ -297,14 +301,14 @@ pub fn names(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result
     Ok(v)
 }
 
-fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str, index: u32) -> Result<GroupCurves> {
+fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str) -> Result<GroupCurves> {
     let mut curves = Vec::new();
     for c in &ctx.groups[g] {
         if let Some(d) = data.get_mut(&c.name) {
             curves.push(d.curves()?.clone());
         }
     }
-    let mut gc = group_curves(g, &curves, BAND_STREAM + index, ctx.claims.bootstrap.seed)?;
+    let mut gc = group_curves(g, &curves, band_stream(g), ctx.claims.bootstrap.seed)?;
     let names: Vec<&str> = ctx.groups[g].iter().map(|c| c.name.as_str()).filter(|n| data.contains_key(*n)).collect();
     let mut cells: Vec<&mut CellData> = data.iter_mut().filter(|(n, _)| names.contains(&n.as_str())).map(|(_, d)| d).collect();
     gc.levels = panel_levels(&mut cells)?;
@@ -318,10 +322,7 @@ pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Re
     let with = groups_with_data(ctx, data);
     let mut loaded: BTreeMap<String, GroupCurves> = BTreeMap::new();
     for g in &with {
-        // The band's stream is fixed by the group's place among all of the
-        // study's groups, so a figure does not change when other groups run.
-        let index = ctx.groups.keys().position(|k| k == g).expect("a group of the study") as u32;
-        loaded.insert(g.clone(), load_group(ctx, data, g, index)?);
+        loaded.insert(g.clone(), load_group(ctx, data, g)?);
     }
     let mut files = Vec::new();
     for g in &with {

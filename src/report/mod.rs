@@ -9,7 +9,8 @@
 //! 2. Each test row gets one value per seed ([`measure`]), then the mean
 //!    and IQM over seeds with stratified-bootstrap intervals and, for
 //!    comparisons, the probability of improvement ([`crate::stats`]); the
-//!    bootstrap of row `k` draws from `rng::bootstrap_stream(seed, k)`.
+//!    bootstrap of a row draws from `rng::bootstrap_stream(seed, id)`, its
+//!    id keyed by the test and the reading ([`row_stream`]).
 //! 3. `OUT/REPORT.md`, `verdicts.csv`, `summary.md` (the README's table) and
 //!    the figures are written from those numbers alone: their bytes depend on
 //!    the compact cells and the claims file, not on when or where cells ran.
@@ -138,9 +139,13 @@ fn decidable_effects(claims: &ClaimsFile, rows: &[RowResult]) -> Result<Decidabl
     Ok(out)
 }
 
-/// Bootstrap streams of the healthy-seeds rows: the primary row's index
-/// with this bit set, so that they never shift the primary rows' streams.
-const HEALTHY_STREAM: u32 = 1 << 31;
+/// The bootstrap stream of a test's row, named by the test's id and the
+/// row's reading (and, for the healthy-seeds row beside it, that), not by
+/// its position: adding a claim or a row leaves every other interval as it
+/// was. The claims file's ids and readings are unique (checked at load).
+fn row_stream(test: &str, reading: &str, healthy: bool) -> u32 {
+    crate::rng::keyed_index(&format!("row\u{1f}{test}\u{1f}{reading}{}", if healthy { "\u{1f}healthy seeds" } else { "" }))
+}
 
 /// Whether each cell with per-robot data collapsed (cells compacted before
 /// per-robot curves were kept have no entry).
@@ -340,11 +345,11 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
     for claim in &claims.claims {
         for test in &claim.tests {
             for row in &test.rows {
-                let index = rows.len() as u32;
+                let index = row_stream(&test.id, &row.reading, false);
                 let mut r = decide_row(&claims, claim.id.as_str(), test, row, &groups, &mut data, index);
                 r.collapsed = row_cells(row, &groups).into_iter().filter(|c| data.contains_key(&c.name) && is_collapsed(c)).map(|c| c.name.clone()).collect();
                 if !r.collapsed.is_empty() {
-                    r.healthy = Some(Box::new(decide_row(&claims, claim.id.as_str(), test, row, &healthy_groups, &mut data, index | HEALTHY_STREAM)));
+                    r.healthy = Some(Box::new(decide_row(&claims, claim.id.as_str(), test, row, &healthy_groups, &mut data, row_stream(&test.id, &row.reading, true))));
                 }
                 rows.push(r);
             }
