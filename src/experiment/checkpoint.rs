@@ -14,6 +14,14 @@
 //! around an `AGNT` and its second critic per TD3 learner), `END!`, and finally
 //! the sha256 of everything before it, so truncation or corruption is
 //! caught before anything is restored.
+//!
+//! Format 3 stores, in each replay buffer's sixth array, the other robots'
+//! next observations of a centralised critic (`critic_input: AllActions`,
+//! MADDPG); format 2 stored their next actions there. For independent
+//! learners (`OwnAction`) that array is empty in both, so a format-2
+//! checkpoint of such a run is the same bytes after the version and still
+//! resumes; a format-2 checkpoint of an `AllActions` run is refused, naming
+//! the file.
 
 use super::learners::Learners;
 use super::digest::sha256_hex;
@@ -26,7 +34,9 @@ use std::path::{Path, PathBuf};
 
 pub const CHECKPOINT_DIR: &str = "checkpoints";
 const MAGIC: &[u8; 8] = b"ENCCKPT1";
-pub const FORMAT_VERSION: u64 = 2;
+pub const FORMAT_VERSION: u64 = 3;
+/// The last format without the other robots' next observations.
+const FORMAT_WITHOUT_PEER_OBS: u64 = 2;
 
 /// `run/checkpoints/latest.ckpt`.
 pub fn latest_path(run: &Path) -> PathBuf {
@@ -100,8 +110,13 @@ pub fn restore(path: &Path, spec_sha256: &str, world: &mut World, learners: &mut
     r.tag_raw(MAGIC.len()).map_err(|e| bad(e.to_string()))?;
     let decode = |r: &mut Reader<'_>, world: &mut World, learners: &mut Learners| -> Result<Progress, crate::codec::DecodeError> {
         let version = r.u64("format version")?;
-        if version != FORMAT_VERSION {
-            return r.fail(format!("format version {version}, this encircle reads version {FORMAT_VERSION}"));
+        if version == FORMAT_WITHOUT_PEER_OBS && learners.centralised() {
+            return r.fail(format!(
+                "format version {version} keeps no other robots' next observations, which the centralised critic (critic_input: AllActions) now needs; this encircle cannot resume it: restart the run with --force"
+            ));
+        }
+        if version != FORMAT_VERSION && version != FORMAT_WITHOUT_PEER_OBS {
+            return r.fail(format!("format version {version}, this encircle reads versions {FORMAT_WITHOUT_PEER_OBS} and {FORMAT_VERSION}"));
         }
         let sha = r.raw("spec hash", 64)?;
         if sha != spec_sha256.as_bytes() {

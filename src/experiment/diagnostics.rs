@@ -47,7 +47,7 @@ pub fn is_due(done: usize, total: usize) -> bool {
 pub fn write_rows(sink: &mut CsvSink, done: usize, learners: &Learners) -> Result<()> {
     let n = learners.robots();
     for (i, a) in learners.agents.iter().enumerate() {
-        let Some(d) = a.diagnostics(PROBE_ROWS) else { continue };
+        let Some(d) = learners.diagnostics(i, PROBE_ROWS) else { continue };
         let LearnerDiagnostics { rows, saturated_share, mean_abs_preact, mean_action, actor_norm, critic_norm, critic_loss, mean_q } = d;
         let label = if i < n { i.to_string() } else { policy_file(i, n).trim_end_matches(".bin").to_string() };
         sink.record(&DiagnosticsRow {

@@ -7,7 +7,7 @@ use super::episode::Controller;
 use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, Td3Agent, Td3Config, Transition, UpdatePool};
+use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, PeerTargets, Td3Agent, Td3Config, Transition, UpdatePool};
 use crate::rng::{learner_smoothing_stream, learner_streams};
 use crate::spec::{Algorithm, CriticInput, Spec, TargetMotion};
 use super::error::{ExperimentError, Result};
@@ -41,9 +41,9 @@ pub struct Learners {
     obs: Vec<Vec<f32>>,
     next_obs: Vec<Vec<f32>>,
     actions: Vec<[f32; ACT]>,
-    next_actions: Vec<[f32; ACT]>,
     others: Vec<f32>,
-    next_others: Vec<f32>,
+    /// The other robots' next observations of one robot's transition.
+    others_next_obs: Vec<f32>,
     caches: Vec<MlpCache>,
     /// Sum of the target learner's rewards and contacts in this episode.
     pub target_reward: f64,
@@ -56,15 +56,20 @@ impl Learners {
         let n = spec.world.robots;
         let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
-        let agents: Vec<Box<dyn Learner>> = observation_dims(spec)
-            .into_iter()
+        let obs_dims = observation_dims(spec);
+        let agents: Vec<Box<dyn Learner>> = obs_dims
+            .iter()
             .enumerate()
-            .map(|(i, obs_dim)| {
-                // Only robots see the other robots' actions in their critic.
-                let others_act_dim = if i < n && all_actions { ACT * (n - 1) } else { 0 };
-                build_learner(spec, AgentDims { obs_dim, act_dim: ACT, others_act_dim }, i as u32)
+            .map(|(i, &obs_dim)| {
+                // Only robots see the other robots' actions in their critic;
+                // their replay rows keep the other robots' next observations.
+                let centralised = i < n && all_actions;
+                let others_act_dim = if centralised { ACT * (n - 1) } else { 0 };
+                let others_obs_dim = if centralised { (0..n).filter(|&j| j != i).map(|j| obs_dims[j]).sum() } else { 0 };
+                build_learner(spec, AgentDims { obs_dim, act_dim: ACT, others_act_dim, others_obs_dim }, i as u32)
             })
             .collect();
+        let others_obs_len = agents.iter().map(|a| a.dims().others_obs_dim).max().unwrap_or(0);
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();
         let caches = agents.iter().map(|a| a.act_scratch()).collect();
         let k = agents.len();
@@ -77,9 +82,8 @@ impl Learners {
             next_obs: obs.clone(),
             obs,
             actions: vec![[0.0; ACT]; k],
-            next_actions: vec![[0.0; ACT]; k],
             others: vec![0.0; ACT * (n - 1)],
-            next_others: vec![0.0; ACT * (n - 1)],
+            others_next_obs: vec![0.0; others_obs_len],
             caches,
             agents,
             target_reward: 0.0,
@@ -114,15 +118,37 @@ impl Learners {
         }
     }
 
-    /// The other robots' actions in robot order, skipping robot `i`.
-    fn gather_others(actions: &[[f32; ACT]], n: usize, i: usize, out: &mut [f32]) {
+    /// The other robots' rows (actions or observations) in robot order,
+    /// skipping robot `i`, side by side into `out`; returns the length.
+    fn gather_others<T: AsRef<[f32]>>(rows: &[T], n: usize, i: usize, out: &mut [f32]) -> usize {
         let mut at = 0;
-        for (j, a) in actions.iter().take(n).enumerate() {
+        for (j, a) in rows.iter().take(n).enumerate() {
             if j != i {
-                out[at..at + ACT].copy_from_slice(a);
-                at += ACT;
+                let a = a.as_ref();
+                out[at..at + a.len()].copy_from_slice(a);
+                at += a.len();
             }
         }
+        at
+    }
+
+    /// Whether any learner's critic is centralised (`AllActions`).
+    pub fn centralised(&self) -> bool {
+        self.all_actions
+    }
+
+    /// How many learners' target actors the centralised critics read: the
+    /// robots with `AllActions`, none otherwise.
+    fn peers(&self) -> usize {
+        if self.all_actions { self.n } else { 0 }
+    }
+
+    /// Learner `i`'s diagnostics (see [`Learner::diagnostics`]), a
+    /// centralised critic's peers read from the robots' current target
+    /// actors (probes run between episodes, when no update is under way).
+    pub fn diagnostics(&self, i: usize, rows: usize) -> Option<crate::rl::LearnerDiagnostics> {
+        let peers: Vec<crate::nn::Mlp> = self.agents[..self.peers()].iter().map(|a| a.target_actor().clone()).collect();
+        self.agents[i].diagnostics(rows, &PeerTargets::new(&peers))
     }
 
     /// Saves every policy (actor and critic, online and target) under `dir`.
@@ -224,21 +250,16 @@ impl Controller for Learners {
         }
         let mut next_obs = std::mem::take(&mut self.next_obs);
         Self::observe_all(env, &mut next_obs);
-        if self.all_actions {
-            // The others' next actions: their deterministic policies on their
-            // next observations, evaluated now (see PAPER.md, critic input).
-            for i in 0..self.n {
-                let a = &self.agents[i];
-                a.act(&next_obs[i], &mut self.next_actions[i], &mut self.caches[i]);
-            }
-        }
         for i in 0..self.agents.len() {
             let robot = i < self.n;
             let reward = if robot { env.metrics()[i].reward.total } else { outcome.target_reward };
-            let k = if robot && self.all_actions { ACT * (self.n - 1) } else { 0 };
-            if k > 0 {
-                Self::gather_others(&self.actions, self.n, i, &mut self.others);
-                Self::gather_others(&self.next_actions, self.n, i, &mut self.next_others);
+            // A centralised critic (MADDPG) stores the other robots' actions
+            // and next observations; their next actions come from their
+            // target actors at update time (see PAPER.md, critic input).
+            let (mut k, mut ko) = (0, 0);
+            if robot && self.all_actions {
+                k = Self::gather_others(&self.actions, self.n, i, &mut self.others);
+                ko = Self::gather_others(&next_obs, self.n, i, &mut self.others_next_obs);
             }
             let t = Transition {
                 obs: &self.obs[i],
@@ -246,14 +267,15 @@ impl Controller for Learners {
                 others_action: &self.others[..k],
                 reward: reward as f32,
                 next_obs: &next_obs[i],
-                next_others_action: &self.next_others[..k],
+                others_next_obs: &self.others_next_obs[..ko],
                 terminated: outcome.terminated,
                 truncated: outcome.truncated,
             };
             self.agents[i].remember(&t);
         }
         self.next_obs = next_obs;
-        self.pool.update_all(&mut self.agents)?;
+        let peers = self.peers();
+        self.pool.update_all(&mut self.agents, peers)?;
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::nn::kernels::{ALayout, Epilogue, GemmShape, Matrix, MatrixMut, Operands, Strided, gemm, record_calls};
 use crate::rl::ddpg::{DdpgAgent, DdpgConfig};
-use crate::rl::learner::AgentDims;
+use crate::rl::learner::{AgentDims, PeerTargets};
 use crate::rl::pool::UpdatePool;
 use crate::rl::replay::Transition;
 use crate::rng;
@@ -45,21 +45,37 @@ fn macs(sizes: &[usize]) -> (f64, Vec<f64>) {
 /// backward costs `2 * in * out` for dW plus `2 * in * out` for dx on every
 /// layer but the first; the dQ/da pass costs dx on every layer but only
 /// `act_dim` input columns on the first; the actor backward costs dW on
-/// every layer plus dx on every layer but the first.
+/// every layer plus dx on every layer but the first. A centralised critic
+/// adds one forward pass of each peer's target actor (peers of this
+/// learner's shape: `others_act_dim / act_dim` of them).
 pub fn update_flops(dims: AgentDims, hidden: &[usize], batch: usize) -> f64 {
     let mut a = vec![dims.obs_dim];
     a.extend_from_slice(hidden);
     a.push(dims.act_dim);
+    let peers = dims.others_act_dim / dims.act_dim;
+    let peer_fwd = if peers == 0 { 0.0 } else { peers as f64 * macs(&[&[dims.others_obs_dim / peers][..], hidden, &[dims.act_dim]].concat()).0 };
     let mut c = vec![dims.obs_dim + dims.act_dim + dims.others_act_dim];
     c.extend_from_slice(hidden);
     c.push(1);
     let (fa, pa) = macs(&a);
     let (fc, pc) = macs(&c);
-    let fwd = 2.0 * fa + 3.0 * fc;
+    let fwd = 2.0 * fa + 3.0 * fc + peer_fwd;
     let critic_bwd = fc + (fc - pc[0]);
     let dqda = (fc - pc[0]) + (c[1] * dims.act_dim) as f64;
     let actor_bwd = fa + (fa - pa[0]);
     2.0 * batch as f64 * (fwd + critic_bwd + dqda + actor_bwd)
+}
+
+/// The learners' dimensions: with `others_act_dim > 0` a centralised
+/// critic over `others_act_dim / act_dim` peers of the same shape.
+fn bench_dims(obs_dim: usize, act_dim: usize, others_act_dim: usize) -> AgentDims {
+    AgentDims { obs_dim, act_dim, others_act_dim, others_obs_dim: obs_dim * (others_act_dim / act_dim) }
+}
+
+/// Target actors of `peers` learners of `dims`' shape, as the pool hands a
+/// centralised critic (random networks: the bench times, it does not learn).
+fn peer_actors(dims: AgentDims, config: &DdpgConfig, peers: usize) -> Vec<crate::nn::Mlp> {
+    (0..peers as u32).map(|j| DdpgAgent::new(dims, config, rng::learner_streams(54321, j), j).actor_target().clone()).collect()
 }
 
 /// `n` learners (hidden `[64, 64, 64]`, batch `batch`) whose replay buffers
@@ -72,17 +88,17 @@ fn filled_agents(n: usize, dims: AgentDims, batch: usize) -> (DdpgConfig, Vec<Dd
     let mut agents: Vec<DdpgAgent> = (0..n as u32).map(|i| DdpgAgent::new(dims, &config, rng::learner_streams(12345, i), i)).collect();
     let mut r = rng::env_stream(12345);
     let mut u = |n: usize| (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<f32>>();
-    let AgentDims { obs_dim, act_dim, others_act_dim } = dims;
+    let AgentDims { obs_dim, act_dim, others_act_dim, others_obs_dim } = dims;
     for a in agents.iter_mut() {
         for _ in 0..fill {
-            let (o, ac, ot, no, nt, rw) = (u(obs_dim), u(act_dim), u(others_act_dim), u(obs_dim), u(others_act_dim), u(1));
+            let (o, ac, ot, no, nt, rw) = (u(obs_dim), u(act_dim), u(others_act_dim), u(obs_dim), u(others_obs_dim), u(1));
             a.remember(&Transition {
                 obs: &o,
                 action: &ac,
                 others_action: &ot,
                 reward: rw[0],
                 next_obs: &no,
-                next_others_action: &nt,
+                others_next_obs: &nt,
                 terminated: false,
                 truncated: false,
             });
@@ -111,10 +127,15 @@ impl KernelRow {
 /// grouped by shape, each timed alone on this thread for a share of
 /// `seconds`.
 pub fn kernel_table(obs_dim: usize, act_dim: usize, others_act_dim: usize, batch: usize, seconds: f64) -> Vec<KernelRow> {
-    let (_, mut agents) = filled_agents(1, AgentDims { obs_dim, act_dim, others_act_dim }, batch);
+    let dims = bench_dims(obs_dim, act_dim, others_act_dim);
+    let (config, mut agents) = filled_agents(1, dims, batch);
+    // Learner 0 and, for a centralised critic, its peers 1.. (learner 0 is
+    // skipped as its own peer).
+    let peers = peer_actors(dims, &config, 1 + others_act_dim / act_dim);
+    let peers = PeerTargets::new(if others_act_dim == 0 { &[] } else { &peers });
     let agent = &mut agents[0];
     let calls = record_calls(|| {
-        agent.update().expect("bench update");
+        agent.update_with(&peers).expect("bench update");
     });
     let mut counts: BTreeMap<GemmShape, usize> = BTreeMap::new();
     for c in calls {
@@ -162,7 +183,9 @@ fn time_call(shape: GemmShape, budget: f64) -> f64 {
 /// Builds `n_agents` learners (hidden `[64, 64, 64]`, batch `batch`), fills
 /// each replay buffer with `batch_size.max(1000)` random transitions, warms
 /// up for ~10% of `seconds` (at least 20 steps), then times whole env steps
-/// (`UpdatePool::update_all` once) for `seconds`.
+/// (`UpdatePool::update_all` once) for `seconds`. With `others_act_dim > 0`
+/// the learners are one team of centralised critics (`others_act_dim`
+/// must then be `act_dim * (n_agents - 1)`).
 pub fn bench_updates(
     n_agents: usize,
     obs_dim: usize,
@@ -172,19 +195,20 @@ pub fn bench_updates(
     threads: usize,
     seconds: f64,
 ) -> BenchReport {
-    let dims = AgentDims { obs_dim, act_dim, others_act_dim };
+    let dims = bench_dims(obs_dim, act_dim, others_act_dim);
     let (config, mut agents) = filled_agents(n_agents, dims, batch);
+    let peers = if others_act_dim == 0 { 0 } else { n_agents };
     let mut pool = UpdatePool::new(threads);
     let warm = Instant::now();
     let mut n = 0;
     while n < 20 || warm.elapsed().as_secs_f64() < 0.1 * seconds {
-        pool.update_all(&mut agents).expect("bench update");
+        pool.update_all(&mut agents, peers).expect("bench update");
         n += 1;
     }
     let t0 = Instant::now();
     let mut steps = 0u64;
     loop {
-        pool.update_all(&mut agents).expect("bench update");
+        pool.update_all(&mut agents, peers).expect("bench update");
         steps += 1;
         if t0.elapsed().as_secs_f64() >= seconds {
             break;
@@ -220,10 +244,13 @@ mod tests {
     /// table cannot drift from the code.
     #[test]
     fn analytic_flops_match_the_recorded_kernel_calls() {
-        let dims = AgentDims { obs_dim: 31, act_dim: 2, others_act_dim: 6 };
+        // A centralised critic over three peers: their target actors'
+        // forward passes count too.
+        let dims = bench_dims(31, 2, 6);
         let (config, mut agents) = filled_agents(1, dims, 16);
+        let peers = peer_actors(dims, &config, 4);
         let calls = record_calls(|| {
-            agents[0].update().unwrap();
+            agents[0].update_with(&PeerTargets::new(&peers)).unwrap();
         });
         let recorded: f64 = calls
             .iter()

@@ -4,8 +4,13 @@
 //!
 //! One [`DdpgAgent::update`]:
 //! 1. sample `batch_size` transitions uniformly (own sampling stream);
-//! 2. `y = r + gamma * Q'(s', [mu'(s'), next_others_action])`, or `y = r`
-//!    when the transition is *terminated* (truncation never masks);
+//! 2. `y = r + gamma * Q'(s', [mu'(s'), mu'_j(o'_j) for every peer j])`, or
+//!    `y = r` when the transition is *terminated* (truncation never masks).
+//!    The peers' next actions exist only for a centralised critic
+//!    (`critic_input: AllActions`, MADDPG): their target actors, as they
+//!    stood before this environment step's updates ([`PeerTargets`]), on
+//!    their next observations stored in the sampled rows, each clipped to
+//!    [-1, 1] as the peer itself acts;
 //! 3. critic: one Adam step on `mean((Q(s, [a, others]) - y)^2)`;
 //! 4. actor: one Adam step on `-mean Q(s, [mu(s), others])` using the
 //!    *updated* critic, with dQ/da back-propagated through the critic (the
@@ -15,7 +20,7 @@
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, MlpGrads, Rows};
 use crate::rl::noise::{Noise, NoiseConfig, NoiseProcess};
-use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
+use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError, PeerTargets};
 use crate::rl::policy_file;
 use crate::rl::replay::{ReplayBuffer, Transition};
 use crate::rng::{LearnerStreams, Stream};
@@ -137,11 +142,14 @@ fn l2_norm(params: &[f32]) -> f64 {
 /// shape).
 #[derive(Clone, Debug)]
 pub(super) struct Scratch {
-    idx: Vec<usize>,
+    pub(super) idx: Vec<usize>,
     /// Rows `[obs | action | others]`; the actors read the `obs` prefix.
     pub(super) critic_in: Vec<f32>,
-    /// Rows `[next_obs | target action | next_others]`.
+    /// Rows `[next_obs | target action | peers' target actions]`.
     pub(super) next_critic_in: Vec<f32>,
+    /// The peers' next observations of the minibatch (`batch x
+    /// others_obs_dim`; empty for an independent critic).
+    pub(super) others_next_obs: Vec<f32>,
     pub(super) reward: Vec<f32>,
     pub(super) terminated: Vec<bool>,
     /// TD targets.
@@ -156,6 +164,29 @@ pub(super) struct Scratch {
     actor_grads: MlpGrads,
     critic_grads: MlpGrads,
     act_cache: MlpCache,
+}
+
+/// The peers' next actions of a centralised critic (MADDPG): for each peer
+/// `j` of learner `me` in order, `clip(mu'_j(o'_j), -1, 1)` on the `rows`
+/// rows of `others_next_obs` (`rows x dims.others_obs_dim`, the peers'
+/// next observations side by side) into its action columns of the
+/// critic-input rows `next` (after the learner's own action). Nothing for
+/// an independent critic. `cache` is any forward cache (reshaped as
+/// needed).
+pub(super) fn fill_peer_actions(peers: &PeerTargets<'_>, me: usize, dims: AgentDims, others_next_obs: &[f32], rows: usize, next: &mut [f32], cache: &mut MlpCache) {
+    let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, others_obs_dim: kod } = dims;
+    if kd == 0 {
+        return;
+    }
+    peers.assert_fits(me, dims);
+    let cin = od + ad + kd;
+    let (mut obs_at, mut col) = (0, od + ad);
+    for peer in peers.others(me) {
+        let a = peer.forward_rows(Rows { data: &others_next_obs[obs_at..], ld: kod }, rows, cache);
+        set_action_columns(next, cin, col, a, peer.out_dim(), true);
+        obs_at += peer.in_dim();
+        col += peer.out_dim();
+    }
 }
 
 /// `y = r`, or `r + gamma * q_next` unless the transition is *terminated*
@@ -246,6 +277,7 @@ impl DdpgAgent {
             idx: vec![0; b],
             critic_in: vec![0.0; b * cin],
             next_critic_in: vec![0.0; b * cin],
+            others_next_obs: vec![0.0; b * dims.others_obs_dim],
             reward: vec![0.0; b],
             terminated: vec![false; b],
             y: vec![0.0; b],
@@ -268,7 +300,7 @@ impl DdpgAgent {
             critic_target: critic.clone(),
             actor,
             critic,
-            buffer: ReplayBuffer::new(config.buffer_capacity, dims.obs_dim, dims.act_dim, dims.others_act_dim),
+            buffer: ReplayBuffer::new(config.buffer_capacity, dims),
             noise: Noise::new(config.noise, dims.act_dim, noise),
             sampling,
             updates: 0,
@@ -368,9 +400,10 @@ impl DdpgAgent {
     }
 
     /// Step 1: samples a minibatch (sampling stream) and gathers its two
-    /// critic-input rows per transition, rewards and termination flags.
+    /// critic-input rows per transition, the peers' next observations,
+    /// rewards and termination flags.
     pub(super) fn gather_minibatch(&mut self) {
-        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, others_obs_dim: kod } = self.dims;
         let cin = od + ad + kd;
         let s = &mut self.s;
         self.buffer.sample_indices(&mut self.sampling, &mut s.idx);
@@ -378,9 +411,10 @@ impl DdpgAgent {
             self.buffer.prefetch(i);
         }
         for (r, &i) in s.idx.iter().enumerate() {
-            let (cur, next) = self.buffer.critic_rows(i);
+            let (cur, next, others_next_obs) = self.buffer.critic_rows(i);
             s.critic_in[r * cin..(r + 1) * cin].copy_from_slice(cur);
             s.next_critic_in[r * cin..(r + 1) * cin].copy_from_slice(next);
+            s.others_next_obs[r * kod..(r + 1) * kod].copy_from_slice(others_next_obs);
             (s.reward[r], s.terminated[r]) = self.buffer.reward_terminated(i);
         }
     }
@@ -405,7 +439,7 @@ impl DdpgAgent {
     /// penalty, with the soft update of the target actor in the same pass.
     /// Returns the actor loss; errors (before the step) if it is not finite.
     pub(super) fn actor_step(&mut self) -> Result<f64, LearnerError> {
-        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, .. } = self.dims;
         let cin = od + ad + kd;
         let b = self.config.batch_size;
         let linear = self.linear_actor();
@@ -448,22 +482,39 @@ impl DdpgAgent {
         Ok(actor_loss)
     }
 
-    /// One DDPG update (see the module docs). `Ok(None)` until the buffer
-    /// holds `config.warmup_len()` transitions. Errors if a loss or Q value
-    /// is NaN/inf; the networks are then left as they were before the
-    /// failing optimiser step.
+    /// Step 2's peer columns of the minibatch: the peers' target actions
+    /// on their stored next observations (nothing for an independent
+    /// critic).
+    pub(super) fn peer_next_actions(&mut self, peers: &PeerTargets<'_>) {
+        let b = self.config.batch_size;
+        let s = &mut self.s;
+        fill_peer_actions(peers, self.learner_index as usize, self.dims, &s.others_next_obs, b, &mut s.next_critic_in, &mut s.actor_cache);
+    }
+
+    /// One update of an independent learner: [`update_with`](Self::update_with)
+    /// without peers.
     pub fn update(&mut self) -> Result<Option<UpdateStats>, LearnerError> {
+        self.update_with(&PeerTargets::NONE)
+    }
+
+    /// One DDPG update (see the module docs), the peers' next actions from
+    /// `peers`. `Ok(None)` until the buffer holds `config.warmup_len()`
+    /// transitions. Errors if a loss or Q value is NaN/inf; the networks
+    /// are then left as they were before the failing optimiser step.
+    pub fn update_with(&mut self, peers: &PeerTargets<'_>) -> Result<Option<UpdateStats>, LearnerError> {
         self.last_stats = None;
         if !self.warmed_up() {
             return Ok(None);
         }
-        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, .. } = self.dims;
         let cin = od + ad + kd;
         let b = self.config.batch_size;
         let gamma = self.config.gamma;
 
-        // 1. sample and gather: two record rows per transition
+        // 1. sample and gather: two record rows per transition (and the
+        // peers' next observations)
         self.gather_minibatch();
+        self.peer_next_actions(peers);
 
         // 2. TD targets. The target passes borrow the online networks'
         // caches: the TD targets are copied out before steps 3 and 4
@@ -497,30 +548,33 @@ impl DdpgAgent {
     }
 
     /// [`LearnerDiagnostics`] on the `rows` most recently stored
-    /// transitions (fewer if the buffer holds fewer; `None` if empty). Reads
-    /// the networks and the buffer only: no stream is drawn and nothing
-    /// changes, so probing never alters training.
-    pub fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+    /// transitions (fewer if the buffer holds fewer; `None` if empty), the
+    /// peers' next actions from `peers` as in an update. Reads the networks
+    /// and the buffer only: no stream is drawn and nothing changes, so
+    /// probing never alters training.
+    pub fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics> {
         let cin = self.critic.in_dim();
-        self.diagnostics_with(rows, |next, k, cache| self.critic_target.forward_rows(Rows { data: next, ld: cin }, k, cache).to_vec())
+        self.diagnostics_with(rows, peers, |next, k, cache| self.critic_target.forward_rows(Rows { data: next, ld: cin }, k, cache).to_vec())
     }
 
     /// [`diagnostics`](Self::diagnostics) with the target Q values of the
     /// probed next rows (target actions in place) from `target_q`: DDPG's
     /// target critic, or TD3's lower twin.
-    pub(super) fn diagnostics_with(&self, rows: usize, target_q: impl FnOnce(&[f32], usize, &mut MlpCache) -> Vec<f32>) -> Option<LearnerDiagnostics> {
+    pub(super) fn diagnostics_with(&self, rows: usize, peers: &PeerTargets<'_>, target_q: impl FnOnce(&[f32], usize, &mut MlpCache) -> Vec<f32>) -> Option<LearnerDiagnostics> {
         let k = rows.min(self.buffer.len());
         if k == 0 {
             return None;
         }
-        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.dims;
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, others_obs_dim: kod } = self.dims;
         let cin = od + ad + kd;
         let (mut cur, mut next) = (Vec::with_capacity(k * cin), Vec::with_capacity(k * cin));
+        let mut others_next = Vec::with_capacity(k * kod);
         let mut reward_terminated = Vec::with_capacity(k);
         for i in self.buffer.recent(k) {
-            let (c, n) = self.buffer.critic_rows(i);
+            let (c, n, o) = self.buffer.critic_rows(i);
             cur.extend_from_slice(c);
             next.extend_from_slice(n);
+            others_next.extend_from_slice(o);
             reward_terminated.push(self.buffer.reward_terminated(i));
         }
         let linear = self.linear_actor();
@@ -540,6 +594,7 @@ impl DdpgAgent {
             }
         }
         // The TD error of the stored actions, as in an update.
+        fill_peer_actions(peers, self.learner_index as usize, self.dims, &others_next, k, &mut next, &mut actor_cache);
         let a_next = self.actor_target.forward_rows(Rows { data: &next, ld: cin }, k, &mut actor_cache);
         set_action_columns(&mut next, cin, od, a_next, ad, linear);
         let q_next = target_q(&next, k, &mut critic_cache);
@@ -695,14 +750,17 @@ impl Learner for DdpgAgent {
     fn remember(&mut self, t: &Transition<'_>) {
         DdpgAgent::remember(self, t)
     }
-    fn update(&mut self) -> Result<(), LearnerError> {
-        DdpgAgent::update(self).map(|_| ())
+    fn update(&mut self, peers: &PeerTargets<'_>) -> Result<(), LearnerError> {
+        DdpgAgent::update_with(self, peers).map(|_| ())
+    }
+    fn target_actor(&self) -> &Mlp {
+        &self.actor_target
     }
     fn check_finite_params(&self) -> Result<(), LearnerError> {
         DdpgAgent::check_finite_params(self)
     }
-    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
-        DdpgAgent::diagnostics(self, rows)
+    fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics> {
+        DdpgAgent::diagnostics(self, rows, peers)
     }
     fn to_bytes(&self) -> Vec<u8> {
         DdpgAgent::to_bytes(self)

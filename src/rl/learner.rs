@@ -3,8 +3,14 @@
 //! environment step, and its whole state to and from bytes (policies and
 //! checkpoints). [`crate::rl::UpdatePool`] updates any `Learner`; DDPG
 //! ([`crate::rl::DdpgAgent`]) and TD3 ([`crate::rl::Td3Agent`]) implement it.
+//!
+//! A learner whose critic takes the other learners' actions (MADDPG, Lowe
+//! et al. 2017; `critic_input: AllActions`) needs their *target* policies at
+//! update time: [`Learner::update`] receives them as [`PeerTargets`], a
+//! read-only view the pool takes of every peer's target actor before any
+//! learner of the step is updated ([`crate::rl::UpdatePool::update_all`]).
 
-use crate::nn::MlpCache;
+use crate::nn::{Mlp, MlpCache};
 use crate::rl::replay::Transition;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -19,6 +25,65 @@ pub struct AgentDims {
     /// Total length of the other learners' actions fed to the critic (0 for
     /// a fully independent critic).
     pub others_act_dim: usize,
+    /// Total length of the other learners' observations each replay row
+    /// keeps (their next observations, on which their target actors give
+    /// the next actions of the TD target); 0 for an independent critic.
+    #[serde(default)]
+    pub others_obs_dim: usize,
+}
+
+impl AgentDims {
+    /// An independent learner: no other learner's action or observation.
+    pub const fn independent(obs_dim: usize, act_dim: usize) -> Self {
+        AgentDims { obs_dim, act_dim, others_act_dim: 0, others_obs_dim: 0 }
+    }
+}
+
+/// The target actors of the learners a centralised critic listens to (the
+/// robots `0..len()`), as they stood before this environment step's updates.
+/// Learner `i` reads every peer `j != i` in index order: its replay rows
+/// hold the peers' next observations side by side in that order, and its
+/// critic takes their actions side by side in that order.
+#[derive(Clone, Copy, Debug)]
+pub struct PeerTargets<'a> {
+    actors: &'a [Mlp],
+}
+
+impl<'a> PeerTargets<'a> {
+    /// No peers: an independent learner's update.
+    pub const NONE: PeerTargets<'static> = PeerTargets { actors: &[] };
+
+    pub fn new(actors: &'a [Mlp]) -> Self {
+        PeerTargets { actors }
+    }
+
+    pub fn len(&self) -> usize {
+        self.actors.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.actors.is_empty()
+    }
+
+    /// The peers of learner `me` (every peer but `me` itself), in order.
+    pub fn others(&self, me: usize) -> impl Iterator<Item = &'a Mlp> + 'a {
+        self.actors.iter().enumerate().filter(move |&(j, _)| j != me).map(|(_, m)| m)
+    }
+
+    /// Checks that the peers of learner `me` fill `dims`' other-observation
+    /// and other-action widths exactly (a wiring error otherwise).
+    pub fn assert_fits(&self, me: usize, dims: AgentDims) {
+        let (mut obs, mut act) = (0, 0);
+        for m in self.others(me) {
+            obs += m.in_dim();
+            act += m.out_dim();
+        }
+        assert!(
+            obs == dims.others_obs_dim && act == dims.others_act_dim,
+            "learner {me}: its peers' target actors take {obs} observation and give {act} action values, its replay rows hold {} and its critic takes {}",
+            dims.others_obs_dim,
+            dims.others_act_dim
+        );
+    }
 }
 
 /// How far a learner's actor is from the action box's bounds and how its
@@ -80,13 +145,19 @@ pub trait Learner: Send {
     /// Stores one transition.
     fn remember(&mut self, t: &Transition<'_>);
     /// One update (a no-op during warm-up). On an error the networks are
-    /// left as they were before the failing step.
-    fn update(&mut self) -> Result<(), LearnerError>;
+    /// left as they were before the failing step. `peers` is
+    /// [`PeerTargets::NONE`] for an independent critic; a centralised one
+    /// takes its peers' next actions from their target actors in `peers`.
+    fn update(&mut self, peers: &PeerTargets<'_>) -> Result<(), LearnerError>;
+    /// The target actor `mu'` whose output (clipped to [-1, 1]) is this
+    /// learner's next action in its peers' centralised TD targets.
+    fn target_actor(&self) -> &Mlp;
     /// Errors if any network parameter is not finite.
     fn check_finite_params(&self) -> Result<(), LearnerError>;
     /// Saturation, weight norms and losses over the newest `rows` stored
-    /// transitions (`None` before any update).
-    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics>;
+    /// transitions (`None` before any update); `peers` as in
+    /// [`Learner::update`].
+    fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics>;
     /// The policy file's bytes (networks, online and target).
     fn to_bytes(&self) -> Vec<u8>;
     /// Loads a policy file's bytes; `path` names it in errors.
@@ -143,14 +214,17 @@ impl Learner for Box<dyn Learner> {
     fn remember(&mut self, t: &Transition<'_>) {
         (**self).remember(t)
     }
-    fn update(&mut self) -> Result<(), LearnerError> {
-        (**self).update()
+    fn update(&mut self, peers: &PeerTargets<'_>) -> Result<(), LearnerError> {
+        (**self).update(peers)
+    }
+    fn target_actor(&self) -> &Mlp {
+        (**self).target_actor()
     }
     fn check_finite_params(&self) -> Result<(), LearnerError> {
         (**self).check_finite_params()
     }
-    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
-        (**self).diagnostics(rows)
+    fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics> {
+        (**self).diagnostics(rows, peers)
     }
     fn to_bytes(&self) -> Vec<u8> {
         (**self).to_bytes()

@@ -15,7 +15,7 @@ pub mod td3;
 mod tests;
 
 pub use ddpg::{DdpgAgent, DdpgConfig, UpdateStats};
-pub use learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
+pub use learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError, PeerTargets};
 pub use pool::UpdatePool;
 pub use noise::{Noise, NoiseConfig, NoiseProcess};
 pub use replay::{ReplayBuffer, Transition};

@@ -139,7 +139,7 @@ pub fn evaluate(agent: &impl Learner, seed: u64, episodes: u32) -> f64 {
 }
 
 /// The pendulum's learner dimensions.
-pub const DIMS: AgentDims = AgentDims { obs_dim: 3, act_dim: 1, others_act_dim: 0 };
+pub const DIMS: AgentDims = AgentDims::independent(3, 1);
 
 /// Trains a fresh DDPG agent (learner 0 of `seed`) for `steps` environment
 /// steps and returns it.
@@ -181,12 +181,12 @@ pub fn train_learner<L: Learner>(mut agent: L, seed: u64, steps: usize, setup: &
             others_action: &[],
             reward: st.reward as f32,
             next_obs: &st.obs,
-            next_others_action: &[],
+            others_next_obs: &[],
             terminated: st.terminated,
             truncated: st.truncated,
         });
         for _ in 0..setup.updates_per_step {
-            agent.update().expect("pendulum update");
+            agent.update(&crate::rl::PeerTargets::NONE).expect("pendulum update");
         }
         obs = st.obs;
         if st.terminated || st.truncated {

@@ -14,8 +14,19 @@
 //! with `encircle bench --robots 2 --threads 2`, blocking channels cost
 //! about 120 µs per env step, more than half of one update. Spinning only
 //! decides when a thread notices its job, never what it computes.
+//!
+//! Centralised critics (MADDPG): before lending any chunk, the caller copies
+//! the target actors of the first `peers` learners into the pool's own
+//! snapshot, and every learner's update reads the others' target actors
+//! from it ([`PeerTargets`]). So learner `i` sees learner `j`'s target actor
+//! as it stood before this environment step's updates, whichever thread
+//! updates either of them and in whatever order: the result still does
+//! not depend on the number of threads. (Reading the live networks instead
+//! would make `i`'s target depend on whether `j` had already taken its soft
+//! update this step.)
 
-use crate::rl::learner::{Learner, LearnerError};
+use crate::nn::Mlp;
+use crate::rl::learner::{Learner, LearnerError, PeerTargets};
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -28,11 +39,14 @@ use std::time::{Duration, Instant};
 const SPIN: Duration = Duration::from_micros(500);
 
 /// A chunk of learners lent to a worker for one step: its start, its
-/// length, and the chunk update for the learners' type.
+/// length, the peers' target actors every update reads, and the chunk
+/// update for the learners' type.
 struct Job {
     agents: *mut u8,
     len: usize,
-    run: unsafe fn(*mut u8, usize) -> Result<(), LearnerError>,
+    peers: *const Mlp,
+    n_peers: usize,
+    run: unsafe fn(*mut u8, usize, &PeerTargets<'_>) -> Result<(), LearnerError>,
 }
 
 // SAFETY: a `Job` is only created by `update_all`, from one chunk of the
@@ -41,7 +55,10 @@ struct Job {
 // `update_all` neither touches that chunk nor returns (it waits for the
 // answer, and aborts rather than unwind if the worker died) before the
 // worker has answered. So a `Job` is a unique `&mut [L]` in all but type,
-// and that is `Send` because `L` is.
+// and that is `Send` because `L` is. `peers..peers + n_peers` is the pool's
+// snapshot, which `update_all` only reads (and every worker only reads)
+// until every answer is in; `Mlp` is plain data, so shared reads from
+// several threads are sound.
 unsafe impl Send for Job {}
 
 type Answer = std::thread::Result<Result<(), LearnerError>>;
@@ -66,6 +83,8 @@ struct Worker {
 pub struct UpdatePool {
     threads: usize,
     workers: Vec<Worker>,
+    /// The peers' target actors of the current step (see the module docs).
+    snapshot: Vec<Mlp>,
 }
 
 impl std::fmt::Debug for UpdatePool {
@@ -76,10 +95,10 @@ impl std::fmt::Debug for UpdatePool {
 
 /// Updates every agent of `chunk` in order (all of them, even after an
 /// error) and returns the first error.
-fn update_chunk<L: Learner>(chunk: &mut [L]) -> Result<(), LearnerError> {
+fn update_chunk<L: Learner>(chunk: &mut [L], peers: &PeerTargets<'_>) -> Result<(), LearnerError> {
     let mut first = Ok(());
     for agent in chunk {
-        let r = agent.update();
+        let r = agent.update(peers);
         if first.is_ok()
             && let Err(e) = r
         {
@@ -93,9 +112,9 @@ fn update_chunk<L: Learner>(chunk: &mut [L]) -> Result<(), LearnerError> {
 ///
 /// # Safety
 /// `agents..agents + len` must be a live, uniquely borrowed `[L]`.
-unsafe fn run_chunk<L: Learner>(agents: *mut u8, len: usize) -> Result<(), LearnerError> {
+unsafe fn run_chunk<L: Learner>(agents: *mut u8, len: usize, peers: &PeerTargets<'_>) -> Result<(), LearnerError> {
     // SAFETY: the caller's contract.
-    update_chunk(unsafe { std::slice::from_raw_parts_mut(agents.cast::<L>(), len) })
+    update_chunk(unsafe { std::slice::from_raw_parts_mut(agents.cast::<L>(), len) }, peers)
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -131,7 +150,12 @@ fn worker_loop(slot: Arc<Slot>) {
         // uniquely borrowed `[L]` (initialised, aligned) with `run` made for
         // that `L`, and no other thread touches it until this worker's
         // answer is counted.
-        let answer = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (job.run)(job.agents, job.len) }));
+        let answer = panic::catch_unwind(AssertUnwindSafe(|| {
+            // SAFETY: see `Job`: the snapshot is live and only read until
+            // this worker answers.
+            let peers = PeerTargets::new(unsafe { std::slice::from_raw_parts(job.peers, job.n_peers) });
+            unsafe { (job.run)(job.agents, job.len, &peers) }
+        }));
         *lock(&slot.answer) = Some(answer);
         done += 1;
         slot.answered.store(done, Ordering::Release);
@@ -153,29 +177,49 @@ impl UpdatePool {
                 Worker { slot, handle: Some(handle) }
             })
             .collect();
-        UpdatePool { threads, workers }
+        UpdatePool { threads, workers, snapshot: Vec::new() }
     }
 
     pub fn threads(&self) -> usize {
         self.threads
     }
 
+    /// Copies the target actors of `agents[..peers]` into the snapshot
+    /// (allocating only the first time, or if a shape changed).
+    fn take_snapshot<L: Learner>(&mut self, agents: &[L], peers: usize) {
+        self.snapshot.truncate(peers);
+        for (j, a) in agents[..peers].iter().enumerate() {
+            let t = a.target_actor();
+            match self.snapshot.get_mut(j) {
+                Some(s) if s.sizes() == t.sizes() => s.params_mut().copy_from_slice(t.params()),
+                Some(s) => *s = t.clone(),
+                None => self.snapshot.push(t.clone()),
+            }
+        }
+    }
+
     /// One update of every learner, split into up to `threads` contiguous
-    /// chunks. Every agent is updated even if another fails; the error of
-    /// the lowest-index failing agent is returned. A panic in any chunk is
-    /// re-raised here after every chunk has finished.
-    pub fn update_all<L: Learner>(&mut self, agents: &mut [L]) -> Result<(), LearnerError> {
+    /// chunks. The target actors of the first `peers` learners (0 for
+    /// independent critics) are read as they stand now, before any update
+    /// (see the module docs). Every agent is updated even if another fails;
+    /// the error of the lowest-index failing agent is returned. A panic in
+    /// any chunk is re-raised here after every chunk has finished.
+    pub fn update_all<L: Learner>(&mut self, agents: &mut [L], peers: usize) -> Result<(), LearnerError> {
+        assert!(peers <= agents.len(), "{peers} peers among {} learners", agents.len());
+        self.take_snapshot(agents, peers);
+        let snapshot = &self.snapshot[..peers];
+        let view = PeerTargets::new(snapshot);
         let n = agents.len();
         let used = self.threads.min(n.max(1));
         if used == 1 {
-            return update_chunk(agents);
+            return update_chunk(agents, &view);
         }
         let chunk = n.div_ceil(used);
         let mut chunks = agents.chunks_mut(chunk);
         let head = chunks.next().expect("at least one agent");
         let mut lent = 0;
         for (worker, c) in self.workers.iter().zip(chunks) {
-            *lock(&worker.slot.job) = Some(Job { agents: c.as_mut_ptr().cast::<u8>(), len: c.len(), run: run_chunk::<L> });
+            *lock(&worker.slot.job) = Some(Job { agents: c.as_mut_ptr().cast::<u8>(), len: c.len(), peers: snapshot.as_ptr(), n_peers: snapshot.len(), run: run_chunk::<L> });
             worker.slot.posted.fetch_add(1, Ordering::Release);
             if let Some(h) = &worker.handle {
                 h.thread().unpark();
@@ -189,7 +233,7 @@ impl UpdatePool {
             Ok(Err(e)) if result.is_ok() => result = Err(e),
             Ok(_) => {}
         };
-        take(panic::catch_unwind(AssertUnwindSafe(|| update_chunk(head))));
+        take(panic::catch_unwind(AssertUnwindSafe(|| update_chunk(head, &view))));
         // Every lent chunk must come back before `agents` is released.
         for worker in &self.workers[..lent] {
             let slot = &worker.slot;

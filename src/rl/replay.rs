@@ -14,8 +14,11 @@ pub struct Transition<'a> {
     pub reward: f32,
     /// Own next observation `s'`.
     pub next_obs: &'a [f32],
-    /// The other learners' actions at `s'` (`others_act_dim`).
-    pub next_others_action: &'a [f32],
+    /// The other learners' next observations `o'_j`, side by side in
+    /// learner order (`others_obs_dim`, empty for an independent critic):
+    /// at update time their target actors give the next actions
+    /// `a'_j = mu'_j(o'_j)` of the TD target (MADDPG).
+    pub others_next_obs: &'a [f32],
     /// Episode ended by a terminal state (TD target not bootstrapped).
     pub terminated: bool,
     /// Episode cut by a time limit (TD target still bootstrapped).
@@ -24,11 +27,14 @@ pub struct Transition<'a> {
 
 /// Fixed-capacity ring of transitions; the oldest is overwritten when full.
 ///
-/// Each slot is one record of two critic-input rows, so a minibatch gathers
-/// with two copies per transition and touches few cache lines (the
-/// 100,000-slot buffers of training live in main memory):
-/// `[obs | action | others | next_obs | (act_dim unused) | next_others]`.
-/// The unused gap is where the learner writes the target actor's action.
+/// Each slot is one record of two critic-input rows and the other
+/// learners' next observations, so a minibatch gathers with three copies
+/// per transition and touches few cache lines (the 100,000-slot buffers of
+/// training live in main memory):
+/// `[obs | action | others | next_obs | (act_dim + others_act_dim unused) | others_next_obs]`.
+/// The unused gap is where the learner writes the next actions: its own
+/// target actor's and, for a centralised critic, its peers' target actors'
+/// on `others_next_obs`.
 #[derive(Clone, Debug)]
 pub struct ReplayBuffer {
     capacity: usize,
@@ -37,6 +43,7 @@ pub struct ReplayBuffer {
     pub obs_dim: usize,
     pub act_dim: usize,
     pub others_act_dim: usize,
+    pub others_obs_dim: usize,
     records: Vec<f32>,
     reward: Vec<f32>,
     terminated: Vec<bool>,
@@ -47,8 +54,10 @@ pub struct ReplayBuffer {
 type Field = (usize, usize);
 
 impl ReplayBuffer {
-    pub fn new(capacity: usize, obs_dim: usize, act_dim: usize, others_act_dim: usize) -> Self {
+    /// A buffer of `capacity` slots for a learner of `dims`.
+    pub fn new(capacity: usize, dims: crate::rl::AgentDims) -> Self {
         assert!(capacity > 0, "replay capacity must be positive");
+        let crate::rl::AgentDims { obs_dim, act_dim, others_act_dim, others_obs_dim } = dims;
         let row = obs_dim + act_dim + others_act_dim;
         ReplayBuffer {
             capacity,
@@ -57,7 +66,8 @@ impl ReplayBuffer {
             obs_dim,
             act_dim,
             others_act_dim,
-            records: vec![0.0; capacity * 2 * row],
+            others_obs_dim,
+            records: vec![0.0; capacity * (2 * row + others_obs_dim)],
             reward: vec![0.0; capacity],
             terminated: vec![false; capacity],
             truncated: vec![false; capacity],
@@ -80,16 +90,17 @@ impl ReplayBuffer {
     }
 
     /// The record fields in checkpoint order: obs, action, others, next_obs,
-    /// next_others.
+    /// others_next_obs.
     fn fields(&self) -> [Field; 5] {
         let (o, a, k) = (self.obs_dim, self.act_dim, self.others_act_dim);
         let row = o + a + k;
-        [(0, o), (o, a), (o + a, k), (row, o), (row + o + a, k)]
+        [(0, o), (o, a), (o + a, k), (row, o), (2 * row, self.others_obs_dim)]
     }
 
-    /// Floats per slot: two critic-input rows.
+    /// Floats per slot: two critic-input rows and the others' next
+    /// observations.
     fn record_len(&self) -> usize {
-        2 * self.row_len()
+        2 * self.row_len() + self.others_obs_dim
     }
 
     fn record(&self, i: usize) -> &[f32] {
@@ -104,12 +115,12 @@ impl ReplayBuffer {
         assert_eq!(t.next_obs.len(), o, "next_obs length");
         assert_eq!(t.action.len(), a, "action length");
         assert_eq!(t.others_action.len(), k, "others_action length");
-        assert_eq!(t.next_others_action.len(), k, "next_others_action length");
+        assert_eq!(t.others_next_obs.len(), self.others_obs_dim, "others_next_obs length");
         let i = self.pos;
         let fields = self.fields();
         let n = self.record_len();
         let rec = &mut self.records[i * n..(i + 1) * n];
-        for ((off, len), src) in fields.into_iter().zip([t.obs, t.action, t.others_action, t.next_obs, t.next_others_action]) {
+        for ((off, len), src) in fields.into_iter().zip([t.obs, t.action, t.others_action, t.next_obs, t.others_next_obs]) {
             rec[off..off + len].copy_from_slice(src);
         }
         self.reward[i] = t.reward;
@@ -120,20 +131,23 @@ impl ReplayBuffer {
     }
 
     /// Appends the fill level, write position and the filled slots, field
-    /// by field (the same bytes as when each field had its own array).
+    /// by field (the same bytes as when each field had its own array). The
+    /// sixth array is the others' next observations; for an independent
+    /// learner it is empty, the same bytes as the (empty) next other
+    /// actions that checkpoint format 2 held there.
     pub fn write_state(&self, w: &mut crate::codec::Writer) {
         let n = self.len;
         w.tag(b"RPLY");
         w.usize(self.capacity);
         w.usize(n);
         w.usize(self.pos);
-        let [obs, action, others, next_obs, next_others] = self.fields();
+        let [obs, action, others, next_obs, others_next_obs] = self.fields();
         w.f32s(&self.field_values(obs));
         w.f32s(&self.field_values(action));
         w.f32s(&self.field_values(others));
         w.f32s(&self.reward[..n]);
         w.f32s(&self.field_values(next_obs));
-        w.f32s(&self.field_values(next_others));
+        w.f32s(&self.field_values(others_next_obs));
         w.bools(&self.terminated[..n]);
         w.bools(&self.truncated[..n]);
     }
@@ -169,13 +183,13 @@ impl ReplayBuffer {
         if n > cap || pos >= cap || (n < cap && pos != n) {
             return r.fail(format!("replay length {n} and position {pos} are inconsistent with capacity {cap}"));
         }
-        let [obs, action, others, next_obs, next_others] = self.fields();
+        let [obs, action, others, next_obs, others_next_obs] = self.fields();
         self.read_field(r, "replay observations", n, obs)?;
         self.read_field(r, "replay actions", n, action)?;
         self.read_field(r, "replay other actions", n, others)?;
         r.f32s_into("replay rewards", &mut self.reward[..n])?;
         self.read_field(r, "replay next observations", n, next_obs)?;
-        self.read_field(r, "replay next other actions", n, next_others)?;
+        self.read_field(r, "replay other learners' next observations", n, others_next_obs)?;
         r.bools_into("replay terminated flags", &mut self.terminated[..n])?;
         r.bools_into("replay truncated flags", &mut self.truncated[..n])?;
         self.len = n;
@@ -187,14 +201,14 @@ impl ReplayBuffer {
     pub fn get(&self, i: usize) -> Transition<'_> {
         assert!(i < self.len);
         let rec = self.record(i);
-        let [obs, action, others, next_obs, next_others] = self.fields().map(|(off, len)| &rec[off..off + len]);
+        let [obs, action, others, next_obs, others_next_obs] = self.fields().map(|(off, len)| &rec[off..off + len]);
         Transition {
             obs,
             action,
             others_action: others,
             reward: self.reward[i],
             next_obs,
-            next_others_action: next_others,
+            others_next_obs,
             terminated: self.terminated[i],
             truncated: self.truncated[i],
         }
@@ -242,11 +256,14 @@ impl ReplayBuffer {
     }
 
     /// Slot `i` as two critic-input rows, `[obs | action | others]` and
-    /// `[next_obs | (stale) | next_others]`, each [`row_len`](Self::row_len)
-    /// long.
-    pub fn critic_rows(&self, i: usize) -> (&[f32], &[f32]) {
+    /// `[next_obs | (stale) | (stale)]`, each [`row_len`](Self::row_len)
+    /// long, and the others' next observations (`others_obs_dim`).
+    pub fn critic_rows(&self, i: usize) -> (&[f32], &[f32], &[f32]) {
         assert!(i < self.len);
-        self.record(i).split_at(self.row_len())
+        let row = self.row_len();
+        let (cur, rest) = self.record(i).split_at(row);
+        let (next, others_next_obs) = rest.split_at(row);
+        (cur, next, others_next_obs)
     }
 
     /// The slots of the `k` most recently stored transitions, newest first.
@@ -271,7 +288,7 @@ mod tests {
 
     #[test]
     fn ring_overwrites_oldest_and_keeps_flags_separate() {
-        let mut b = ReplayBuffer::new(3, 1, 1, 0);
+        let mut b = ReplayBuffer::new(3, crate::rl::AgentDims::independent(1, 1));
         for i in 0..5 {
             let v = [i as f32];
             b.push(&Transition {
@@ -280,7 +297,7 @@ mod tests {
                 others_action: &[],
                 reward: i as f32,
                 next_obs: &v,
-                next_others_action: &[],
+                others_next_obs: &[],
                 terminated: i == 3,
                 truncated: i == 4,
             });
@@ -293,8 +310,11 @@ mod tests {
         assert_eq!(b.get(2).obs, &[2.0]);
     }
 
+    /// Obs 3, action 2, two peers' actions (4) and observations (6).
+    const DIMS: crate::rl::AgentDims = crate::rl::AgentDims { obs_dim: 3, act_dim: 2, others_act_dim: 4, others_obs_dim: 6 };
+
     fn filled(cap: usize, n: usize) -> ReplayBuffer {
-        let mut b = ReplayBuffer::new(cap, 3, 2, 4);
+        let mut b = ReplayBuffer::new(cap, DIMS);
         for i in 0..n {
             let f = |base: f32, len: usize| (0..len).map(|q| base + i as f32 + q as f32 * 0.1).collect::<Vec<f32>>();
             b.push(&Transition {
@@ -303,7 +323,7 @@ mod tests {
                 others_action: &f(300.0, 4),
                 reward: i as f32,
                 next_obs: &f(400.0, 3),
-                next_others_action: &f(500.0, 4),
+                others_next_obs: &f(500.0, 6),
                 terminated: i % 2 == 0,
                 truncated: i % 3 == 0,
             });
@@ -316,10 +336,12 @@ mod tests {
         let b = filled(4, 6);
         for i in 0..4 {
             let t = b.get(i);
-            let (cur, next) = b.critic_rows(i);
+            let (cur, next, others_next_obs) = b.critic_rows(i);
             assert_eq!(cur, [t.obs, t.action, t.others_action].concat());
+            assert_eq!(next.len(), cur.len());
             assert_eq!(&next[..3], t.next_obs);
-            assert_eq!(&next[5..], t.next_others_action);
+            assert_eq!(others_next_obs, t.others_next_obs);
+            assert_eq!(others_next_obs[0], 500.0 + if i < 2 { 4.0 + i as f32 } else { i as f32 });
         }
     }
 
@@ -329,13 +351,13 @@ mod tests {
         let mut w = crate::codec::Writer::default();
         b.write_state(&mut w);
         let bytes = w.bytes;
-        let mut back = ReplayBuffer::new(5, 3, 2, 4);
+        let mut back = ReplayBuffer::new(5, DIMS);
         back.read_state(&mut crate::codec::Reader::new(&bytes)).unwrap();
         assert_eq!(back.len(), 3);
         for i in 0..3 {
             let (x, y) = (b.get(i), back.get(i));
             assert_eq!((x.obs, x.action, x.others_action), (y.obs, y.action, y.others_action));
-            assert_eq!((x.next_obs, x.next_others_action, x.reward), (y.next_obs, y.next_others_action, y.reward));
+            assert_eq!((x.next_obs, x.others_next_obs, x.reward), (y.next_obs, y.others_next_obs, y.reward));
             assert_eq!((x.terminated, x.truncated), (y.terminated, y.truncated));
         }
         // The first field is every slot's obs in slot order, as when each

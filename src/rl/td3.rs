@@ -12,7 +12,12 @@
 //!    with `eps ~ N(0, policy_noise^2)` per action component (`c =
 //!    noise_clip`, smoothing stream, rows in order, components in order);
 //!    clipped double-Q target `y = r + gamma * min(Q1'(s', a'), Q2'(s', a'))`,
-//!    or `y = r` when the transition is *terminated*;
+//!    or `y = r` when the transition is *terminated*. A centralised critic
+//!    (`critic_input: AllActions`) takes the peers' next actions as DDPG's
+//!    does: their target actors on their stored next observations, clipped
+//!    to [-1, 1] and *not* smoothed (the smoothing noise is this learner's
+//!    own and regularises its own action only; the smoothing stream draws
+//!    `batch x act_dim` normals per update either way);
 //! 3. critics 1 then 2: one Adam step each on `mean((Q_k(s, a) - y)^2)`;
 //! 4. every `policy_delay`-th update (the 2nd, 4th, ... for a delay of 2,
 //!    as in the authors' code): the actor step of DDPG on `-mean Q1(s,
@@ -23,7 +28,7 @@
 
 use crate::nn::{Activation, Adam, AdamConfig, Mlp, MlpCache, Rows};
 use crate::rl::ddpg::{critic_error, critic_step, set_action_columns, td_target, DdpgAgent, DdpgConfig};
-use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError};
+use crate::rl::learner::{AgentDims, Learner, LearnerDiagnostics, LearnerError, PeerTargets};
 use crate::rl::policy_file;
 use crate::rl::replay::Transition;
 use crate::rng::{self, LearnerStreams, Stream};
@@ -162,21 +167,29 @@ impl Td3Agent {
         self.last_stats
     }
 
-    /// One TD3 update (see the module docs). `Ok(None)` during warm-up.
-    /// Errors if a target, Q value or loss is not finite; the networks are
-    /// then left as they were before the failing optimiser step.
+    /// One update of an independent learner: [`update_with`](Self::update_with)
+    /// without peers.
     pub fn update(&mut self) -> Result<Option<Td3Stats>, LearnerError> {
+        self.update_with(&PeerTargets::NONE)
+    }
+
+    /// One TD3 update (see the module docs), the peers' next actions from
+    /// `peers`. `Ok(None)` during warm-up. Errors if a target, Q value or
+    /// loss is not finite; the networks are then left as they were before
+    /// the failing optimiser step.
+    pub fn update_with(&mut self, peers: &PeerTargets<'_>) -> Result<Option<Td3Stats>, LearnerError> {
         self.last_stats = None;
         if !self.base.warmed_up() {
             return Ok(None);
         }
-        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd } = self.base.dims;
+        let AgentDims { obs_dim: od, act_dim: ad, others_act_dim: kd, .. } = self.base.dims;
         let cin = od + ad + kd;
         let (b, gamma, tau) = (self.config.ddpg.batch_size, self.config.ddpg.gamma, self.config.ddpg.tau);
         let delayed = (self.base.updates + 1) % self.config.policy_delay as u64 == 0;
 
-        // 1. sample and gather
+        // 1. sample and gather, the peers' (unsmoothed) target actions
         self.base.gather_minibatch();
+        self.base.peer_next_actions(peers);
 
         // 2. smoothed target actions, clipped double-Q targets
         let base = &mut self.base;
@@ -224,10 +237,10 @@ impl Td3Agent {
     /// [`LearnerDiagnostics`] as DDPG's, with critic 1 for the Q values,
     /// loss and critic norm, and the clipped double-Q target without the
     /// smoothing noise (probing draws no stream: it never changes training).
-    pub fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
+    pub fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics> {
         let cin = self.critic2.in_dim();
         let (t1, t2) = (&self.base.critic_target, &self.critic2_target);
-        self.base.diagnostics_with(rows, |next, k, cache| {
+        self.base.diagnostics_with(rows, peers, |next, k, cache| {
             let q1 = t1.forward_rows(Rows { data: next, ld: cin }, k, cache).to_vec();
             let q2 = t2.forward_rows(Rows { data: next, ld: cin }, k, cache);
             q1.iter().zip(q2).map(|(&a, &b)| clipped_double_q(a, b)).collect()
@@ -323,14 +336,17 @@ impl Learner for Td3Agent {
     fn remember(&mut self, t: &Transition<'_>) {
         self.base.remember(t)
     }
-    fn update(&mut self) -> Result<(), LearnerError> {
-        Td3Agent::update(self).map(|_| ())
+    fn update(&mut self, peers: &PeerTargets<'_>) -> Result<(), LearnerError> {
+        Td3Agent::update_with(self, peers).map(|_| ())
+    }
+    fn target_actor(&self) -> &Mlp {
+        &self.base.actor_target
     }
     fn check_finite_params(&self) -> Result<(), LearnerError> {
         Td3Agent::check_finite_params(self)
     }
-    fn diagnostics(&self, rows: usize) -> Option<LearnerDiagnostics> {
-        Td3Agent::diagnostics(self, rows)
+    fn diagnostics(&self, rows: usize, peers: &PeerTargets<'_>) -> Option<LearnerDiagnostics> {
+        Td3Agent::diagnostics(self, rows, peers)
     }
     fn to_bytes(&self) -> Vec<u8> {
         Td3Agent::to_bytes(self)
@@ -365,7 +381,7 @@ mod tests {
     use crate::spec::LearnerSpec;
 
     fn dims() -> AgentDims {
-        AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
+        AgentDims::independent(5, 2)
     }
 
     /// The spec's defaults with hidden [16, 16], batch 8, a 50-transition
@@ -381,8 +397,8 @@ mod tests {
         let mut r = rng::stream(seed, rng::Purpose::Env, idx);
         let mut u = |k: usize| (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
         for i in 0..n {
-            let (o, ac, ot, no, nt, rw) = (u(5), u(2), u(4), u(5), u(4), u(1));
-            let t = Transition { obs: &o, action: &ac, others_action: &ot, reward: rw[0], next_obs: &no, next_others_action: &nt, terminated: i % 7 == 0, truncated: i % 11 == 0 };
+            let (o, ac, no, rw) = (u(5), u(2), u(5), u(1));
+            let t = Transition { obs: &o, action: &ac, others_action: &[], reward: rw[0], next_obs: &no, others_next_obs: &[], terminated: i % 7 == 0, truncated: i % 11 == 0 };
             a.remember(&t);
         }
         a
@@ -427,7 +443,7 @@ mod tests {
         let mut p = a.clone();
         let st = a.update().unwrap().expect("past warm-up");
         let (od, ad) = (5, 2);
-        let cin = 11;
+        let cin = 7;
         let b = 8;
         p.base.gather_minibatch();
         let next_rows = p.base.s.next_critic_in.clone();
@@ -560,7 +576,7 @@ mod tests {
             a.update().unwrap();
             b.update().unwrap();
             if k % 7 == 0 {
-                let d = b.diagnostics(256).unwrap();
+                let d = b.diagnostics(256, &PeerTargets::NONE).unwrap();
                 assert_eq!(d.rows, 50);
                 assert!(d.critic_loss.is_finite() && d.actor_norm > 0.0);
             }
@@ -573,7 +589,7 @@ mod tests {
         let mut a = Td3Agent::with_seed(dims(), &config(2), 8, 3);
         let z = [0.0f32; 5];
         for _ in 0..50 {
-            let t = Transition { obs: &z, action: &[0.0; 2], others_action: &[0.0; 4], reward: f32::NAN, next_obs: &z, next_others_action: &[0.0; 4], terminated: false, truncated: false };
+            let t = Transition { obs: &z, action: &[0.0; 2], others_action: &[], reward: f32::NAN, next_obs: &z, others_next_obs: &[], terminated: false, truncated: false };
             a.remember(&t);
         }
         let before = a.to_bytes();

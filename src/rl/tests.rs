@@ -5,11 +5,12 @@ use super::*;
 /// One update of every agent on `threads` threads, through a pool made
 /// for this call (training keeps one [`UpdatePool`] for the whole run).
 fn update_all(agents: &mut [DdpgAgent], threads: usize) -> Result<(), LearnerError> {
-    UpdatePool::new(threads).update_all(agents)
+    UpdatePool::new(threads).update_all(agents, 0)
 }
 
+/// An independent learner (the centralised ones are in `maddpg` below).
 fn dims() -> AgentDims {
-    AgentDims { obs_dim: 5, act_dim: 2, others_act_dim: 4 }
+    AgentDims::independent(5, 2)
 }
 
 /// A small learner: the spec's defaults with hidden [16, 16], batch 8, a
@@ -32,14 +33,14 @@ fn filled(seed: u64, idx: u32, n: usize) -> DdpgAgent {
     let mut r = crate::rng::stream(seed, crate::rng::Purpose::Env, idx);
     let mut u = |k: usize| (0..k).map(|_| crate::rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
     for i in 0..n {
-        let (o, ac, ot, no, nt, rw) = (u(5), u(2), u(4), u(5), u(4), u(1));
+        let (o, ac, no, rw) = (u(5), u(2), u(5), u(1));
         a.remember(&Transition {
             obs: &o,
             action: &ac,
-            others_action: &ot,
+            others_action: &[],
             reward: rw[0],
             next_obs: &no,
-            next_others_action: &nt,
+            others_next_obs: &[],
             terminated: i % 7 == 0,
             truncated: i % 11 == 0,
         });
@@ -54,10 +55,10 @@ fn fill_with_nan_rewards(a: &mut DdpgAgent) {
         a.remember(&Transition {
             obs: &z,
             action: &[0.0, 0.0],
-            others_action: &[0.0; 4],
+            others_action: &[],
             reward: f32::NAN,
             next_obs: &z,
-            next_others_action: &[0.0; 4],
+            others_next_obs: &[],
             terminated: false,
             truncated: false,
         });
@@ -103,8 +104,8 @@ fn boxed_learners_update_and_checkpoint_as_the_concrete_agents() {
     let mut boxed: Vec<Box<dyn Learner>> = (0..4).map(|i| Box::new(filled(5, i, 40)) as Box<dyn Learner>).collect();
     let mut pool = UpdatePool::new(2);
     for _ in 0..10 {
-        pool.update_all(&mut plain).unwrap();
-        pool.update_all(&mut boxed).unwrap();
+        pool.update_all(&mut plain, 0).unwrap();
+        pool.update_all(&mut boxed, 0).unwrap();
     }
     for (p, b) in plain.iter().zip(&boxed) {
         assert_eq!(p.to_bytes(), b.to_bytes(), "learner {}", b.index());
@@ -117,8 +118,8 @@ fn boxed_learners_update_and_checkpoint_as_the_concrete_agents() {
     let mut restored: Box<dyn Learner> = Box::new(agent(dims(), &cfg(), 5, 2));
     restored.read_state(&mut crate::codec::Reader::new(&bytes)).unwrap();
     assert_eq!(restored.to_bytes(), boxed[2].to_bytes());
-    pool.update_all(std::slice::from_mut(&mut restored)).unwrap();
-    pool.update_all(&mut boxed[2..3]).unwrap();
+    pool.update_all(std::slice::from_mut(&mut restored), 0).unwrap();
+    pool.update_all(&mut boxed[2..3], 0).unwrap();
     assert_eq!(restored.to_bytes(), boxed[2].to_bytes(), "the restored learner continues as the original");
 }
 
@@ -135,7 +136,7 @@ fn persistent_pool_matches_one_thread_across_parked_and_spinning_workers() {
         if step % 10 == 9 {
             std::thread::sleep(std::time::Duration::from_millis(3));
         }
-        pool.update_all(&mut b).unwrap();
+        pool.update_all(&mut b, 0).unwrap();
     }
     for i in 0..5 {
         assert_eq!(a[i].params_checksum(), b[i].params_checksum(), "learner {i}");
@@ -150,14 +151,14 @@ fn pool_returns_a_workers_error_and_updates_the_rest() {
     let mut agents: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
     fill_with_nan_rewards(&mut agents[3]);
     let mut pool = UpdatePool::new(2);
-    let msg = pool.update_all(&mut agents).unwrap_err().to_string();
+    let msg = pool.update_all(&mut agents, 0).unwrap_err().to_string();
     assert!(msg.contains("learner 3"), "{msg}");
     for a in &agents[..3] {
         assert_eq!(a.updates(), 1);
     }
     // The pool stays usable after an error.
     let mut fresh: Vec<DdpgAgent> = (0..4).map(|i| filled(5, i, 40)).collect();
-    pool.update_all(&mut fresh).unwrap();
+    pool.update_all(&mut fresh, 0).unwrap();
 }
 
 #[test]
@@ -210,7 +211,7 @@ fn terminated_masks_bootstrap_but_truncated_does_not() {
     // and r + gamma Q'(s', mu'(s')) (computed here from the target networks)
     // otherwise, truncated or not.
     let c = small(vec![8], 4, 4, Some(4));
-    let dims = AgentDims { obs_dim: 1, act_dim: 1, others_act_dim: 0 };
+    let dims = AgentDims::independent(1, 1);
     let run = |terminated: bool, truncated: bool| {
         let mut a = agent(dims, &c, 0, 0);
         for _ in 0..4 {
@@ -220,7 +221,7 @@ fn terminated_masks_bootstrap_but_truncated_does_not() {
                 others_action: &[],
                 reward: 1.0,
                 next_obs: &[0.7],
-                next_others_action: &[],
+                others_next_obs: &[],
                 terminated,
                 truncated,
             });
@@ -293,11 +294,11 @@ fn saturated(edit: impl Fn(&mut crate::spec::LearnerSpec)) -> DdpgAgent {
 #[test]
 fn a_saturated_tanh_actor_stays_saturated_and_the_remedies_bring_it_back() {
     let run = |mut a: DdpgAgent| {
-        let before = a.diagnostics(50).unwrap();
+        let before = a.diagnostics(50, &PeerTargets::NONE).unwrap();
         for _ in 0..1500 {
             a.update().unwrap();
         }
-        (before, a.diagnostics(50).unwrap())
+        (before, a.diagnostics(50, &PeerTargets::NONE).unwrap())
     };
     // The printed learner: no gradient reaches the actor, ever.
     let (before, after) = run(saturated(|_| {}));
@@ -337,12 +338,168 @@ fn probing_diagnostics_never_changes_training() {
         a.update().unwrap();
         b.update().unwrap();
         if k % 7 == 0 {
-            let d = b.diagnostics(256).unwrap();
+            let d = b.diagnostics(256, &PeerTargets::NONE).unwrap();
             assert_eq!(d.rows, 50, "at most the buffer's transitions");
             assert!(d.critic_loss.is_finite() && d.actor_norm > 0.0);
         }
     }
     assert_eq!(a.params_checksum(), b.params_checksum());
     let empty = agent(dims(), &cfg(), 5, 1);
-    assert!(empty.diagnostics(256).is_none(), "nothing stored, nothing probed");
+    assert!(empty.diagnostics(256, &PeerTargets::NONE).is_none(), "nothing stored, nothing probed");
+}
+
+/// Centralised critics (`critic_input: AllActions`, MADDPG): the peers'
+/// next actions of the TD target come from their target actors on the
+/// next observations stored in the sampled rows.
+mod maddpg {
+    use super::*;
+    use crate::nn::Mlp;
+
+    /// A member of a team of `team` learners: obs 3, action 2, and each of
+    /// the `team - 1` peers' action (2) and observation (3).
+    fn team_dims(team: usize) -> AgentDims {
+        AgentDims { obs_dim: 3, act_dim: 2, others_act_dim: 2 * (team - 1), others_obs_dim: 3 * (team - 1) }
+    }
+
+    /// Learner `idx` of a team of `team`, `n` random transitions stored
+    /// (the peers' actions and next observations random too).
+    fn member(seed: u64, idx: u32, team: usize, n: usize) -> DdpgAgent {
+        let d = team_dims(team);
+        let mut a = agent(d, &cfg(), seed, idx);
+        let mut r = crate::rng::stream(seed, crate::rng::Purpose::Env, idx);
+        let mut u = |k: usize| (0..k).map(|_| crate::rng::uniform(&mut r, -1.0, 1.0) as f32).collect::<Vec<_>>();
+        for i in 0..n {
+            let (o, ac, ot, no, on, rw) = (u(3), u(2), u(d.others_act_dim), u(3), u(d.others_obs_dim), u(1));
+            a.remember(&Transition { obs: &o, action: &ac, others_action: &ot, reward: rw[0], next_obs: &no, others_next_obs: &on, terminated: i % 7 == 0, truncated: false });
+        }
+        a
+    }
+
+    /// A plain forward pass written out: `y_j = b_j + sum_k x_k W_kj` (k
+    /// ascending), ReLU on hidden layers, the output activation last.
+    fn by_hand(net: &Mlp, x: &[f32]) -> Vec<f32> {
+        let mut v = x.to_vec();
+        for l in 0..net.n_layers() {
+            let d = net.layer(l);
+            let mut y: Vec<f32> = d.b.to_vec();
+            for (j, yj) in y.iter_mut().enumerate() {
+                for (k, &xk) in v.iter().enumerate() {
+                    *yj += xk * d.w[k * d.n_out + j];
+                }
+            }
+            if l + 1 < net.n_layers() {
+                for yj in &mut y {
+                    *yj = if !(*yj <= 0.0) { *yj } else { 0.0 };
+                }
+            } else {
+                net.out_act().apply(&mut y);
+            }
+            v = y;
+        }
+        v
+    }
+
+    /// Learner 0's TD targets, recomputed by hand from the sampled rows:
+    /// `y = r + gamma Q'_0(o'_0, [mu'_0(o'_0), mu'_1(o'_1)])` with `o'_1`
+    /// learner 1's next observation *stored in learner 0's row* and `mu'_1`
+    /// learner 1's *target* actor (set apart from its online actor here).
+    #[test]
+    fn the_td_target_uses_the_peers_target_actors_on_the_stored_next_observations() {
+        let mut a0 = member(11, 0, 2, 40);
+        let mut a1 = member(11, 1, 2, 40);
+        // Learner 1's target actor: another learner's network, so target
+        // and online actor differ everywhere.
+        a1.actor_target = agent(team_dims(2), &cfg(), 99, 1).actor.clone();
+        assert_ne!(a1.actor_target().params(), a1.actor().params());
+        let peers = [a0.actor_target().clone(), a1.actor_target().clone()];
+        let mut p = a0.clone();
+        a0.update_with(&PeerTargets::new(&peers)).unwrap().expect("past warm-up");
+        p.gather_minibatch();
+        let b = cfg().batch_size;
+        let gamma = cfg().gamma;
+        let mut hand = Vec::with_capacity(b);
+        for r in 0..b {
+            let next = &p.s.next_critic_in[r * 7..r * 7 + 3];
+            let peer_obs = &p.s.others_next_obs[r * 3..(r + 1) * 3];
+            let own = by_hand(&p.actor_target, next);
+            // tanh outputs lie in [-1, 1]: the peer's clip is the identity.
+            let peer = by_hand(&a1.actor_target, peer_obs);
+            let q = by_hand(&p.critic_target, &[next, &own, &peer].concat())[0];
+            hand.push(ddpg::td_target(p.s.reward[r], p.s.terminated[r], gamma, q));
+        }
+        let got = &a0.s.y[..b];
+        assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), hand.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), "the TD targets to the bit: {got:?} vs {hand:?}");
+        // The stored rows are what the gather read: each sampled slot's
+        // peer observation block.
+        for r in 0..b {
+            let i = p.s.idx[r];
+            assert_eq!(&p.s.others_next_obs[r * 3..(r + 1) * 3], p.buffer().get(i).others_next_obs);
+        }
+        // The peer's online actor would give other targets: the test can
+        // tell the two apart.
+        let online = [a0.actor_target().clone(), a1.actor().clone()];
+        let mut r = p.clone();
+        r.update_with(&PeerTargets::new(&online)).unwrap();
+        assert_ne!(&r.s.y[..b], got);
+    }
+
+    /// The pool reads every peer's target actor as it stood before the
+    /// step's updates: the same bytes as updating each learner in turn
+    /// against a copy of the targets taken first, on any thread count; and
+    /// reading the live targets (learner 0 already updated when learner 1
+    /// reads it) would give other bytes.
+    #[test]
+    fn the_pool_reads_the_targets_of_before_the_step_on_any_thread_count() {
+        let team = 3;
+        let mk = || (0..team as u32).map(|i| member(21, i, team, 40)).collect::<Vec<_>>();
+        let (mut by_hand, mut live) = (mk(), mk());
+        let mut runs: Vec<Vec<DdpgAgent>> = (0..3).map(|_| mk()).collect();
+        let mut pools: Vec<UpdatePool> = (1..=3).map(UpdatePool::new).collect();
+        for _ in 0..12 {
+            let before: Vec<Mlp> = by_hand.iter().map(|a| a.actor_target().clone()).collect();
+            for a in &mut by_hand {
+                a.update_with(&PeerTargets::new(&before)).unwrap();
+            }
+            for i in 0..team {
+                let now: Vec<Mlp> = live.iter().map(|a| a.actor_target().clone()).collect();
+                live[i].update_with(&PeerTargets::new(&now)).unwrap();
+            }
+            for (agents, pool) in runs.iter_mut().zip(&mut pools) {
+                pool.update_all(agents, team).unwrap();
+            }
+        }
+        for (t, agents) in runs.iter().enumerate() {
+            for i in 0..team {
+                assert_eq!(agents[i].to_bytes(), by_hand[i].to_bytes(), "{} threads, learner {i}", t + 1);
+            }
+        }
+        assert_ne!(live[2].to_bytes(), by_hand[2].to_bytes(), "learner 2 would read targets moved this step");
+    }
+
+    /// A centralised learner without its peers is a wiring error, named.
+    #[test]
+    #[should_panic(expected = "its peers' target actors take 0 observation and give 0 action values, its replay rows hold 3 and its critic takes 2")]
+    fn a_centralised_learner_without_peers_is_refused() {
+        let mut a = member(5, 0, 2, 40);
+        let _ = a.update();
+    }
+
+    /// The diagnostics' TD error uses the peers' target actors as an
+    /// update does, and probing changes nothing.
+    #[test]
+    fn diagnostics_read_the_peers_and_change_nothing() {
+        let (mut a, mut b) = (member(8, 1, 2, 40), member(8, 0, 2, 40));
+        b.actor_target = agent(team_dims(2), &cfg(), 98, 0).actor.clone();
+        for _ in 0..5 {
+            let peers = [b.actor_target().clone(), a.actor_target().clone()];
+            a.update_with(&PeerTargets::new(&peers)).unwrap();
+        }
+        let before = a.params_checksum();
+        let peers = [b.actor_target().clone(), a.actor_target().clone()];
+        let d = a.diagnostics(256, &PeerTargets::new(&peers)).unwrap();
+        let other = [b.actor().clone(), a.actor_target().clone()];
+        let e = a.diagnostics(256, &PeerTargets::new(&other)).unwrap();
+        assert!(d.critic_loss.is_finite() && d.critic_loss != e.critic_loss, "{d:?} {e:?}");
+        assert_eq!(a.params_checksum(), before);
+    }
 }
