@@ -79,6 +79,39 @@ fn training_is_byte_identical_for_one_and_two_threads() {
     assert_eq!(csv.lines().count(), 1 + 6 * 3);
 }
 
+/// Trains [`train_with`]`(extra)` into `a` on one thread and `b` on two,
+/// and checks that every output, diagnostics included, is the same bytes.
+fn train_on_one_and_two_threads(a: &Path, b: &Path, extra: &[&str], what: &str) {
+    train_with(1, a, extra);
+    train_with(2, b, extra);
+    for f in ["spec.ron", "episodes.csv", "learner_diagnostics.csv", "policies/robot_0.bin", "policies/robot_1.bin", "policies/robot_2.bin"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        assert!(!x.is_empty(), "{what}: {f} empty");
+        assert!(x == std::fs::read(b.join(f)).unwrap(), "{what}: {f} differs between 1 and 2 threads");
+    }
+}
+
+/// The centralised critic (`critic_input: AllActions`, MADDPG: the other
+/// robots' next actions from their target actors at update time, read as
+/// they stood before the step's updates) trains Sim I to the same bytes on
+/// one and two threads, with DDPG and with TD3, and differs from the
+/// independent critic.
+#[test]
+fn all_actions_training_is_byte_identical_for_one_and_two_threads() {
+    let own = tmp("own-t1");
+    train(1, &own);
+    for (name, extra) in [("ddpg", vec![]), ("td3", vec!["--set", "learner.algorithm=Td3(())"])] {
+        let mut set = vec!["--set", "learner.critic_input=AllActions"];
+        set.extend(extra);
+        let (a, b) = (tmp(&format!("all-{name}-t1")), tmp(&format!("all-{name}-t2")));
+        train_on_one_and_two_threads(&a, &b, &set, name);
+        assert!(std::fs::read_to_string(a.join("spec.ron")).unwrap().contains("critic_input: AllActions"));
+        if name == "ddpg" {
+            assert!(std::fs::read(a.join("policies/robot_0.bin")).unwrap() != std::fs::read(own.join("policies/robot_0.bin")).unwrap(), "the centralised critic is another learner");
+        }
+    }
+}
+
 /// TD3, selected by an override, trains to the same bytes on one and two
 /// threads, writes TD3 policy files and evaluates; a DDPG run's spec
 /// never names the algorithm.
@@ -86,13 +119,7 @@ fn training_is_byte_identical_for_one_and_two_threads() {
 fn td3_training_is_byte_identical_for_one_and_two_threads_and_evaluates() {
     let set = ["--set", "learner.algorithm=Td3(())"];
     let (a, b) = (tmp("td3-t1"), tmp("td3-t2"));
-    train_with(1, &a, &set);
-    train_with(2, &b, &set);
-    for f in ["spec.ron", "episodes.csv", "learner_diagnostics.csv", "policies/robot_0.bin", "policies/robot_1.bin", "policies/robot_2.bin"] {
-        let x = std::fs::read(a.join(f)).unwrap();
-        assert!(!x.is_empty(), "{f} empty");
-        assert!(x == std::fs::read(b.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
-    }
+    train_on_one_and_two_threads(&a, &b, &set, "TD3");
     assert!(std::fs::read_to_string(a.join("spec.ron")).unwrap().contains("algorithm: Td3(("));
     assert_eq!(&std::fs::read(a.join("policies/robot_0.bin")).unwrap()[..8], b"ENCTD3_1");
     let out = ok(bin().arg("eval").arg(&a).args(["--episodes", "2"]).output().unwrap());

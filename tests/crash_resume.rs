@@ -139,6 +139,73 @@ fn a_killed_td3_run_resumes_to_identical_bytes() {
     common::assert_same_file(&reference.join("learner_diagnostics.csv"), &out.join("learner_diagnostics.csv"), "TD3 diagnostics");
 }
 
+/// Sim I, 12 episodes of 30 steps with a checkpoint every 2, with
+/// `learner.critic_input: critic_input`.
+fn sim1_spec(dir: &Path, critic_input: &str) -> PathBuf {
+    let edits = [
+        ("episode: (episodes: 40000, steps: 60)", "episode: (episodes: 12, steps: 30, checkpoint_every: 2)"),
+        ("seed: 1,", &format!("seed: 1, learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200, critic_input: {critic_input}),")),
+    ];
+    common::edited_spec("sim1_priority.ron", &edits, dir, &format!("sim1_{critic_input}.ron"))
+}
+
+/// `ckpt` rewritten as checkpoint format 2 (the version field, and the
+/// trailing sha256 recomputed so only the version speaks).
+fn as_format_2(ckpt: &Path) {
+    use sha2::{Digest, Sha256};
+    let b = std::fs::read(ckpt).unwrap();
+    let mut body = b[..b.len() - 32].to_vec();
+    assert_eq!(u64::from_le_bytes(body[8..16].try_into().unwrap()), 3, "test setup: this encircle writes format 3");
+    body[8..16].copy_from_slice(&2u64.to_le_bytes());
+    let digest = Sha256::digest(&body);
+    body.extend_from_slice(&digest);
+    std::fs::write(ckpt, body).unwrap();
+}
+
+/// The centralised critic (MADDPG) of Sim I: its replay rows carry the
+/// other robots' next observations through a checkpoint, so a run killed
+/// on 2 threads and resumed on 1 and 2 ends with the bytes of an
+/// uninterrupted one-thread run. A format-2 checkpoint (no such column) of
+/// this run is refused naming the file; one of an independent-critic run,
+/// whose bytes format 3 did not change, still resumes.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_killed_all_actions_sim1_run_resumes_to_identical_bytes() {
+    let d = tmp("all-actions");
+    let spec = sim1_spec(&d, "AllActions");
+    let reference = d.join("reference");
+    let o = train(&spec, &reference, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = d.join("killed");
+    assert!(!train(&spec, &out, Some("after-episode:5"), "2").status.success());
+    assert!(!resume(&out, Some("in-checkpoint:8"), "1").status.success());
+    let o = resume(&out, None, "2");
+    assert!(o.status.success(), "resume failed: {}", stderr(&o));
+    for f in ["spec.ron", "episodes.csv", "learner_diagnostics.csv", "policies/robot_0.bin", "policies/robot_1.bin", "policies/robot_2.bin"] {
+        common::assert_same_file(&reference.join(f), &out.join(f), "AllActions resumed");
+    }
+    // Format 2 of an AllActions run: refused by name.
+    let old = d.join("old");
+    assert!(!train(&spec, &old, Some("after-episode:5"), "1").status.success());
+    as_format_2(&old.join("checkpoints/latest.ckpt"));
+    let o = resume(&old, None, "1");
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("latest.ckpt") && e.contains("format version 2") && e.contains("AllActions") && e.contains("--force"), "{e}");
+    // Format 2 of an OwnAction run: resumes to the uninterrupted bytes.
+    let own = sim1_spec(&d, "OwnAction");
+    let own_ref = d.join("own-reference");
+    assert!(train(&own, &own_ref, None, "1").status.success());
+    let own_old = d.join("own-old");
+    assert!(!train(&own, &own_old, Some("after-episode:5"), "1").status.success());
+    as_format_2(&own_old.join("checkpoints/latest.ckpt"));
+    let o = resume(&own_old, None, "1");
+    assert!(o.status.success(), "a format-2 OwnAction checkpoint resumes: {}", stderr(&o));
+    for f in ["episodes.csv", "policies/robot_0.bin", "policies/robot_2.bin"] {
+        common::assert_same_file(&own_ref.join(f), &own_old.join(f), "OwnAction from format 2");
+    }
+}
+
 #[cfg(feature = "fault-injection")]
 #[test]
 fn a_real_sigkill_at_an_arbitrary_moment_resumes_to_identical_bytes() {
