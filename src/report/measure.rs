@@ -8,6 +8,91 @@ use super::error::{ReportError, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// One row of the report's contact table (C6): a group's and controller's
+/// means over its seeds of the training motion's evaluation episodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactRow {
+    pub group: String,
+    pub controller: &'static str,
+    /// Physical contacts per episode.
+    pub contacts: f64,
+    /// Share of episodes without a contact.
+    pub contact_free: f64,
+    /// Eq. 16's safe-distance violations per episode.
+    pub violations: f64,
+    /// Contacts at spawn, summed over each seed's episodes, then over seeds.
+    pub spawn_contacts: f64,
+    pub seeds: usize,
+}
+
+/// The contact table: per group (name order) and controller, the means over
+/// the group's seeds with data of each seed's per-episode means.
+pub fn contact_rows(groups: &BTreeMap<String, Vec<&crate::study::Cell>>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<ContactRow>> {
+    let mut out = Vec::new();
+    for (g, cells) in groups {
+        for controller in ["learned", "baseline", "do_nothing"] {
+            let (mut contacts, mut free, mut viol, mut spawn, mut seeds) = (0.0, 0.0, 0.0, 0.0, 0usize);
+            for c in cells {
+                let Some(d) = data.get_mut(&c.name) else { continue };
+                let t: &Table = d.eval("train")?;
+                let rows: Vec<usize> = t.rows_where("controller", controller)?.collect();
+                let n = rows.len() as f64;
+                let (mut a, mut f, mut v, mut sp) = (0.0, 0.0, 0.0, 0.0);
+                for &r in &rows {
+                    let k = t.number(r, "contacts")?;
+                    a += k;
+                    f += (k == 0.0) as u8 as f64;
+                    v += t.number(r, "collisions")?;
+                    sp += t.number(r, "spawn_contacts")?;
+                }
+                contacts += a / n;
+                free += f / n;
+                viol += v / n;
+                spawn += sp;
+                seeds += 1;
+            }
+            if seeds == 0 {
+                continue;
+            }
+            let k = seeds as f64;
+            out.push(ContactRow { group: g.clone(), controller, contacts: contacts / k, contact_free: free / k, violations: viol / k, spawn_contacts: spawn, seeds });
+        }
+    }
+    Ok(out)
+}
+
+/// What a cell's manifest says of where and how long it ran (for the
+/// report's provenance section and `compute.md`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunFacts {
+    /// The run's commit, then every stage's, sorted and deduplicated.
+    pub commits: Vec<String>,
+    /// Wall seconds of every stage, summed.
+    pub wall_seconds: f64,
+    /// Wall seconds x threads of every stage, summed.
+    pub core_seconds: f64,
+    /// Env steps of the training stage (0 without one).
+    pub train_env_steps: u64,
+}
+
+/// [`RunFacts`] of every cell of `cells` whose compact directory under
+/// `out` holds a readable manifest, by cell name.
+pub fn run_facts(cells: &[crate::study::Cell], out: &Path) -> BTreeMap<String, RunFacts> {
+    let mut facts = BTreeMap::new();
+    for c in cells {
+        let path = c.dir(out).join(crate::experiment::manifest::MANIFEST);
+        let Some(m) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<crate::experiment::manifest::Manifest>(&b).ok()) else { continue };
+        let mut commits: Vec<String> = std::iter::once(m.git_commit.clone()).chain(m.stages.values().filter_map(|s| s.git_commit.clone())).collect();
+        commits.sort();
+        commits.dedup();
+        let wall_seconds = m.stages.values().map(|s| s.wall_seconds).sum();
+        let core_seconds = m.stages.values().map(|s| s.wall_seconds * s.threads as f64).sum();
+        let train_env_steps = m.stages.get("train").and_then(|s| s.env_steps).unwrap_or(0);
+        facts.insert(c.name.clone(), RunFacts { commits, wall_seconds, core_seconds, train_env_steps });
+    }
+    facts
+}
+
 /// A cell's compact outputs, read once.
 pub struct CellData {
     pub dir: PathBuf,

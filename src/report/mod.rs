@@ -237,6 +237,32 @@ fn group_labels(study: &Study, cells: &[Cell]) -> BTreeMap<String, Vec<String>> 
     out
 }
 
+/// `path` relative to the repository holding it (the nearest directory
+/// above it with `Cargo.toml` and `reproductions/`), so that the report
+/// names files the same wherever it is run from; else as given.
+pub(crate) fn repo_relative(path: &Path) -> String {
+    let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let root = abs.ancestors().skip(1).find(|d| d.join("Cargo.toml").is_file() && d.join("reproductions").is_dir());
+    match root.and_then(|r| abs.strip_prefix(r).ok()) {
+        Some(rel) => rel.display().to_string(),
+        None => path.display().to_string(),
+    }
+}
+
+/// The claims file, the study file and its directory, relative to the
+/// repository holding them (REPORT.md names them so, wherever it is run).
+pub struct Places {
+    pub claims: String,
+    pub study: String,
+    pub study_dir: String,
+}
+
+impl Places {
+    fn of(claims: &Path, study: &Path) -> Places {
+        Places { claims: repo_relative(claims), study: repo_relative(study), study_dir: repo_relative(study.parent().unwrap_or(Path::new(""))) }
+    }
+}
+
 /// Removes what a crashed report left at `path`, if anything.
 fn remove_stale(path: &Path) -> Result<()> {
     if path.exists() {
@@ -357,24 +383,30 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
     }
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
     let power = decidable_effects(&claims, &rows)?;
+    let contacts = measure::contact_rows(&groups, &mut data)?;
+    let runs = measure::run_facts(cells, &opts.out);
+    let with_data: std::collections::BTreeSet<String> = data.keys().cloned().collect();
+    let places = Places::of(&opts.claims, study_file);
     let staging = fresh_staging(&opts.out)?;
     let ctx = render::Context {
         claims: &claims,
         study: &study,
         study_file: &study_file,
-        claims_file: &opts.claims,
+        places: &places,
         cells: &cells,
         groups: &groups,
         rows: &rows,
-        out: &opts.out,
         collapse: &collapse_groups,
         by_cell: &collapses,
         power: &power,
+        contacts: &contacts,
+        runs: &runs,
+        with_data: &with_data,
         write_to: &staging,
     };
     let written = (|| -> Result<Vec<PathBuf>> {
         let names = figures::names(&ctx, &mut data)?;
-        let mut files = render::write_all(&ctx, &mut data, &names)?;
+        let mut files = render::write_all(&ctx, &names)?;
         crate::experiment::Faults::from_env().in_report()?;
         files.extend(figures::write_all(&ctx, &mut data)?);
         Ok(files)

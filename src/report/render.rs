@@ -2,8 +2,6 @@
 //! README's verdict table) and `compute.md` (wall times and core-hours).
 
 use super::claims::{Against, ClaimsFile, Decide};
-use super::compact::Table;
-use super::measure::CellData;
 use super::RowResult;
 use crate::experiment::{write_atomic, CsvSink};
 use crate::stats::Verdict;
@@ -18,11 +16,11 @@ pub struct Context<'a> {
     pub claims: &'a ClaimsFile,
     pub study: &'a Study,
     pub study_file: &'a Path,
-    pub claims_file: &'a Path,
+    /// The claims and study files as the report names them.
+    pub places: &'a super::Places,
     pub cells: &'a [Cell],
     pub groups: &'a BTreeMap<String, Vec<&'a Cell>>,
     pub rows: &'a [RowResult],
-    pub out: &'a Path,
     /// Where the report's own files are written first (see
     /// [`super::REPORT_STAGING`]); `out` holds the cells they are read from.
     pub write_to: &'a Path,
@@ -32,6 +30,12 @@ pub struct Context<'a> {
     pub by_cell: &'a super::CollapseByCell,
     /// The smallest effect each design decides.
     pub power: &'a super::Decidable,
+    /// The contact table's rows (C6), by group and controller.
+    pub contacts: &'a [super::measure::ContactRow],
+    /// Each cell's commits and compute, from its manifest.
+    pub runs: &'a BTreeMap<String, super::measure::RunFacts>,
+    /// The cells with compact outputs in the report directory.
+    pub with_data: &'a std::collections::BTreeSet<String>,
 }
 
 /// A number with as many digits as its size needs.
@@ -188,13 +192,8 @@ fn collapse_section(ctx: &Context<'_>) -> String {
 
 /// The commits a compact cell's manifest records (the run's, then every
 /// stage's), sorted and deduplicated; `None` without a readable manifest.
-fn cell_commits(ctx: &Context<'_>, cell: &Cell) -> Option<Vec<String>> {
-    let manifest = ctx.out.join("cells").join(&cell.name).join(crate::experiment::manifest::MANIFEST);
-    let m: crate::experiment::manifest::Manifest = serde_json::from_slice(&std::fs::read(manifest).ok()?).ok()?;
-    let mut commits: Vec<String> = std::iter::once(m.git_commit.clone()).chain(m.stages.values().filter_map(|s| s.git_commit.clone())).collect();
-    commits.sort();
-    commits.dedup();
-    Some(commits)
+fn cell_commits<'a>(ctx: &'a Context<'_>, cell: &Cell) -> Option<&'a [String]> {
+    ctx.runs.get(&cell.name).map(|f| f.commits.as_slice())
 }
 
 /// A commit as 12 hex digits, keeping the `-dirty` mark.
@@ -207,7 +206,7 @@ fn short_commit(k: &str) -> String {
 fn provenance_section(ctx: &Context<'_>) -> String {
     let mut rows = Vec::new();
     let mut clean = 0;
-    for c in ctx.cells.iter().filter(|c| super::has_data(c, ctx.out, &ctx.study.eval)) {
+    for c in ctx.cells.iter().filter(|c| ctx.with_data.contains(&c.name)) {
         let Some(commits) = cell_commits(ctx, c) else {
             rows.push(format!("| {} | (no readable manifest) | **unknown** |", c.name));
             continue;
@@ -263,42 +262,16 @@ fn sensitivity_table(ctx: &Context<'_>) -> String {
     if any { s } else { String::new() }
 }
 
-/// Per group and controller: physical contacts, contact-free episodes,
-/// safe-distance violations, spawn contacts (means over the seeds' cells).
-fn contact_table(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<String> {
+/// The contact table (C6) from [`super::measure::contact_rows`], computed
+/// with the other measures.
+fn contact_table(ctx: &Context<'_>) -> String {
     let mut s = String::from(
         "| group | controller | contacts / episode | contact-free episodes | safe-distance violations / episode | contacts at spawn (all episodes) | seeds |\n|---|---|---|---|---|---|---|\n",
     );
-    for (g, cells) in ctx.groups {
-        for ctl in ["learned", "baseline", "do_nothing"] {
-            let (mut contacts, mut free, mut viol, mut spawn, mut seeds) = (0.0, 0.0, 0.0, 0.0, 0usize);
-            for c in cells {
-                let Some(d) = data.get_mut(&c.name) else { continue };
-                let t: &Table = d.eval("train")?;
-                let rows: Vec<usize> = t.rows_where("controller", ctl)?.collect();
-                let n = rows.len() as f64;
-                let (mut a, mut f, mut v, mut sp) = (0.0, 0.0, 0.0, 0.0);
-                for &r in &rows {
-                    let k = t.number(r, "contacts")?;
-                    a += k;
-                    f += (k == 0.0) as u8 as f64;
-                    v += t.number(r, "collisions")?;
-                    sp += t.number(r, "spawn_contacts")?;
-                }
-                contacts += a / n;
-                free += f / n;
-                viol += v / n;
-                spawn += sp;
-                seeds += 1;
-            }
-            if seeds == 0 {
-                continue;
-            }
-            let k = seeds as f64;
-            let _ = writeln!(s, "| `{g}` | {ctl} | {} | {:.0} % | {} | {spawn:.0} | {seeds} |", num(contacts / k), 100.0 * free / k, num(viol / k));
-        }
+    for r in ctx.contacts {
+        let _ = writeln!(s, "| `{}` | {} | {} | {:.0} % | {} | {:.0} | {} |", r.group, r.controller, num(r.contacts), 100.0 * r.contact_free, num(r.violations), r.spawn_contacts, r.seeds);
     }
-    Ok(s)
+    s
 }
 
 /// `value` of every group, worded once if all groups share it, else as
@@ -330,18 +303,6 @@ fn episodes_per_cell(ctx: &Context<'_>) -> String {
 }
 
 /// The study file's name (the report lives elsewhere than the study file).
-/// `path` relative to the repository holding it (the nearest directory
-/// above it with `Cargo.toml` and `reproductions/`), so that the report
-/// names files the same wherever it is run from; else as given.
-fn repo_relative(path: &Path) -> String {
-    let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-    let root = abs.ancestors().skip(1).find(|d| d.join("Cargo.toml").is_file() && d.join("reproductions").is_dir());
-    match root.and_then(|r| abs.strip_prefix(r).ok()) {
-        Some(rel) => rel.display().to_string(),
-        None => path.display().to_string(),
-    }
-}
-
 fn study_file_name(ctx: &Context<'_>) -> String {
     ctx.study_file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()
 }
@@ -359,7 +320,7 @@ fn scale_text(ctx: &Context<'_>) -> String {
     format!(
         "**Scale.** {episodes} training episodes per cell{warmup} (the study file `{}` in `{}/`).{note} {} per group. After training, every cell evaluates its learned policies, the classical baseline and a do-nothing controller on the same {eval} seeded episodes of each motion, one row per episode and controller.",
         study_file_name(ctx),
-        repo_relative(ctx.study_file.parent().unwrap_or(Path::new(""))),
+        ctx.places.study_dir,
         per_group(ctx, |c| seeds_of(ctx, c), |s| format!("{} seeds ({})", s.len(), s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", "))),
     )
 }
@@ -372,26 +333,26 @@ fn statistics_text(ctx: &Context<'_>) -> String {
     )
 }
 
-fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: &[String]) -> Result<String> {
-    let done = ctx.cells.iter().filter(|c| super::has_data(c, ctx.out, &ctx.study.eval)).count();
+fn report_md(ctx: &Context<'_>, figures: &[String]) -> Result<String> {
+    let done = ctx.cells.iter().filter(|c| ctx.with_data.contains(&c.name)).count();
     let mut s = String::new();
     let _ = writeln!(s, "# {}\n", ctx.claims.title);
     let _ = writeln!(
         s,
         "Generated by `encircle report` from `{}` and the cells of study `{}`: {done} of {} cells have run. Every number below comes from the compact cell outputs in `cells/` (training curves in blocks of {} episodes (fewer for runs under 1,000 episodes: 20 blocks a run, with at least 2 episodes a block), per-episode evaluation rows, and each cell's manifest with the sha256 of its full logs).\n",
-        repo_relative(ctx.claims_file),
+        ctx.places.claims,
         ctx.study.name,
         ctx.cells.len(),
         ctx.claims.block
     );
-    let pending = |here: bool| -> Vec<String> { ctx.cells.iter().filter(|c| c.trained_here() == here && !super::has_data(c, ctx.out, &ctx.study.eval)).map(|c| c.index.to_string()).collect() };
+    let pending = |here: bool| -> Vec<String> { ctx.cells.iter().filter(|c| c.trained_here() == here && !ctx.with_data.contains(&c.name)).map(|c| c.index.to_string()).collect() };
     let (to_run, to_evaluate) = (pending(true), pending(false));
     if !to_run.is_empty() {
         let _ = writeln!(
             s,
             "**Cells still to run** (their rows are *pending* or count fewer seeds): {}. Run each with `encircle study {} --out runs/claims --cell K` (the committed cells need not run again), then `encircle report runs/claims`, which adds them to the committed ones.\n",
             to_run.join(", "),
-            repo_relative(ctx.study_file)
+            ctx.places.study
         );
     }
     if !to_evaluate.is_empty() {
@@ -429,7 +390,7 @@ fn report_md(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: 
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "## Physical contacts and safe-distance violations (C6)\n\nOn the training motion's evaluation episodes, means over each group's seeds. A *contact* is a pair of surfaces touching (within 1 micrometre) after a step; a *violation* is eq. 16's count of safe radii overlapping, summed over robots and steps, which the spawn can force (robots start as close as 0.15 m to the target, inside the 0.2 m of the two safe radii).\n\n{}", contact_table(ctx, data)?);
+    let _ = writeln!(s, "## Physical contacts and safe-distance violations (C6)\n\nOn the training motion's evaluation episodes, means over each group's seeds. A *contact* is a pair of surfaces touching (within 1 micrometre) after a step; a *violation* is eq. 16's count of safe radii overlapping, summed over robots and steps, which the spawn can force (robots start as close as 0.15 m to the target, inside the 0.2 m of the two safe radii).\n\n{}", contact_table(ctx));
     let _ = writeln!(s, "## Provenance\n\n{}", provenance_section(ctx));
     if !figures.is_empty() {
         let _ = writeln!(s, "## Figures\n");
@@ -574,13 +535,8 @@ fn compute_md(ctx: &Context<'_>) -> String {
     // Per simulation: (cell wall seconds, core-seconds, training env-steps).
     let mut by_sim: BTreeMap<String, (Vec<f64>, f64, u64)> = BTreeMap::new();
     for c in ctx.cells {
-        let m = ctx.out.join("cells").join(&c.name).join("manifest.json");
-        let Ok(text) = std::fs::read_to_string(&m) else { continue };
-        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
-        let stages = v["stages"].as_object().cloned().unwrap_or_default();
-        let wall: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0)).sum();
-        let core: f64 = stages.values().map(|s| s["wall_seconds"].as_f64().unwrap_or(0.0) * s["threads"].as_f64().unwrap_or(1.0)).sum();
-        let steps = stages.get("train").and_then(|s| s["env_steps"].as_u64()).unwrap_or(0);
+        let Some(f) = ctx.runs.get(&c.name) else { continue };
+        let (wall, core, steps) = (f.wall_seconds, f.core_seconds, f.train_env_steps);
         let sim = c.spec_stem().split('_').next().unwrap_or("").to_string();
         let e = by_sim.entry(sim).or_default();
         e.0.push(wall);
@@ -624,9 +580,9 @@ fn compute_md(ctx: &Context<'_>) -> String {
 
 /// Writes the text files (REPORT.md lists `figures`, the file names the
 /// figures are written under); returns their paths.
-pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, figures: &[String]) -> Result<Vec<PathBuf>> {
+pub fn write_all(ctx: &Context<'_>, figures: &[String]) -> Result<Vec<PathBuf>> {
     let report = ctx.write_to.join("REPORT.md");
-    write_atomic(&report, report_md(ctx, data, figures)?.as_bytes())?;
+    write_atomic(&report, report_md(ctx, figures)?.as_bytes())?;
     let summary = ctx.write_to.join("summary.md");
     write_atomic(&summary, summary_md(ctx).as_bytes())?;
     let verdicts = ctx.write_to.join("verdicts.csv");
