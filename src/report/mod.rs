@@ -582,22 +582,10 @@ fn fill_row(
             let (x, y) = if test.decide == Decide::Lower { (&other, &this) } else { (&this, &other) };
             let poi = if paired { stats::paired_poi_bootstrap(x, y, &cfg, &mut rng)? } else { stats::poi_bootstrap(x, y, &cfg, &mut rng)? };
             r.poi = Some(poi);
-            poi_verdict(poi)
+            stats::poi_verdict(poi)
         }
     });
     Ok(())
-}
-
-/// A comparison holds when the probability of improvement's interval lies
-/// above 1/2, fails when it lies below.
-pub fn poi_verdict(poi: Estimate) -> Verdict {
-    if poi.ci.lo > 0.5 {
-        Verdict::Holds
-    } else if poi.ci.hi < 0.5 {
-        Verdict::Fails
-    } else {
-        Verdict::Inconclusive
-    }
 }
 
 #[cfg(test)]
@@ -608,9 +596,9 @@ mod tests {
     #[test]
     fn comparisons_hold_above_one_half_and_fail_below() {
         let p = |lo, hi| Estimate { point: (lo + hi) / 2.0, ci: Interval { lo, hi } };
-        assert_eq!(poi_verdict(p(0.6, 1.0)), Verdict::Holds);
-        assert_eq!(poi_verdict(p(0.5, 1.0)), Verdict::Inconclusive, "an interval touching 1/2 is no evidence");
-        assert_eq!(poi_verdict(p(0.0, 0.4)), Verdict::Fails);
+        assert_eq!(stats::poi_verdict(p(0.6, 1.0)), Verdict::Holds);
+        assert_eq!(stats::poi_verdict(p(0.5, 1.0)), Verdict::Inconclusive, "an interval touching 1/2 is no evidence");
+        assert_eq!(stats::poi_verdict(p(0.0, 0.4)), Verdict::Fails);
         assert_eq!(block_for(50, 5000), 50);
         assert_eq!(block_for(50, 20), 2, "a block has at least 2 episodes");
         assert_eq!(block_for(1, 20), 1);

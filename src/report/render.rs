@@ -328,7 +328,26 @@ fn scale_text(ctx: &Context<'_>) -> String {
 fn statistics_text(ctx: &Context<'_>) -> String {
     let b = &ctx.claims.bootstrap;
     format!(
-        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's seeds: the mean and the interquartile mean (IQM: the mean of the middle half of the sorted values, for 5 seeds the middle 3; a test on several evaluation paths first takes each seed's mean over its paths, because the same policies fly every path), each with a {}% bootstrap percentile interval over seeds ({} resamples of whole seeds; row k of the table draws from the bootstrap stream of seed {} and index k, so the report is byte-reproducible). A threshold test **holds** when the IQM's interval lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P (the chance that a seed of this side does better than one of the other, ties counting 1/2): it holds when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, because one collapsed learner can drag a mean over 5 seeds across any threshold; the IQM's value is robust to one such seed, but its interval is not: a resample that draws the outlying seed twice or more (about a quarter of resamples for 5 seeds) moves the IQM towards it, so one outlier can widen the interval across the threshold and leave a test inconclusive (the per-seed values are listed under each test). Threshold tests count the threshold itself as holding (`AtMost`: hi <= threshold); comparisons need P strictly above or below 1/2. Between two groups, P compares every seed of one with every seed of the other (unpaired); between two controllers, which ran on the same cells and episodes, or two windows of the same training runs, it is paired: the fraction of seeds on which this side does better than the other on the same cell, with seeds (not values) resampled.",
+        "**Statistics.** Each test turns a cell into one number (its *measure*; see the test). Over a group's \
+         seeds: the mean and the interquartile mean (IQM: the mean of the middle half of the sorted values, \
+         for 5 seeds the middle 3; a test on several evaluation paths first takes each seed's mean over its \
+         paths, because the same policies fly every path), each with a {}% bootstrap percentile interval over \
+         seeds ({} resamples of whole seeds; each row draws from the bootstrap stream of seed {} named by \
+         its test and reading, so the report is byte-reproducible and a row added to the claims moves no \
+         other interval). A threshold test **holds** when the IQM's interval \
+         lies wholly on the claimed side of the threshold, **fails** when it lies wholly on the other side, \
+         and is **inconclusive** when it straddles it. A comparison uses the probability of improvement P \
+         (the chance that a seed of this side does better than one of the other, ties counting 1/2): it holds \
+         when P's interval lies above 1/2 and fails when it lies below. The IQM rather than the mean decides, \
+         because one collapsed learner can drag a mean over 5 seeds across any threshold; the IQM's value is \
+         robust to one such seed, but its interval is not: a resample that draws the outlying seed twice or \
+         more (about a quarter of resamples for 5 seeds) moves the IQM towards it, so one outlier can widen \
+         the interval across the threshold and leave a test inconclusive (the per-seed values are listed \
+         under each test). Threshold tests count the threshold itself as holding (`AtMost`: hi <= threshold); \
+         comparisons need P strictly above or below 1/2. Between two groups, P compares every seed of one \
+         with every seed of the other (unpaired); between two controllers, which ran on the same cells and \
+         episodes, or two windows of the same training runs, it is paired: the fraction of seeds on which \
+         this side does better than the other on the same cell, with seeds (not values) resampled.",
         b.confidence_pct, b.resamples, b.seed
     )
 }

@@ -127,6 +127,18 @@ pub fn verdict(ci: Interval, threshold: f64, direction: Direction) -> Verdict {
     }
 }
 
+/// A comparison holds when the probability of improvement's interval lies
+/// above 1/2, fails when it lies below.
+pub fn poi_verdict(poi: Estimate) -> Verdict {
+    if poi.ci.lo > 0.5 {
+        Verdict::Holds
+    } else if poi.ci.hi < 0.5 {
+        Verdict::Fails
+    } else {
+        Verdict::Inconclusive
+    }
+}
+
 /// Checks that the flat input `xs` is non-empty and finite.
 fn check(xs: &[f64]) -> Result<(), StatsError> {
     if xs.is_empty() {
