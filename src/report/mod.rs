@@ -294,10 +294,10 @@ pub fn block_for(block: usize, episodes: usize) -> usize {
 /// every evaluation of the study's plan (by its manifest).
 pub(crate) fn has_data(cell: &Cell, out: &Path, plan: &crate::study::EvalPlan) -> bool {
     if cell.trained_here() {
-        // A compact cell with a manifest and no curves is not "not run":
-        // it is checked, and refused for its missing curves.
+        // A compact cell (a manifest, no full log) without its curves is
+        // not "not run": it is checked, and refused for its missing curves.
         let dir = cell.dir(out);
-        dir.join("curves.csv").is_file() || dir.join("manifest.json").is_file()
+        dir.join("curves.csv").is_file() || (dir.join("manifest.json").is_file() && !dir.join("episodes.csv").exists())
     } else {
         matches!(cell_state(cell, out, plan), Ok(CellState::Finished))
     }
