@@ -191,6 +191,9 @@ fn check_signal_before(signal_before: u64, limit: u64, from: &str) -> Result<()>
     if signal_before > MAX_SIGNAL_BEFORE {
         return Err(StudyError::Option(format!("--signal-before {signal_before}: Slurm's --signal takes at most {MAX_SIGNAL_BEFORE} seconds")));
     }
+    if signal_before == 0 {
+        return Err(StudyError::Option("--signal-before 0: Slurm would give no warning before the time limit, so a task reaching it would be killed without a checkpoint; give at least the seconds a checkpoint takes (default 300)".into()));
+    }
     // Slurm counts time limits in minutes, rounding seconds up.
     let limit = limit.div_ceil(60) * 60;
     if limit > 0 && signal_before >= limit {
@@ -544,6 +547,8 @@ mod tests {
         let e = check_signal_before(300, 60, "--time 00:01:00").unwrap_err().to_string();
         assert!(e.contains("--signal-before 300") && e.contains("--time 00:01:00 (60 s)"), "{e}");
         assert!(check_signal_before(60, 60, "x").is_err(), "equal is not shorter");
+        let e = check_signal_before(0, 660, "x").unwrap_err().to_string();
+        assert!(e.contains("--signal-before 0") && e.contains("without a checkpoint"), "{e}");
     }
 
     #[test]
