@@ -200,14 +200,9 @@ pub fn evaluate_cell<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, study: Pat
     encircle::study::ensure_same_spec(c, &dir).map_err(study_error)?;
     let episodes = plan.eval.episodes.unwrap_or(c.spec.eval.episodes);
     let mut rows = Vec::new();
-    for label in encircle::study::eval_labels(&plan.eval, c) {
-        let recorded = encircle::experiment::manifest::read_manifest(&dir)
-            .map_err(|e| PyRuntimeError::new_err(format!("{}", Chain(&e))))?
-            .is_some_and(|m| encircle::experiment::manifest::stage_finished(&m, &dir, &format!("eval_{label}")));
-        if recorded {
-            continue;
-        }
-        let motion = if label == "train" { c.spec.target_motion.clone() } else { c.spec.eval.path_motion(&label).map_err(PyValueError::new_err)?.clone() };
+    let missing = encircle::study::missing_evaluations(c, &out, &plan.eval).map_err(study_error)?;
+    for (label, motion) in missing {
+        let motion = motion.clone();
         let task = Task { spec: c.spec.clone(), motion, label };
         write_spec(&dir, &task)?;
         rows.extend(score(py, policy.clone(), &task, None, &dir, episodes)?);

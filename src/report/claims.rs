@@ -317,32 +317,53 @@ fn no_labels(labels: &[String]) -> Result<(), (String, String)> {
 /// compared with) must be one of the study's: a misspelt group would only
 /// show up as a row noted "the study has no group".
 pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) -> Result<(), ClaimsError> {
-    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
-    for (i, c) in claims.claims.iter().enumerate() {
-        for (j, t) in c.tests.iter().enumerate() {
-            for (k, r) in t.rows.iter().enumerate() {
-                let named = r.groups();
-                for (field, g) in named {
-                    if !groups.contains(g) {
-                        return Err(ClaimsError {
-                            file: claims_path.display().to_string(),
-                            position: line_of(&text, &format!("{g:?}")).map(|l| (l, 1)),
-                            field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
-                            message: format!("test {}: the study has no group {g:?} (its groups: {})", t.id, groups.join(", ")),
-                        });
-                    }
-                }
-            }
+    match named_groups(claims).find(|n| !groups.contains(n.group)) {
+        Some(n) => Err(n.refuse(claims_path, &format!("the study has no group {:?} (its groups: {})", n.group, groups.join(", ")))),
+        None => Ok(()),
+    }
+}
+
+/// A group named by a row of a test: its `group`, or the group it is
+/// compared with (`field`), at `claims[claim].tests[test].rows[row]`.
+struct NamedGroup<'a> {
+    at: (usize, usize, usize),
+    test: &'a Test,
+    field: &'static str,
+    group: &'a String,
+}
+
+impl NamedGroup<'_> {
+    /// The claims-file error at this row's field, on the line naming the group.
+    fn refuse(&self, claims_path: &Path, message: &str) -> ClaimsError {
+        let (i, j, k) = self.at;
+        let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+        ClaimsError {
+            file: claims_path.display().to_string(),
+            position: line_of(&text, &format!("{:?}", self.group)).map(|l| (l, 1)),
+            field: format!("claims[{i}].tests[{j}].rows[{k}].{}", self.field),
+            message: format!("test {}: {message}", self.test.id),
         }
     }
-    Ok(())
+}
+
+/// Every group every row of the claims file names, in file order.
+fn named_groups(claims: &ClaimsFile) -> impl Iterator<Item = NamedGroup<'_>> {
+    claims.claims.iter().enumerate().flat_map(|(i, c)| {
+        c.tests.iter().enumerate().flat_map(move |(j, t)| {
+            t.rows.iter().enumerate().flat_map(move |(k, r)| r.groups().map(move |(field, group)| NamedGroup { at: (i, j, k), test: t, field, group }))
+        })
+    })
 }
 
 impl Measure {
-    /// Whether the measure reads evaluations only (no training log, no
-    /// policy snapshots): the only kind a cell trained outside encircle has.
-    pub fn is_evaluation(&self) -> bool {
-        matches!(self, Measure::Eval { .. } | Measure::EvalGap { .. } | Measure::EvalEnclosed { .. })
+    /// The evaluation labels of a measure that reads evaluations only (no
+    /// training log, no policy snapshots: the only kind a cell trained
+    /// outside encircle has); `None` for any other.
+    pub fn eval_labels(&self) -> Option<&[String]> {
+        match self {
+            Measure::Eval { labels, .. } | Measure::EvalGap { labels, .. } | Measure::EvalEnclosed { labels, .. } => Some(labels),
+            _ => None,
+        }
     }
 }
 
@@ -350,23 +371,13 @@ impl Measure {
 /// encircle (`elsewhere`, whose cells hold evaluations only), as its row's
 /// `group` or as the group it is compared with.
 pub fn check_evaluation_only(claims: &ClaimsFile, claims_path: &Path, elsewhere: &[String]) -> Result<(), ClaimsError> {
-    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
-    for (i, c) in claims.claims.iter().enumerate() {
-        for (j, t) in c.tests.iter().enumerate().filter(|(_, t)| !t.measure.is_evaluation()) {
-            for (k, r) in t.rows.iter().enumerate() {
-                let named = r.groups();
-                for (field, g) in named.filter(|(_, g)| elsewhere.contains(g)) {
-                    return Err(ClaimsError {
-                        file: claims_path.display().to_string(),
-                        position: line_of(&text, &format!("{g:?}")).map(|l| (l, 1)),
-                        field: format!("claims[{i}].tests[{j}].rows[{k}].{field}"),
-                        message: format!("test {}: group {g:?} is trained outside encircle (its cells hold evaluations only), and this test's measure reads training data: use an Eval, EvalGap or EvalEnclosed measure", t.id),
-                    });
-                }
-            }
-        }
+    match named_groups(claims).find(|n| n.test.measure.eval_labels().is_none() && elsewhere.contains(n.group)) {
+        Some(n) => Err(n.refuse(
+            claims_path,
+            &format!("group {:?} is trained outside encircle (its cells hold evaluations only), and this test's measure reads training data: use an Eval, EvalGap or EvalEnclosed measure", n.group),
+        )),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Refuses an evaluation measure naming a label (an evaluation path) that
@@ -374,26 +385,18 @@ pub fn check_evaluation_only(claims: &ClaimsFile, claims_path: &Path, elsewhere:
 /// every cell of it writes): a misspelled path would otherwise leave the
 /// row undecided.
 pub fn check_labels(claims: &ClaimsFile, claims_path: &Path, labels: &BTreeMap<String, Vec<String>>) -> Result<(), ClaimsError> {
-    let text = std::fs::read_to_string(claims_path).unwrap_or_default();
-    for (i, c) in claims.claims.iter().enumerate() {
-        for (j, t) in c.tests.iter().enumerate() {
-            let named = match &t.measure {
-                Measure::Eval { labels, .. } | Measure::EvalGap { labels, .. } | Measure::EvalEnclosed { labels, .. } => labels,
-                _ => continue,
-            };
-            for r in &t.rows {
-                for (_, g) in r.groups() {
-                    let carried = labels.get(g).map(Vec::as_slice).unwrap_or(&[]);
-                    if let Some((k, l)) = named.iter().enumerate().find(|(_, l)| !carried.contains(l)) {
-                        return Err(ClaimsError {
-                            file: claims_path.display().to_string(),
-                            position: line_of(&text, &format!("{l:?}")).map(|l| (l, 1)),
-                            field: format!("claims[{i}].tests[{j}].measure.labels[{k}]"),
-                            message: format!("test {}: group {g:?} has no evaluation {l:?} (its cells evaluate: {})", t.id, carried.join(", ")),
-                        });
-                    }
-                }
-            }
+    for n in named_groups(claims) {
+        let Some(named) = n.test.measure.eval_labels() else { continue };
+        let carried = labels.get(n.group).map(Vec::as_slice).unwrap_or(&[]);
+        if let Some((k, l)) = named.iter().enumerate().find(|(_, l)| !carried.contains(l)) {
+            let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+            let (i, j, _) = n.at;
+            return Err(ClaimsError {
+                file: claims_path.display().to_string(),
+                position: line_of(&text, &format!("{l:?}")).map(|l| (l, 1)),
+                field: format!("claims[{i}].tests[{j}].measure.labels[{k}]"),
+                message: format!("test {}: group {:?} has no evaluation {l:?} (its cells evaluate: {})", n.test.id, n.group, carried.join(", ")),
+            });
         }
     }
     Ok(())

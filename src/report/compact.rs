@@ -393,7 +393,19 @@ pub struct Table {
 
 impl Table {
     pub fn read(path: &Path) -> Result<Table> {
-        let (mut r, headers) = open_log(path)?;
+        let (r, headers) = open_log(path)?;
+        Table::from_reader(r, headers, path)
+    }
+
+    /// A table from the bytes of the file `path` (already read, e.g. for
+    /// its digest).
+    pub fn parse(bytes: &[u8], path: &Path) -> Result<Table> {
+        let mut r = csv::Reader::from_reader(bytes);
+        let headers = r.headers().map_err(csv_error(path))?.clone();
+        Table::from_reader(r, headers, path)
+    }
+
+    fn from_reader<R: std::io::Read>(mut r: csv::Reader<R>, headers: csv::StringRecord, path: &Path) -> Result<Table> {
         let headers = headers.iter().map(str::to_string).collect();
         let rows = r.records().map(|rec| rec.map(|r| r.iter().map(str::to_string).collect())).collect::<Result<_, _>>().map_err(csv_error(path))?;
         Ok(Table { file: path.display().to_string(), headers, rows })
@@ -521,7 +533,7 @@ pub fn check_compact(dir: &Path, cell: &str, curves: bool) -> Result<()> {
             return Err(ReportError::Data(format!("cell {cell}: {} differs from the sha256 its manifest recorded: it was changed after the run", dir.join(&name).display())));
         }
         if name.ends_with(".csv") {
-            check_values(&Table::read(&dir.join(&name))?, cell)?;
+            check_values(&Table::parse(&bytes, &dir.join(&name))?, cell)?;
         }
     }
     if !dir.join("spec.ron").is_file() {

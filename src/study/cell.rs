@@ -111,6 +111,24 @@ pub fn same_spec(cell: &Cell, dir: &Path) -> Result<bool> {
     Ok(crate::spec::load_file(&file).map_err(StudyError::CellSpec)? == cell.spec)
 }
 
+/// The evaluations of `plan` that `cell`'s directory under `out` does not
+/// hold yet (by its manifest), each with its target motion, in plan order:
+/// what `run_cell` (or, for a cell trained outside encircle,
+/// `encircle.evaluate_cell`) still has to write.
+pub fn missing_evaluations<'c>(cell: &'c Cell, out: &Path, plan: &EvalPlan) -> Result<Vec<(String, &'c TargetMotion)>> {
+    let dir = cell.dir(out);
+    let m = read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
+    let mut missing = Vec::new();
+    for label in eval_labels(plan, cell) {
+        if m.as_ref().is_some_and(|m| finished(m, &dir, &format!("eval_{label}"))) {
+            continue;
+        }
+        let motion = if label == "train" { &cell.spec.target_motion } else { cell.spec.eval.path_motion(&label).expect("checked when the study was loaded") };
+        missing.push((label, motion));
+    }
+    Ok(missing)
+}
+
 /// The `encircle study` command line that runs `action` (`--cell K`,
 /// `--jobs J`) of the study file `study` into `out`, with the flags it ran under.
 pub fn study_command_line(study: &Path, out: &Path, paper_scale: bool, allow_dirty: bool, action: &str) -> String {
@@ -141,15 +159,7 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume
     }
     let episodes = plan.episodes.unwrap_or(cell.spec.eval.episodes);
     let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?.is_some_and(|m| finished(&m, &dir, stage))) };
-    for label in eval_labels(plan, cell) {
-        if done(&format!("eval_{label}"))? {
-            continue;
-        }
-        let motion: &TargetMotion = if label == "train" {
-            &cell.spec.target_motion
-        } else {
-            &cell.spec.eval.paths.iter().find(|p| p.name == label).expect("checked when the study was loaded").motion
-        };
+    for (label, motion) in missing_evaluations(cell, out, plan)? {
         evaluate(&dir, &cell.spec, motion, &label, episodes).map_err(StudyError::cell(cell.index, &cell.name, format!(": eval {label}")))?;
     }
     if has_snapshots(cell) && !done("eval_snapshots")? {
