@@ -1,4 +1,5 @@
-//! The report's figures, from the compact cells alone:
+//! The report's figures, drawn from [`super::figure_data`]'s numbers alone
+//! (this module reads no file):
 //! - `curves_<group>.png`: the paper's five training panels (Figs. 7, 8, 10,
 //!   13 a-e), every seed thin, the IQM over seeds bold (the statistic the
 //!   threshold tests decide on) with its pointwise 95 % bootstrap interval
@@ -13,141 +14,34 @@
 //!   the nearest obstacle at each policy snapshot, against its co-trained
 //!   robots, per seed and mean.
 
-use super::claims::{Against, Per, Reduce};
-use super::compact::Curves;
-use super::measure::{eval_value, snapshot_curve, CellData};
-use super::render::Context;
+use super::figure_data::{FigureData, GroupCurves, LevelKind, SnapshotSeries, PANELS};
 use crate::plot::{episode_panel, err, render_png, Canvas, PlotError};
-use crate::rng::bootstrap_stream;
-use crate::stats::{stratified_bootstrap, BootstrapConfig, Statistic};
 use super::error::Result;
 use plotters::prelude::*;
-use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 const W: u32 = 1500;
 const H: u32 = 900;
-/// Resamples of the pointwise bands (each block of each panel).
-const BAND_RESAMPLES: usize = 1000;
-/// The stream of a group's pointwise bands, named by the group (see
-/// [`crate::rng::keyed_index`]): a figure does not change when groups are
-/// added to the study or run.
-fn band_stream(group: &str) -> u32 {
-    crate::rng::keyed_index(&format!("band\u{1f}{group}"))
-}
-
-const PANELS: [(&str, &str, &str); 5] = [
-    ("final_abs_e_rho", "(a) |rho - rho*| at episode end", "m"),
-    ("final_abs_e_phi", "(b) |phi - phi*| at episode end", "rad"),
-    ("final_abs_e_omega", "(c) |omega - omega*| at episode end", "rad/s"),
-    ("collisions", "(d) safe-distance violations per episode", "count"),
-    ("reward", "(e) cumulative reward per episode", "reward"),
-];
 
 const COLOURS: [RGBColor; 2] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
-
-/// A horizontal reference line of a panel.
-struct Level {
-    value: f64,
-    label: String,
-    colour: RGBColor,
-}
-
-/// One robot's block means of |e_rho| in one seed.
-struct RobotLine {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    collapsed: bool,
-}
-
-/// One group's curves: x (block start), per-seed values, IQM and band per
-/// panel, reference levels per panel and per-robot lines.
-struct GroupCurves {
-    name: String,
-    x: Vec<f64>,
-    /// Panel -> seed -> block.
-    seeds: Vec<Vec<Vec<f64>>>,
-    /// Panel -> block: (IQM, lo, hi).
-    band: Vec<Vec<(f64, f64, f64)>>,
-    /// Panel -> reference lines.
-    levels: Vec<Vec<Level>>,
-    robots: Vec<RobotLine>,
-}
 
 const THRESHOLD: RGBColor = RGBColor(0, 0, 0);
 const BASELINE: RGBColor = RGBColor(44, 160, 44);
 const DO_NOTHING: RGBColor = RGBColor(148, 103, 189);
 
-/// The unit of the early-termination threshold of each error panel.
-const PANEL_THRESHOLD: [Option<Per>; 5] = [Some(Per::TerminateRho), Some(Per::TerminatePhi), Some(Per::TerminateOmega), None, None];
-
-fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> Result<GroupCurves> {
-    let blocks = curves.iter().map(|c| c.block_start.len()).min().unwrap_or(0);
-    let x: Vec<f64> = curves[0].block_start[..blocks].iter().map(|&b| b as f64).collect();
-    let cfg = BootstrapConfig { resamples: BAND_RESAMPLES, confidence_pct: 95.0 };
-    let mut rng = bootstrap_stream(seed, stream_index);
-    let mut seeds = Vec::new();
-    let mut band = Vec::new();
-    for (col, _, _) in PANELS {
-        let per_seed: Vec<Vec<f64>> = curves.iter().map(|c| c.column(col).map(|v| v[..blocks].to_vec())).collect::<Result<_>>()?;
-        let mut b = Vec::with_capacity(blocks);
-        for i in 0..blocks {
-            let at: Vec<f64> = per_seed.iter().map(|s| s[i]).collect();
-            let e = stratified_bootstrap(&[at], Statistic::Iqm, &cfg, &mut rng)?;
-            b.push((e.point, e.ci.lo, e.ci.hi));
-        }
-        seeds.push(per_seed);
-        band.push(b);
+fn colour_of(kind: LevelKind) -> RGBColor {
+    match kind {
+        LevelKind::Threshold => THRESHOLD,
+        LevelKind::Baseline => BASELINE,
+        LevelKind::DoNothing => DO_NOTHING,
     }
-    Ok(GroupCurves { name: name.to_string(), x, seeds, band, levels: Vec::new(), robots: Vec::new() })
-}
-
-/// The reference lines of each panel: the threshold of the error panels
-/// (from the group's spec), and the baseline's and do-nothing's mean, over
-/// the seeds, of the same column in the training-motion evaluation.
-fn panel_levels(cells: &mut [&mut CellData]) -> Result<Vec<Vec<Level>>> {
-    let mut levels: Vec<Vec<Level>> = (0..PANELS.len()).map(|_| Vec::new()).collect();
-    let Some(first) = cells.first() else { return Ok(levels) };
-    for (p, per) in PANEL_THRESHOLD.iter().enumerate() {
-        if let Some(per) = per {
-            levels[p].push(Level { value: per.of(&first.spec), label: "early-termination threshold".into(), colour: THRESHOLD });
-        }
-    }
-    for (controller, colour) in [("baseline", BASELINE), ("do_nothing", DO_NOTHING)] {
-        for (p, (column, _, _)) in PANELS.iter().enumerate().take(4) {
-            let mut values = Vec::new();
-            for d in cells.iter_mut().filter(|d| d.dir.join("eval_train_episodes.csv").is_file()) {
-                values.push(eval_value(d.eval("train")?, controller, column, Reduce::Mean)?);
-            }
-            if !values.is_empty() {
-                let value = values.iter().sum::<f64>() / values.len() as f64;
-                levels[p].push(Level { value, label: format!("{controller} (evaluation, mean of {} seeds)", values.len()), colour });
-            }
-        }
-    }
-    Ok(levels)
-}
-
-/// Every robot's |e_rho| curve of every cell with per-robot curves, marked
-/// collapsed as the report's collapse rule found it.
-fn robot_lines(ctx: &Context<'_>, cells: &[(&str, &CellData)]) -> Result<Vec<RobotLine>> {
-    let mut out = Vec::new();
-    for (name, d) in cells {
-        let Some(rc) = d.robot_curves()? else { continue };
-        let collapsed: Vec<usize> = ctx.by_cell.get(*name).map(|k| k.collapsed.iter().map(|c| c.robot).collect()).unwrap_or_default();
-        for (robot, c) in rc.robots.iter().enumerate() {
-            let x = c.block_start.iter().map(|&b| b as f64).collect();
-            out.push(RobotLine { x, y: c.column("final_abs_e_rho")?.to_vec(), collapsed: collapsed.contains(&robot) });
-        }
-    }
-    Ok(out)
 }
 
 /// The y range of every seed's curve of `panel` in `groups`, widened to
 /// hold the threshold and the baseline's level (not do-nothing's, which can
 /// lie far off and would flatten the curves: its legend gives the value).
 fn range(groups: &[&GroupCurves], panel: usize) -> (f64, f64) {
-    let levels: Vec<Vec<f64>> = groups.iter().map(|g| g.levels[panel].iter().filter(|l| l.colour != DO_NOTHING).map(|l| l.value).collect()).collect();
+    let levels: Vec<Vec<f64>> = groups.iter().map(|g| g.levels[panel].iter().filter(|l| l.kind != LevelKind::DoNothing).map(|l| l.value).collect()).collect();
     let series: Vec<&[f64]> = groups.iter().flat_map(|g| g.seeds[panel].iter().map(|s| s.as_slice())).chain(levels.iter().map(|l| l.as_slice())).collect();
     crate::plot::range(&series)
 }
@@ -180,7 +74,7 @@ fn draw_curves(root: &Canvas<'_>, groups: &[&GroupCurves], title: &str, show_see
             // share the spec's threshold, and two sets of levels would clutter.
             if k == 0 {
                 for l in &g.levels[p] {
-                    let colour = l.colour;
+                    let colour = colour_of(l.kind);
                     // A level off the scale gets its legend entry and value, no line.
                     let on = (lo..=hi).contains(&l.value);
                     let label = if on { l.label.clone() } else { format!("{}: {} (off the scale)", l.label, super::render::num(l.value)) };
@@ -266,97 +160,31 @@ fn draw_snapshots(root: &Canvas<'_>, per_seed: &[Vec<(usize, f64)>], untrained: 
     Ok(())
 }
 
-/// Groups with training curves (trained by encircle, with data), in name order.
-fn groups_with_data(ctx: &Context<'_>, data: &BTreeMap<String, CellData>) -> Vec<String> {
-    ctx.groups.iter().filter(|(_, cells)| cells.iter().any(|c| c.trained_here() && data.contains_key(&c.name))).map(|(g, _)| g.clone()).collect()
-}
-
-/// Pairs (group, other) of the group comparisons with data on both sides.
-fn comparisons(ctx: &Context<'_>, with_data: &[String]) -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = Vec::new();
-    for r in ctx.rows {
-        if let Some(Against::Group(o)) = &r.against {
-            let pair = (r.group.clone(), o.clone());
-            if with_data.contains(&pair.0) && with_data.contains(&pair.1) && !v.contains(&pair) {
-                v.push(pair);
-            }
-        }
-    }
-    v
-}
-
-fn snapshot_groups(ctx: &Context<'_>, data: &BTreeMap<String, CellData>) -> Vec<String> {
-    groups_with_data(ctx, data)
-        .into_iter()
-        .filter(|g| ctx.groups[g].iter().any(|c| data.get(&c.name).is_some_and(|d| d.dir.join("eval_snapshots_episodes.csv").is_file())))
-        .collect()
-}
-
-/// The figure file names the report will hold, in order.
-pub fn names(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<String>> {
-    let with = groups_with_data(ctx, data);
-    let mut v: Vec<String> = with.iter().map(|g| format!("curves_{g}.png")).collect();
-    v.extend(comparisons(ctx, &with).iter().map(|(a, b)| format!("compare_{a}_vs_{b}.png")));
-    v.extend(snapshot_groups(ctx, data).iter().map(|g| format!("target_obstacles_{g}.png")));
-    Ok(v)
-}
-
-fn load_group(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>, g: &str) -> Result<GroupCurves> {
-    let mut curves = Vec::new();
-    for c in &ctx.groups[g] {
-        if let Some(d) = data.get_mut(&c.name) {
-            curves.push(d.curves()?.clone());
-        }
-    }
-    let mut gc = group_curves(g, &curves, band_stream(g), ctx.claims.bootstrap.seed)?;
-    let names: Vec<&str> = ctx.groups[g].iter().map(|c| c.name.as_str()).filter(|n| data.contains_key(*n)).collect();
-    let mut cells: Vec<&mut CellData> = data.iter_mut().filter(|(n, _)| names.contains(&n.as_str())).map(|(_, d)| d).collect();
-    gc.levels = panel_levels(&mut cells)?;
-    let with_names: Vec<(&str, &CellData)> = names.iter().map(|n| (*n, &data[*n])).collect();
-    gc.robots = robot_lines(ctx, &with_names)?;
-    Ok(gc)
-}
-
-/// Draws every figure of [`names`]; returns their paths.
-pub fn write_all(ctx: &Context<'_>, data: &mut BTreeMap<String, CellData>) -> Result<Vec<PathBuf>> {
-    let with = groups_with_data(ctx, data);
-    let mut loaded: BTreeMap<String, GroupCurves> = BTreeMap::new();
-    for g in &with {
-        loaded.insert(g.clone(), load_group(ctx, data, g)?);
-    }
+/// Draws every figure of `figures` into `dir`, in [`FigureData::names`]
+/// order; returns their paths.
+pub fn write_all(dir: &Path, figures: &FigureData) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    for g in &with {
-        let out = ctx.write_to.join(format!("curves_{g}.png"));
-        let gc = &loaded[g];
-        let title = format!("{g}: {} seeds (thin), IQM over seeds (bold) and its 95 % interval", gc.seeds[0].len());
+    for gc in &figures.curves {
+        let out = dir.join(format!("curves_{}.png", gc.name));
+        let title = format!("{}: {} seeds (thin), IQM over seeds (bold) and its 95 % interval", gc.name, gc.seeds[0].len());
         render_png(&out, (W, H), |root| draw_curves(root, &[gc], &title, true))?;
         files.push(out);
     }
-    for (a, b) in comparisons(ctx, &with) {
-        let out = ctx.write_to.join(format!("compare_{a}_vs_{b}.png"));
+    for (a, b) in &figures.comparisons {
+        let out = dir.join(format!("compare_{a}_vs_{b}.png"));
         let title = format!("{a} vs {b}: IQM over seeds and its 95 % interval");
-        render_png(&out, (W, H), |root| draw_curves(root, &[&loaded[&a], &loaded[&b]], &title, false))?;
+        render_png(&out, (W, H), |root| draw_curves(root, &[figures.group(a), figures.group(b)], &title, false))?;
         files.push(out);
     }
-    for g in snapshot_groups(ctx, data) {
-        let mut per_seed = Vec::new();
-        let mut untrained = Vec::new();
-        for c in &ctx.groups[&g] {
-            let Some(d) = data.get_mut(&c.name) else { continue };
-            if !d.dir.join("eval_snapshots_episodes.csv").is_file() {
-                continue;
-            }
-            let t = d.eval("snapshots")?;
-            let curve = snapshot_curve(t)?;
-            let last = curve.last().map(|p| p.1).unwrap_or(0.0);
-            let gain = super::measure::measure(&super::claims::Measure::TargetLearned, d, None)?[0];
-            untrained.push(last + gain);
-            per_seed.push(curve);
-        }
-        let out = ctx.write_to.join(format!("target_obstacles_{g}.png"));
-        let title = format!("{g}: does the escaping target learn to seek obstacles? ({} seeds)", per_seed.len());
-        render_png(&out, (1200, 800), |root| draw_snapshots(root, &per_seed, &untrained, &title))?;
-        files.push(out);
+    for s in &figures.snapshots {
+        files.push(write_snapshots(dir, s)?);
     }
     Ok(files)
+}
+
+fn write_snapshots(dir: &Path, s: &SnapshotSeries) -> Result<PathBuf> {
+    let out = dir.join(format!("target_obstacles_{}.png", s.group));
+    let title = format!("{}: does the escaping target learn to seek obstacles? ({} seeds)", s.group, s.per_seed.len());
+    render_png(&out, (1200, 800), |root| draw_snapshots(root, &s.per_seed, &s.untrained, &title))?;
+    Ok(out)
 }

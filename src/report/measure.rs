@@ -362,6 +362,13 @@ fn gap_difference(t: &Table, controller: &str) -> Result<f64> {
 /// Mean obstacle distance of the untrained target minus the trained one,
 /// both against the final robots.
 fn target_learned(t: &Table) -> Result<f64> {
+    let (untrained, trained) = target_distances(t)?;
+    Ok(untrained - trained)
+}
+
+/// The target's mean obstacle distance against the final robots: untrained
+/// (the target of episode 0), then trained (the final target).
+pub fn target_distances(t: &Table) -> Result<(f64, f64)> {
     let robots_at: Vec<usize> = (0..t.rows.len()).map(|r| t.count(r, "robots_at")).collect::<Result<_>>()?;
     let last = robots_at.iter().copied().max().ok_or_else(|| ReportError::Data(format!("{} is empty", t.file)))?;
     let mean_at = |target_at: usize| -> Result<f64> {
@@ -376,7 +383,7 @@ fn target_learned(t: &Table) -> Result<f64> {
         }
         Ok(xs.iter().sum::<f64>() / xs.len() as f64)
     };
-    Ok(mean_at(0)? - mean_at(last)?)
+    Ok((mean_at(0)?, mean_at(last)?))
 }
 
 /// The snapshot curve: (training episode, mean target-obstacle distance) of

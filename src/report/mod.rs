@@ -20,6 +20,7 @@ pub mod claims;
 pub mod collapse;
 pub mod compact;
 mod error;
+mod figure_data;
 mod figures;
 pub mod measure;
 mod render;
@@ -384,6 +385,8 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
     let power = decidable_effects(&claims, &rows)?;
     let contacts = measure::contact_rows(&groups, &mut data)?;
+    let figure_inputs = figure_data::Inputs { groups: &groups, rows: &rows, by_cell: &collapses, seed: claims.bootstrap.seed };
+    let figures = figure_data::figure_data(&figure_inputs, &mut data)?;
     let runs = measure::run_facts(cells, &opts.out);
     let with_data: std::collections::BTreeSet<String> = data.keys().cloned().collect();
     let places = Places::of(&opts.claims, study_file);
@@ -397,7 +400,6 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
         groups: &groups,
         rows: &rows,
         collapse: &collapse_groups,
-        by_cell: &collapses,
         power: &power,
         contacts: &contacts,
         runs: &runs,
@@ -405,10 +407,9 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
         write_to: &staging,
     };
     let written = (|| -> Result<Vec<PathBuf>> {
-        let names = figures::names(&ctx, &mut data)?;
-        let mut files = render::write_all(&ctx, &names)?;
+        let mut files = render::write_all(&ctx, &figures.names())?;
         crate::experiment::Faults::from_env().in_report()?;
-        files.extend(figures::write_all(&ctx, &mut data)?);
+        files.extend(figures::write_all(&staging, &figures)?);
         Ok(files)
     })();
     let files = match written {

@@ -26,8 +26,6 @@ pub struct Context<'a> {
     pub write_to: &'a Path,
     /// The collapse outcome of every group.
     pub collapse: &'a [super::collapse::GroupCollapse],
-    /// Which robots of each cell with per-robot data collapsed.
-    pub by_cell: &'a super::CollapseByCell,
     /// The smallest effect each design decides.
     pub power: &'a super::Decidable,
     /// The contact table's rows (C6), by group and controller.
