@@ -510,7 +510,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
         }
         StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
         StudyAction::Aggregate => {
-            let r = crate::study::aggregate(&study, &cells, out())?;
+            let r = crate::report::aggregate(&study, &cells, out())?;
             for f in r.files {
                 println!("wrote {}", f.display());
             }

@@ -18,7 +18,7 @@ fn spec(name: &str) -> Spec {
 }
 
 fn run(spec: &Spec, path: Option<&str>) -> Vec<EpisodeSummary> {
-    let dir = std::env::temp_dir().join(format!("encircle-baseline-{}-{}", spec.name, path.unwrap_or("train")));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("encircle-baseline-{}-{}", spec.name, path.unwrap_or("train")));
     let motion = match path {
         Some(n) => &spec.eval.paths.iter().find(|p| p.name == n).unwrap().motion,
         None => &spec.target_motion,
@@ -62,8 +62,8 @@ fn baseline_encloses_the_target_on_sim2_circle_and_figure_eight() {
 fn same_spec_and_seed_write_byte_identical_csv() {
     let sp = spec("sim1_priority.ron");
     let motion = &sp.target_motion;
-    let a = std::env::temp_dir().join("encircle-det-a");
-    let b = std::env::temp_dir().join("encircle-det-b");
+    let a = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-det-a");
+    let b = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-det-b");
     run_baseline(&sp, motion, 3, &a).unwrap();
     run_baseline(&sp, motion, 3, &b).unwrap();
     for f in ["steps.csv", "episodes.csv"] {
@@ -74,7 +74,7 @@ fn same_spec_and_seed_write_byte_identical_csv() {
     }
     let mut other = sp.clone();
     other.seed += 1;
-    let c = std::env::temp_dir().join("encircle-det-c");
+    let c = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-det-c");
     run_baseline(&other, motion, 3, &c).unwrap();
     assert_ne!(std::fs::read(a.join("steps.csv")).unwrap(), std::fs::read(c.join("steps.csv")).unwrap(), "the seed must matter");
 }

@@ -311,7 +311,7 @@ fn check_errors_when_episodes_times_steps_overflows() {
 /// by `check`: `train` would otherwise start a run that never ends.
 #[test]
 fn train_refuses_a_training_length_that_overflows() {
-    let dir = std::env::temp_dir().join(format!("encircle-overflow-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("encircle-overflow-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let o = bin().args(["train", &repro("sim1_priority.ron").display().to_string(), "--out", &dir.display().to_string(), "--set", "episode.episodes=18446744073709551615"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));

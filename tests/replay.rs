@@ -16,7 +16,7 @@ fn untrained_run(name: &str) -> (PathBuf, Spec) {
     let mut sp = load_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/sim2_moving.ron")).unwrap();
     sp.eval.episodes = EPISODES;
     sp.eval.steps = Some(40);
-    let dir = std::env::temp_dir().join(format!("encircle-replay-{name}"));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("encircle-replay-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("spec.ron"), to_ron_string(&sp)).unwrap();

@@ -20,7 +20,7 @@ fn resolved_sim1_priority_spec() {
 #[test]
 fn baseline_episodes_of_sim1_priority() {
     let sp = spec("sim1_priority.ron");
-    let dir = std::env::temp_dir().join("encircle-snap-baseline");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-snap-baseline");
     run_baseline(&sp, &sp.target_motion, 3, &dir).unwrap();
     insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
 }
@@ -31,7 +31,7 @@ fn tiny_training_run_of_sim3() {
     sp.learner.warmup = Some(64);
     sp.learner.batch_size = 32;
     sp.episode.steps = 20;
-    let dir = std::env::temp_dir().join("encircle-snap-train");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-snap-train");
     sp.episode.episodes = 4;
     let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true, resume_with: None };
     train(&sp, &opts).unwrap();
@@ -49,7 +49,7 @@ fn tiny_td3_training_run_of_sim1() {
     sp.learner.batch_size = 32;
     sp.episode.steps = 30;
     sp.episode.episodes = 4;
-    let dir = std::env::temp_dir().join("encircle-snap-train-td3");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-snap-train-td3");
     let opts = TrainOptions { out: dir.clone(), threads: 2, progress: false, resume: false, force: true, resume_with: None };
     train(&sp, &opts).unwrap();
     insta::assert_snapshot!(std::fs::read_to_string(dir.join("episodes.csv")).unwrap());
@@ -84,7 +84,7 @@ fn encircle(args: &[&std::ffi::OsStr]) {
 /// figure (PNG bytes as binary snapshots) and the replay GIF.
 fn smoke_snapshots(name: &str, path: Option<&str>, replay_args: &[&str]) {
     let stem = name.trim_end_matches(".ron");
-    let dir = std::env::temp_dir().join(format!("encircle-smoke-{stem}"));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("encircle-smoke-{stem}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let sp = smoke_spec(name, &dir);

@@ -87,7 +87,7 @@ fn every_reproduction_spec_is_valid_and_round_trips() {
 /// A bad spec writes nothing: the run directory is not even created.
 #[test]
 fn train_on_a_bad_spec_writes_no_output() {
-    let dir = std::env::temp_dir().join("encircle-bad-spec");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-bad-spec");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let spec = dir.join("bad.ron");

@@ -66,7 +66,7 @@ fn stored_files_match_their_manifests() {
 
 #[test]
 fn stored_figures_regenerate_byte_for_byte() {
-    let tmp = std::env::temp_dir().join("encircle-stored-results");
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-stored-results");
     let _ = std::fs::remove_dir_all(&tmp);
     for run in stored_runs() {
         let name = run.file_name().unwrap().to_owned();
@@ -107,7 +107,7 @@ fn replay_options(command: &[String]) -> Vec<String> {
 
 #[test]
 fn stored_replays_regenerate_byte_for_byte() {
-    let tmp = std::env::temp_dir().join("encircle-stored-replays");
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("encircle-stored-replays");
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).unwrap();
     for run in stored_runs() {

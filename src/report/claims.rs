@@ -260,7 +260,7 @@ fn line_of(text: &str, needle: &str) -> Option<usize> {
 /// A measure that names only columns and controllers the cells hold, and a
 /// finite threshold: such mistakes would otherwise only show up as
 /// undecided rows. Err: (field below the test, message).
-fn check_measure(m: &Measure, decide: &Decide) -> Result<(), (String, String)> {
+pub(crate) fn check_measure(m: &Measure, decide: &Decide) -> Result<(), (String, String)> {
     let curve = |c: &str, field: &str| {
         if super::compact::CURVE_COLUMNS.contains(&c) {
             Ok(())

@@ -19,7 +19,7 @@
 //! a Wilson score 95 % interval, which stays inside [0, 1] and is not
 //! degenerate at 0 or n collapses, unlike the normal approximation.
 
-use super::compact::{read_robot_curves, Curves, Table, ROBOT_CURVES};
+use super::compact::{read_robot_curves, Curves, RobotCurves, Table, ROBOT_CURVES};
 use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
 use crate::study::Cell;
 use super::error::{ReportError, Result};
@@ -148,15 +148,21 @@ pub fn cell_collapse(cell: &Cell, dir: &Path, rule: &CollapseRule) -> Result<Cel
         return Err(ReportError::Data(format!("{} is missing: the cell has no per-robot curves (compacted before they were kept; run the cell again)", curves_path.display())));
     }
     let robots = read_robot_curves(&curves_path)?;
-    let bound = rule.factor * cell.spec.episode.terminate.rho;
     let diagnostics = dir.join(DIAGNOSTICS_FILE);
     let table = if diagnostics.is_file() { Some(Table::read(&diagnostics)?) } else { None };
+    collapse_of(cell, &robots, table.as_ref(), rule).map_err(ReportError::within(curves_path.display().to_string()))
+}
+
+/// The collapse outcome of `cell` from its per-robot curves and, if there
+/// are any, its learner diagnostics.
+pub fn collapse_of(cell: &Cell, robots: &RobotCurves, diagnostics: Option<&Table>, rule: &CollapseRule) -> Result<CellCollapse> {
+    let bound = rule.factor * cell.spec.episode.terminate.rho;
     let mut out = CellCollapse { cell: cell.name.clone(), seed: cell.seed, robot_final_abs_e_rho: Vec::new(), collapsed: Vec::new(), healthy_saturated_share: None };
     let mut healthy_saturation = Vec::new();
     for (robot, c) in robots.robots.iter().enumerate() {
-        let level = window_mean(c, "final_abs_e_rho", rule.window).map_err(ReportError::within(format!("{}: robot {robot}", curves_path.display())))?;
+        let level = window_mean(c, "final_abs_e_rho", rule.window).map_err(ReportError::within(format!("robot {robot}")))?;
         out.robot_final_abs_e_rho.push(level);
-        let probes = match &table {
+        let probes = match diagnostics {
             Some(t) => probes(t, robot)?,
             None => Vec::new(),
         };

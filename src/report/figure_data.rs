@@ -162,7 +162,7 @@ fn comparisons(rows: &[RowResult], with_data: &[String]) -> Vec<(String, String)
 
 /// Per-seed curves of every panel and the IQM over seeds with its
 /// pointwise 95 % band, cut to the shortest seed.
-pub fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> Result<GroupCurves> {
+fn group_curves(name: &str, curves: &[Curves], stream_index: u32, seed: u64) -> Result<GroupCurves> {
     let blocks = curves.iter().map(|c| c.block_start.len()).min().unwrap_or(0);
     let x: Vec<f64> = curves[0].block_start[..blocks].iter().map(|&b| b as f64).collect();
     let cfg = BootstrapConfig { resamples: BAND_RESAMPLES, confidence_pct: 95.0 };
@@ -211,7 +211,7 @@ fn panel_levels(cells: &mut [&mut CellData]) -> Result<Vec<Vec<Level>>> {
 
 /// Every robot's |e_rho| curve of every cell with per-robot curves, marked
 /// collapsed as the report's collapse rule found it.
-pub fn robot_lines(by_cell: &CollapseByCell, cells: &[(&str, &CellData)]) -> Result<Vec<RobotLine>> {
+fn robot_lines(by_cell: &CollapseByCell, cells: &[(&str, &CellData)]) -> Result<Vec<RobotLine>> {
     let mut out = Vec::new();
     for (name, d) in cells {
         let Some(rc) = d.robot_curves()? else { continue };
@@ -225,18 +225,26 @@ pub fn robot_lines(by_cell: &CollapseByCell, cells: &[(&str, &CellData)]) -> Res
 }
 
 fn load_group(inputs: &Inputs<'_>, data: &mut BTreeMap<String, CellData>, g: &str) -> Result<GroupCurves> {
+    group_figure(g, &inputs.groups[g], inputs.by_cell, inputs.seed, data)
+}
+
+/// The curves of group `name` (its `cells` with data in `data`): the
+/// panels' per-seed curves with their IQM bands (streams seeded by
+/// `seed`, keyed by the group), the reference levels, and every robot's
+/// curve marked collapsed as `by_cell` says.
+pub fn group_figure(name: &str, cells: &[&Cell], by_cell: &CollapseByCell, seed: u64, data: &mut BTreeMap<String, CellData>) -> Result<GroupCurves> {
     let mut curves = Vec::new();
-    for c in &inputs.groups[g] {
+    for c in cells {
         if let Some(d) = data.get_mut(&c.name) {
             curves.push(d.curves()?.clone());
         }
     }
-    let mut gc = group_curves(g, &curves, band_stream(g), inputs.seed)?;
-    let names: Vec<&str> = inputs.groups[g].iter().map(|c| c.name.as_str()).filter(|n| data.contains_key(*n)).collect();
-    let mut cells: Vec<&mut CellData> = data.iter_mut().filter(|(n, _)| names.contains(&n.as_str())).map(|(_, d)| d).collect();
-    gc.levels = panel_levels(&mut cells)?;
+    let mut gc = group_curves(name, &curves, band_stream(name), seed)?;
+    let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).filter(|n| data.contains_key(*n)).collect();
+    let mut with_data: Vec<&mut CellData> = data.iter_mut().filter(|(n, _)| names.contains(&n.as_str())).map(|(_, d)| d).collect();
+    gc.levels = panel_levels(&mut with_data)?;
     let with_names: Vec<(&str, &CellData)> = names.iter().map(|n| (*n, &data[*n])).collect();
-    gc.robots = robot_lines(inputs.by_cell, &with_names)?;
+    gc.robots = robot_lines(by_cell, &with_names)?;
     Ok(gc)
 }
 

@@ -23,7 +23,8 @@ use std::path::{Path, PathBuf};
 const W: u32 = 1500;
 const H: u32 = 900;
 
-const COLOURS: [RGBColor; 2] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
+/// One colour per group of a figure (a study's aggregate may draw several).
+const COLOURS: [RGBColor; 6] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(255, 127, 14), RGBColor(23, 190, 207), RGBColor(140, 86, 75), RGBColor(227, 119, 194)];
 
 const THRESHOLD: RGBColor = RGBColor(0, 0, 0);
 const BASELINE: RGBColor = RGBColor(44, 160, 44);
@@ -180,6 +181,12 @@ pub fn write_all(dir: &Path, figures: &FigureData) -> Result<Vec<PathBuf>> {
         files.push(write_snapshots(dir, s)?);
     }
     Ok(files)
+}
+
+/// The groups' IQM curves and bands on one figure (no single seeds), the
+/// first group's reference levels: a study's per-spec aggregate figure.
+pub fn write_groups(path: &Path, groups: &[&GroupCurves], title: &str) -> Result<()> {
+    Ok(render_png(path, (W, H), |root| draw_curves(root, groups, title, false))?)
 }
 
 fn write_snapshots(dir: &Path, s: &SnapshotSeries) -> Result<PathBuf> {

@@ -2,7 +2,7 @@
 //! label; one stratum for training-log measures), from the compact outputs.
 
 use super::claims::{Against, Measure, Per, Reduce, Relative};
-use super::compact::{read_curves, read_robot_curves, sd_column, Curves, RobotCurves, Table, ROBOT_CURVES};
+use super::compact::{curves_from_log, read_curves, read_robot_curves, robot_curves_from_log, sd_column, Curves, RobotCurves, Table, ROBOT_CURVES};
 use crate::spec::Spec;
 use super::error::{ReportError, Result};
 use std::collections::BTreeMap;
@@ -98,12 +98,27 @@ pub struct CellData {
     pub dir: PathBuf,
     pub spec: Spec,
     curves: Option<Curves>,
+    /// Per-robot curves computed from a full run's log ([`CellData::of_run`]);
+    /// `None`: read from the compact cell's file.
+    robot_curves: Option<RobotCurves>,
     tables: BTreeMap<String, Table>,
 }
 
 impl CellData {
+    /// A compact cell in `dir`.
     pub fn new(dir: &Path, spec: &Spec) -> CellData {
-        CellData { dir: dir.to_path_buf(), spec: spec.clone(), curves: None, tables: BTreeMap::new() }
+        CellData { dir: dir.to_path_buf(), spec: spec.clone(), curves: None, robot_curves: None, tables: BTreeMap::new() }
+    }
+
+    /// A full run in `dir`: its training log's curves and per-robot curves
+    /// in blocks of `block` episodes, exactly as its compact form would
+    /// hold them, and its evaluation tables (the same files as there).
+    pub fn of_run(dir: &Path, spec: &Spec, block: usize) -> Result<CellData> {
+        let log = dir.join("episodes.csv");
+        let mut d = CellData::new(dir, spec);
+        d.curves = Some(curves_from_log(&log, block)?);
+        d.robot_curves = Some(robot_curves_from_log(&log, block)?);
+        Ok(d)
     }
 
     pub fn curves(&mut self) -> Result<&Curves> {
@@ -135,12 +150,24 @@ impl CellData {
 
     /// `robot_curves.csv`, if the cell was compacted with per-robot curves.
     pub fn robot_curves(&self) -> Result<Option<RobotCurves>> {
+        if let Some(r) = &self.robot_curves {
+            return Ok(Some(r.clone()));
+        }
         let path = self.dir.join(ROBOT_CURVES);
         if path.is_file() {
             Ok(Some(read_robot_curves(&path)?))
         } else {
             Ok(None)
         }
+    }
+
+    /// The learner diagnostics (`learner_diagnostics.csv`), if the cell has them.
+    pub fn diagnostics(&mut self) -> Result<Option<&Table>> {
+        let file = crate::experiment::diagnostics::DIAGNOSTICS_FILE;
+        if !self.dir.join(file).is_file() {
+            return Ok(None);
+        }
+        self.table(file).map(Some)
     }
 
     fn table(&mut self, file: &str) -> Result<&Table> {

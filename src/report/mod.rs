@@ -16,6 +16,7 @@
 //!    the compact cells and the claims file, not on when or where cells ran.
 //!    Wall times go to `compute.md`, which a re-run changes.
 
+pub mod aggregate;
 pub mod claims;
 pub mod collapse;
 pub mod compact;
@@ -25,6 +26,7 @@ mod figures;
 pub mod measure;
 mod render;
 
+pub use aggregate::{aggregate, AggregateReport};
 pub use error::ReportError;
 pub use render::verdict_word;
 

@@ -17,9 +17,12 @@ pub fn repro(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions").join(name)
 }
 
-/// A fresh, empty scratch directory `encircle-<name>` under the temp dir.
+/// A fresh, empty scratch directory `encircle-<name>` under this checkout's
+/// target directory
+/// (not the shared system temp directory: two checkouts testing at once
+/// must not remove each other's files).
 pub fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("encircle-{name}"));
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("encircle-{name}"));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d

@@ -1,0 +1,72 @@
+//! Which cells of a study are finished and still what their manifests say:
+//! what a summary of the study's cells (`encircle study --aggregate`) may
+//! count. It refuses, naming them, cells missing, unfinished, run under
+//! another spec than the study now resolves to, or holding a file that no
+//! longer matches the sha256 its manifest records.
+
+use super::cell::{cell_state, eval_labels, same_spec, CellState};
+use super::error::{Result, StudyError};
+use super::plan::{Cell, Study};
+use crate::experiment::manifest::{read_manifest, read_recorded};
+use std::path::Path;
+
+/// The cells a summary counts, and those it leaves out.
+#[derive(Clone, Debug)]
+pub struct FinishedCells {
+    /// The cells encircle trained, every one finished and intact.
+    pub cells: Vec<Cell>,
+    /// Cells trained outside encircle, left out (they have no training
+    /// log): `encircle report` decides claims on their evaluations.
+    pub left_out: Vec<String>,
+}
+
+/// The study's cells in `out` if every cell encircle trains is finished
+/// and intact; else an error naming each one that is not.
+pub fn finished_cells(study: &Study, cells: &[Cell], out: &Path) -> Result<FinishedCells> {
+    let left_out: Vec<String> = cells.iter().filter(|c| !c.trained_here()).map(|c| c.name.clone()).collect();
+    let own: Vec<Cell> = cells.iter().filter(|c| c.trained_here()).cloned().collect();
+    let mut unfinished = Vec::new();
+    for c in &own {
+        if !same_spec(c, &c.dir(out))? {
+            unfinished.push(format!(
+                "cell {} ({}): run under another spec than this study now resolves to (was the study file edited, or --paper-scale given or left out?)",
+                c.index, c.name
+            ));
+            continue;
+        }
+        let why = match cell_state(c, out, &study.eval)? {
+            CellState::Finished => continue,
+            CellState::Fresh if !c.dir(out).exists() => "not started",
+            CellState::Fresh => "started, no checkpoint yet",
+            CellState::Interrupted => "interrupted (resume it: it has a checkpoint)",
+            CellState::Trained => "trained, evaluation missing",
+        };
+        unfinished.push(format!("cell {} ({}): {why}", c.index, c.name));
+    }
+    if !unfinished.is_empty() {
+        return Err(StudyError::Unfinished { unfinished, cells: own.len(), out: out.to_path_buf() });
+    }
+    for c in &own {
+        check_recorded(study, c, out)?;
+    }
+    Ok(FinishedCells { cells: own, left_out })
+}
+
+/// A finished cell must still hold the bytes its manifest records: the
+/// files a summary reads (which must be recorded), and every other file
+/// the manifest lists (the policies, ...), which a summary does not read
+/// but vouches for by counting the cell.
+fn check_recorded(study: &Study, c: &Cell, out: &Path) -> Result<()> {
+    let dir = c.dir(out);
+    let m = read_manifest(&dir)?.ok_or_else(|| StudyError::NoManifest { index: c.index, name: c.name.clone() })?;
+    let mut files = vec!["episodes.csv".to_string()];
+    for l in eval_labels(&study.eval, c) {
+        files.push(format!("eval_{l}.csv"));
+        files.push(format!("eval_{l}_episodes.csv"));
+    }
+    files.extend(m.files.keys().filter(|f| !files.contains(f)).cloned().collect::<Vec<_>>());
+    for f in files {
+        read_recorded(&m, &dir, &f).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
+    }
+    Ok(())
+}
