@@ -10,6 +10,7 @@ mod load;
 mod overrides;
 mod reward;
 mod spec;
+mod splice;
 mod target;
 mod validate;
 mod world;

@@ -6,14 +6,17 @@
 //! An override replaces one field of the *resolved* spec (every default
 //! filled in), and the result goes through the same validation as a file, so
 //! an override gets the error the file would, naming the override and the
-//! field. The replacement works on the canonical RON text of the resolved
-//! spec (one field per line, four spaces per level), so every field type,
-//! enums included, takes exactly the syntax it takes in a spec file. Fields
-//! the resolved text leaves out at their default (`learner.algorithm`) are
-//! written back in before the edit, so they can be set like any other.
+//! field. The replacement is made on the value, not on text: the resolved
+//! spec is deserialised again with the field at PATH read from VALUE by the
+//! field's own type (`splice`, which says why that and not `ron::Value`), so
+//! every field type, enums and their payloads included, takes exactly the
+//! syntax it takes in a spec file, and every other field keeps its value
+//! bit for bit. A field the resolved spec leaves out at its default
+//! (`learner.algorithm` while `Ddpg`) is set like any other.
 
 use super::load::parse_unvalidated;
-use super::{to_ron_string, validate, Algorithm, Spec, SpecError};
+use super::splice::{splice, Refusal};
+use super::{to_ron_string, validate, Spec, SpecError};
 
 /// One field replacement, with the words the user typed for it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -64,94 +67,18 @@ fn with_origin(file: &str, o: &Override) -> String {
 
 /// `spec` with the field at `o.path` replaced by `o.value` (not validated).
 pub fn apply(spec: &Spec, o: &Override) -> Result<Spec, SpecError> {
-    let text = editable_text(spec);
     let segments: Vec<&str> = o.path.split('.').collect();
-    let edited = replace_field(&text, &segments, &o.value).map_err(|m| SpecError::invalid(&o.path, m))?;
-    parse_unvalidated(&edited, "").map_err(|e| {
-        let mut e = if e.field.is_empty() { SpecError { field: o.path.clone(), ..e } } else { e };
-        // The position is in generated text, which the user never saw.
-        e.position = None;
-        e.message = format!("value {:?} does not fit: {}", o.value, e.message);
-        e
+    splice(&to_ron_string(spec), &segments, &o.value).map_err(|refusal| match refusal {
+        Refusal::Path(message) => SpecError::invalid(&o.path, message),
+        Refusal::Value { field, message } => SpecError::invalid(&field, format!("value {:?} does not fit: {message}", o.value)),
+        Refusal::Data(message) => SpecError::invalid("", message),
     })
-}
-
-/// The resolved spec's canonical text with every field it omits at its
-/// default written out (in the struct's order: `algorithm` opens
-/// `learner`).
-fn editable_text(spec: &Spec) -> String {
-    let text = to_ron_string(spec);
-    if !spec.learner.algorithm.is_ddpg() {
-        return text;
-    }
-    let default = ron::to_string(&Algorithm::Ddpg).expect("an Algorithm always serialises");
-    let opening = "    learner: (";
-    let mut out = String::with_capacity(text.len() + 32);
-    for line in text.lines() {
-        out.push_str(line);
-        out.push('\n');
-        if line == opening {
-            out.push_str(&format!("        algorithm: {default},\n"));
-        }
-    }
-    out
-}
-
-/// Replaces the value of the field at `path` in the canonical pretty RON
-/// text of a spec; errors name the first segment that does not exist.
-fn replace_field(text: &str, path: &[&str], value: &str) -> Result<String, String> {
-    let lines: Vec<&str> = text.lines().collect();
-    // The root struct's fields lie between its `(` and `)` lines.
-    let (mut lo, mut hi) = (1, lines.len().saturating_sub(1));
-    for (depth, seg) in path.iter().enumerate() {
-        let indent = " ".repeat(4 * (depth + 1));
-        let prefix = format!("{indent}{seg}: ");
-        let at = (lo..hi).find(|&i| lines[i].starts_with(&prefix));
-        let Some(at) = at else {
-            let here = if depth == 0 { "the spec".to_string() } else { format!("`{}`", path[..depth].join(".")) };
-            return Err(format!("{here} has no field `{seg}`; its fields are: {}", fields_at(&lines[lo..hi], &indent).join(", ")));
-        };
-        let end = value_end(&lines, at, &indent);
-        if depth + 1 == path.len() {
-            let mut out: Vec<String> = lines[..at].iter().map(|s| s.to_string()).collect();
-            out.push(format!("{prefix}{value},"));
-            out.extend(lines[end + 1..].iter().map(|s| s.to_string()));
-            let mut s = out.join("\n");
-            s.push('\n');
-            return Ok(s);
-        }
-        if end == at || !lines[at].ends_with('(') {
-            return Err(format!("`{}` is a single value, not a struct: set it whole, e.g. --set {}=...", path[..=depth].join("."), path[..=depth].join(".")));
-        }
-        (lo, hi) = (at + 1, end);
-    }
-    Err("empty field path".into())
-}
-
-/// The line that closes the value starting on line `at` (itself when the
-/// value fits on one line).
-fn value_end(lines: &[&str], at: usize, indent: &str) -> usize {
-    let opens = lines[at].ends_with('(') || lines[at].ends_with('[');
-    if !opens {
-        return at;
-    }
-    (at + 1..lines.len())
-        .find(|&i| lines[i].starts_with(indent) && !lines[i][indent.len()..].starts_with(' ') && (lines[i][indent.len()..].starts_with(')') || lines[i][indent.len()..].starts_with(']')))
-        .expect("canonical RON closes every value it opens")
-}
-
-/// Field names at one level of the canonical text.
-fn fields_at(lines: &[&str], indent: &str) -> Vec<String> {
-    lines
-        .iter()
-        .filter(|l| l.starts_with(indent) && !l[indent.len()..].starts_with(' '))
-        .filter_map(|l| l[indent.len()..].split_once(": ").map(|(k, _)| k.to_string()))
-        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spec::Algorithm;
 
     fn base() -> String {
         to_ron_string(&Spec { world: super::super::WorldSpec { robots: 3, ..Default::default() }, ..Default::default() })
@@ -199,6 +126,95 @@ mod tests {
         assert_eq!(e.field, "learner.algorithm.noise_clip", "{e}");
         let e = set("learner.algorithm=Td3((delay: 2))").unwrap_err().to_string();
         assert!(e.contains("delay") && e.contains("policy_delay"), "{e}");
+    }
+
+    /// A spec with every enum at a variant that has fields.
+    fn td3_base() -> String {
+        let mut s = parse_with_overrides(&base(), "b", &[]).unwrap();
+        s.learner.algorithm = Algorithm::Td3(super::super::Td3Spec::default());
+        s.learner.noise = super::super::NoiseSpec::OrnsteinUhlenbeck { theta: 0.15, sigma_start: 0.3, sigma_end: 0.1, decay_steps: 10 };
+        s.target_motion = super::super::TargetMotion::Circle { centre: (0.1, -0.2), radius: 0.3, period: 10.0 };
+        to_ron_string(&s)
+    }
+
+    fn set_on(text: &str, arg: &str) -> Result<Spec, SpecError> {
+        parse_with_overrides(text, "td3.ron", &[Override::parse_set(arg).unwrap()])
+    }
+
+    /// A field of an enum's payload is named through the enum, and only
+    /// that field moves (the variant and its other fields stay).
+    #[test]
+    fn sets_a_field_inside_an_enum_payload() {
+        let text = td3_base();
+        let before = parse_with_overrides(&text, "b", &[]).unwrap();
+        let s = set_on(&text, "learner.algorithm.policy_delay=5").unwrap();
+        let mut expect = before.clone();
+        expect.learner.algorithm = Algorithm::Td3(super::super::Td3Spec { policy_delay: 5, ..Default::default() });
+        assert_eq!(s, expect);
+        let s = set_on(&text, "target_motion.radius=0.4").unwrap();
+        let mut expect = before.clone();
+        expect.target_motion = super::super::TargetMotion::Circle { centre: (0.1, -0.2), radius: 0.4, period: 10.0 };
+        assert_eq!(s, expect);
+        let s = set_on(&text, "learner.noise.theta=0.25").unwrap();
+        assert!(matches!(s.learner.noise, super::super::NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, .. } if theta == 0.25 && sigma_start == 0.3));
+        let e = set_on(&text, "learner.algorithm.delay=2").unwrap_err().to_string();
+        assert!(e.contains("`learner.algorithm` has no field `delay`; its fields are: policy_noise, noise_clip, policy_delay"), "{e}");
+        let e = set_on(&text, "target_motion.centre.x=1").unwrap_err().to_string();
+        assert!(e.contains("`target_motion.centre` is a single value"), "{e}");
+    }
+
+    /// A value that does not fit a payload's field is named as a spec
+    /// file's error names it: through the variant.
+    #[test]
+    fn a_bad_value_in_a_payload_is_named_as_in_a_file() {
+        let e = set_on(&td3_base(), "learner.algorithm.policy_noise=abc").unwrap_err();
+        assert_eq!(e.field, "learner.algorithm.Td3.policy_noise", "{e}");
+        let file = td3_base().replace("policy_noise: 0.2", "policy_noise: abc");
+        assert_eq!(parse_with_overrides(&file, "f", &[]).unwrap_err().field, e.field);
+        let e = set("learner.hidden=[32, -1]").unwrap_err();
+        assert_eq!(e.field, "learner.hidden[1]", "{e}");
+    }
+
+    /// TD3 replaces DDPG whole, its fields given or defaulted, and nothing
+    /// else moves.
+    #[test]
+    fn sets_td3_on_a_ddpg_spec() {
+        let s = set("learner.algorithm=Td3((policy_noise: 0.1, noise_clip: 0.3, policy_delay: 4))").unwrap();
+        let mut expect = parse_with_overrides(&base(), "b", &[]).unwrap();
+        expect.learner.algorithm = Algorithm::Td3(super::super::Td3Spec { policy_noise: 0.1, noise_clip: 0.3, policy_delay: 4 });
+        assert_eq!(s, expect);
+        assert!(to_ron_string(&s).contains("algorithm: Td3("), "the resolved spec now has it");
+        let e = set("learner.algorithm.policy_delay=3").unwrap_err().to_string();
+        assert!(e.contains("`learner.algorithm` is a single value, not a struct: set it whole"), "{e}");
+    }
+
+    /// An f64 set and every f64 kept are the same bits; a non-finite one
+    /// the file holds survives another field's override to be refused by
+    /// validation, as the file alone would be.
+    #[test]
+    fn floats_keep_every_bit() {
+        for (text, x) in [("0.1", 0.1f64), ("1e-300", 1e-300), ("-0.0", -0.0), ("5e-324", 5e-324), ("0.30000000000000004", 0.1 + 0.2)] {
+            let s = set(&format!("reward.k1={text}")).unwrap();
+            assert_eq!(s.reward.k1.to_bits(), x.to_bits(), "{text}");
+        }
+        let mut odd = parse_with_overrides(&base(), "b", &[]).unwrap();
+        odd.reward.k3 = 1.0 / 3.0;
+        odd.world.dt = 1e-300;
+        let s = parse_with_overrides(&to_ron_string(&odd), "b", &[Override::parse_set("seed=7").unwrap()]).unwrap();
+        assert_eq!((s.reward.k3.to_bits(), s.world.dt.to_bits(), s.seed), ((1.0f64 / 3.0).to_bits(), 1e-300f64.to_bits(), 7));
+        let inf = base().replace("k1: 2000.0", "k1: inf");
+        let alone = parse_with_overrides(&inf, "b", &[]).unwrap_err();
+        let with = parse_with_overrides(&inf, "b", &[Override::parse_set("seed=7").unwrap()]).unwrap_err();
+        assert_eq!((with.field.as_str(), &with.message), ("reward.k1", &alone.message));
+    }
+
+    /// A value is one RON value: text after it is refused, naming the field.
+    #[test]
+    fn text_after_the_value_is_refused() {
+        let e = set("world.robot.radius=0.1, mass: 2.0").unwrap_err();
+        assert_eq!(e.field, "world.robot.radius", "{e}");
+        assert!(e.to_string().contains("--set world.robot.radius=0.1, mass: 2.0") && e.message.contains("trailing"), "{e}");
+        assert_eq!(set("learner.batch_size=12 // a comment").unwrap().learner.batch_size, 12);
     }
 
     #[test]
