@@ -2,7 +2,7 @@
 //! the paper as tests, each test a measure, a criterion and the groups of
 //! cells (readings) it is decided on.
 
-pub use super::error::ClaimsError;
+pub use super::error::{ClaimsError, OfClaims};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -337,12 +337,9 @@ impl NamedGroup<'_> {
     fn refuse(&self, claims_path: &Path, message: &str) -> ClaimsError {
         let (i, j, k) = self.at;
         let text = std::fs::read_to_string(claims_path).unwrap_or_default();
-        ClaimsError {
-            file: claims_path.display().to_string(),
-            position: line_of(&text, &format!("{:?}", self.group)).map(|l| (l, 1)),
-            field: format!("claims[{i}].tests[{j}].rows[{k}].{}", self.field),
-            message: format!("test {}: {message}", self.test.id),
-        }
+        ClaimsError::invalid(&format!("claims[{i}].tests[{j}].rows[{k}].{}", self.field), format!("test {}: {message}", self.test.id))
+            .in_file(&claims_path.display().to_string())
+            .at(line_of(&text, &format!("{:?}", self.group)).map(|l| (l, 1)))
     }
 }
 
@@ -391,12 +388,10 @@ pub fn check_labels(claims: &ClaimsFile, claims_path: &Path, labels: &BTreeMap<S
         if let Some((k, l)) = named.iter().enumerate().find(|(_, l)| !carried.contains(l)) {
             let text = std::fs::read_to_string(claims_path).unwrap_or_default();
             let (i, j, _) = n.at;
-            return Err(ClaimsError {
-                file: claims_path.display().to_string(),
-                position: line_of(&text, &format!("{l:?}")).map(|l| (l, 1)),
-                field: format!("claims[{i}].tests[{j}].measure.labels[{k}]"),
-                message: format!("test {}: group {:?} has no evaluation {l:?} (its cells evaluate: {})", n.test.id, n.group, carried.join(", ")),
-            });
+            let message = format!("test {}: group {:?} has no evaluation {l:?} (its cells evaluate: {})", n.test.id, n.group, carried.join(", "));
+            return Err(ClaimsError::invalid(&format!("claims[{i}].tests[{j}].measure.labels[{k}]"), message)
+                .in_file(&claims_path.display().to_string())
+                .at(line_of(&text, &format!("{l:?}")).map(|l| (l, 1))));
         }
     }
     Ok(())
@@ -414,14 +409,9 @@ fn check_window(from: f64, to: f64) -> Result<(), String> {
 /// Reads a claims file; the study path it names comes back resolved.
 pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
     let file = path.display().to_string();
-    let fail = |field: &str, message: String| ClaimsError { file: file.clone(), position: None, field: field.to_string(), message };
+    let fail = |field: &str, message: String| ClaimsError::invalid(field, message).in_file(&file);
     let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the claims file: {e}")))?;
-    let claims: ClaimsFile = ron::from_str(&text).map_err(|e| ClaimsError {
-        file: file.clone(),
-        position: Some((e.span.start.line, e.span.start.col)),
-        field: String::new(),
-        message: e.code.to_string(),
-    })?;
+    let claims: ClaimsFile = ron::from_str(&text).map_err(|e| ClaimsError::unparsed(&file, &e))?;
     if claims.block == 0 {
         return Err(fail("block", "must be at least 1 episode".into()));
     }
@@ -433,7 +423,7 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
             let field = format!("claims[{i}].tests[{j}]");
-            let at = |e: ClaimsError| ClaimsError { position: line_of(&text, &format!("id: {:?}", t.id)).map(|l| (l, 1)), ..e };
+            let at = |e: ClaimsError| e.at(line_of(&text, &format!("id: {:?}", t.id)).map(|l| (l, 1)));
             check_measure(&t.measure, &t.decide).map_err(|(f, m)| at(fail(&format!("{field}.{f}"), format!("test {}: {m}", t.id))))?;
             if ids.contains(&t.id.as_str()) {
                 return Err(fail(&field, format!("test id {:?} is used twice", t.id)));

@@ -5,12 +5,11 @@
 //! the cell and test it was read for (a measure's failure lands, as its
 //! chain, in the report's note for that row).
 
-use crate::error::{ExitCode, BAD_INPUT, FAILED};
+use crate::error::{ExitCode, FileError, FileKind, BAD_INPUT, FAILED};
 use crate::experiment::ExperimentError;
 use crate::plot::PlotError;
 use crate::stats::StatsError;
 use crate::study::StudyError;
-use std::fmt;
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
@@ -80,27 +79,13 @@ pub type Result<T, E = ReportError> = std::result::Result<T, E>;
 
 /// A claims file that could not be read, parsed or checked (against its
 /// study's groups too): bad input, exit status 2. Every message names the
-/// file, the field and, where known, the line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ClaimsError {
-    pub file: String,
-    /// `line:column` of the problem, if the parser or a search found it.
-    pub position: Option<(usize, usize)>,
-    /// Dotted field path, e.g. `claims[0].tests[1].rows[2].group`.
-    pub field: String,
-    pub message: String,
-}
+/// file, the field (e.g. `claims[0].tests[1].rows[2].group`) and, where
+/// the parser or a search found it, the line.
+pub type ClaimsError = FileError<OfClaims>;
 
-impl fmt::Display for ClaimsError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        crate::spec::write_located(f, &self.file, self.position, &self.field, &self.message)
-    }
-}
+/// The kind of a [`ClaimsError`]'s file: a claims file.
+pub enum OfClaims {}
 
-impl std::error::Error for ClaimsError {}
-
-impl crate::error::ExitCode for ClaimsError {
-    fn exit_code(&self) -> i32 {
-        crate::error::BAD_INPUT
-    }
+impl FileKind for OfClaims {
+    const ERROR: &'static str = "ClaimsError";
 }

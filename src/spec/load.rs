@@ -24,12 +24,7 @@ pub fn load_file(path: &Path) -> Result<Spec, SpecError> {
 /// validates the result once.
 pub fn load_file_with(path: &Path, overrides: &[Override]) -> Result<Spec, SpecError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
-        file: file.clone(),
-        position: None,
-        field: String::new(),
-        message: format!("cannot read the spec file: {e}"),
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|e| SpecError::invalid("", format!("cannot read the spec file: {e}")).in_file(&file))?;
     parse_with_overrides(&text, &file, overrides)
 }
 
@@ -50,10 +45,7 @@ fn parse_error(text: &str, file: &str, e: ron::error::SpannedError) -> SpecError
         .map(|pe| pe.path().to_string())
         .filter(|p| p != ".")
         .unwrap_or_default();
-    SpecError {
-        file: file.to_string(),
-        position: Some((e.span.start.line, e.span.start.col)),
-        field,
-        message: e.code.to_string(),
-    }
+    let mut unparsed = SpecError::unparsed(file, &e);
+    unparsed.field = field;
+    unparsed
 }

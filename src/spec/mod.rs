@@ -16,7 +16,7 @@ mod validate;
 mod world;
 
 pub use episode::{EpisodeSpec, TerminationSpec};
-pub use error::{write_located, SpecError};
+pub use error::{OfSpec, SpecError};
 pub use eval::{EvalPathSpec, EvalSpec};
 pub use formation::FormationSpec;
 pub use learner::{ActorOutput, Algorithm, CriticInput, LearnerSpec, NoiseBound, NoiseSpec, Td3Spec};

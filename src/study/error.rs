@@ -3,31 +3,21 @@
 //! as a spec's is a [`SpecError`]; both are bad input (exit status 2).
 
 use super::StudyInterrupted;
-use crate::error::{ExitCode, BAD_INPUT, FAILED, INTERRUPTED};
+use crate::error::{ExitCode, FileError, FileKind, BAD_INPUT, FAILED, INTERRUPTED};
 use crate::experiment::ExperimentError;
 use crate::spec::SpecError;
-use std::fmt;
 use std::path::PathBuf;
 
 /// A study file that could not be read, parsed or expanded into cells.
 /// Every message names the file, the field (or cell) and what is wrong.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StudyFileError {
-    pub file: String,
-    /// `line:column` where the parser located the problem, if it did.
-    pub position: Option<(usize, usize)>,
-    /// Dotted field path, e.g. `variants[1].name`; empty when unknown.
-    pub field: String,
-    pub message: String,
-}
+pub type StudyFileError = FileError<OfStudy>;
 
-impl fmt::Display for StudyFileError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        crate::spec::write_located(f, &self.file, self.position, &self.field, &self.message)
-    }
-}
+/// The kind of a [`StudyFileError`]'s file: a study.
+pub enum OfStudy {}
 
-impl std::error::Error for StudyFileError {}
+impl FileKind for OfStudy {
+    const ERROR: &'static str = "StudyFileError";
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {

@@ -13,7 +13,7 @@ mod slurm;
 
 pub use aggregate::{aggregate, AggregateReport};
 pub use cell::{cell_state, ensure_same_spec, eval_labels, eval_stages, has_snapshots, missing_evaluations, run_cell, same_spec, study_command_line, CellOutcome, CellState, SNAPSHOT_EVAL};
-pub use error::{StudyError, StudyFileError};
+pub use error::{OfStudy, StudyError, StudyFileError};
 pub use local::{exit_description, run_all, StudyInterrupted};
 pub use plan::{load_study, load_study_at, Cell, EvalPlan, Scale, SpecSet, Study, VariantSpec};
 pub use slurm::{emit_slurm, SlurmOptions, DEFAULT_SIGNAL_BEFORE};

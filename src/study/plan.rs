@@ -225,14 +225,9 @@ pub fn load_study(path: &Path) -> Result<(Study, Vec<Cell>), StudyError> {
 /// every cell trains as long as its spec says (the paper's scale).
 pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>), StudyError> {
     let file = path.display().to_string();
-    let fail = |field: &str, message: String| StudyError::File(StudyFileError { file: file.clone(), position: None, field: field.to_string(), message });
+    let fail = |field: &str, message: String| StudyError::File(StudyFileError::invalid(field, message).in_file(&file));
     let text = std::fs::read_to_string(path).map_err(|e| fail("", format!("cannot read the study file: {e}")))?;
-    let mut study: Study = ron::from_str(&text).map_err(|e| StudyFileError {
-        file: file.clone(),
-        position: Some((e.span.start.line, e.span.start.col)),
-        field: String::new(),
-        message: e.code.to_string(),
-    })?;
+    let mut study: Study = ron::from_str(&text).map_err(|e| StudyFileError::unparsed(&file, &e))?;
     if paper_scale {
         study.scale = None;
         for s in &mut study.spec_set {
