@@ -128,6 +128,18 @@ impl<'s> Env<'s> {
         Self::with_spec(Cow::Borrowed(spec), motion, stream, steps)
     }
 
+    /// The task `spec` trains on: its own target motion, spawns from the
+    /// environment stream ([`crate::rng::env_stream`] of the spec's seed),
+    /// `episode.steps` steps per episode.
+    pub fn training(spec: &'s Spec) -> Self {
+        Self::new(spec, &spec.target_motion, crate::rng::env_stream(spec.seed), spec.episode.steps)
+    }
+
+    /// Every agent's observation length ([`observation_dims`]).
+    pub fn observation_dims(&self) -> Vec<usize> {
+        observation_dims(&self.spec)
+    }
+
     /// [`Env::new`] on a spec of its own.
     pub fn owning(spec: Spec, motion: &TargetMotion, stream: Stream, steps: usize) -> Env<'static> {
         Env::with_spec(Cow::Owned(spec), motion, stream, steps)

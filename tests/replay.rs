@@ -20,7 +20,7 @@ fn untrained_run(name: &str) -> (PathBuf, Spec) {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("spec.ron"), to_ron_string(&sp)).unwrap();
-    Learners::new(&sp, 1).save(&dir.join("policies")).unwrap();
+    Learners::for_spec(&sp, 1).save(&dir.join("policies")).unwrap();
     (dir, sp)
 }
 

@@ -94,7 +94,7 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     check_callable(&policy)?;
     let task = Task::load(&spec, &overrides, path, None)?;
     let learners = if spec.join("policies").is_dir() {
-        let mut l = Learners::new(&task.spec, 1);
+        let mut l = Learners::for_spec(&task.spec, 1);
         l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", spec.display(), Chain(&e))))?;
         l.set_training(false);
         Some(l)

@@ -32,7 +32,7 @@ impl Policy {
             return Err(PyFileNotFoundError::new_err(format!("{}: no spec.ron: not a run directory", run.display())));
         }
         let spec = load_file(&file).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let mut learners = Learners::new(&spec, 1);
+        let mut learners = Learners::for_spec(&spec, 1);
         learners.load(&run.join("policies")).map_err(|e| PyFileNotFoundError::new_err(format!("cannot load the policies of {}: {}", run.display(), Chain(&e))))?;
         learners.set_training(false);
         let caches = learners.agents.iter().map(|a| a.act_scratch()).collect();

@@ -274,7 +274,7 @@ pub fn eval_steps(spec: &Spec) -> usize {
 
 /// The run's trained policies, deterministic (no exploration noise).
 fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
-    let mut learners = Learners::new(spec, 1);
+    let mut learners = Learners::for_spec(spec, 1);
     learners.load(&run.join("policies")).map_err(|source| ExperimentError::LoadPolicies { what: "the policies of", path: run.to_path_buf(), source })?;
     learners.set_training(false);
     Ok(learners)
@@ -410,10 +410,10 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
     let mut sink = staged.rows("eval_snapshots_episodes.csv")?;
     let mut env_steps = 0u64;
     for (robots_at, target_at) in matchups {
-        let mut learners = Learners::new(spec, 1);
-        let robots_dir = super::train::policy_snapshot_dir(run, robots_at);
+        let mut learners = Learners::for_spec(spec, 1);
+        let robots_dir = super::snapshots::policy_snapshot_dir(run, robots_at);
         learners.load(&robots_dir).map_err(|source| ExperimentError::LoadPolicies { what: "the policy snapshot", path: robots_dir.clone(), source })?;
-        learners.load_target(&super::train::policy_snapshot_dir(run, target_at))?;
+        learners.load_target(&super::snapshots::policy_snapshot_dir(run, target_at))?;
         learners.set_training(false);
         let mut ctl = EvalController { driver: Driver::Learned, policy: &mut learners, spec, gains: BaselineGains::default() };
         for ep in 0..episodes {

@@ -7,28 +7,13 @@ use super::episode::Controller;
 use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
-use crate::rl::{AgentDims, DdpgAgent, DdpgConfig, Learner, PeerTargets, Td3Agent, Td3Config, Transition, UpdatePool};
-use crate::rng::{learner_smoothing_stream, learner_streams};
-use crate::spec::{Algorithm, CriticInput, Spec, TargetMotion};
+use crate::rl::build::build_learner;
+use crate::rl::{AgentDims, Learner, PeerTargets, Transition, UpdatePool};
+use crate::spec::{CriticInput, Spec, TargetMotion};
 use super::error::{ExperimentError, Result};
 use std::path::Path;
 
 const ACT: usize = 2;
-
-/// The spec's learner section as the agents' configuration.
-pub fn ddpg_config(spec: &Spec) -> DdpgConfig {
-    DdpgConfig::from_learner_spec(&spec.learner, spec.world.dt)
-}
-
-/// Learner `index` of `spec` (its algorithm, its streams).
-fn build_learner(spec: &Spec, dims: AgentDims, index: u32) -> Box<dyn Learner> {
-    let ddpg = ddpg_config(spec);
-    let streams = learner_streams(spec.seed, index);
-    match spec.learner.algorithm {
-        Algorithm::Ddpg => Box::new(DdpgAgent::new(dims, &ddpg, streams, index)),
-        Algorithm::Td3(t) => Box::new(Td3Agent::new(dims, &Td3Config::new(ddpg, &t), streams, learner_smoothing_stream(spec.seed, index), index)),
-    }
-}
 
 /// Robots `0..n` and, in Sim III, the target as learner `n`.
 pub struct Learners {
@@ -52,23 +37,26 @@ pub struct Learners {
 
 impl Learners {
     /// Fresh learners for `spec`, initialised from the spec seed.
-    pub fn new(spec: &Spec, threads: usize) -> Self {
+    pub fn for_spec(spec: &Spec, threads: usize) -> Self {
+        Self::with_dims(spec, &observation_dims(spec), threads)
+    }
+
+    /// Fresh learners for `spec`, one per observation length of `obs_dims`
+    /// (the environment's, [`Env::observation_dims`]).
+    pub fn with_dims(spec: &Spec, obs_dims: &[usize], threads: usize) -> Self {
         let n = spec.world.robots;
         let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
-        let obs_dims = observation_dims(spec);
-        let agents: Vec<Box<dyn Learner>> = obs_dims
-            .iter()
-            .enumerate()
-            .map(|(i, &obs_dim)| {
-                // Only robots see the other robots' actions in their critic;
-                // their replay rows keep the other robots' next observations.
-                let centralised = i < n && all_actions;
-                let others_act_dim = if centralised { ACT * (n - 1) } else { 0 };
-                let others_obs_dim = if centralised { (0..n).filter(|&j| j != i).map(|j| obs_dims[j]).sum() } else { 0 };
-                build_learner(spec, AgentDims { obs_dim, act_dim: ACT, others_act_dim, others_obs_dim }, i as u32)
-            })
-            .collect();
+        let mut agents: Vec<Box<dyn Learner>> = Vec::with_capacity(obs_dims.len());
+        for (i, &obs_dim) in obs_dims.iter().enumerate() {
+            // Only robots see the other robots' actions in their critic;
+            // their replay rows keep the other robots' next observations.
+            let centralised = i < n && all_actions;
+            let others_act_dim = if centralised { ACT * (n - 1) } else { 0 };
+            let others_obs_dim = if centralised { (0..n).filter(|&j| j != i).map(|j| obs_dims[j]).sum() } else { 0 };
+            let dims = AgentDims { obs_dim, act_dim: ACT, others_act_dim, others_obs_dim };
+            agents.push(build_learner(&spec.learner, spec.world.dt, spec.seed, dims, i as u32));
+        }
         let others_obs_len = agents.iter().map(|a| a.dims().others_obs_dim).max().unwrap_or(0);
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();
         let caches = agents.iter().map(|a| a.act_scratch()).collect();

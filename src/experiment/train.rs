@@ -1,19 +1,20 @@
 //! `encircle train`: the training loop of Fig. 5 and its outputs.
 
 use super::episode::{run_episode, EpisodeSummary};
+use super::progress::ProgressDisplay;
+use super::snapshots::{self, POLICY_SNAPSHOTS};
+use super::training_log;
 use super::learners::Learners;
 use super::diagnostics::{self, DIAGNOSTICS_FILE};
 use super::manifest::{record_stage, stage};
-use super::output::{write_atomic, CsvSink, Fixed, F6};
+use super::output::{write_atomic, CsvSink};
 use super::staging::Staging;
-use crate::rng::env_stream;
 use crate::env::Env;
 use crate::sim::World;
 use crate::spec::{to_ron_string, Spec};
 use super::checkpoint::Progress;
 use super::faults::Faults;
 use super::error::{ExperimentError, Result};
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -65,61 +66,6 @@ pub struct TrainReport {
     pub last: Option<EpisodeSummary>,
 }
 
-/// One row of the training `episodes.csv`: one per episode and learner
-/// (robots by index, then `target` in Sim III, whose error columns are empty).
-#[derive(serde::Serialize)]
-struct TrainRow {
-    episode: usize,
-    learner: String,
-    steps: usize,
-    terminated: u8,
-    enclosed: u8,
-    mean_abs_e_rho: Option<F6>,
-    mean_abs_e_phi: Option<F6>,
-    mean_abs_e_omega: Option<F6>,
-    final_abs_e_rho: Option<F6>,
-    final_abs_e_phi: Option<F6>,
-    final_abs_e_omega: Option<F6>,
-    collisions: u32,
-    reward: F6,
-    min_separation: Option<F6>,
-}
-
-fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learners, learned_target: bool) -> Result<()> {
-    let row = |learner: String, collisions: u32, reward: f64| TrainRow {
-        episode: ep,
-        learner,
-        steps: s.steps,
-        terminated: s.terminated as u8,
-        enclosed: s.enclosed as u8,
-        mean_abs_e_rho: None,
-        mean_abs_e_phi: None,
-        mean_abs_e_omega: None,
-        final_abs_e_rho: None,
-        final_abs_e_phi: None,
-        final_abs_e_omega: None,
-        collisions,
-        reward: Fixed(reward),
-        min_separation: None,
-    };
-    for (i, r) in s.robots.iter().enumerate() {
-        csv.record(&TrainRow {
-            mean_abs_e_rho: Some(Fixed(r.mean_abs_e_rho)),
-            mean_abs_e_phi: Some(Fixed(r.mean_abs_e_phi)),
-            mean_abs_e_omega: Some(Fixed(r.mean_abs_e_omega)),
-            final_abs_e_rho: Some(Fixed(r.final_abs_e_rho)),
-            final_abs_e_phi: Some(Fixed(r.final_abs_e_phi)),
-            final_abs_e_omega: Some(Fixed(r.final_abs_e_omega)),
-            min_separation: Some(Fixed(r.min_separation)),
-            ..row(i.to_string(), r.collisions, r.cumulative_reward)
-        })?;
-    }
-    if learned_target {
-        csv.record(&row("target".into(), learners.target_collisions, learners.target_reward))?;
-    }
-    Ok(())
-}
-
 /// Files and folders a training run writes into its directory.
 const RUN_OUTPUTS: [&str; 11] = [
     "spec.ron",
@@ -134,30 +80,6 @@ const RUN_OUTPUTS: [&str; 11] = [
     "manifest.json",
     super::checkpoint::CHECKPOINT_DIR,
 ];
-
-/// Where training keeps the policy snapshots of `episode.policy_snapshot_every`.
-pub const POLICY_SNAPSHOTS: &str = "policies_at";
-
-/// The snapshot directory of the policies after `episode` training episodes.
-pub fn policy_snapshot_dir(run: &Path, episode: usize) -> PathBuf {
-    run.join(POLICY_SNAPSHOTS).join(snapshot_name(episode))
-}
-
-fn snapshot_name(episode: usize) -> String {
-    format!("ep{episode:07}")
-}
-
-/// Saves the policies after `done` episodes into `snapshots` (the
-/// snapshot folder under its `.partial` name until training finishes) if
-/// the spec asks for a snapshot then (episode 0 included: the untrained
-/// policies).
-fn snapshot_if_due(spec: &Spec, snapshots: &Path, done: usize, learners: &Learners) -> Result<()> {
-    let every = spec.episode.policy_snapshot_every;
-    if every > 0 && done % every == 0 {
-        learners.save(&snapshots.join(snapshot_name(done)))?;
-    }
-    Ok(())
-}
 
 /// Whether a file of a run directory was written by `eval` or `plot`.
 fn is_derived_output(name: &str) -> bool {
@@ -235,8 +157,8 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     staged.keep(DIAGNOSTICS_FILE)?;
     let snapshots = staged.keep(POLICY_SNAPSHOTS)?;
     let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
-    let mut learners = Learners::new(&spec, opts.threads);
-    let mut env = Env::new(&spec, &spec.target_motion, env_stream(spec.seed), spec.episode.steps);
+    let mut env = Env::training(spec);
+    let mut learners = Learners::with_dims(spec, &env.observation_dims(), opts.threads);
     let csv_path = out.join("episodes.csv");
     let diagnostics_path = out.join(DIAGNOSTICS_FILE);
     let (mut progress, mut csv, mut diagnostics) = if opts.resume {
@@ -250,14 +172,9 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let faults = Faults::from_env();
     let episodes = spec.episode.episodes;
     let every = spec.episode.checkpoint_every;
-    let bar = progress_bar(opts.progress, episodes as u64);
-    if let Some(b) = &bar {
-        b.set_position(progress.episodes_done as u64);
-    }
+    let mut display = ProgressDisplay::new(opts.progress, progress.episodes_done, episodes, progress.env_steps);
+    // The run's own clock (its manifest's and checkpoints' seconds).
     let start = Instant::now();
-    let steps_at_start = progress.env_steps;
-    let mut avg_reward = MovingAverage::new(100);
-    let mut log_line = ProgressLog::new(progress.episodes_done, episodes);
     let mut last = None;
     let checkpoint = |progress: &mut Progress, csv: &mut CsvSink, diagnostics: &mut CsvSink, world: &World, learners: &Learners| -> Result<()> {
         progress.csv_len = csv.sync()?;
@@ -278,7 +195,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     };
     let resumed_at = progress.episodes_done;
     if progress.episodes_done == 0 {
-        snapshot_if_due(&spec, &snapshots, 0, &learners)?;
+        snapshots::snapshot_if_due(spec, &snapshots, 0, &learners)?;
     }
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
@@ -299,32 +216,19 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             }
         };
         progress.env_steps += s.steps as u64;
-        write_rows(&mut csv, ep, &s, &learners, learned_target)?;
+        training_log::write_rows(&mut csv, ep, &s, &learners, learned_target)?;
         if diagnostics::is_due(ep + 1, episodes) {
             diagnostics::write_rows(&mut diagnostics, ep + 1, &learners)?;
         }
         progress.episodes_done = ep + 1;
-        snapshot_if_due(&spec, &snapshots, ep + 1, &learners)?;
+        snapshots::snapshot_if_due(spec, &snapshots, ep + 1, &learners)?;
         faults.after_episode(ep + 1, &mut csv);
-        avg_reward.push(s.robots[0].cumulative_reward);
-        let rate = || (progress.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        match &bar {
-            Some(b) => {
-                b.set_position(ep as u64 + 1);
-                if ep % 10 == 0 || ep + 1 == episodes {
-                    b.set_message(format!("{:.0} env-steps/s, robot 0 reward (100-ep avg) {:.1}", rate(), avg_reward.mean()));
-                }
-            }
-            None if opts.progress => log_line.report(ep + 1, episodes, rate(), start.elapsed().as_secs_f64()),
-            None => {}
-        }
+        display.episode_done(ep, progress.env_steps, s.robots[0].cumulative_reward);
         last = Some(s);
         let done = ep + 1 == episodes;
         if INTERRUPTED.load(Ordering::SeqCst) && !done {
             checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
-            if let Some(b) = &bar {
-                b.abandon();
-            }
+            display.abandon();
             return Err(Interrupted { episodes_done: ep + 1, run: out.clone(), resume: resume_hint(opts) }.into());
         }
         if every > 0 && (ep + 1) % every == 0 && !done {
@@ -340,10 +244,8 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults)
         .map_err(|e| ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) })?;
     files.insert(0, "spec.ron".to_string());
-    if let Some(b) = bar {
-        b.finish();
-    }
     let seconds = progress.seconds + start.elapsed().as_secs_f64();
+    display.finish();
     // Recorded before the checkpoint goes: a crash in between resumes into
     // this stage again instead of leaving a run that is neither.
     let train_stage = super::manifest::Stage { kernels, ..stage(seconds, opts.threads, Some(progress.env_steps)) };
@@ -370,87 +272,5 @@ fn write_final_outputs(csv: CsvSink, diagnostics: CsvSink, mut staged: Staging, 
     learners.save(&staged.dir("policies")?)?;
     faults.in_policies()?;
     staged.commit()
-}
-
-/// Progress for logs (stderr not a terminal, e.g. a batch job): a plain line
-/// each time another 5 % of the episodes is done, so a long job's log is
-/// never silent.
-struct ProgressLog {
-    next: usize,
-    first: usize,
-}
-
-impl ProgressLog {
-    fn new(done: usize, episodes: usize) -> Self {
-        ProgressLog { next: next_report(done, episodes), first: done }
-    }
-
-    fn report(&mut self, done: usize, episodes: usize, rate: f64, seconds: f64) {
-        if done < self.next {
-            return;
-        }
-        self.next = next_report(done, episodes);
-        let per_episode = seconds / (done - self.first).max(1) as f64;
-        let eta = per_episode * (episodes - done) as f64;
-        // A closed or full stderr loses the line, not the run.
-        let _ = writeln!(
-            std::io::stderr(),
-            "episode {done}/{episodes} ({:.0} %), {rate:.0} env-steps/s, elapsed {}, ETA {}",
-            100.0 * done as f64 / episodes as f64,
-            clock(seconds),
-            clock(eta)
-        );
-    }
-}
-
-/// The episode count at which the next progress line is due (every 5 %).
-fn next_report(done: usize, episodes: usize) -> usize {
-    let step = episodes.div_ceil(20).max(1);
-    ((done / step + 1) * step).min(episodes)
-}
-
-/// Seconds as `1h02m03s`, `4m05s` or `6s`.
-pub fn clock(seconds: f64) -> String {
-    let s = seconds.max(0.0).round() as u64;
-    match (s / 3600, s / 60 % 60, s % 60) {
-        (0, 0, sec) => format!("{sec}s"),
-        (0, m, sec) => format!("{m}m{sec:02}s"),
-        (h, m, sec) => format!("{h}h{m:02}m{sec:02}s"),
-    }
-}
-
-fn progress_bar(enabled: bool, len: u64) -> Option<indicatif::ProgressBar> {
-    if !enabled || !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let b = indicatif::ProgressBar::new(len);
-    b.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] episode {pos}/{len} ETA {eta} | {msg}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    Some(b)
-}
-
-/// Mean of the last `n` values.
-pub struct MovingAverage {
-    buf: Vec<f64>,
-    next: usize,
-    full: bool,
-}
-
-impl MovingAverage {
-    pub fn new(n: usize) -> Self {
-        MovingAverage { buf: vec![0.0; n.max(1)], next: 0, full: false }
-    }
-    pub fn push(&mut self, x: f64) {
-        self.buf[self.next] = x;
-        self.next = (self.next + 1) % self.buf.len();
-        self.full |= self.next == 0;
-    }
-    pub fn mean(&self) -> f64 {
-        let k = if self.full { self.buf.len() } else { self.next };
-        if k == 0 { 0.0 } else { self.buf[..k].iter().sum::<f64>() / k as f64 }
-    }
 }
 

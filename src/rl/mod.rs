@@ -3,6 +3,7 @@
 //! and the update benchmark.
 
 pub mod bench;
+pub mod build;
 pub mod ddpg;
 pub mod learner;
 pub mod noise;
