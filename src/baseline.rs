@@ -11,7 +11,7 @@
 //! the dynamics allow (see [`feasible_omega`]).
 
 use crate::formation::FormationState;
-use crate::math::Vec2;
+use crate::math::{quarter_turn, Vec2};
 use crate::sim::WorldState;
 use crate::spec::Spec;
 
@@ -65,14 +65,14 @@ fn robot_accel(s: &WorldState, f: &FormationState, spec: &Spec, g: &BaselineGain
     let p = &f.robots[i];
     let r = me.pos - s.target.pos;
     let u_r = if p.rho > 0.0 { r / p.rho } else { Vec2::new(1.0, 0.0) };
-    let u_t = u_r.perp();
+    let u_t = quarter_turn(u_r);
     let v_max = rp.max_speed;
 
     let v_rad = (-g.k_rho * p.e_rho).clamp(-v_max, v_max);
     let omega_des = (omega_ref + g.k_phi * p.e_phi).clamp(0.0, 2.0 * omega_ref.max(0.1));
     let v_tan_cap = (v_max * v_max - v_rad * v_rad).max(0.0).sqrt();
     let v_tan = (p.rho * omega_des).min(v_tan_cap);
-    let v_des = (s.target.vel + u_r * v_rad + u_t * v_tan).clamp_norm(v_max);
+    let v_des = (s.target.vel + u_r * v_rad + u_t * v_tan).cap_magnitude(v_max);
 
     let mut a = (v_des - me.vel) * g.k_vel + me.vel * (rp.damping / rp.mass);
     if p.e_rho.abs() < 0.1 {
@@ -96,5 +96,5 @@ fn robot_accel(s: &WorldState, f: &FormationState, spec: &Spec, g: &BaselineGain
     for o in &s.obstacles {
         repel(o.pos, o.safe_radius);
     }
-    a.clamp_norm(rp.max_accel)
+    a.cap_magnitude(rp.max_accel)
 }

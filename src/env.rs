@@ -223,7 +223,7 @@ impl<'s> Env<'s> {
     pub fn accel(&self, agent: usize, action: &[f32; 2]) -> Vec2 {
         let w = &self.spec.world;
         let max = if agent < w.robots { w.robot.max_accel } else { w.target.max_accel };
-        Vec2::new(action[0] as f64, action[1] as f64).clamp_norm(1.0) * max
+        Vec2::new(action[0] as f64, action[1] as f64).cap_magnitude(1.0) * max
     }
 
     /// Advances the world one step under these accelerations (robots in
@@ -398,8 +398,8 @@ mod tests {
         let spec = spec_with(|s| s.episode.terminate.enabled = false);
         let mut env = Env::new(&spec, &spec.target_motion, env_stream(1), 3);
         env.reset().unwrap();
-        let zero = vec![Vec2::ZERO; spec.world.robots];
-        let ends: Vec<(bool, bool)> = (0..3).map(|_| env.step(&zero, Vec2::ZERO).map(|o| (o.terminated, o.truncated)).unwrap()).collect();
+        let zero = vec![Vec2::zeros(); spec.world.robots];
+        let ends: Vec<(bool, bool)> = (0..3).map(|_| env.step(&zero, Vec2::zeros()).map(|o| (o.terminated, o.truncated)).unwrap()).collect();
         assert_eq!(ends, [(false, false), (false, false), (false, true)]);
         assert_eq!(env.steps_taken(), 3);
         // Thresholds no error can exceed: the first step completes the formation.
@@ -410,7 +410,7 @@ mod tests {
         });
         let mut env = Env::new(&spec, &spec.target_motion, env_stream(1), 3);
         env.reset().unwrap();
-        let o = env.step(&zero, Vec2::ZERO).unwrap();
+        let o = env.step(&zero, Vec2::zeros()).unwrap();
         assert!(o.within && o.terminated && !o.truncated, "{o:?}");
         env.reset().unwrap();
         assert_eq!(env.steps_taken(), 0, "a reset starts the count again");
@@ -418,22 +418,22 @@ mod tests {
 
     #[test]
     fn only_a_learned_target_is_scored_and_a_non_finite_command_is_refused() {
-        let zero = |spec: &Spec| vec![Vec2::ZERO; spec.world.robots];
+        let zero = |spec: &Spec| vec![Vec2::zeros(); spec.world.robots];
         let fixed = Spec::default();
         let mut env = Env::new(&fixed, &fixed.target_motion, env_stream(1), 3);
         env.reset().unwrap();
-        let o = env.step(&zero(&fixed), Vec2::ZERO).unwrap();
+        let o = env.step(&zero(&fixed), Vec2::zeros()).unwrap();
         assert_eq!((o.target_reward, o.target_contacts), (0.0, 0));
         assert!(env.metrics().iter().all(|m| m.reward.target == 0.0), "eq. 22 only in Sim III");
         let learned = spec_with(|s| s.target_motion = TargetMotion::Learned);
         let mut env = Env::new(&learned, &learned.target_motion, env_stream(1), 3);
         env.reset().unwrap();
-        let o = env.step(&zero(&learned), Vec2::ZERO).unwrap();
+        let o = env.step(&zero(&learned), Vec2::zeros()).unwrap();
         assert_ne!(o.target_reward, 0.0, "eq. 21 scores the learned target");
         assert!(env.metrics().iter().all(|m| m.reward.target != 0.0), "eq. 22 adds to every robot's reward");
         let mut bad = zero(&learned);
         bad[1] = Vec2::new(f64::NAN, 0.0);
-        let e = format!("{:#}", env.step(&bad, Vec2::ZERO).unwrap_err());
+        let e = format!("{:#}", env.step(&bad, Vec2::zeros()).unwrap_err());
         assert!(e.contains("step 2") && e.contains("robot 1 (learner 1) is not finite"), "{e}");
     }
 }

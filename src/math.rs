@@ -1,14 +1,12 @@
-//! The one place where transcendental functions are called, and a small 2-D
-//! vector type for the simulator.
+//! The one place where transcendental functions are called, and the 2-D
+//! vector type of the simulator (nalgebra's) with the few operations on it
+//! that need them.
 //!
 //! std's `f64::{sin, exp, atan2, ...}` call the platform libm, whose results
 //! differ between CPUs (glibc picks FMA variants at load time). The `libm`
 //! crate is plain Rust and gives the same bits everywhere, so every computing
 //! path goes through these wrappers. `sqrt` is exactly rounded by IEEE 754 and
 //! is safe in std form.
-
-use serde::{Deserialize, Serialize};
-use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 pub const PI: f64 = core::f64::consts::PI;
 pub const TAU: f64 = core::f64::consts::TAU;
@@ -61,97 +59,34 @@ pub fn wrap_pi(a: f64) -> f64 {
     wrap_2pi(a + PI) - PI
 }
 
-/// A 2-D vector in metres (positions), m/s (velocities) or m/s^2.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Vec2 {
-    pub x: f64,
-    pub y: f64,
+/// A 2-D vector in metres (positions), m/s (velocities) or m/s^2:
+/// nalgebra's. The operations the simulator uses from it are bit for bit
+/// what hand-written f64 code gives: `+ - * /` and negation element by
+/// element, `dot` as `x0*y0 + x1*y1`, `perp` (the 2-D cross product) as
+/// `x0*y1 - x1*y0`, `norm` as the IEEE-exact square root of `0 + dot`, and
+/// `cap_magnitude(max)` scaling by `max / norm` only when the norm exceeds
+/// `max` (every caller's `max` is non-negative). Nothing is fused: Rust
+/// never contracts a multiply and an add into an FMA.
+pub type Vec2 = nalgebra::Vector2<f64>;
+
+/// The angle of `v` in `(-pi, pi]`, through libm. nalgebra's angles and
+/// rotations reach their float functions through num-traits, which other
+/// crates of this build compile with std: the platform's `atan2` and
+/// `sin_cos`, whose bits differ between CPUs.
+pub fn angle(v: Vec2) -> f64 {
+    atan2(v.y, v.x)
 }
 
-impl Vec2 {
-    pub const ZERO: Vec2 = Vec2 { x: 0.0, y: 0.0 };
-
-    pub const fn new(x: f64, y: f64) -> Self {
-        Vec2 { x, y }
-    }
-    pub fn dot(self, o: Vec2) -> f64 {
-        self.x * o.x + self.y * o.y
-    }
-    /// z-component of the 3-D cross product (positive when `o` is
-    /// counter-clockwise of `self`).
-    pub fn cross(self, o: Vec2) -> f64 {
-        self.x * o.y - self.y * o.x
-    }
-    pub fn norm_sq(self) -> f64 {
-        self.dot(self)
-    }
-    pub fn norm(self) -> f64 {
-        self.norm_sq().sqrt()
-    }
-    /// The angle of the vector in `(-pi, pi]`.
-    pub fn angle(self) -> f64 {
-        atan2(self.y, self.x)
-    }
-    pub fn from_angle(a: f64) -> Self {
-        Vec2::new(cos(a), sin(a))
-    }
-    /// Rotates by +90 degrees.
-    pub fn perp(self) -> Self {
-        Vec2::new(-self.y, self.x)
-    }
-    /// This vector scaled so that its norm is at most `max`.
-    pub fn clamp_norm(self, max: f64) -> Self {
-        let n = self.norm();
-        if n > max && n > 0.0 { self * (max / n) } else { self }
-    }
-    /// The unit vector, or zero for the zero vector.
-    pub fn normalized(self) -> Self {
-        let n = self.norm();
-        if n > 0.0 { self / n } else { Vec2::ZERO }
-    }
+/// The unit vector at angle `a`, through libm's `cos` and `sin`.
+pub fn from_angle(a: f64) -> Vec2 {
+    Vec2::new(cos(a), sin(a))
 }
 
-impl Add for Vec2 {
-    type Output = Vec2;
-    fn add(self, o: Vec2) -> Vec2 {
-        Vec2::new(self.x + o.x, self.y + o.y)
-    }
-}
-impl AddAssign for Vec2 {
-    fn add_assign(&mut self, o: Vec2) {
-        self.x += o.x;
-        self.y += o.y;
-    }
-}
-impl Sub for Vec2 {
-    type Output = Vec2;
-    fn sub(self, o: Vec2) -> Vec2 {
-        Vec2::new(self.x - o.x, self.y - o.y)
-    }
-}
-impl SubAssign for Vec2 {
-    fn sub_assign(&mut self, o: Vec2) {
-        self.x -= o.x;
-        self.y -= o.y;
-    }
-}
-impl Mul<f64> for Vec2 {
-    type Output = Vec2;
-    fn mul(self, s: f64) -> Vec2 {
-        Vec2::new(self.x * s, self.y * s)
-    }
-}
-impl Div<f64> for Vec2 {
-    type Output = Vec2;
-    fn div(self, s: f64) -> Vec2 {
-        Vec2::new(self.x / s, self.y / s)
-    }
-}
-impl Neg for Vec2 {
-    type Output = Vec2;
-    fn neg(self) -> Vec2 {
-        Vec2::new(-self.x, -self.y)
-    }
+/// `v` turned by +90 degrees, by swapping its components: nalgebra's
+/// `Rotation2` would multiply by `cos(pi/2)` (6.1e-17, not 0) and change
+/// the bits.
+pub fn quarter_turn(v: Vec2) -> Vec2 {
+    Vec2::new(-v.y, v.x)
 }
 
 #[cfg(test)]
@@ -169,11 +104,29 @@ mod tests {
         }
     }
 
+    /// The nalgebra operations `Vec2` relies on give the bits of the plain
+    /// f64 expressions they replace, on values where rounding shows.
     #[test]
-    fn clamp_norm_limits_length_and_keeps_direction() {
-        let v = Vec2::new(3.0, 4.0).clamp_norm(1.0);
-        assert!((v.norm() - 1.0).abs() < 1e-15);
-        assert!((v.x - 0.6).abs() < 1e-15);
-        assert_eq!(Vec2::new(0.1, 0.0).clamp_norm(1.0), Vec2::new(0.1, 0.0));
+    fn nalgebra_vector_ops_are_the_plain_f64_expressions() {
+        let (a, b) = (Vec2::new(0.1, -0.7), Vec2::new(1.0 / 3.0, 2.0f64.sqrt()));
+        let same = |x: f64, y: f64| assert_eq!(x.to_bits(), y.to_bits());
+        same(a.dot(&b), a.x * b.x + a.y * b.y);
+        same(a.perp(&b), a.x * b.y - a.y * b.x);
+        same(a.norm(), (a.x * a.x + a.y * a.y).sqrt());
+        same(a.norm_squared(), a.x * a.x + a.y * a.y);
+        let c = (a * 0.3 - b / 7.0 + -a).cap_magnitude(0.05);
+        let (ux, uy) = (a.x * 0.3 - b.x / 7.0 + -a.x, a.y * 0.3 - b.y / 7.0 + -a.y);
+        let n = (ux * ux + uy * uy).sqrt();
+        same(c.x, ux * (0.05 / n));
+        same(c.y, uy * (0.05 / n));
+        assert_eq!(Vec2::new(0.1, 0.0).cap_magnitude(1.0), Vec2::new(0.1, 0.0));
+        assert_eq!(Vec2::zeros().cap_magnitude(0.0), Vec2::zeros());
+    }
+
+    #[test]
+    fn quarter_turn_is_exact_and_counter_clockwise() {
+        let v = Vec2::new(0.3, -0.4);
+        assert_eq!(quarter_turn(v), Vec2::new(0.4, 0.3));
+        assert_eq!(v.perp(&quarter_turn(v)), v.norm_squared());
     }
 }

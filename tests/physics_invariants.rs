@@ -1,7 +1,7 @@
 //! Physics invariants over many seeded random steps, including bodies driven
 //! at full acceleration straight into each other and into obstacles.
 
-use encircle::math::Vec2;
+use encircle::math::{from_angle, Vec2};
 use encircle::rng::{stream, uniform, Purpose};
 use encircle::sim::World;
 use encircle::spec::{parse_str, Spec, TargetMotion};
@@ -41,9 +41,9 @@ fn random_full_thrust_keeps_speed_arena_and_obstacle_invariants() {
                 for step in 0..200 {
                     // Full-magnitude accelerations in random directions, often well beyond a_max.
                     let accels: Vec<Vec2> = (0..sp.world.robots)
-                        .map(|_| Vec2::from_angle(uniform(&mut cmd, 0.0, 6.3)) * uniform(&mut cmd, 0.0, 5.0))
+                        .map(|_| from_angle(uniform(&mut cmd, 0.0, 6.3)) * uniform(&mut cmd, 0.0, 5.0))
                         .collect();
-                    let ta = Vec2::from_angle(uniform(&mut cmd, 0.0, 6.3)) * 5.0;
+                    let ta = from_angle(uniform(&mut cmd, 0.0, 6.3)) * 5.0;
                     w.step(&accels, ta);
                     assert_invariants(&w, &format!("{file} seed {seed} episode {ep} step {step}"));
                 }
@@ -68,7 +68,7 @@ fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
     w.state.robots[1].pos = Vec2::new(0.3, 0.0);
     w.state.robots[1].vel = Vec2::new(-v, 0.0);
     for _ in 0..40 {
-        w.step(&[Vec2::new(-10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::ZERO);
+        w.step(&[Vec2::new(-10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::zeros());
         let s = &w.state;
         assert!(s.robots[0].pos.x > -0.5, "robot 0 crossed the obstacle centre: {:?}", s.robots[0].pos);
         assert!(s.robots[1].pos.x > s.robots[0].pos.x, "robot 1 passed through robot 0");
@@ -84,7 +84,7 @@ fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
     w.state.robots[1].pos = Vec2::new(0.3, 0.0);
     w.state.robots[1].vel = Vec2::new(-v, 0.0);
     for _ in 0..30 {
-        w.step(&[Vec2::new(10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::ZERO);
+        w.step(&[Vec2::new(10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::zeros());
         assert!(w.state.robots[0].pos.x < w.state.robots[1].pos.x, "robots passed through each other");
     }
 }
@@ -105,9 +105,9 @@ fn applied_acceleration_read_from_the_state_reaches_but_never_exceeds_a_max() {
     for n in 0..10_000 {
         // Every other start is near v_max, where the speed clamp can act.
         let lo = if n % 2 == 0 { 0.0 } else { 0.95 * p.max_speed };
-        let v0 = Vec2::from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, lo, p.max_speed);
+        let v0 = from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, lo, p.max_speed);
         let p0 = Vec2::new(uniform(&mut r, -1.0, 1.0), uniform(&mut r, -1.0, 1.0));
-        let cmd = Vec2::from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, 0.0, 2.0 * p.max_accel);
+        let cmd = from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, 0.0, 2.0 * p.max_accel);
         let mut b = encircle::sim::Body { pos: p0, vel: v0, radius: 0.05, safe_radius: 0.1, mass: p.mass };
         let a = encircle::sim::integrate(&mut b, cmd, p, dt);
         let speed = b.vel.norm();
@@ -128,7 +128,7 @@ fn applied_acceleration_read_from_the_state_reaches_but_never_exceeds_a_max() {
         } else {
             above += 1;
             assert!((applied.norm() - p.max_accel).abs() < 1e-9, "above a_max the bound is reached: |a| = {}", applied.norm());
-            assert!(applied.cross(cmd).abs() < 1e-9 * cmd.norm() && applied.dot(cmd) > 0.0, "the clamp keeps the direction");
+            assert!(applied.perp(&cmd).abs() < 1e-9 * cmd.norm() && applied.dot(&cmd) > 0.0, "the clamp keeps the direction");
         }
     }
     assert!(below > 1000 && above > 1000 && speed_clamped > 100, "every branch exercised: {below} {above} {speed_clamped}");
@@ -145,16 +145,16 @@ fn full_thrust_reaches_the_terminal_speed_or_exactly_v_max() {
     let p = sp.world.robot.clone();
     let terminal = p.max_accel * p.mass / p.damping;
     assert!(terminal > p.max_speed, "test setup: the speed limit binds");
-    let dir = Vec2::from_angle(0.7);
+    let dir = from_angle(0.7);
     for (limit, want) in [(1e6, terminal), (p.max_speed, p.max_speed)] {
         let params = encircle::spec::BodySpec { max_speed: limit, ..p.clone() };
-        let mut b = encircle::sim::Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: p.mass };
+        let mut b = encircle::sim::Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: p.mass };
         let mut last = 0.0;
         for _ in 0..6000 {
             encircle::sim::integrate(&mut b, dir * 10.0, &params, 0.1);
             let s = b.vel.norm();
             assert!(s >= last - 1e-12 && s <= want * (1.0 + 1e-12), "speed {s} after {last}, limit {want}");
-            assert!(b.vel.cross(dir).abs() < 1e-9, "thrust keeps the direction");
+            assert!(b.vel.perp(&dir).abs() < 1e-9, "thrust keeps the direction");
             last = s;
         }
         assert!((last - want).abs() < 1e-9, "v_max {limit}: final speed {last}, expected {want}");

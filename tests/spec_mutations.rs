@@ -59,7 +59,7 @@ fn mutated_specs_load_or_fail_with_a_named_error_and_never_panic() {
                     loaded += 1;
                     let mut w = World::new(&spec.world, &spec.target_motion, rng::stream(spec.seed, Purpose::Env, 0));
                     if w.reset().is_ok() {
-                        w.step(&vec![encircle::math::Vec2::ZERO; spec.world.robots], encircle::math::Vec2::ZERO);
+                        w.step(&vec![encircle::math::Vec2::zeros(); spec.world.robots], encircle::math::Vec2::zeros());
                     }
                 }
                 Err(e) => {

@@ -70,7 +70,7 @@ impl Controller for PythonPolicy<'_> {
             }
         }
         if self.error.is_some() {
-            robots.iter_mut().for_each(|a| *a = Vec2::ZERO);
+            robots.iter_mut().for_each(|a| *a = Vec2::zeros());
         }
     }
 

@@ -112,7 +112,7 @@ pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Op
         }
         env.accel(n, &[x, y])
     } else {
-        Vec2::ZERO
+        Vec2::zeros()
     };
     env.step(buf, target).map_err(|e| format!("{}", Chain(&e)))
 }
@@ -436,7 +436,7 @@ impl RawEnv {
     /// baseline robots.
     fn baseline_accelerations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.require_started("baseline_accelerations()")?;
-        let mut out = vec![Vec2::ZERO; self.task.robots()];
+        let mut out = vec![Vec2::zeros(); self.task.robots()];
         baseline_accels(&self.env.world().state, self.env.formation(), &self.task.spec, &BaselineGains::default(), &mut out);
         Ok(Array2::from_shape_fn((out.len(), 2), |(i, k)| if k == 0 { out[i].x } else { out[i].y }).into_pyarray(py))
     }

@@ -21,7 +21,7 @@ struct Baseline<'a> {
 impl Controller for Baseline<'_> {
     fn act(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) {
         baseline_accels(&env.world().state, env.formation(), self.spec, &self.gains, robots);
-        *target = Vec2::ZERO;
+        *target = Vec2::zeros();
     }
 }
 

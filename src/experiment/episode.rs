@@ -67,12 +67,12 @@ pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Contr
     env.reset()?;
     let n = env.spec().world.robots;
     rec.start(env.world(), env.formation());
-    let mut accels = vec![Vec2::ZERO; n];
+    let mut accels = vec![Vec2::zeros(); n];
     let mut sums = vec![RobotSummary { min_separation: f64::INFINITY, ..RobotSummary::default() }; n];
     let mut within_run = 0usize;
     let mut summary = EpisodeSummary::default();
     loop {
-        let mut target_accel = Vec2::ZERO;
+        let mut target_accel = Vec2::zeros();
         ctl.act(env, &mut accels, &mut target_accel);
         let outcome = env.step(&accels, target_accel)?;
         let step = env.steps_taken();

@@ -39,7 +39,7 @@ impl Controller for EvalController<'_> {
         match self.driver {
             Driver::Learned => {}
             Driver::Baseline => baseline_accels(&env.world().state, env.formation(), self.spec, &self.gains, robots),
-            Driver::DoNothing => robots.iter_mut().for_each(|a| *a = Vec2::ZERO),
+            Driver::DoNothing => robots.iter_mut().for_each(|a| *a = Vec2::zeros()),
         }
     }
 

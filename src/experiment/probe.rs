@@ -6,7 +6,7 @@
 use super::episode::EpisodeRecorder;
 use crate::env::StepMetrics;
 use crate::formation::FormationState;
-use crate::math::{wrap_2pi, Vec2};
+use crate::math::{angle, wrap_2pi, Vec2};
 use crate::sim::World;
 use std::f64::consts::PI;
 
@@ -78,9 +78,9 @@ pub fn contact_split(world: &World, before: &[Vec2]) -> ContactSplit {
     for (i, a) in s.robots.iter().enumerate() {
         split.robot_robot += s.robots[i + 1..].iter().filter(|b| touch(a.pos, a.radius, b.pos, b.radius)).count() as u32;
         if touch(a.pos, a.radius, s.target.pos, s.target.radius) {
-            let n = (target_before - before[i]).normalized();
-            let robot_closing = (a.pos - before[i]).dot(n);
-            let target_closing = (target_before - s.target.pos).dot(n);
+            let n = (target_before - before[i]).try_normalize(0.0).unwrap_or_default();
+            let robot_closing = (a.pos - before[i]).dot(&n);
+            let target_closing = (target_before - s.target.pos).dot(&n);
             if target_closing > robot_closing + CONTACT_TOLERANCE {
                 split.target_into_robot += 1;
             } else {
@@ -100,7 +100,7 @@ pub fn heading_gaps(world: &World, f: &FormationState) -> Option<(f64, f64)> {
     if v.norm() < HEADING_MIN_SPEED || f.robots.len() < 2 {
         return None;
     }
-    let heading = wrap_2pi(v.angle());
+    let heading = wrap_2pi(angle(v));
     // Robot `i`'s arc runs counter-clockwise from phi_i over gap_ahead_i.
     let gap_containing = |angle: f64| {
         f.robots.iter().find(|r| wrap_2pi(angle - r.phi) < r.gap_ahead).map(|r| r.gap_ahead).unwrap_or(0.0)
@@ -195,7 +195,7 @@ mod tests {
         w.reset().unwrap();
         for (b, &(x, y)) in w.state.robots.iter_mut().zip(robots) {
             b.pos = Vec2::new(x, y);
-            b.vel = Vec2::ZERO;
+            b.vel = Vec2::zeros();
         }
         w.state.target.pos = Vec2::new(target.0, target.1);
         w.state.target.vel = Vec2::new(target_vel.0, target_vel.1);

@@ -20,7 +20,7 @@ pub fn env_steps_per_sec(spec: &Spec, seconds: f64) -> Option<f64> {
     let mut rng = env_stream(spec.seed.wrapping_add(1));
     let pool: Vec<[f32; 2]> = (0..4096 * agents).map(|_| [uniform(&mut rng, -1.0, 1.0) as f32, uniform(&mut rng, -1.0, 1.0) as f32]).collect();
     let mut obs: Vec<Vec<f32>> = observation_dims(spec).into_iter().map(|d| vec![0.0; d]).collect();
-    let mut accels = vec![Vec2::ZERO; n];
+    let mut accels = vec![Vec2::zeros(); n];
     let (start, mut steps, mut k) = (Instant::now(), 0u64, 0usize);
     while steps % 256 != 0 || start.elapsed().as_secs_f64() < seconds {
         for (i, a) in accels.iter_mut().enumerate() {

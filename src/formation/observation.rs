@@ -160,7 +160,7 @@ mod tests {
     use crate::sim::{Body, Obstacle};
 
     fn body(x: f64, y: f64) -> Body {
-        Body { pos: Vec2::new(x, y), vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Vec2::new(x, y), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     #[test]

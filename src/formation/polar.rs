@@ -1,4 +1,4 @@
-use crate::math::{wrap_2pi, Vec2, PI, TAU};
+use crate::math::{angle, wrap_2pi, Vec2, PI, TAU};
 use crate::sim::WorldState;
 use crate::spec::FormationSpec;
 
@@ -44,14 +44,14 @@ pub struct FormationState {
 /// around a target at `target` (Section 3.1): phi in [0, 2 pi).
 pub fn polar(p: Vec2, target: Vec2) -> (f64, f64) {
     let r = p - target;
-    (r.norm(), wrap_2pi(r.angle()))
+    (r.norm(), wrap_2pi(angle(r)))
 }
 
 /// d(phi)/dt of a robot at relative position `r` with relative velocity
 /// `v_rel` (both relative to the target), rad/s; 0 at the target itself.
 pub fn angular_velocity(r: Vec2, v_rel: Vec2) -> f64 {
-    let rho2 = r.norm_sq();
-    if rho2 > 0.0 { r.cross(v_rel) / rho2 } else { 0.0 }
+    let rho2 = r.norm_squared();
+    if rho2 > 0.0 { r.perp(&v_rel) / rho2 } else { 0.0 }
 }
 
 /// Eq. 2 for one robot: Delta_i = phi_i - phi_{i-1}, plus 2 pi for the first
@@ -133,7 +133,7 @@ mod tests {
 
     #[test]
     fn polar_coordinates_and_ccw_angle() {
-        let (rho, phi) = polar(Vec2::new(0.0, -0.5), Vec2::ZERO);
+        let (rho, phi) = polar(Vec2::new(0.0, -0.5), Vec2::zeros());
         assert!((rho - 0.5).abs() < 1e-15);
         assert!((phi - 1.5 * PI).abs() < 1e-15);
     }

@@ -14,7 +14,7 @@ use super::gif_writer::{GifWriter, Palette};
 use super::scene::{circle_points, SceneGeometry, OBSTACLE_COLOUR, P, RING_COLOUR, ROBOT_COLOURS, TARGET_COLOUR};
 use super::{err, register_font};
 use crate::experiment::{Driver, RecordedEpisode, StepRecord};
-use crate::math::Vec2;
+use crate::math::{quarter_turn, Vec2};
 use crate::spec::Spec;
 use super::error::{PlotError, Result};
 use plotters::coord::types::RangedCoordf64;
@@ -305,7 +305,7 @@ fn arrow(c: &mut Chart<'_, '_>, from: Vec2, d: Vec2) -> Result<()> {
     let u = d / len;
     let head = (0.5 * len).min(0.04);
     let back = tip - u * head;
-    let wing = u.perp() * (0.5 * head);
+    let wing = quarter_turn(u) * (0.5 * head);
     c.draw_series(std::iter::once(PathElement::new(vec![pt(from), pt(back)], TARGET_COLOUR.stroke_width(2)))).map_err(err)?;
     c.draw_series(std::iter::once(Polygon::new(vec![pt(tip), pt(back + wing), pt(back - wing)], TARGET_COLOUR.filled()))).map_err(err)?;
     Ok(())

@@ -36,7 +36,7 @@ fn normal(a: Vec2, b: Vec2) -> (Vec2, f64) {
 /// would skip them too. It spares far pairs the square root and division,
 /// and changes no bit.
 fn certainly_apart(d: Vec2, r: f64) -> bool {
-    d.norm_sq() > r * r * (1.0 + 1e-9)
+    d.norm_squared() > r * r * (1.0 + 1e-9)
 }
 
 /// Pushes an overlapping pair apart; whether it changed either body.
@@ -55,7 +55,7 @@ fn separate_pair(a: &mut Body, b: &mut Body) -> bool {
     }
     a.pos -= n * (overlap * wa);
     b.pos += n * (overlap * wb);
-    let vn = (b.vel - a.vel).dot(n);
+    let vn = (b.vel - a.vel).dot(&n);
     if vn < 0.0 {
         a.vel += n * (vn * wa);
         b.vel -= n * (vn * wb);
@@ -80,7 +80,7 @@ fn push_out_of_obstacle(b: &mut Body, o: &Obstacle) -> bool {
     let overlap = o.radius + b.radius - dist;
     if overlap > 0.0 {
         b.pos += n * overlap;
-        let vn = b.vel.dot(n);
+        let vn = b.vel.dot(&n);
         if vn < 0.0 {
             b.vel -= n * vn;
         }
@@ -175,14 +175,14 @@ mod tests {
         t.mass = f64::INFINITY;
         let mut bs = [body(0.05, -0.5), t];
         resolve_contacts(&mut bs, &[], 10.0);
-        assert_eq!(bs[1].pos, Vec2::ZERO);
+        assert_eq!(bs[1].pos, Vec2::zeros());
         assert!((bs[0].pos.x - 0.1).abs() < 1e-12);
         assert!(bs[0].vel.x >= 0.0);
     }
 
     #[test]
     fn safe_overlap_is_positive_inside_safe_radii() {
-        assert!((safe_overlap(Vec2::ZERO, 0.1, Vec2::new(0.15, 0.0), 0.1) - 0.05).abs() < 1e-15);
-        assert!(safe_overlap(Vec2::ZERO, 0.1, Vec2::new(0.25, 0.0), 0.1) < 0.0);
+        assert!((safe_overlap(Vec2::zeros(), 0.1, Vec2::new(0.15, 0.0), 0.1) - 0.05).abs() < 1e-15);
+        assert!(safe_overlap(Vec2::zeros(), 0.1, Vec2::new(0.25, 0.0), 0.1) < 0.0);
     }
 }

@@ -9,9 +9,9 @@ use crate::spec::BodySpec;
 ///
 /// with c the linear velocity damping of Table 1. Returns the applied acceleration.
 pub fn integrate(body: &mut Body, accel_cmd: Vec2, params: &BodySpec, dt: f64) -> Vec2 {
-    let a = accel_cmd.clamp_norm(params.max_accel);
+    let a = accel_cmd.cap_magnitude(params.max_accel);
     let damping = body.vel * (params.damping / params.mass);
-    body.vel = (body.vel + (a - damping) * dt).clamp_norm(params.max_speed);
+    body.vel = (body.vel + (a - damping) * dt).cap_magnitude(params.max_speed);
     body.pos += body.vel * dt;
     a
 }
@@ -21,7 +21,7 @@ mod tests {
     use super::*;
 
     fn body() -> Body {
-        Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     #[test]
@@ -39,7 +39,7 @@ mod tests {
         let p = BodySpec { max_accel: 0.2, max_speed: 0.5, damping: 0.1, mass: 1.0, ..BodySpec::default() };
         let mut b = body();
         b.vel = Vec2::new(0.4, 0.0);
-        integrate(&mut b, Vec2::ZERO, &p, 0.1);
+        integrate(&mut b, Vec2::zeros(), &p, 0.1);
         assert!((b.vel.x - 0.4 * (1.0 - 0.01)).abs() < 1e-15);
         b.vel = Vec2::new(2.0, 0.0);
         integrate(&mut b, Vec2::new(1.0, 0.0), &p, 0.1);

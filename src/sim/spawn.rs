@@ -1,7 +1,7 @@
 //! Random initial layouts ("Randomly Initial Position", Table 1).
 
 use super::Obstacle;
-use crate::math::{Vec2, TAU};
+use crate::math::{from_angle, Vec2, TAU};
 use crate::rng::{uniform, Stream};
 use crate::spec::WorldSpec;
 
@@ -58,7 +58,7 @@ pub fn spawn_layout(w: &WorldSpec, target_at: Option<Vec2>, rng: &mut Stream) ->
         let p = place(rng, &format!("robot {i}"), |rng| {
             let d = uniform(rng, sp.robot_distance_min, sp.robot_distance_max);
             let a = uniform(rng, 0.0, TAU);
-            let p = target + Vec2::from_angle(a) * d;
+            let p = target + from_angle(a) * d;
             let ok = p.x.abs() <= lim
                 && p.y.abs() <= lim
                 && (p - target).norm() >= w.robot.radius + w.target.radius + sp.clearance

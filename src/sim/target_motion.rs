@@ -58,11 +58,11 @@ const WALL_MARGIN: f64 = 0.3;
 
 impl RandomVelocityDriver {
     pub fn new(resample_every: usize) -> Self {
-        RandomVelocityDriver { resample_every, desired: Vec2::ZERO, steps_left: 0 }
+        RandomVelocityDriver { resample_every, desired: Vec2::zeros(), steps_left: 0 }
     }
 
     pub fn reset(&mut self) {
-        self.desired = Vec2::ZERO;
+        self.desired = Vec2::zeros();
         self.steps_left = 0;
     }
 
@@ -81,14 +81,14 @@ impl RandomVelocityDriver {
             self.desired.y = -self.desired.y;
         }
         // Track the desired velocity, compensating damping.
-        ((self.desired - vel) / dt + vel * (body.damping / body.mass)).clamp_norm(body.max_accel)
+        ((self.desired - vel) / dt + vel * (body.damping / body.mass)).cap_magnitude(body.max_accel)
     }
 }
 
 fn draw_in_disc(rng: &mut Stream, r: f64) -> Vec2 {
     loop {
         let v = Vec2::new(uniform(rng, -1.0, 1.0), uniform(rng, -1.0, 1.0));
-        if v.norm_sq() <= 1.0 {
+        if v.norm_squared() <= 1.0 {
             return v * r;
         }
     }

@@ -43,7 +43,7 @@ impl World {
             TargetMotion::RandomVelocity { resample_every } => Some(RandomVelocityDriver::new(resample_every)),
             _ => None,
         };
-        let blank = Body { pos: Vec2::ZERO, vel: Vec2::ZERO, radius: 0.0, safe_radius: 0.0, mass: 1.0 };
+        let blank = Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.0, safe_radius: 0.0, mass: 1.0 };
         World {
             substeps: substeps_for(spec, motion),
             spec: spec.clone(),
@@ -96,14 +96,14 @@ impl World {
         self.state.robots.clear();
         self.state.robots.extend(layout.robots.iter().map(|&pos| Body {
             pos,
-            vel: Vec2::ZERO,
+            vel: Vec2::zeros(),
             radius: r.radius,
             safe_radius: r.safe_radius,
             mass: r.mass,
         }));
         self.state.target = Body {
             pos: layout.target,
-            vel: start.map(|p| p.1).unwrap_or(Vec2::ZERO),
+            vel: start.map(|p| p.1).unwrap_or(Vec2::zeros()),
             radius: t.radius,
             safe_radius: t.safe_radius,
             mass: target_mass,
@@ -129,7 +129,7 @@ impl World {
                 let half = self.half();
                 self.driver.as_mut().expect("driver exists for RandomVelocity").accel(t.pos, t.vel, &self.spec.target, half, dt, &mut self.env)
             }
-            _ => Vec2::ZERO,
+            _ => Vec2::zeros(),
         };
         let h = dt / self.substeps as f64;
         let t0 = self.state.time;
