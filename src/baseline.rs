@@ -11,7 +11,7 @@
 //! the dynamics allow (see [`feasible_omega`]).
 
 use crate::formation::FormationState;
-use crate::math::{quarter_turn, Vec2};
+use crate::math::{quarter_turn, Pos2, Vec2};
 use crate::sim::WorldState;
 use crate::spec::Spec;
 
@@ -79,7 +79,7 @@ fn robot_accel(s: &WorldState, f: &FormationState, spec: &Spec, g: &BaselineGain
         a -= u_r * (p.rho * omega_des * omega_des);
     }
     // Repulsion from the bodies a learner sees: target, neighbours, obstacles.
-    let mut repel = |pos: Vec2, safe: f64| {
+    let mut repel = |pos: Pos2, safe: f64| {
         let d = me.pos - pos;
         let dist = d.norm();
         let reach = me.safe_radius + safe;

@@ -295,7 +295,7 @@ fn ensure_finite_actions(robots: &[Vec2], target: Vec2) -> Result<(), NonFinite>
 fn ensure_finite_state(world: &World) -> Result<(), NonFinite> {
     let s = &world.state;
     let bad = |b: &crate::sim::Body| -> Option<(&'static str, Vec2)> {
-        [("position", b.pos), ("velocity", b.vel)].into_iter().find(|(_, v)| !(v.x.is_finite() && v.y.is_finite()))
+        [("position", b.pos.coords), ("velocity", b.vel)].into_iter().find(|(_, v)| !(v.x.is_finite() && v.y.is_finite()))
     };
     if let Some((i, (what, v))) = s.robots.iter().enumerate().find_map(|(i, b)| bad(b).map(|w| (i, w))) {
         return Err(NonFinite::RobotState { robot: i, quantity: what, x: v.x, y: v.y });

@@ -1,6 +1,6 @@
 //! The one place where transcendental functions are called, and the 2-D
-//! vector type of the simulator (nalgebra's) with the few operations on it
-//! that need them.
+//! vector and point types of the simulator (nalgebra's) with the few
+//! operations on them that need those functions.
 //!
 //! std's `f64::{sin, exp, atan2, ...}` call the platform libm, whose results
 //! differ between CPUs (glibc picks FMA variants at load time). The `libm`
@@ -59,7 +59,7 @@ pub fn wrap_pi(a: f64) -> f64 {
     wrap_2pi(a + PI) - PI
 }
 
-/// A 2-D vector in metres (positions), m/s (velocities) or m/s^2:
+/// A 2-D displacement (m), velocity (m/s) or acceleration (m/s^2):
 /// nalgebra's. The operations the simulator uses from it are bit for bit
 /// what hand-written f64 code gives: `+ - * /` and negation element by
 /// element, `dot` as `x0*y0 + x1*y1`, `perp` (the 2-D cross product) as
@@ -68,6 +68,11 @@ pub fn wrap_pi(a: f64) -> f64 {
 /// `max` (every caller's `max` is non-negative). Nothing is fused: Rust
 /// never contracts a multiply and an add into an FMA.
 pub type Vec2 = nalgebra::Vector2<f64>;
+
+/// A position in the arena, m: nalgebra's point, whose difference is a
+/// [`Vec2`] and which moves by one, element by element (its `.coords` is
+/// the same pair as a vector from the origin).
+pub type Pos2 = nalgebra::Point2<f64>;
 
 /// The angle of `v` in `(-pi, pi]`, through libm. nalgebra's angles and
 /// rotations reach their float functions through num-traits, which other

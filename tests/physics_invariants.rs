@@ -1,7 +1,7 @@
 //! Physics invariants over many seeded random steps, including bodies driven
 //! at full acceleration straight into each other and into obstacles.
 
-use encircle::math::{from_angle, Vec2};
+use encircle::math::{from_angle, Pos2, Vec2};
 use encircle::rng::{stream, uniform, Purpose};
 use encircle::sim::World;
 use encircle::spec::{parse_str, Spec, TargetMotion};
@@ -61,11 +61,11 @@ fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
     w.reset().unwrap();
     let v = sp.world.robot.max_speed;
     // Robot 0 races at an obstacle on the left, robot 1 at robot 0 from the right.
-    w.state.target.pos = Vec2::new(0.0, 0.8);
-    w.state.obstacles = vec![encircle::sim::Obstacle { pos: Vec2::new(-0.5, 0.0), radius: 0.05, safe_radius: 0.1 }];
-    w.state.robots[0].pos = Vec2::new(-0.2, 0.0);
+    w.state.target.pos = Pos2::new(0.0, 0.8);
+    w.state.obstacles = vec![encircle::sim::Obstacle { pos: Pos2::new(-0.5, 0.0), radius: 0.05, safe_radius: 0.1 }];
+    w.state.robots[0].pos = Pos2::new(-0.2, 0.0);
     w.state.robots[0].vel = Vec2::new(-v, 0.0);
-    w.state.robots[1].pos = Vec2::new(0.3, 0.0);
+    w.state.robots[1].pos = Pos2::new(0.3, 0.0);
     w.state.robots[1].vel = Vec2::new(-v, 0.0);
     for _ in 0..40 {
         w.step(&[Vec2::new(-10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::zeros());
@@ -79,9 +79,9 @@ fn head_on_at_max_speed_does_not_pass_through_an_obstacle_or_each_other() {
     }
     // Two robots head-on at max speed: they stop at contact, never swap sides.
     w.state.obstacles.clear();
-    w.state.robots[0].pos = Vec2::new(-0.3, 0.0);
+    w.state.robots[0].pos = Pos2::new(-0.3, 0.0);
     w.state.robots[0].vel = Vec2::new(v, 0.0);
-    w.state.robots[1].pos = Vec2::new(0.3, 0.0);
+    w.state.robots[1].pos = Pos2::new(0.3, 0.0);
     w.state.robots[1].vel = Vec2::new(-v, 0.0);
     for _ in 0..30 {
         w.step(&[Vec2::new(10.0, 0.0), Vec2::new(-10.0, 0.0)], Vec2::zeros());
@@ -106,7 +106,7 @@ fn applied_acceleration_read_from_the_state_reaches_but_never_exceeds_a_max() {
         // Every other start is near v_max, where the speed clamp can act.
         let lo = if n % 2 == 0 { 0.0 } else { 0.95 * p.max_speed };
         let v0 = from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, lo, p.max_speed);
-        let p0 = Vec2::new(uniform(&mut r, -1.0, 1.0), uniform(&mut r, -1.0, 1.0));
+        let p0 = Pos2::new(uniform(&mut r, -1.0, 1.0), uniform(&mut r, -1.0, 1.0));
         let cmd = from_angle(uniform(&mut r, 0.0, 6.3)) * uniform(&mut r, 0.0, 2.0 * p.max_accel);
         let mut b = encircle::sim::Body { pos: p0, vel: v0, radius: 0.05, safe_radius: 0.1, mass: p.mass };
         let a = encircle::sim::integrate(&mut b, cmd, p, dt);
@@ -148,7 +148,7 @@ fn full_thrust_reaches_the_terminal_speed_or_exactly_v_max() {
     let dir = from_angle(0.7);
     for (limit, want) in [(1e6, terminal), (p.max_speed, p.max_speed)] {
         let params = encircle::spec::BodySpec { max_speed: limit, ..p.clone() };
-        let mut b = encircle::sim::Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: p.mass };
+        let mut b = encircle::sim::Body { pos: Pos2::origin(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: p.mass };
         let mut last = 0.0;
         for _ in 0..6000 {
             encircle::sim::integrate(&mut b, dir * 10.0, &params, 0.1);

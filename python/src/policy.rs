@@ -94,7 +94,7 @@ pub fn record_eval_episode<'py>(py: Python<'py>, run: PathBuf, episode: usize, d
     let out = PyDict::new(py);
     out.set_item("robots", Array3::from_shape_fn((t, n, 2), |(s, i, k)| if k == 0 { e.steps[s].robots[i].x } else { e.steps[s].robots[i].y }).into_pyarray(py))?;
     let pair = |f: &dyn Fn(usize) -> encircle::math::Vec2| Array2::from_shape_fn((t, 2), |(s, k)| if k == 0 { f(s).x } else { f(s).y }).into_pyarray(py);
-    out.set_item("target", pair(&|s| e.steps[s].target))?;
+    out.set_item("target", pair(&|s| e.steps[s].target.coords))?;
     out.set_item("target_vel", pair(&|s| e.steps[s].target_vel))?;
     out.set_item("mean_abs_e_rho", e.steps.iter().map(|s| s.mean_abs_e_rho).collect::<Vec<_>>().into_pyarray(py))?;
     let r = &e.summary.robots;

@@ -415,7 +415,7 @@ impl RawEnv {
         let s = &self.env.world().state;
         let pairs = |f: &dyn Fn(&encircle::sim::Body) -> Vec2| Array2::from_shape_fn((s.robots.len(), 2), |(i, k)| if k == 0 { f(&s.robots[i]).x } else { f(&s.robots[i]).y }).into_pyarray(py);
         let t = &s.target;
-        Ok((pairs(&|b| b.pos), pairs(&|b| b.vel), vec![t.pos.x, t.pos.y].into_pyarray(py), vec![t.vel.x, t.vel.y].into_pyarray(py)))
+        Ok((pairs(&|b| b.pos.coords), pairs(&|b| b.vel), vec![t.pos.x, t.pos.y].into_pyarray(py), vec![t.vel.x, t.vel.y].into_pyarray(py)))
     }
 
     /// What does not move: the robots' radii (robots,), the target's

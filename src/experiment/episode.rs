@@ -6,7 +6,7 @@
 use crate::env::{Env, StepMetrics, StepOutcome};
 use crate::formation::FormationState;
 use super::ExperimentError;
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 use crate::sim::World;
 
 /// Anything that chooses accelerations from the environment (baseline, a
@@ -115,7 +115,7 @@ pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Contr
 fn min_separation(world: &World, i: usize) -> f64 {
     let s = &world.state;
     let me = &s.robots[i];
-    let gap = |p: Vec2, r: f64| (me.pos - p).norm() - me.radius - r;
+    let gap = |p: Pos2, r: f64| (me.pos - p).norm() - me.radius - r;
     let robots = s.robots.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, b)| gap(b.pos, b.radius));
     let obstacles = s.obstacles.iter().map(|o| gap(o.pos, o.radius));
     robots.chain(obstacles).chain(std::iter::once(gap(s.target.pos, s.target.radius))).fold(f64::INFINITY, f64::min)

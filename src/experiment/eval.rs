@@ -14,7 +14,7 @@ use super::staging::Staging;
 use super::probe::{Both, EpisodeProbe};
 use crate::baseline::{baseline_accels, BaselineGains};
 use crate::formation::FormationState;
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 use crate::rng::eval_stream;
 use crate::env::Env;
 use crate::sim::World;
@@ -88,7 +88,7 @@ struct TrajectoryRows<'a> {
 impl TrajectoryRows<'_> {
     fn rows(&mut self, step: usize, world: &World, with_obstacles: bool) {
         let s = &world.state;
-        let mut bodies: Vec<(String, Vec2, f64)> = vec![("target".into(), s.target.pos, s.target.radius)];
+        let mut bodies: Vec<(String, Pos2, f64)> = vec![("target".into(), s.target.pos, s.target.radius)];
         bodies.extend(s.robots.iter().enumerate().map(|(i, b)| (format!("robot_{i}"), b.pos, b.radius)));
         if with_obstacles {
             bodies.extend(s.obstacles.iter().enumerate().map(|(i, o)| (format!("obstacle_{i}"), o.pos, o.radius)));

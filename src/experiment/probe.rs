@@ -6,7 +6,7 @@
 use super::episode::EpisodeRecorder;
 use crate::env::StepMetrics;
 use crate::formation::FormationState;
-use crate::math::{angle, wrap_2pi, Vec2};
+use crate::math::{angle, wrap_2pi, Pos2};
 use crate::sim::World;
 use std::f64::consts::PI;
 
@@ -54,14 +54,14 @@ impl ContactSplit {
 }
 
 /// Robot positions, then the target's: the layout `contact_split` expects.
-fn body_positions(world: &World) -> Vec<Vec2> {
+fn body_positions(world: &World) -> Vec<Pos2> {
     let mut out = Vec::new();
     store_positions(world, &mut out);
     out
 }
 
 /// [`body_positions`] into `out`, reusing its allocation (once per step).
-fn store_positions(world: &World, out: &mut Vec<Vec2>) {
+fn store_positions(world: &World, out: &mut Vec<Pos2>) {
     let s = &world.state;
     out.clear();
     out.extend(s.robots.iter().map(|r| r.pos).chain(std::iter::once(s.target.pos)));
@@ -70,9 +70,9 @@ fn store_positions(world: &World, out: &mut Vec<Vec2>) {
 /// The touching pairs of `world` (as [`surface_contacts`] counts them),
 /// split by mover, from the bodies' positions `before` the step (robots,
 /// then the target).
-pub fn contact_split(world: &World, before: &[Vec2]) -> ContactSplit {
+pub fn contact_split(world: &World, before: &[Pos2]) -> ContactSplit {
     let s = &world.state;
-    let touch = |p: Vec2, r: f64, q: Vec2, d: f64| (p - q).norm() - r - d <= CONTACT_TOLERANCE;
+    let touch = |p: Pos2, r: f64, q: Pos2, d: f64| (p - q).norm() - r - d <= CONTACT_TOLERANCE;
     let target_before = before[s.robots.len()];
     let mut split = ContactSplit::default();
     for (i, a) in s.robots.iter().enumerate() {
@@ -125,7 +125,7 @@ pub struct EpisodeProbe {
     /// `contacts` by which body moved into which.
     pub split: ContactSplit,
     /// Body positions after the previous step (robots, then the target).
-    before: Vec<Vec2>,
+    before: Vec<Pos2>,
     gap_ahead_sum: f64,
     gap_behind_sum: f64,
     gap_steps: usize,
@@ -185,6 +185,7 @@ impl EpisodeRecorder for Both<'_, '_> {
 mod tests {
     use super::*;
     use crate::formation::measure;
+    use crate::math::Vec2;
     use crate::spec::{Spec, TargetMotion};
 
     fn world_with(robots: &[(f64, f64)], target: (f64, f64), target_vel: (f64, f64)) -> (World, FormationState) {
@@ -194,10 +195,10 @@ mod tests {
         let mut w = World::new(&spec.world, &TargetMotion::Stationary, crate::rng::env_stream(1));
         w.reset().unwrap();
         for (b, &(x, y)) in w.state.robots.iter_mut().zip(robots) {
-            b.pos = Vec2::new(x, y);
+            b.pos = Pos2::new(x, y);
             b.vel = Vec2::zeros();
         }
-        w.state.target.pos = Vec2::new(target.0, target.1);
+        w.state.target.pos = Pos2::new(target.0, target.1);
         w.state.target.vel = Vec2::new(target_vel.0, target_vel.1);
         let mut f = FormationState::default();
         measure(&w.state, &spec.formation, &mut f);
@@ -222,17 +223,17 @@ mod tests {
         let now = body_positions(&w);
         let mut before = now.clone();
         // Robot 2 came 0.03 m toward the standing target.
-        before[2] = Vec2::new(0.13, 0.0);
+        before[2] = Pos2::new(0.13, 0.0);
         let s = contact_split(&w, &before);
         assert_eq!(s, ContactSplit { robot_robot: 1, robot_into_target: 1, target_into_robot: 0, robot_obstacle: 0 });
         assert_eq!(s.total(), surface_contacts(&w));
         // The target came 0.03 m toward robot 2, which moved 0.01 m toward it.
-        before[2] = Vec2::new(0.11, 0.0);
-        before[4] = Vec2::new(-0.03, 0.0);
+        before[2] = Pos2::new(0.11, 0.0);
+        before[4] = Pos2::new(-0.03, 0.0);
         assert_eq!(contact_split(&w, &before).target_into_robot, 1);
         // Both closed the same distance: the robot is charged.
-        before[2] = Vec2::new(0.115, 0.0);
-        before[4] = Vec2::new(-0.015, 0.0);
+        before[2] = Pos2::new(0.115, 0.0);
+        before[4] = Pos2::new(-0.015, 0.0);
         assert_eq!(contact_split(&w, &before).robot_into_target, 1);
     }
 

@@ -7,7 +7,7 @@ use super::episode::{EpisodeRecorder, EpisodeSummary};
 use crate::env::StepMetrics;
 use super::driver::Driver;
 use crate::formation::FormationState;
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 use crate::sim::{Who, World};
 
 /// One contact within safe radii (eq. 16) at one step: robot `robot`
@@ -15,7 +15,7 @@ use crate::sim::{Who, World};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Contact {
     pub robot: usize,
-    pub other: Vec2,
+    pub other: Pos2,
 }
 
 /// The world and the formation errors at one step.
@@ -23,8 +23,8 @@ pub struct Contact {
 pub struct StepRecord {
     /// Simulated time, s.
     pub time: f64,
-    pub robots: Vec<Vec2>,
-    pub target: Vec2,
+    pub robots: Vec<Pos2>,
+    pub target: Pos2,
     pub target_vel: Vec2,
     /// This step's contacts, every robot's (none at step 0: nothing is counted before the first step).
     pub contacts: Vec<Contact>,
@@ -47,7 +47,7 @@ pub struct RecordedEpisode {
     pub robot_safe_radius: f64,
     pub target_radius: f64,
     /// Centre and radius of each obstacle (they do not move).
-    pub obstacles: Vec<(Vec2, f64)>,
+    pub obstacles: Vec<(Pos2, f64)>,
     /// Step 0 is the state after reset, then one record per step.
     pub steps: Vec<StepRecord>,
     /// What `encircle eval` aggregates for this episode.

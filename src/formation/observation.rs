@@ -27,7 +27,7 @@
 //! obstacles as above: `4 + 4 n + 3 m` values.
 
 use super::FormationState;
-use crate::math::{Vec2, PI};
+use crate::math::{Pos2, Vec2, PI};
 use crate::sim::WorldState;
 use crate::spec::FormationSpec;
 
@@ -101,7 +101,7 @@ fn clip5(x: f64) -> f32 {
 }
 
 /// Writes the obstacles nearest to `me` first (ties by index).
-fn push_obstacles(s: &WorldState, me: Vec2, my_radius: f64, sc: ObsScale, out: &mut [f32], at: &mut usize) {
+fn push_obstacles(s: &WorldState, me: Pos2, my_radius: f64, sc: ObsScale, out: &mut [f32], at: &mut usize) {
     let m = s.obstacles.len();
     let mut order = [0usize; 64];
     for k in 0..m {
@@ -126,7 +126,7 @@ pub fn robot_observation(s: &WorldState, f: &FormationState, spec: &FormationSpe
     push2(out, &mut at, s.target.pos - me.pos, sc.pos);
     push2(out, &mut at, s.target.vel - me.vel, sc.vel);
     push2(out, &mut at, me.vel, sc.vel);
-    push2(out, &mut at, me.pos, sc.pos);
+    push2(out, &mut at, me.pos.coords, sc.pos);
     for nb in [p.pred, p.succ] {
         let b = &s.robots[nb];
         push2(out, &mut at, b.pos - me.pos, sc.pos);
@@ -144,7 +144,7 @@ pub fn target_observation(s: &WorldState, sc: ObsScale, out: &mut [f32]) {
     debug_assert_eq!(out.len(), target_obs_dim(s.robots.len(), s.obstacles.len()));
     let t = &s.target;
     let mut at = 0;
-    push2(out, &mut at, t.pos, sc.pos);
+    push2(out, &mut at, t.pos.coords, sc.pos);
     push2(out, &mut at, t.vel, sc.vel);
     for b in &s.robots {
         push2(out, &mut at, b.pos - t.pos, sc.pos);
@@ -160,7 +160,7 @@ mod tests {
     use crate::sim::{Body, Obstacle};
 
     fn body(x: f64, y: f64) -> Body {
-        Body { pos: Vec2::new(x, y), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Pos2::new(x, y), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     #[test]
@@ -169,8 +169,8 @@ mod tests {
             robots: vec![body(0.25, 0.0), body(0.0, 0.25), body(-0.25, 0.0), body(0.0, -0.25)],
             target: body(0.0, 0.0),
             obstacles: vec![
-                Obstacle { pos: Vec2::new(0.9, 0.9), radius: 0.05, safe_radius: 0.1 },
-                Obstacle { pos: Vec2::new(0.5, 0.0), radius: 0.06, safe_radius: 0.11 },
+                Obstacle { pos: Pos2::new(0.9, 0.9), radius: 0.05, safe_radius: 0.1 },
+                Obstacle { pos: Pos2::new(0.5, 0.0), radius: 0.06, safe_radius: 0.11 },
             ],
             time: 0.0,
         };

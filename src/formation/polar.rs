@@ -1,4 +1,4 @@
-use crate::math::{angle, wrap_2pi, Vec2, PI, TAU};
+use crate::math::{angle, wrap_2pi, Pos2, Vec2, PI, TAU};
 use crate::sim::WorldState;
 use crate::spec::FormationSpec;
 
@@ -42,7 +42,7 @@ pub struct FormationState {
 
 /// Target-frame polar coordinates q_i = (rho_i, phi_i) of a robot at `p`
 /// around a target at `target` (Section 3.1): phi in [0, 2 pi).
-pub fn polar(p: Vec2, target: Vec2) -> (f64, f64) {
+pub fn polar(p: Pos2, target: Pos2) -> (f64, f64) {
     let r = p - target;
     (r.norm(), wrap_2pi(angle(r)))
 }
@@ -124,7 +124,7 @@ mod tests {
     use crate::sim::{Body, WorldState};
 
     fn body(x: f64, y: f64, vx: f64, vy: f64) -> Body {
-        Body { pos: Vec2::new(x, y), vel: Vec2::new(vx, vy), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Pos2::new(x, y), vel: Vec2::new(vx, vy), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     fn state(robots: Vec<Body>, target: Body) -> WorldState {
@@ -133,7 +133,7 @@ mod tests {
 
     #[test]
     fn polar_coordinates_and_ccw_angle() {
-        let (rho, phi) = polar(Vec2::new(0.0, -0.5), Vec2::zeros());
+        let (rho, phi) = polar(Pos2::new(0.0, -0.5), Pos2::origin());
         assert!((rho - 0.5).abs() < 1e-15);
         assert!((phi - 1.5 * PI).abs() < 1e-15);
     }

@@ -14,7 +14,7 @@ use super::gif_writer::{GifWriter, Palette};
 use super::scene::{circle_points, SceneGeometry, OBSTACLE_COLOUR, P, RING_COLOUR, ROBOT_COLOURS, TARGET_COLOUR};
 use super::{err, register_font};
 use crate::experiment::{Driver, RecordedEpisode, StepRecord};
-use crate::math::{quarter_turn, Vec2};
+use crate::math::{quarter_turn, Pos2, Vec2};
 use crate::spec::Spec;
 use super::error::{PlotError, Result};
 use plotters::coord::types::RangedCoordf64;
@@ -227,11 +227,11 @@ fn draw_static_titled(p: Area<'_>, e: &RecordedEpisode, style: &Style, title: St
     Ok(())
 }
 
-fn pt(v: Vec2) -> P {
-    (v.x, v.y)
+fn pt(p: Pos2) -> P {
+    (p.x, p.y)
 }
 
-fn disc(c: &mut Chart<'_, '_>, at: Vec2, r: f64, colour: RGBColor) -> Result<()> {
+fn disc(c: &mut Chart<'_, '_>, at: Pos2, r: f64, colour: RGBColor) -> Result<()> {
     c.draw_series(std::iter::once(Polygon::new(circle_points(pt(at), r), colour.filled()))).map_err(err)?;
     Ok(())
 }
@@ -296,7 +296,7 @@ fn trail(c: &mut Chart<'_, '_>, pts: impl Iterator<Item = P>, trail_steps: usize
 }
 
 /// The target's velocity as an arrow of length |v| x 1 s from its centre.
-fn arrow(c: &mut Chart<'_, '_>, from: Vec2, d: Vec2) -> Result<()> {
+fn arrow(c: &mut Chart<'_, '_>, from: Pos2, d: Vec2) -> Result<()> {
     let len = d.norm();
     if len < 0.005 {
         return Ok(());

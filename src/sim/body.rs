@@ -1,10 +1,10 @@
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 
 /// A moving disc: a robot or the target.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Body {
     /// Centre, m.
-    pub pos: Vec2,
+    pub pos: Pos2,
     /// Velocity, m/s.
     pub vel: Vec2,
     /// Physical radius, m: bodies never overlap by more than numerical noise.
@@ -19,7 +19,7 @@ pub struct Body {
 /// A static disc obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Obstacle {
-    pub pos: Vec2,
+    pub pos: Pos2,
     pub radius: f64,
     pub safe_radius: f64,
 }

@@ -15,16 +15,16 @@
 //! so nothing tunnels.
 
 use super::{Body, Obstacle};
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 
 /// How far two safe discs overlap: `D_i + D_k - |p_i - p_k|`; positive (or
 /// zero) means a contact in the sense of eq. 16.
-pub fn safe_overlap(pos_a: Vec2, safe_a: f64, pos_b: Vec2, safe_b: f64) -> f64 {
+pub fn safe_overlap(pos_a: Pos2, safe_a: f64, pos_b: Pos2, safe_b: f64) -> f64 {
     safe_a + safe_b - (pos_a - pos_b).norm()
 }
 
 /// Unit normal from `a` to `b`; a fixed direction when the centres coincide.
-fn normal(a: Vec2, b: Vec2) -> (Vec2, f64) {
+fn normal(a: Pos2, b: Pos2) -> (Vec2, f64) {
     let d = b - a;
     let n = d.norm();
     if n > 0.0 { (d / n, n) } else { (Vec2::new(1.0, 0.0), 0.0) }
@@ -156,7 +156,7 @@ mod tests {
     use super::*;
 
     fn body(x: f64, vx: f64) -> Body {
-        Body { pos: Vec2::new(x, 0.0), vel: Vec2::new(vx, 0.0), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Pos2::new(x, 0.0), vel: Vec2::new(vx, 0.0), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     #[test]
@@ -175,14 +175,14 @@ mod tests {
         t.mass = f64::INFINITY;
         let mut bs = [body(0.05, -0.5), t];
         resolve_contacts(&mut bs, &[], 10.0);
-        assert_eq!(bs[1].pos, Vec2::zeros());
+        assert_eq!(bs[1].pos, Pos2::origin());
         assert!((bs[0].pos.x - 0.1).abs() < 1e-12);
         assert!(bs[0].vel.x >= 0.0);
     }
 
     #[test]
     fn safe_overlap_is_positive_inside_safe_radii() {
-        assert!((safe_overlap(Vec2::zeros(), 0.1, Vec2::new(0.15, 0.0), 0.1) - 0.05).abs() < 1e-15);
-        assert!(safe_overlap(Vec2::zeros(), 0.1, Vec2::new(0.25, 0.0), 0.1) < 0.0);
+        assert!((safe_overlap(Pos2::origin(), 0.1, Pos2::new(0.15, 0.0), 0.1) - 0.05).abs() < 1e-15);
+        assert!(safe_overlap(Pos2::origin(), 0.1, Pos2::new(0.25, 0.0), 0.1) < 0.0);
     }
 }

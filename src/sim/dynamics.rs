@@ -19,9 +19,10 @@ pub fn integrate(body: &mut Body, accel_cmd: Vec2, params: &BodySpec, dt: f64) -
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::Pos2;
 
     fn body() -> Body {
-        Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
+        Body { pos: Pos2::origin(), vel: Vec2::zeros(), radius: 0.05, safe_radius: 0.1, mass: 1.0 }
     }
 
     #[test]

@@ -1,15 +1,15 @@
 //! Random initial layouts ("Randomly Initial Position", Table 1).
 
 use super::Obstacle;
-use crate::math::{from_angle, Vec2, TAU};
+use crate::math::{from_angle, Pos2, TAU};
 use crate::rng::{uniform, Stream};
 use crate::spec::WorldSpec;
 
 /// Initial positions of one episode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Layout {
-    pub target: Vec2,
-    pub robots: Vec<Vec2>,
+    pub target: Pos2,
+    pub robots: Vec<Pos2>,
     pub obstacles: Vec<Obstacle>,
 }
 
@@ -27,11 +27,11 @@ const MAX_DRAWS: usize = 20_000;
 /// leaves a robot-sized gap to walls and to each other, robots around the
 /// target; every pair keeps `spawn.clearance` free space.
 /// `target_at` fixes the target's start (scripted paths start on the path).
-pub fn spawn_layout(w: &WorldSpec, target_at: Option<Vec2>, rng: &mut Stream) -> Result<Layout, SpawnError> {
+pub fn spawn_layout(w: &WorldSpec, target_at: Option<Pos2>, rng: &mut Stream) -> Result<Layout, SpawnError> {
     let half = w.arena_size / 2.0;
     let sp = &w.spawn;
     let tw = sp.target_half_width;
-    let drawn = Vec2::new(uniform(rng, -tw, tw), uniform(rng, -tw, tw));
+    let drawn = Pos2::new(uniform(rng, -tw, tw), uniform(rng, -tw, tw));
     let target = target_at.unwrap_or(drawn);
     let gap = 2.0 * w.robot.radius + sp.clearance;
 
@@ -44,7 +44,7 @@ pub fn spawn_layout(w: &WorldSpec, target_at: Option<Vec2>, rng: &mut Stream) ->
         };
         let lim = half - radius - gap;
         let placed = place(rng, &format!("obstacle {k}"), |rng| {
-            let p = Vec2::new(uniform(rng, -lim, lim), uniform(rng, -lim, lim));
+            let p = Pos2::new(uniform(rng, -lim, lim), uniform(rng, -lim, lim));
             let ok = (p - target).norm() >= w.obstacles.min_distance_to_target.max(radius + w.target.radius + gap)
                 && obstacles.iter().all(|o| (p - o.pos).norm() >= o.radius + radius + gap);
             ok.then_some(p)
@@ -52,7 +52,7 @@ pub fn spawn_layout(w: &WorldSpec, target_at: Option<Vec2>, rng: &mut Stream) ->
         obstacles.push(Obstacle { pos: placed, radius, safe_radius: radius + w.obstacles.safe_margin });
     }
 
-    let mut robots: Vec<Vec2> = Vec::with_capacity(w.robots);
+    let mut robots: Vec<Pos2> = Vec::with_capacity(w.robots);
     let lim = half - w.robot.radius;
     for i in 0..w.robots {
         let p = place(rng, &format!("robot {i}"), |rng| {
@@ -71,7 +71,7 @@ pub fn spawn_layout(w: &WorldSpec, target_at: Option<Vec2>, rng: &mut Stream) ->
     Ok(Layout { target, robots, obstacles })
 }
 
-fn place(rng: &mut Stream, what: &str, mut try_once: impl FnMut(&mut Stream) -> Option<Vec2>) -> Result<Vec2, SpawnError> {
+fn place(rng: &mut Stream, what: &str, mut try_once: impl FnMut(&mut Stream) -> Option<Pos2>) -> Result<Pos2, SpawnError> {
     for _ in 0..MAX_DRAWS {
         if let Some(p) = try_once(rng) {
             return Ok(p);

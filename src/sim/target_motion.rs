@@ -1,26 +1,26 @@
 //! Target motion that is not learned: scripted test paths (Sim II, Fig. 12)
 //! and the random bounded-acceleration motion used in Sim II training.
 
-use crate::math::{cos, sin, Vec2, PI};
+use crate::math::{cos, sin, Pos2, Vec2, PI};
 use crate::rng::{uniform, Stream};
 use crate::spec::{BodySpec, TargetMotion};
 
 /// Position and velocity of a scripted path at time `t` (s); `None` for
 /// motions that are not scripted.
-pub fn path_pose(motion: &TargetMotion, t: f64) -> Option<(Vec2, Vec2)> {
+pub fn path_pose(motion: &TargetMotion, t: f64) -> Option<(Pos2, Vec2)> {
     match *motion {
         TargetMotion::Circle { centre, radius, period } => {
             let w = 2.0 * PI / period;
             let (s, c) = (sin(w * t), cos(w * t));
             Some((
-                Vec2::new(centre.0 + radius * c, centre.1 + radius * s),
+                Pos2::new(centre.0 + radius * c, centre.1 + radius * s),
                 Vec2::new(-radius * w * s, radius * w * c),
             ))
         }
         TargetMotion::FigureEight { centre, half_width, half_height, period } => {
             let w = 2.0 * PI / period;
             Some((
-                Vec2::new(centre.0 + half_width * sin(w * t), centre.1 + half_height * sin(2.0 * w * t)),
+                Pos2::new(centre.0 + half_width * sin(w * t), centre.1 + half_height * sin(2.0 * w * t)),
                 Vec2::new(half_width * w * cos(w * t), 2.0 * half_height * w * cos(2.0 * w * t)),
             ))
         }
@@ -67,7 +67,7 @@ impl RandomVelocityDriver {
     }
 
     /// The acceleration command for this step.
-    pub fn accel(&mut self, pos: Vec2, vel: Vec2, body: &BodySpec, half: f64, dt: f64, rng: &mut Stream) -> Vec2 {
+    pub fn accel(&mut self, pos: Pos2, vel: Vec2, body: &BodySpec, half: f64, dt: f64, rng: &mut Stream) -> Vec2 {
         if self.steps_left == 0 {
             self.desired = draw_in_disc(rng, body.max_speed);
             self.steps_left = self.resample_every;
@@ -131,6 +131,6 @@ mod tests {
             }
         }
         let (p0, _) = path_pose(&paths[0], 0.0).unwrap();
-        assert!((p0 - Vec2::new(0.6, -0.2)).norm() < 1e-12);
+        assert!((p0 - Pos2::new(0.6, -0.2)).norm() < 1e-12);
     }
 }

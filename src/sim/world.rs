@@ -4,7 +4,7 @@
 use super::{
     integrate, path_pose, resolve_contacts, safe_overlap, spawn_layout, Body, Obstacle, RandomVelocityDriver, SpawnError,
 };
-use crate::math::Vec2;
+use crate::math::{Pos2, Vec2};
 use crate::rng::Stream;
 use crate::spec::{TargetMotion, WorldSpec};
 
@@ -43,7 +43,7 @@ impl World {
             TargetMotion::RandomVelocity { resample_every } => Some(RandomVelocityDriver::new(resample_every)),
             _ => None,
         };
-        let blank = Body { pos: Vec2::zeros(), vel: Vec2::zeros(), radius: 0.0, safe_radius: 0.0, mass: 1.0 };
+        let blank = Body { pos: Pos2::origin(), vel: Vec2::zeros(), radius: 0.0, safe_radius: 0.0, mass: 1.0 };
         World {
             substeps: substeps_for(spec, motion),
             spec: spec.clone(),
@@ -103,7 +103,7 @@ impl World {
         }));
         self.state.target = Body {
             pos: layout.target,
-            vel: start.map(|p| p.1).unwrap_or(Vec2::zeros()),
+            vel: start.map(|p| p.1).unwrap_or_default(),
             radius: t.radius,
             safe_radius: t.safe_radius,
             mass: target_mass,
@@ -172,7 +172,7 @@ impl World {
 
     /// The same contacts as [`World::contacts`], each with the centre of the
     /// body or obstacle touched: a replay draws exactly what was counted.
-    pub fn contact_partners(&self, who: Who) -> impl Iterator<Item = (Vec2, f64)> + '_ {
+    pub fn contact_partners(&self, who: Who) -> impl Iterator<Item = (Pos2, f64)> + '_ {
         let s = &self.state;
         let me = match who {
             Who::Robot(i) => s.robots[i],
