@@ -112,7 +112,7 @@ pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Op
         }
         env.accel(n, &[x, y])
     } else {
-        Vec2::ZERO
+        Vec2::zeros()
     };
     env.step(buf, target).map_err(|e| format!("{}", Chain(&e)))
 }
@@ -415,7 +415,7 @@ impl RawEnv {
         let s = &self.env.world().state;
         let pairs = |f: &dyn Fn(&encircle::sim::Body) -> Vec2| Array2::from_shape_fn((s.robots.len(), 2), |(i, k)| if k == 0 { f(&s.robots[i]).x } else { f(&s.robots[i]).y }).into_pyarray(py);
         let t = &s.target;
-        Ok((pairs(&|b| b.pos), pairs(&|b| b.vel), vec![t.pos.x, t.pos.y].into_pyarray(py), vec![t.vel.x, t.vel.y].into_pyarray(py)))
+        Ok((pairs(&|b| b.pos.coords), pairs(&|b| b.vel), vec![t.pos.x, t.pos.y].into_pyarray(py), vec![t.vel.x, t.vel.y].into_pyarray(py)))
     }
 
     /// What does not move: the robots' radii (robots,), the target's
@@ -436,7 +436,7 @@ impl RawEnv {
     /// baseline robots.
     fn baseline_accelerations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.require_started("baseline_accelerations()")?;
-        let mut out = vec![Vec2::ZERO; self.task.robots()];
+        let mut out = vec![Vec2::zeros(); self.task.robots()];
         baseline_accels(&self.env.world().state, self.env.formation(), &self.task.spec, &BaselineGains::default(), &mut out);
         Ok(Array2::from_shape_fn((out.len(), 2), |(i, k)| if k == 0 { out[i].x } else { out[i].y }).into_pyarray(py))
     }
