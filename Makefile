@@ -43,7 +43,7 @@ define verify
 	$(BIN) verify $(1) --against $(REF)
 endef
 
-.PHONY: build test python-test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims reproduce-python-example claims-readme figures store-results clean
+.PHONY: build test python-test bench bench-compare reproduce-sim1 reproduce-sim2 reproduce-sim3 reproduce-all reproduce-claims reproduce-td3-sim1 reproduce-python-example claims-readme figures store-results clean
 
 build:
 	$(CARGO) build --release --locked
@@ -163,6 +163,22 @@ reproduce-python-example: build
 	  [ -d $(PYEXAMPLE_RUNS)/cells/$$(basename $$c) ] || cp -r $$c $(PYEXAMPLE_RUNS)/cells/; done
 	$(PYEXAMPLE) examples/python/sb3_td3_sim1.py --study examples/python/sb3_td3_study.ron --out $(PYEXAMPLE_RUNS)
 	$(BIN) report $(PYEXAMPLE_RUNS) --claims examples/python/sb3_td3_claims.ron --out results/python_sb3
+
+# TD3 beside DDPG on Sim I with priority (reproductions/studies/td3_sim1.ron):
+# 10 cells of 2,500 episodes (about 10 minutes on two cores here; a
+# finished cell is skipped), then the study's aggregate, which is checked
+# file by file against results/td3_sim1/; the DDPG cells are the claims
+# study's own and are checked against its committed compact cells.
+TD3_RUNS := runs/td3_sim1
+TD3_FILES := cells.csv evals.csv variants.csv variants.md training_sim1_priority.png
+reproduce-td3-sim1: build
+	$(BIN) study reproductions/studies/td3_sim1.ron --out $(TD3_RUNS) --jobs $(THREADS)
+	$(BIN) study reproductions/studies/td3_sim1.ron --out $(TD3_RUNS) --aggregate
+	@$(BIN) verify $(TD3_RUNS)/cells/sim1_priority-base-s* --against results/claims/cells
+	@status=0; for f in $(TD3_FILES); do \
+	  if cmp -s $(TD3_RUNS)/aggregate/$$f results/td3_sim1/$$f; then echo "VERIFIED $(TD3_RUNS)/aggregate/$$f: identical to results/td3_sim1/$$f"; \
+	  else echo "DIFFERS  $(TD3_RUNS)/aggregate/$$f: not identical to results/td3_sim1/$$f"; status=1; fi; \
+	done; exit $$status
 
 # Copy the verdict table of results/claims/summary.md into README.md,
 # between the claims markers (tests/claims.rs checks that they match).
