@@ -2,13 +2,13 @@
 //! run failed, 2 the spec, study or claims file or the arguments are
 //! invalid, 3 training was interrupted by a signal (SIGINT, SIGTERM, SIGHUP)
 //! after writing a checkpoint, so `train --resume` continues it. A library
-//! error brings its own code ([`crate::error::ExitCode`]); this file only
+//! error brings its own code ([`encircle::error::ExitCode`]); this file only
 //! decides the codes of its own checks (usage errors).
 
-use crate::check::{feasibility, refusal, summary};
-use crate::experiment::run_baseline;
-use crate::error::ExitCode;
-use crate::spec::{load_file, load_file_with, to_ron_string, Override, Spec, TargetMotion};
+use encircle::check::{feasibility, refusal, summary};
+use encircle::experiment::run_baseline;
+use encircle::error::ExitCode;
+use encircle::spec::{load_file, load_file_with, to_ron_string, Override, Spec, TargetMotion};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -235,7 +235,7 @@ pub enum Command {
         /// With --emit-slurm: seconds before the time limit Slurm signals a
         /// task to checkpoint and requeue itself: at most 65535, and less
         /// than the time limit.
-        #[arg(long, value_name = "SECONDS", requires = "emit_slurm", default_value_t = crate::study::DEFAULT_SIGNAL_BEFORE)]
+        #[arg(long, value_name = "SECONDS", requires = "emit_slurm", default_value_t = encircle::study::DEFAULT_SIGNAL_BEFORE)]
         signal_before: u64,
         /// With --emit-slurm: the aggregate job also decides the claims of
         /// CLAIMS over the cells (`encircle report OUT --out OUT/report`).
@@ -355,10 +355,8 @@ impl<E: ExitCode + std::error::Error + Send + Sync + 'static> From<E> for Failur
 }
 
 /// A failure of the CLI's own making (not a usage error).
-impl From<anyhow::Error> for Failure {
-    fn from(e: anyhow::Error) -> Self {
-        Failure { code: crate::error::FAILED, error: e }
-    }
+fn failed(error: anyhow::Error) -> Failure {
+    Failure { code: encircle::error::FAILED, error }
 }
 
 pub fn run(cli: Cli) -> Result<(), Failure> {
@@ -382,9 +380,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Plot { runs, compare } => plot(&runs, compare.as_deref()),
         Command::Verify { runs, against } => verify(&runs, &against),
         Command::Collapse { study_dir, study, out, factor, window } => {
-            collapse(crate::report::collapse::CollapseOptions { study_dir, study, out, rule: crate::report::collapse::CollapseRule { factor, window } })
+            collapse(encircle::report::collapse::CollapseOptions { study_dir, study, out, rule: encircle::report::collapse::CollapseRule { factor, window } })
         }
-        Command::Report { study_dir, claims, study, out, paper_scale } => report(crate::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
+        Command::Report { study_dir, claims, study, out, paper_scale } => report(encircle::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
         Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, sbatch_aggregate, exe, time, signal_before, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,
@@ -394,11 +392,11 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 (.., Some(file)) => {
                     // Refuse a bad claims file now, not hours later in the last job.
                     if let Some(claims) = &with_report {
-                        crate::report::claims::load_claims(claims)?;
+                        encircle::report::claims::load_claims(claims)?;
                     }
                     StudyAction::Slurm(
                     file,
-                        crate::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
+                        encircle::study::SlurmOptions { max_parallel, rates_from, paper_scale, allow_dirty, extra: sbatch, extra_aggregate: sbatch_aggregate, exe, time, signal_before, report: with_report },
                     )
                 }
                 _ => unreachable!("clap requires one action"),
@@ -407,10 +405,10 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Eval { run, path, episodes } => eval(&run, path.as_deref(), episodes),
         Command::Replay { run, path, episode, out, fps, stride, with_baseline } => {
-            replay(&run, path.as_deref(), &crate::replay::ReplayOptions { episode, out, fps, stride, with_baseline })
+            replay(&run, path.as_deref(), &encircle::replay::ReplayOptions { episode, out, fps, stride, with_baseline })
         }
         Command::Bench { robots, batch, threads, seconds, ghz, no_baseline } => {
-            print!("{}", crate::bench::tables(robots, batch, threads, seconds, ghz, !no_baseline));
+            print!("{}", encircle::bench::tables(robots, batch, threads, seconds, ghz, !no_baseline));
             Ok(())
         }
     }
@@ -441,7 +439,7 @@ impl SpecOverrides {
 
 /// A usage error (exit code 2).
 fn usage(message: impl Into<String>) -> Failure {
-    Failure { code: crate::error::BAD_INPUT, error: anyhow::anyhow!(message.into()) }
+    Failure { code: encircle::error::BAD_INPUT, error: anyhow::anyhow!(message.into()) }
 }
 
 /// The resolved spec a run directory was trained under, with an error in the
@@ -465,7 +463,7 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     }
     let motion = resolve_path(&spec, &spec_file, path)?;
     let label = path.unwrap_or("train");
-    let rows = crate::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
+    let rows = encircle::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
     for r in &rows {
         println!(
             "{:<10} |e_rho| {:.4} m  |e_phi| {:.4} rad  |e_omega| {:.4} rad/s  success {:.0}%  enclosed {:.0}%  collisions/episode {:.2}  min separation {:.4} m",
@@ -481,13 +479,13 @@ enum StudyAction {
     Cell(usize),
     Jobs(usize),
     Aggregate,
-    Slurm(PathBuf, crate::study::SlurmOptions),
+    Slurm(PathBuf, encircle::study::SlurmOptions),
 }
 
 fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_scale: bool, allow_dirty: bool) -> Result<(), Failure> {
-    let (study, cells) = crate::study::load_study_at(file, paper_scale)?;
+    let (study, cells) = encircle::study::load_study_at(file, paper_scale)?;
     if matches!(action, StudyAction::Cell(_) | StudyAction::Jobs(_) | StudyAction::Slurm(..)) {
-        crate::study::provenance::ensure_clean_build(allow_dirty)?;
+        encircle::study::provenance::ensure_clean_build(allow_dirty)?;
     }
     let out = || out.expect("clap requires --out unless --list");
     match action {
@@ -499,18 +497,18 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
         }
         StudyAction::Cell(k) => {
             let cell = cells.get(k).ok_or_else(|| usage(format!("{}: no cell {k}; the study has cells 0..{} (see --list)", file.display(), cells.len().saturating_sub(1))))?;
-            let resume = crate::study::study_command_line(file, out(), paper_scale, allow_dirty, &format!("--cell {k}"));
-            let outcome = crate::study::run_cell(cell, out(), &study.eval, 1, &resume)?;
+            let resume = encircle::study::study_command_line(file, out(), paper_scale, allow_dirty, &format!("--cell {k}"));
+            let outcome = encircle::study::run_cell(cell, out(), &study.eval, 1, &resume)?;
             match outcome {
-                crate::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
-                crate::study::CellOutcome::Ran { resumed } => {
+                encircle::study::CellOutcome::Skipped => println!("cell {k} ({}) already finished in {}", cell.name, cell.dir(out()).display()),
+                encircle::study::CellOutcome::Ran { resumed } => {
                     println!("cell {k} ({}) {} in {}", cell.name, if resumed { "resumed and finished" } else { "finished" }, cell.dir(out()).display())
                 }
             }
         }
-        StudyAction::Jobs(j) => crate::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
+        StudyAction::Jobs(j) => encircle::study::run_all(file, &cells, out(), &study.eval, j, paper_scale, allow_dirty)?,
         StudyAction::Aggregate => {
-            let r = crate::report::aggregate(&study, &cells, out())?;
+            let r = encircle::report::aggregate(&study, &cells, out())?;
             for f in r.files {
                 println!("wrote {}", f.display());
             }
@@ -519,7 +517,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
             }
         }
         StudyAction::Slurm(script, opts) => {
-            let (files, why) = crate::study::emit_slurm(file, &study.name, &cells, out(), &script, &opts)?;
+            let (files, why) = encircle::study::emit_slurm(file, &study.name, &cells, out(), &script, &opts)?;
             println!("time limit per task from {why}");
             for f in &files {
                 println!("wrote {}", f.display());
@@ -530,7 +528,7 @@ fn study_command(file: &Path, out: Option<&Path>, action: StudyAction, paper_sca
     Ok(())
 }
 
-fn collapse(opts: crate::report::collapse::CollapseOptions) -> Result<(), Failure> {
+fn collapse(opts: encircle::report::collapse::CollapseOptions) -> Result<(), Failure> {
     if !(opts.rule.factor.is_finite() && opts.rule.factor > 0.0) {
         return Err(usage(format!("--factor must be a finite number > 0, got {}", opts.rule.factor)));
     }
@@ -540,7 +538,7 @@ fn collapse(opts: crate::report::collapse::CollapseOptions) -> Result<(), Failur
     if !opts.study_dir.is_dir() {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
-    let (compacted, groups, files) = crate::report::collapse::collapse_report(&opts)?;
+    let (compacted, groups, files) = encircle::report::collapse::collapse_report(&opts)?;
     let (cells, collapsed): (usize, usize) = groups.iter().fold((0, 0), |(n, k), g| (n + g.cells.len(), k + g.collapsed()));
     println!("{cells} cells with data ({compacted} compacted or copied from {}), {collapsed} collapsed", opts.study_dir.display());
     for f in files {
@@ -549,15 +547,15 @@ fn collapse(opts: crate::report::collapse::CollapseOptions) -> Result<(), Failur
     Ok(())
 }
 
-fn report(opts: crate::report::ReportOptions) -> Result<(), Failure> {
+fn report(opts: encircle::report::ReportOptions) -> Result<(), Failure> {
     if !opts.study_dir.is_dir() {
         return Err(usage(format!("{} is not a directory (expected a study output directory, encircle study --out)", opts.study_dir.display())));
     }
     // Bad input (the claims or the study file) is a ClaimsError or a
-    // StudyError, which exits with 2 (see crate::error::ExitCode).
-    let r = crate::report::report(&opts)?;
+    // StudyError, which exits with 2 (see encircle::error::ExitCode).
+    let r = encircle::report::report(&opts)?;
     println!("{} of {} cells have data ({} compacted or copied from {})", r.cells_with_data, r.cells, r.compacted, opts.study_dir.display());
-    let count = |w: &str| r.rows.iter().filter(|row| crate::report::verdict_word(row) == w).count();
+    let count = |w: &str| r.rows.iter().filter(|row| encircle::report::verdict_word(row) == w).count();
     println!(
         "{} rows: {} hold, {} fail, {} inconclusive, {} pending, {} undecided",
         r.rows.len(),
@@ -579,23 +577,23 @@ fn verify(runs: &[PathBuf], against: &Path) -> Result<(), Failure> {
         run_spec(run)?;
         // A reference run itself, or a directory of them named like the runs.
         let reference = if against.join("manifest.json").is_file() { against.to_path_buf() } else { against.join(run.file_name().unwrap_or_default()) };
-        let v = crate::experiment::verify::verify(run, &reference)?;
+        let v = encircle::experiment::verify::verify(run, &reference)?;
         println!("{}", v.line());
         differs += !v.identical() as usize;
     }
     if differs > 0 {
-        return Err(anyhow::anyhow!("{differs} of {} runs differ from the committed results", runs.len()).into());
+        return Err(failed(anyhow::anyhow!("{differs} of {} runs differ from the committed results", runs.len())));
     }
     Ok(())
 }
 
 /// `encircle replay`: arguments the run cannot honour exit with code 2.
-fn replay(run: &Path, path: Option<&str>, opts: &crate::replay::ReplayOptions) -> Result<(), Failure> {
-    crate::replay::check_run_dir(run)?;
+fn replay(run: &Path, path: Option<&str>, opts: &encircle::replay::ReplayOptions) -> Result<(), Failure> {
+    encircle::replay::check_run_dir(run)?;
     let spec_file = run.join("spec.ron");
     let spec = load_file(&spec_file)?;
     let motion = resolve_path(&spec, &spec_file, path)?;
-    let r = crate::replay::replay(run, &spec, motion, path.unwrap_or("train"), opts)?;
+    let r = encircle::replay::replay(run, &spec, motion, path.unwrap_or("train"), opts)?;
     for e in &r.episodes {
         let last = e.steps.last().expect("an episode has its reset state");
         let by_robot: Vec<String> = e.summary.robots.iter().map(|r| r.collisions.to_string()).collect();
@@ -612,22 +610,22 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
     let mut series = Vec::new();
     for run in runs {
         let spec = run_spec(run)?;
-        let figures = crate::run_figures::plot_run(run, &spec)?;
+        let figures = encircle::run_figures::plot_run(run, &spec)?;
         for f in &figures.files {
             println!("wrote {}", f.display());
         }
         series.push((figures.name, figures.series));
     }
     if let Some(out) = compare {
-        crate::run_figures::plot_runs_compared(&series, out)?;
+        encircle::run_figures::plot_runs_compared(&series, out)?;
         println!("wrote {}", out.display());
     }
     Ok(())
 }
 
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
-    let opts = crate::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
-    let r = crate::experiment::train(spec, &opts)?;
+    let opts = encircle::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
+    let r = encircle::experiment::train(spec, &opts)?;
     let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
         Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
         None => "; every episode had run before: this command wrote the final outputs".to_string(),
@@ -657,7 +655,7 @@ fn check(path: &Path, overrides: &[Override]) -> Result<(), Failure> {
 pub fn resolve_path<'a>(spec: &'a Spec, file: &Path, name: Option<&str>) -> Result<&'a TargetMotion, Failure> {
     match name {
         None => Ok(&spec.target_motion),
-        Some(n) => spec.eval.path_motion(n).map_err(|why| Failure { code: crate::error::BAD_INPUT, error: anyhow::anyhow!("{}: {why}", file.display()) }),
+        Some(n) => spec.eval.path_motion(n).map_err(|why| Failure { code: encircle::error::BAD_INPUT, error: anyhow::anyhow!("{}: {why}", file.display()) }),
     }
 }
 
@@ -667,9 +665,9 @@ fn baseline(path: &Path, overrides: &[Override], out: &Path, episodes: Option<us
     let episodes = episodes.unwrap_or(spec.eval.episodes);
     let summaries = run_baseline(&spec, motion, episodes, out)?;
     let n = summaries.len() as f64;
-    let mean = |f: &dyn Fn(&crate::experiment::EpisodeSummary) -> f64| summaries.iter().map(f).sum::<f64>() / n;
-    let per_robot = |f: fn(&crate::experiment::RobotSummary) -> f64| {
-        move |s: &crate::experiment::EpisodeSummary| s.robots.iter().map(f).sum::<f64>() / s.robots.len() as f64
+    let mean = |f: &dyn Fn(&encircle::experiment::EpisodeSummary) -> f64| summaries.iter().map(f).sum::<f64>() / n;
+    let per_robot = |f: fn(&encircle::experiment::RobotSummary) -> f64| {
+        move |s: &encircle::experiment::EpisodeSummary| s.robots.iter().map(f).sum::<f64>() / s.robots.len() as f64
     };
     println!(
         "baseline {} over {} episodes: final |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, enclosed {:.0}%, collisions/episode {:.2}; wrote {}",

@@ -23,7 +23,6 @@ pub mod check;
 pub mod experiment;
 pub mod study;
 pub mod report;
-pub mod cli;
 pub mod plot;
 pub mod replay;
 pub mod bench;

@@ -1,3 +1,9 @@
+//! The `encircle` command: [`cli`] parses the arguments and runs the
+//! library's commands; only this binary uses `anyhow`, the library returns
+//! typed errors.
+
+mod cli;
+
 use clap::Parser;
 use std::io::Write;
 
@@ -10,8 +16,8 @@ fn main() {
     // closed, and the shell sees a death by signal, not a failure.
     // SAFETY: signal(2) with SIG_DFL, before any other thread exists.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
-    let cli = encircle::cli::Cli::parse();
-    if let Err(f) = encircle::cli::run(cli) {
+    let cli = cli::Cli::parse();
+    if let Err(f) = cli::run(cli) {
         // A closed or full stderr must not turn the real exit code into a
         // panic's 101: the report is best effort, the code is not.
         let _ = writeln!(std::io::stderr(), "error: {:#}", f.error);
