@@ -2,9 +2,12 @@
 //! "Multi-robot Target Encirclement Control with Collision Avoidance via Deep
 //! Reinforcement Learning".
 //!
-//! Every computation that feeds an output file is bit-reproducible: f64 physics
-//! and f32 networks in loops we own, every transcendental function through
-//! [`math`] (the `libm` crate), and one ChaCha8 stream per purpose ([`rng`]).
+//! Every computation that feeds an output file is bit-reproducible: f64
+//! physics on nalgebra's 2-D vectors and points (only its element-wise
+//! operations, dot products and norms, which are the plain expressions; see
+//! [`math`]), f32 networks in loops we own, every transcendental function
+//! through [`math`] (the `libm` crate), and one ChaCha8 stream per purpose
+//! ([`rng`]).
 
 pub mod codec;
 pub mod error;

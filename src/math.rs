@@ -126,6 +126,19 @@ mod tests {
         same(c.y, uy * (0.05 / n));
         assert_eq!(Vec2::new(0.1, 0.0).cap_magnitude(1.0), Vec2::new(0.1, 0.0));
         assert_eq!(Vec2::zeros().cap_magnitude(0.0), Vec2::zeros());
+        // The contact probe's unit vector, and the point operations.
+        let u = a.try_normalize(0.0).unwrap_or_default();
+        same(u.x, a.x / a.norm());
+        same(u.y, a.y / a.norm());
+        assert_eq!(Vec2::zeros().try_normalize(0.0).unwrap_or_default(), Vec2::zeros());
+        let (p, q) = (Pos2::new(0.25, -1.5), Pos2::new(1.0 / 7.0, 0.3));
+        let d = p - q;
+        same(d.x, p.x - q.x);
+        same(d.y, p.y - q.y);
+        let mut r = p;
+        r += b * 0.01;
+        same(r.x, p.x + b.x * 0.01);
+        same(r.y, p.y + b.y * 0.01);
     }
 
     #[test]

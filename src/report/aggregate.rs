@@ -5,9 +5,13 @@
 //! metric is a report [`Measure`], the summary over seeds is the report's
 //! mean and IQM with stratified-bootstrap intervals, and the collapse mark
 //! is the report's default [`CollapseRule`]: the aggregate and the report
-//! never disagree on what a number means. It reads the cells' output files
-//! alone, in cell order, so its bytes do not depend on how, where or in
-//! which order the cells ran.
+//! agree on what every number means. (The report reads the compact files,
+//! rounded to six decimals; the aggregate the full logs. Their numbers
+//! agree to that rounding, and a robot within that of the collapse bound
+//! could be marked by one and not the other.) It reads the cells' output
+//! files alone, so its bytes do not depend on how, where or in which order
+//! the cells ran. Cells are listed in cell order, groups in name order (the
+//! report's), and a figure's reference levels are its first group's.
 //!
 //! Writes into `DIR/aggregate/`:
 //! - `cells.csv`: one row per cell: its robots' training curves over the
@@ -142,6 +146,12 @@ struct Summary {
 pub fn aggregate(study: &Study, cells: &[Cell], out: &Path) -> Result<AggregateReport> {
     let finished = finished_cells(study, cells, out)?;
     let cells = finished.cells.as_slice();
+    if cells.is_empty() {
+        return Err(ReportError::Data(format!(
+            "every cell of study {} is trained outside encircle: there is no training log to aggregate (`encircle report` decides claims on their evaluations)",
+            study.name
+        )));
+    }
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     let mut by_cell = CollapseByCell::new();
     let mut values = Vec::with_capacity(cells.len());
@@ -318,8 +328,12 @@ fn position(cells: &[Cell], c: &Cell) -> usize {
 /// One figure per spec: every variant's curves (see the module doc).
 fn write_figures(study: &Study, cells: &[Cell], by_cell: &CollapseByCell, data: &mut BTreeMap<String, CellData>, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    let mut specs: Vec<String> = cells.iter().map(Cell::spec_stem).collect();
-    specs.dedup();
+    let mut specs: Vec<String> = Vec::new();
+    for s in cells.iter().map(Cell::spec_stem) {
+        if !specs.contains(&s) {
+            specs.push(s);
+        }
+    }
     for spec in specs {
         let mut groups = Vec::new();
         for (group, members) in super::groups(cells).into_iter().filter(|(_, m)| m[0].spec_stem() == spec) {
@@ -372,6 +386,21 @@ mod tests {
             assert!(x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-6), "robot curves differ");
         }
         std::fs::remove_dir_all(&compact).unwrap();
+    }
+
+    /// `write_cells` fills the metric columns by position: they must be
+    /// [`METRICS`], in its order.
+    #[test]
+    fn the_cells_table_names_its_metric_columns_as_metrics_does() {
+        let row = CellRow { cell: 0, name: "c", spec: "s".into(), variant: "v", seed: 1, episodes: 1, block: 1, collapsed_robots: 0,
+            train_final_abs_e_rho: Fixed(0.0), train_final_abs_e_phi: Fixed(0.0), train_final_abs_e_omega: Fixed(0.0), train_collisions: Fixed(0.0), train_reward: Fixed(0.0),
+            eval_final_abs_e_rho: Fixed(0.0), eval_final_abs_e_phi: Fixed(0.0), eval_final_abs_e_omega: Fixed(0.0), eval_enclosure_rate: Fixed(0.0), eval_collisions_per_episode: Fixed(0.0) };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(&row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let names: Vec<&str> = METRICS.iter().map(|m| m.0).collect();
+        assert_eq!(&header[header.len() - METRICS.len()..], names.as_slice());
     }
 
     #[test]

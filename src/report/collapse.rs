@@ -150,7 +150,7 @@ pub fn cell_collapse(cell: &Cell, dir: &Path, rule: &CollapseRule) -> Result<Cel
     let robots = read_robot_curves(&curves_path)?;
     let diagnostics = dir.join(DIAGNOSTICS_FILE);
     let table = if diagnostics.is_file() { Some(Table::read(&diagnostics)?) } else { None };
-    collapse_of(cell, &robots, table.as_ref(), rule).map_err(ReportError::within(curves_path.display().to_string()))
+    collapse_of(cell, &robots, table.as_ref(), rule).map_err(ReportError::within(dir.display().to_string()))
 }
 
 /// The collapse outcome of `cell` from its per-robot curves and, if there
@@ -160,10 +160,10 @@ pub fn collapse_of(cell: &Cell, robots: &RobotCurves, diagnostics: Option<&Table
     let mut out = CellCollapse { cell: cell.name.clone(), seed: cell.seed, robot_final_abs_e_rho: Vec::new(), collapsed: Vec::new(), healthy_saturated_share: None };
     let mut healthy_saturation = Vec::new();
     for (robot, c) in robots.robots.iter().enumerate() {
-        let level = window_mean(c, "final_abs_e_rho", rule.window).map_err(ReportError::within(format!("robot {robot}")))?;
+        let level = window_mean(c, "final_abs_e_rho", rule.window).map_err(ReportError::within(format!("{ROBOT_CURVES}: robot {robot}")))?;
         out.robot_final_abs_e_rho.push(level);
         let probes = match diagnostics {
-            Some(t) => probes(t, robot)?,
+            Some(t) => probes(t, robot).map_err(ReportError::within(format!("{DIAGNOSTICS_FILE}: robot {robot}")))?,
             None => Vec::new(),
         };
         if level > bound {

@@ -12,7 +12,10 @@
 //! every field type, enums and their payloads included, takes exactly the
 //! syntax it takes in a spec file, and every other field keeps its value
 //! bit for bit. A field the resolved spec leaves out at its default
-//! (`learner.algorithm` while `Ddpg`) is set like any other.
+//! (`learner.algorithm` while `Ddpg`) is set whole like any other (a path
+//! into it is refused). A path that ends at a struct replaces it whole, as
+//! in a spec file: the fields VALUE leaves out take their defaults, not
+//! their current values.
 
 use super::load::parse_unvalidated;
 use super::splice::{splice, Refusal};
@@ -227,6 +230,14 @@ mod tests {
         assert!(e.contains("`seed` is a single value"), "{e}");
         assert!(Override::parse_set("learner.batch_size").is_err());
         assert!(Override::parse_set("=3").is_err());
+    }
+
+    #[test]
+    fn a_path_through_an_option_is_refused_and_the_last_override_of_a_field_wins() {
+        let e = set("learner.warmup.x=1").unwrap_err().to_string();
+        assert!(e.contains("`learner.warmup` is a single value"), "{e}");
+        let twice = [Override::parse_set("learner.batch_size=32").unwrap(), Override::parse_set("learner.batch_size=96").unwrap()];
+        assert_eq!(parse_with_overrides(&base(), "base.ron", &twice).unwrap().learner.batch_size, 96);
     }
 
     #[test]
