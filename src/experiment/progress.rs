@@ -27,15 +27,14 @@ impl ProgressDisplay {
         ProgressDisplay { bar, log, episodes, start: Instant::now(), steps_at_start: env_steps, avg_reward: MovingAverage::new(100) }
     }
 
-    /// Seconds since the command started.
-    pub fn elapsed(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
-    }
-
     /// Episode `ep` ended with robot 0's `reward`, `env_steps` steps in all.
     pub fn episode_done(&mut self, ep: usize, env_steps: u64, reward: f64) {
+        if self.bar.is_none() && self.log.is_none() {
+            return;
+        }
         self.avg_reward.push(reward);
-        let rate = (env_steps - self.steps_at_start) as f64 / self.elapsed().max(1e-9);
+        let seconds = self.start.elapsed().as_secs_f64();
+        let rate = (env_steps - self.steps_at_start) as f64 / seconds.max(1e-9);
         let episodes = self.episodes;
         if let Some(b) = &self.bar {
             b.set_position(ep as u64 + 1);
@@ -43,7 +42,6 @@ impl ProgressDisplay {
                 b.set_message(format!("{rate:.0} env-steps/s, robot 0 reward (100-ep avg) {:.1}", self.avg_reward.mean()));
             }
         }
-        let seconds = self.elapsed();
         if let Some(l) = &mut self.log {
             l.report(ep + 1, episodes, rate, seconds);
         }
@@ -125,7 +123,7 @@ fn progress_bar(enabled: bool, len: u64) -> Option<indicatif::ProgressBar> {
 }
 
 /// Mean of the last `n` values.
-pub struct MovingAverage {
+struct MovingAverage {
     buf: Vec<f64>,
     next: usize,
     full: bool,

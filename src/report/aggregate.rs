@@ -292,11 +292,12 @@ fn write_variants(staged: &mut Staging, study: &Study, cells: &[Cell], values: &
     md.push_str("\n|---|---|---|");
     md.push_str(&"---|".repeat(METRICS.len()));
     md.push('\n');
+    let by_name: BTreeMap<&str, &[f64; 10]> = cells.iter().map(|c| c.name.as_str()).zip(values).collect();
     for (group, members) in super::groups(cells) {
         let collapsed_seeds = members.iter().filter(|c| collapsed_robots(by_cell, c) > 0).count();
         md.push_str(&format!("| {group} | {} | {collapsed_seeds} |", members.len()));
         for (m, (metric, _)) in METRICS.iter().enumerate() {
-            let xs: Vec<f64> = members.iter().map(|c| values[position(cells, c)][m]).collect();
+            let xs: Vec<f64> = members.iter().map(|c| by_name[c.name.as_str()][m]).collect();
             let s = summarise(&xs, &group, metric)?;
             csv.record(&VariantRow {
                 group: &group,
@@ -318,11 +319,6 @@ fn write_variants(staged: &mut Staging, study: &Study, cells: &[Cell], values: &
     }
     csv.close()?;
     Ok(staged.write("variants.md", md.as_bytes())?)
-}
-
-/// Where cell `c` stands in `cells` (the order of `values`).
-fn position(cells: &[Cell], c: &Cell) -> usize {
-    cells.iter().position(|x| x.index == c.index).expect("a group's cell is one of the cells")
 }
 
 /// One figure per spec: every variant's curves (see the module doc).
