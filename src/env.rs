@@ -89,7 +89,7 @@ pub struct StepOutcome {
 pub fn observation_dims(spec: &Spec) -> Vec<usize> {
     let (n, m) = (spec.world.robots, spec.world.obstacles.count);
     let mut dims = vec![robot_obs_dim(m); n];
-    if matches!(spec.target_motion, TargetMotion::Learned) {
+    if spec.target_motion.is_learned() {
         dims.push(target_obs_dim(n, m));
     }
     dims
@@ -128,11 +128,11 @@ impl<'s> Env<'s> {
         Self::with_spec(Cow::Borrowed(spec), motion, stream, steps)
     }
 
-    /// The task `spec` trains on: its own target motion, spawns from the
-    /// environment stream ([`crate::rng::env_stream`] of the spec's seed),
-    /// `episode.steps` steps per episode.
-    pub fn training(spec: &'s Spec) -> Self {
-        Self::new(spec, &spec.target_motion, crate::rng::env_stream(spec.seed), spec.episode.steps)
+    /// The task `spec` trains on: its own target motion, spawns from
+    /// `stream` (the run's environment stream, [`crate::rng::env_stream`]
+    /// of the spec's seed), `episode.steps` steps per episode.
+    pub fn training(spec: &'s Spec, stream: Stream) -> Self {
+        Self::with_spec(Cow::Borrowed(spec), &spec.target_motion, stream, spec.episode.steps)
     }
 
     /// Every agent's observation length ([`observation_dims`]).
@@ -150,7 +150,7 @@ impl<'s> Env<'s> {
         Env {
             world: World::new(&spec.world, motion, stream),
             formation: FormationState::default(),
-            learned_target: matches!(motion, TargetMotion::Learned),
+            learned_target: motion.is_learned(),
             target_speed: crate::sim::top_speed(motion, spec.world.target.max_speed),
             scale: ObsScale { pos: spec.world.arena_size / 2.0, vel: spec.world.robot.max_speed },
             spec,
@@ -389,6 +389,18 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// One observation per learner the spec counts: robots, then a
+    /// learned target, in the order of the run's streams.
+    #[test]
+    fn every_learner_the_spec_counts_has_an_observation() {
+        for motion in [TargetMotion::Stationary, TargetMotion::Learned] {
+            let spec = spec_with(|s| s.target_motion = motion.clone());
+            let dims = Env::training(&spec, env_stream(1)).observation_dims();
+            assert_eq!(dims.len(), spec.learner_count(), "{motion:?}");
+            assert_eq!(dims.len(), spec.world.robots + motion.is_learned() as usize);
         }
     }
 

@@ -20,10 +20,13 @@
 //! Learner indices are robot indices `0..n`; the Sim III target learner is `n`.
 //! A TD3 learner ([`crate::rl::Td3Agent`]) takes DDPG's three streams as
 //! DDPG uses them (its init stream draws the actor, critic 1, then critic
-//! 2) and [`learner_smoothing_stream`] for the smoothing noise.
-//! The functions below ([`learner_streams`], [`learner_smoothing_stream`], [`env_stream`], [`eval_stream`],
+//! 2) and the smoothing stream for its smoothing noise; DDPG leaves that
+//! one undrawn.
+//! The functions below ([`training_streams`], [`learner_streams`], [`env_stream`], [`eval_stream`],
 //! [`baseline_stream`], [`bootstrap_stream`]) are the only place this table is applied; the
-//! learners, the world and the loops receive their streams ready-made.
+//! learners, the world and the loops receive their streams ready-made. A
+//! training run derives all of its streams at once ([`training_streams`]),
+//! before it builds the environment and the learners.
 //! Samplers below use only integer draws, `libm` and fixed formulas, so the
 //! values are the same on every machine.
 
@@ -45,7 +48,7 @@ pub enum Purpose {
     LearnerSmoothing = 8,
 }
 
-/// The three streams of one DDPG learner.
+/// The streams of one learner.
 #[derive(Clone, Debug)]
 pub struct LearnerStreams {
     /// Network initialisation (actor, then critic; targets are copies).
@@ -54,6 +57,8 @@ pub struct LearnerStreams {
     pub noise: Stream,
     /// Replay minibatch sampling.
     pub sampling: Stream,
+    /// TD3's target policy smoothing noise (DDPG draws none).
+    pub smoothing: Stream,
 }
 
 /// The streams of learner `index` (robots `0..n`, the Sim III target `n`).
@@ -62,12 +67,24 @@ pub fn learner_streams(seed: u64, index: u32) -> LearnerStreams {
         init: stream(seed, Purpose::LearnerInit, index),
         noise: stream(seed, Purpose::LearnerNoise, index),
         sampling: stream(seed, Purpose::LearnerSampling, index),
+        smoothing: stream(seed, Purpose::LearnerSmoothing, index),
     }
 }
 
-/// The target policy smoothing stream of TD3 learner `index`.
-pub fn learner_smoothing_stream(seed: u64, index: u32) -> Stream {
-    stream(seed, Purpose::LearnerSmoothing, index)
+/// Every stream a training run draws from.
+#[derive(Clone, Debug)]
+pub struct TrainingStreams {
+    /// The environment's ([`env_stream`]).
+    pub env: Stream,
+    /// Learner `i`'s at index `i` ([`learner_streams`]).
+    pub learners: Vec<LearnerStreams>,
+}
+
+/// The streams of a training run seeded by `seed` with `learners` learners
+/// (robots `0..n`, then the Sim III target): each is the stream its
+/// consumer would derive itself, so deriving them together changes no draw.
+pub fn training_streams(seed: u64, learners: usize) -> TrainingStreams {
+    TrainingStreams { env: env_stream(seed), learners: (0..learners as u32).map(|i| learner_streams(seed, i)).collect() }
 }
 
 /// The training environment's stream.
@@ -185,6 +202,23 @@ mod tests {
         all.sort_unstable();
         all.dedup();
         assert_eq!(all.len(), purposes.len() * 4, "32 streams, 32 different first draws");
+    }
+
+    /// A run's streams derived together are the ones each consumer would
+    /// derive alone: bundling them moves no draw of any run.
+    #[test]
+    fn a_runs_streams_are_each_consumers_own() {
+        let first = |r: &Stream| r.clone().next_u64();
+        let run = training_streams(9, 4);
+        assert_eq!(run.learners.len(), 4);
+        assert_eq!(first(&run.env), first(&stream(9, Purpose::Env, 0)));
+        for (i, l) in run.learners.iter().enumerate() {
+            let i = i as u32;
+            assert_eq!(first(&l.init), first(&stream(9, Purpose::LearnerInit, i)), "init {i}");
+            assert_eq!(first(&l.noise), first(&stream(9, Purpose::LearnerNoise, i)), "noise {i}");
+            assert_eq!(first(&l.sampling), first(&stream(9, Purpose::LearnerSampling, i)), "sampling {i}");
+            assert_eq!(first(&l.smoothing), first(&stream(9, Purpose::LearnerSmoothing, i)), "smoothing {i}");
+        }
     }
 
     #[test]

@@ -68,7 +68,7 @@ impl Task {
     }
 
     pub fn learned_target(&self) -> bool {
-        matches!(self.motion, TargetMotion::Learned)
+        self.motion.is_learned()
     }
 
     pub fn agents(&self) -> usize {

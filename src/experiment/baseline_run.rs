@@ -136,7 +136,7 @@ pub fn run_baseline(spec: &Spec, motion: &crate::spec::TargetMotion, episodes: u
     for ep in 0..episodes {
         let mut env = Env::new(spec, motion, baseline_stream(spec.seed, ep as u32), steps);
         let mut rows = StepRows { sink: &mut steps_csv, episode: ep, err: None };
-        let summary = run_episode(&mut env, spec.eval.success_window, &mut ctl, &mut rows)?;
+        let summary = run_episode(&mut env, &mut ctl, &mut rows)?;
         if let Some(e) = rows.err {
             return Err(e);
         }

@@ -61,10 +61,11 @@ pub trait EpisodeRecorder {
 impl EpisodeRecorder for () {}
 
 /// Runs one episode of `env` (reset first) under `ctl`; a success needs
-/// every error within the thresholds for `success_window` steps in a row
-/// (or early termination).
-pub fn run_episode(env: &mut Env<'_>, success_window: usize, ctl: &mut dyn Controller, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary, ExperimentError> {
+/// every error within the thresholds for the env's spec's
+/// `eval.success_window` steps in a row (or early termination).
+pub fn run_episode(env: &mut Env<'_>, ctl: &mut dyn Controller, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary, ExperimentError> {
     env.reset()?;
+    let success_window = env.spec().eval.success_window;
     let n = env.spec().world.robots;
     rec.start(env.world(), env.formation());
     let mut accels = vec![Vec2::zeros(); n];

@@ -286,7 +286,7 @@ fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
 fn eval_episode(spec: &Spec, motion: &TargetMotion, ep: usize, ctl: &mut EvalController<'_>, rec: &mut dyn EpisodeRecorder) -> Result<EpisodeSummary> {
     let mut env = Env::new(spec, motion, eval_stream(spec.seed, ep as u32), eval_steps(spec));
     ctl.policy.start_episode();
-    run_episode(&mut env, spec.eval.success_window, ctl, rec)
+    run_episode(&mut env, ctl, rec)
 }
 
 /// Records evaluation episode `episode` of the run in `run` on `motion`,
@@ -398,7 +398,7 @@ struct SnapshotRow {
 pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()> {
     let _lock = super::lock::lock_run(run, "encircle eval")?;
     let every = spec.episode.policy_snapshot_every;
-    if every == 0 || !matches!(spec.target_motion, TargetMotion::Learned) {
+    if every == 0 || !spec.target_motion.is_learned() {
         return Err(ExperimentError::NoSnapshots { run: run.to_path_buf() });
     }
     let start = std::time::Instant::now();

@@ -8,8 +8,9 @@ use crate::env::{observation_dims, Env, StepOutcome};
 use crate::math::Vec2;
 use crate::nn::MlpCache;
 use crate::rl::build::build_learner;
+use crate::rng::LearnerStreams;
 use crate::rl::{AgentDims, Learner, PeerTargets, Transition, UpdatePool};
-use crate::spec::{CriticInput, Spec, TargetMotion};
+use crate::spec::{CriticInput, Spec};
 use super::error::{ExperimentError, Result};
 use std::path::Path;
 
@@ -38,24 +39,27 @@ pub struct Learners {
 impl Learners {
     /// Fresh learners for `spec`, initialised from the spec seed.
     pub fn for_spec(spec: &Spec, threads: usize) -> Self {
-        Self::with_dims(spec, &observation_dims(spec), threads)
+        let streams = crate::rng::training_streams(spec.seed, spec.learner_count());
+        Self::with_dims(spec, &observation_dims(spec), streams.learners, threads)
     }
 
     /// Fresh learners for `spec`, one per observation length of `obs_dims`
-    /// (the environment's, [`Env::observation_dims`]).
-    pub fn with_dims(spec: &Spec, obs_dims: &[usize], threads: usize) -> Self {
+    /// (the environment's, [`Env::observation_dims`]), learner `i` drawing
+    /// from `streams[i]` (the run's, [`crate::rng::training_streams`]).
+    pub fn with_dims(spec: &Spec, obs_dims: &[usize], streams: Vec<LearnerStreams>, threads: usize) -> Self {
+        assert_eq!(obs_dims.len(), streams.len(), "one stream set per learner");
         let n = spec.world.robots;
-        let learned_target = matches!(spec.target_motion, TargetMotion::Learned);
+        let learned_target = spec.target_motion.is_learned();
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
         let mut agents: Vec<Box<dyn Learner>> = Vec::with_capacity(obs_dims.len());
-        for (i, &obs_dim) in obs_dims.iter().enumerate() {
+        for ((i, &obs_dim), streams) in obs_dims.iter().enumerate().zip(streams) {
             // Only robots see the other robots' actions in their critic;
             // their replay rows keep the other robots' next observations.
             let centralised = i < n && all_actions;
             let others_act_dim = if centralised { ACT * (n - 1) } else { 0 };
             let others_obs_dim = if centralised { (0..n).filter(|&j| j != i).map(|j| obs_dims[j]).sum() } else { 0 };
             let dims = AgentDims { obs_dim, act_dim: ACT, others_act_dim, others_obs_dim };
-            agents.push(build_learner(&spec.learner, spec.world.dt, spec.seed, dims, i as u32));
+            agents.push(build_learner(&spec.learner, spec.world.dt, streams, dims, i as u32));
         }
         let others_obs_len = agents.iter().map(|a| a.dims().others_obs_dim).max().unwrap_or(0);
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();

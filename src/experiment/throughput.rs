@@ -13,7 +13,7 @@ use std::time::Instant;
 /// learners read), a reset whenever an episode ends. `None` if the spec's
 /// spawn fails.
 pub fn env_steps_per_sec(spec: &Spec, seconds: f64) -> Option<f64> {
-    let mut env = Env::training(spec);
+    let mut env = Env::training(spec, env_stream(spec.seed));
     env.reset().ok()?;
     let agents = env.agents();
     let n = spec.world.robots;

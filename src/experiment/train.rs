@@ -156,9 +156,10 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     staged.keep("episodes.csv")?;
     staged.keep(DIAGNOSTICS_FILE)?;
     let snapshots = staged.keep(POLICY_SNAPSHOTS)?;
-    let learned_target = matches!(spec.target_motion, crate::spec::TargetMotion::Learned);
-    let mut env = Env::training(spec);
-    let mut learners = Learners::with_dims(spec, &env.observation_dims(), opts.threads);
+    let learned_target = spec.target_motion.is_learned();
+    let streams = crate::rng::training_streams(spec.seed, spec.learner_count());
+    let mut env = Env::training(spec, streams.env);
+    let mut learners = Learners::with_dims(spec, &env.observation_dims(), streams.learners, opts.threads);
     let csv_path = out.join("episodes.csv");
     let diagnostics_path = out.join(DIAGNOSTICS_FILE);
     let (mut progress, mut csv, mut diagnostics) = if opts.resume {
@@ -200,7 +201,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     for ep in progress.episodes_done..episodes {
         learners.start_episode();
         faults.before_episode(ep, &mut learners);
-        let result = run_episode(&mut env, spec.eval.success_window, &mut learners, &mut ())
+        let result = run_episode(&mut env, &mut learners, &mut ())
             .and_then(|s| learners.check_finite_params().map(|_| s).map_err(|source| ExperimentError::AfterLastStep { source }));
         let s = match result {
             Ok(s) => s,

@@ -3,18 +3,16 @@
 //! [`Learner`].
 
 use super::{AgentDims, DdpgAgent, DdpgConfig, Learner, Td3Agent, Td3Config};
-use crate::rng::{learner_smoothing_stream, learner_streams};
+use crate::rng::LearnerStreams;
 use crate::spec::{Algorithm, LearnerSpec};
 
-/// Learner `index` of an experiment seeded by `seed` (time step `dt`):
-/// DDPG or TD3 as `learner.algorithm` says, initialised and explored from
-/// the learner's own streams ([`learner_streams`]; TD3's target-policy
-/// smoothing from [`learner_smoothing_stream`]).
-pub fn build_learner(learner: &LearnerSpec, dt: f64, seed: u64, dims: AgentDims, index: u32) -> Box<dyn Learner> {
+/// Learner `index` of an experiment (time step `dt`): DDPG or TD3 as
+/// `learner.algorithm` says, initialised and explored from the learner's
+/// own `streams` ([`crate::rng::learner_streams`]).
+pub fn build_learner(learner: &LearnerSpec, dt: f64, streams: LearnerStreams, dims: AgentDims, index: u32) -> Box<dyn Learner> {
     let ddpg = DdpgConfig::from_learner_spec(learner, dt);
-    let streams = learner_streams(seed, index);
     match learner.algorithm {
         Algorithm::Ddpg => Box::new(DdpgAgent::new(dims, &ddpg, streams, index)),
-        Algorithm::Td3(t) => Box::new(Td3Agent::new(dims, &Td3Config::new(ddpg, &t), streams, learner_smoothing_stream(seed, index), index)),
+        Algorithm::Td3(t) => Box::new(Td3Agent::new(dims, &Td3Config::new(ddpg, &t), streams, index)),
     }
 }

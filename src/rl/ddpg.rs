@@ -248,9 +248,10 @@ pub struct DdpgAgent {
 impl DdpgAgent {
     /// Builds learner `learner_index` (named in errors) from its streams:
     /// `init` draws the actor's then the critic's initial weights (targets
-    /// are copies), `noise` the exploration, `sampling` the minibatches.
+    /// are copies), `noise` the exploration, `sampling` the minibatches
+    /// (`smoothing` is TD3's: DDPG draws none).
     pub fn new(dims: AgentDims, config: &DdpgConfig, streams: LearnerStreams, learner_index: u32) -> Self {
-        let LearnerStreams { mut init, noise, sampling } = streams;
+        let LearnerStreams { mut init, noise, sampling, smoothing: _ } = streams;
         Self::from_init(dims, config, &mut init, noise, sampling, learner_index)
     }
 

@@ -111,13 +111,13 @@ pub struct Td3Agent {
 }
 
 impl Td3Agent {
-    /// Builds learner `learner_index` from DDPG's streams (`init` draws the
-    /// actor, critic 1, then critic 2; targets are copies) and its
-    /// smoothing stream ([`rng::learner_smoothing_stream`]). With the same
-    /// streams, the actor and critic 1 start as DDPG's do.
-    pub fn new(dims: AgentDims, config: &Td3Config, streams: LearnerStreams, smoothing: Stream, learner_index: u32) -> Self {
+    /// Builds learner `learner_index` from its streams: DDPG's three as
+    /// DDPG uses them (`init` draws the actor, critic 1, then critic 2;
+    /// targets are copies) and `smoothing` for the target policy smoothing.
+    /// With the same streams, the actor and critic 1 start as DDPG's do.
+    pub fn new(dims: AgentDims, config: &Td3Config, streams: LearnerStreams, learner_index: u32) -> Self {
         assert!(config.policy_delay >= 1, "policy_delay must be at least 1");
-        let LearnerStreams { mut init, noise, sampling } = streams;
+        let LearnerStreams { mut init, noise, sampling, smoothing } = streams;
         let base = DdpgAgent::from_init(dims, &config.ddpg, &mut init, noise, sampling, learner_index);
         let critic2 = Mlp::new(base.critic.sizes(), Activation::Identity, &mut init);
         let b = config.ddpg.batch_size;
@@ -137,7 +137,7 @@ impl Td3Agent {
 
     /// Learner `index` of `seed` with its standard streams.
     pub fn with_seed(dims: AgentDims, config: &Td3Config, seed: u64, index: u32) -> Self {
-        Self::new(dims, config, rng::learner_streams(seed, index), rng::learner_smoothing_stream(seed, index), index)
+        Self::new(dims, config, rng::learner_streams(seed, index), index)
     }
 
     pub fn actor(&self) -> &Mlp {

@@ -27,6 +27,14 @@ pub struct Spec {
     pub eval: EvalSpec,
 }
 
+impl Spec {
+    /// How many learners train: one per robot, and the target's in Sim III
+    /// (learner indices `0..n`, then `n`).
+    pub fn learner_count(&self) -> usize {
+        self.world.robots + self.target_motion.is_learned() as usize
+    }
+}
+
 impl Default for Spec {
     fn default() -> Self {
         Spec {

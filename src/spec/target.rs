@@ -27,6 +27,11 @@ pub enum TargetMotion {
 }
 
 impl TargetMotion {
+    /// Whether the target is a learner of its own (Sim III).
+    pub fn is_learned(&self) -> bool {
+        matches!(self, TargetMotion::Learned)
+    }
+
     /// Whether the path is scripted (position is a function of time).
     pub fn is_scripted(&self) -> bool {
         matches!(self, TargetMotion::Circle { .. } | TargetMotion::FigureEight { .. })

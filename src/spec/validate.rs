@@ -263,7 +263,7 @@ fn validate_eval(s: &Spec) -> Check {
         ensure(e.paths[..i].iter().all(|q| q.name != p.name), &format!("{at}.name"), || {
             format!("duplicate path name {:?}", p.name)
         })?;
-        ensure(!matches!(p.motion, TargetMotion::Learned) || matches!(s.target_motion, TargetMotion::Learned), &format!("{at}.motion"), || {
+        ensure(!p.motion.is_learned() || s.target_motion.is_learned(), &format!("{at}.motion"), || {
             "`Learned` needs a learned target in training (target_motion: Learned)".into()
         })?;
         validate_motion(&p.motion, &format!("{at}.motion"), s)?;

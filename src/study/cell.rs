@@ -42,7 +42,7 @@ pub const SNAPSHOT_EVAL: &str = "eval_snapshots_episodes.csv";
 /// Whether `cell` keeps policy snapshots of a learned target to evaluate
 /// (only encircle's own training writes them).
 pub fn has_snapshots(cell: &Cell) -> bool {
-    cell.trained_here() && cell.spec.episode.policy_snapshot_every > 0 && matches!(cell.spec.target_motion, TargetMotion::Learned)
+    cell.trained_here() && cell.spec.episode.policy_snapshot_every > 0 && cell.spec.target_motion.is_learned()
 }
 
 /// The manifest stages a finished cell holds after training: one

@@ -223,8 +223,7 @@ fn replay_bytes(spec: &crate::spec::Spec) -> f64 {
     let (n, m) = (spec.world.robots, spec.world.obstacles.count);
     let obs = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m));
     let row = obs + 2 + 2 * n.saturating_sub(1);
-    let learners = n + matches!(spec.target_motion, crate::spec::TargetMotion::Learned) as usize;
-    learners as f64 * spec.learner.buffer_capacity as f64 * (8.0 * row as f64 + 6.0)
+    spec.learner_count() as f64 * spec.learner.buffer_capacity as f64 * (8.0 * row as f64 + 6.0)
 }
 
 /// `p` quoted for bash (single quotes).
