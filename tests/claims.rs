@@ -362,6 +362,11 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
         (claims.replacen("group: \"sim1_no_priority-base\"", "group: \"sim1_no_priority-bsae\"", 1), "field `claims[0].tests[0].rows[0].group`: test C1.1: the study has no group \"sim1_no_priority-bsae\""),
         (claims.replacen("Some(Group(\"sim1_no_priority-base\"))", "Some(Group(\"sim1-base\"))", 1), "rows[0].against`: test C2.1: the study has no group \"sim1-base\""),
         (claims.replacen("labels: [\"circle\", \"figure_eight\"]", "labels: [\"circel\", \"figure_eight\"]", 1), "measure.labels[0]`: test C3.6: group \"sim2_moving-base\" has no evaluation \"circel\""),
+        // The summary's columns and the variants name the rows' readings.
+        (claims.replacen("(reading: \"Sim II, printed\", label", "(reading: \"Sim 2, printed\", label", 1), "field `summary[0].readings[2].reading`: no verdict row has the reading \"Sim 2, printed\""),
+        (claims.replacen("(reading: \"Sim II, feasible\", label: \"Sim II\"), ", "", 1), "field `summary`: reading \"Sim II, feasible\" is in no column"),
+        (claims.replacen("(reading: \"Sim II, feasible\", label", "(reading: \"Sim II, printed\", label", 1), "reading \"Sim II, printed\" is already in the column \"printed (a)\""),
+        (claims.replacen("of: \"printed\")", "of: \"printd\")", 1), "field `variants[0].of`: no verdict row has the reading \"printd\""),
     ];
     for (text, expect) in cases {
         assert_ne!(text, claims, "the edit for {expect:?} must apply");

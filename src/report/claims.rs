@@ -26,7 +26,62 @@ pub struct ClaimsFile {
     /// empty: none).
     #[serde(default)]
     pub readings: String,
+    /// The columns of `summary.md` (the README's verdict table), in order.
+    /// Given, every reading of a verdict row is in exactly one column;
+    /// empty: one column per reading, in the order the rows first name them.
+    #[serde(default)]
+    pub summary: Vec<SummaryColumn>,
+    /// Readings that each change one choice of another: REPORT.md sets each
+    /// of their rows beside the base reading's row of the same test.
+    #[serde(default)]
+    pub variants: Vec<Variant>,
     pub claims: Vec<Claim>,
+}
+
+/// One column of `summary.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SummaryColumn {
+    pub heading: String,
+    /// The readings whose rows the column shows.
+    pub readings: Vec<ColumnReading>,
+}
+
+/// A reading of a summary column, and the label its verdicts carry there
+/// (`label: verdict`; empty: the verdict alone).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnReading {
+    pub reading: String,
+    #[serde(default)]
+    pub label: String,
+}
+
+/// A sensitivity reading (`reading`) and the reading it varies (`of`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    pub reading: String,
+    pub of: String,
+}
+
+impl ClaimsFile {
+    /// Every reading of a row shown in the verdict tables (not by design),
+    /// in the order the rows first name them.
+    pub fn verdict_readings(&self) -> Vec<&str> {
+        let mut out: Vec<&str> = Vec::new();
+        for r in self.claims.iter().flat_map(|c| &c.tests).flat_map(|t| &t.rows).filter(|r| r.by_design.is_none()) {
+            if !out.contains(&r.reading.as_str()) {
+                out.push(&r.reading);
+            }
+        }
+        out
+    }
+
+    /// The reading `reading` varies, if it is a sensitivity reading.
+    pub fn base_of(&self, reading: &str) -> Option<&str> {
+        self.variants.iter().find(|v| v.reading == reading).map(|v| v.of.as_str())
+    }
 }
 
 fn default_title() -> String {
@@ -462,8 +517,45 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
             }
         }
     }
+    check_layout(&claims).map_err(|(field, message, needle)| fail(&field, message).at(line_of(&text, &format!("{needle:?}")).map(|l| (l, 1))))?;
     let study = path.parent().unwrap_or(Path::new(".")).join(&claims.study);
     Ok((claims, study))
+}
+
+/// The summary's columns and the variants name readings the rows use:
+/// a misspelled one would drop a verdict from the README's table, or a
+/// sensitivity row from REPORT.md's. Errors are (field, message, the
+/// string to find the line by).
+fn check_layout(claims: &ClaimsFile) -> Result<(), (String, String, String)> {
+    let readings = claims.verdict_readings();
+    let known = |r: &str, field: String| {
+        if readings.contains(&r) {
+            Ok(())
+        } else {
+            Err((field, format!("no verdict row has the reading {r:?} (the readings: {})", readings.join(", ")), r.to_string()))
+        }
+    };
+    let mut placed: Vec<(&str, &str)> = Vec::new();
+    for (i, c) in claims.summary.iter().enumerate() {
+        for (j, r) in c.readings.iter().enumerate() {
+            let field = format!("summary[{i}].readings[{j}].reading");
+            known(&r.reading, field.clone())?;
+            if let Some((_, other)) = placed.iter().find(|(p, _)| *p == r.reading) {
+                return Err((field, format!("reading {:?} is already in the column {other:?}", r.reading), r.reading.clone()));
+            }
+            placed.push((&r.reading, &c.heading));
+        }
+    }
+    if !claims.summary.is_empty() {
+        if let Some(r) = readings.iter().find(|r| !placed.iter().any(|(p, _)| p == *r)) {
+            return Err(("summary".into(), format!("reading {r:?} is in no column, so its verdicts would be missing from summary.md"), "summary".into()));
+        }
+    }
+    for (i, v) in claims.variants.iter().enumerate() {
+        known(&v.reading, format!("variants[{i}].reading"))?;
+        known(&v.of, format!("variants[{i}].of"))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -482,6 +574,33 @@ mod tests {
     fn the_eval_columns_are_those_an_evaluation_writes() {
         assert_eq!(written_columns("eval_train_episodes.csv"), EVAL_COLUMNS);
         assert_eq!(written_columns("eval_train_contacts.csv"), CONTACT_COLUMNS);
+    }
+
+    /// The committed claims file lays every verdict reading out once, and
+    /// a file without a layout gets one column per reading, by-design rows
+    /// left out (they have their own section).
+    #[test]
+    fn every_verdict_reading_has_one_summary_column() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/claims.ron");
+        let (claims, _) = load_claims(&path).unwrap();
+        let readings = claims.verdict_readings();
+        assert_eq!(&readings[..3], ["printed", "remedied", "feasible"], "in the order the rows first name them");
+        for r in &readings {
+            let columns = claims.summary.iter().filter(|c| c.readings.iter().any(|cr| cr.reading == *r)).count();
+            assert_eq!(columns, 1, "{r}");
+        }
+        assert_eq!(claims.base_of("printed, steep slopes"), Some("printed"));
+        assert_eq!(claims.base_of("printed"), None);
+        let mut bare = claims.clone();
+        bare.summary.clear();
+        bare.claims[0].tests[0].rows[0].by_design = Some("why".into());
+        bare.claims.truncate(1);
+        bare.claims[0].tests.truncate(1);
+        assert_eq!(bare.verdict_readings(), ["remedied", "feasible", "printed, steep slopes"], "the by-design row's reading is not a verdict reading");
+        let (field, message, _) = check_layout(&bare).unwrap_err();
+        assert_eq!(field, "variants[0].of", "{message}: \"printed\" now reads by design only");
+        bare.variants.clear();
+        assert!(check_layout(&bare).is_ok(), "no layout and no variants: nothing to check");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The report's text files: `REPORT.md`, `verdicts.csv`, `summary.md` (the
 //! README's verdict table) and `compute.md` (wall times and core-hours).
 
-use super::claims::{Against, ClaimsFile, Decide};
+use super::claims::{Against, ClaimsFile, ColumnReading, Decide, SummaryColumn};
 use super::RowResult;
 use crate::experiment::{write_atomic, CsvSink};
 use crate::stats::Verdict;
@@ -234,16 +234,11 @@ fn provenance_section(ctx: &Context<'_>) -> String {
     s
 }
 
-/// The reading a sensitivity row varies: "printed, steep slopes" -> "printed".
-fn base_reading(reading: &str) -> Option<&str> {
-    reading.split_once(", ").map(|(base, _)| base).filter(|b| *b == "printed" || *b == "feasible")
-}
-
 fn sensitivity_table(ctx: &Context<'_>) -> String {
     let mut s = String::from("| test | variant | verdict | verdict under the base reading | does the verdict change? |\n|---|---|---|---|---|\n");
     let mut any = false;
     for r in ctx.rows {
-        let Some(base) = base_reading(&r.reading) else { continue };
+        let Some(base) = ctx.claims.base_of(&r.reading) else { continue };
         // Only variant rows of the same test whose base reading is a row too.
         let Some(b) = ctx.rows.iter().find(|b| b.test == r.test && b.reading == base) else { continue };
         any = true;
@@ -458,9 +453,15 @@ fn decidable_note(ctx: &Context<'_>, r: &RowResult) -> String {
     format!("; smallest decidable effect at these seeds: {}{here}", effect_text(*e))
 }
 
-/// The README's verdict table: one row per test, one column per reading.
+/// The README's verdict table: one row per test, one column per entry of
+/// the claims file's `summary` (or per reading).
 fn summary_md(ctx: &Context<'_>) -> String {
-    let mut s = String::from("| test | statement | printed (a) | feasible (b) | remedied (c) | sensitivity |\n|---|---|---|---|---|---|\n");
+    let columns = summary_columns(ctx.claims);
+    let mut s = String::from("| test | statement |");
+    for c in &columns {
+        let _ = write!(s, " {} |", c.heading);
+    }
+    let _ = writeln!(s, "\n|---|---|{}", "---|".repeat(columns.len()));
     let mut tests: Vec<&str> = Vec::new();
     for r in ctx.rows {
         if !tests.contains(&r.test.as_str()) {
@@ -478,19 +479,30 @@ fn summary_md(ctx: &Context<'_>) -> String {
         if rows.is_empty() {
             continue;
         }
-        let pick = |reading_ends: &str| -> String {
-            rows.iter().filter(|r| r.reading == reading_ends || r.reading.ends_with(&format!(", {reading_ends}"))).map(|r| {
-                let prefix = r.reading.strip_suffix(reading_ends).map(|p| p.trim_end_matches(", ")).filter(|p| !p.is_empty()).map(|p| format!("{p}: ")).unwrap_or_default();
-                format!("{prefix}{}", short(r))
-            }).collect::<Vec<_>>().join("; ")
-        };
-        let sens: Vec<String> = rows.iter().filter(|r| base_reading(&r.reading).is_some()).map(|r| format!("{}: {}", r.reading.split_once(", ").map(|x| x.1).unwrap_or(""), short(r))).collect();
-        let _ = writeln!(s, "| {t} | {} | {} | {} | {} | {} |", md_escape(&rows[0].statement), pick("printed"), pick("feasible"), pick("remedied"), sens.join("; "));
+        let _ = write!(s, "| {t} | {} |", md_escape(&rows[0].statement));
+        for c in &columns {
+            let cell: Vec<String> = rows
+                .iter()
+                .filter_map(|r| c.readings.iter().find(|cr| cr.reading == r.reading).map(|cr| (cr, r)))
+                .map(|(cr, r)| if cr.label.is_empty() { short(r) } else { format!("{}: {}", cr.label, short(r)) })
+                .collect();
+            let _ = write!(s, " {} |", cell.join("; "));
+        }
+        s.push('\n');
     }
     // The table travels alone (into the README): it carries the study's
     // note on what its training length can judge.
     let _ = write!(s, "\n**Scale.** {} training episodes per cell. {}\n", episodes_per_cell(ctx), ctx.study.note.trim());
     s
+}
+
+/// The claims file's summary columns, or one per reading.
+fn summary_columns(claims: &ClaimsFile) -> Vec<SummaryColumn> {
+    if !claims.summary.is_empty() {
+        return claims.summary.clone();
+    }
+    let column = |r: &str| SummaryColumn { heading: r.to_string(), readings: vec![ColumnReading { reading: r.to_string(), label: String::new() }] };
+    claims.verdict_readings().into_iter().map(column).collect()
 }
 
 /// One row of `verdicts.csv`.
