@@ -21,7 +21,7 @@ const BAND_RESAMPLES: usize = 1000;
 /// The stream of a group's pointwise bands, named by the group (see
 /// [`crate::rng::keyed_index`]): a figure does not change when groups are
 /// added to the study or run.
-fn band_stream(group: &str) -> u32 {
+pub(super) fn band_stream(group: &str) -> u32 {
     crate::rng::keyed_index(&format!("band\u{1f}{group}"))
 }
 

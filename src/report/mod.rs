@@ -112,20 +112,19 @@ impl RowResult {
 }
 
 /// The smallest effect each design among `rows` decides (see
-/// [`stats::power`]): 80 % of 200 simulated studies, effects on a grid of
+/// [`stats::power`]): 80 % of 1,000 simulated studies, effects on a grid of
 /// 0.05 sd up to 5 sd, 1,000 resamples each (the report's intervals use
 /// the claims file's count; at 1,000 their bounds move in the second digit).
+/// At 200 studies the share's standard error (2.8 points) moved a figure by
+/// up to 0.2 sd between two draws of the studies (the paired 10-seed design:
+/// 1.25 and 1.45 sd); at 1,000 it is 1.3 points.
 pub const POWER: PowerConfig = PowerConfig {
-    studies: 200,
+    studies: 1000,
     power: 0.8,
     step: 0.05,
     max: 5.0,
     bootstrap: BootstrapConfig { resamples: 1000, confidence_pct: 95.0 },
 };
-
-/// Bootstrap streams of the power simulations: this bit and the design's
-/// place among the report's designs.
-const POWER_STREAM: u32 = 1 << 30;
 
 /// The smallest decidable effect of every design the rows use, in sd of
 /// the seeds (`None`: not within [`POWER`]'s grid).
@@ -135,11 +134,18 @@ fn decidable_effects(claims: &ClaimsFile, rows: &[RowResult]) -> Result<Decidabl
     let designs: std::collections::BTreeSet<Design> = rows.iter().filter_map(|r| r.design()).collect();
     let cfg = PowerConfig { bootstrap: BootstrapConfig { confidence_pct: claims.bootstrap.confidence_pct, ..POWER.bootstrap }, ..POWER };
     let mut out = Decidable::new();
-    for (k, d) in designs.into_iter().enumerate() {
-        let mut rng = bootstrap_stream(claims.bootstrap.seed, POWER_STREAM | k as u32);
+    for d in designs {
+        let mut rng = bootstrap_stream(claims.bootstrap.seed, power_stream(d));
         out.insert(d, smallest_decidable_effect(d, &cfg, &mut rng)?);
     }
     Ok(out)
+}
+
+/// The bootstrap stream of a design's power simulation, named by the
+/// design (as the report describes it), not by its place among the
+/// report's designs: the same design gets the same figure in every report.
+fn power_stream(d: Design) -> u32 {
+    crate::rng::keyed_index(&format!("power\u{1f}{}", d.describe()))
 }
 
 /// The bootstrap stream of a test's row, named by the test's id and the
@@ -595,6 +601,35 @@ fn fill_row(
 mod tests {
     use super::*;
     use crate::stats::Interval;
+
+    /// Every interval of the committed claims report draws its own stream:
+    /// rows and their healthy-seeds rows by test and reading, power
+    /// simulations by design, figure bands by group; none shares a stream.
+    #[test]
+    fn every_stream_of_the_claims_report_is_its_own() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let (claims, _) = claims::load_claims(&root.join("reproductions/claims.ron")).unwrap();
+        let mut all = Vec::new();
+        let mut groups = std::collections::BTreeSet::new();
+        for t in claims.claims.iter().flat_map(|c| &c.tests) {
+            for r in &t.rows {
+                all.push(row_stream(&t.id, &r.reading, false));
+                all.push(row_stream(&t.id, &r.reading, true));
+                groups.insert(r.group.as_str());
+            }
+        }
+        all.extend(groups.into_iter().map(figure_data::band_stream));
+        for seeds in 1..=20 {
+            all.push(power_stream(Design::Threshold { seeds }));
+            all.push(power_stream(Design::Paired { seeds }));
+            all.extend((1..=20).map(|other| power_stream(Design::Groups { seeds, other })));
+        }
+        let n = all.len();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), n, "two intervals would share a stream");
+        assert_eq!(power_stream(Design::Paired { seeds: 10 }), power_stream(Design::Paired { seeds: 10 }));
+    }
 
     #[test]
     fn comparisons_hold_above_one_half_and_fail_below() {

@@ -421,10 +421,13 @@ fn effect_text(e: Option<f64>) -> String {
 fn power_section(ctx: &Context<'_>) -> String {
     let p = &super::POWER;
     let mut s = format!(
-        "A verdict is only as sharp as its seeds: an effect smaller than its interval's width comes out inconclusive however real it is. Below, the smallest effect each kind of test decides in {} % of {} simulated studies at its seed count (seeds' values drawn from normal distributions shifted by the effect, decided by the same bootstrap, {} resamples; `stats::power`). The effect is in units of the seeds' own standard deviation: for a threshold test, the distance of the seeds' centre from the threshold; for two groups, the shift between them; for a paired comparison, the mean paired difference. Each row of the claims below repeats its own figure with its seeds' sd. An inconclusive row says that no effect of at least this size was there to find, not that there is none.\n\n| design | smallest decidable effect |\n|---|---|\n",
+        "A verdict is only as sharp as its seeds: an effect smaller than its interval's width comes out inconclusive however real it is. Below, the smallest effect each kind of test decides in {} % of {} simulated studies at its seed count (seeds' values drawn from normal distributions shifted by the effect, decided by the same bootstrap, {} resamples; `stats::power`, one stream per design). The figure is an estimate too: the decided share of {} studies has a standard error of {:.1} percentage points, on a grid of {} sd. The effect is in units of the seeds' own standard deviation: for a threshold test, the distance of the seeds' centre from the threshold; for two groups, the shift between them; for a paired comparison, the mean paired difference. Each row of the claims below repeats its own figure with its seeds' sd. An inconclusive row says that no effect of at least this size was there to find, not that there is none.\n\n| design | smallest decidable effect |\n|---|---|\n",
         format!("{:.0}", p.power * 100.0),
         p.studies,
-        p.bootstrap.resamples
+        p.bootstrap.resamples,
+        p.studies,
+        100.0 * (p.power * (1.0 - p.power) / p.studies as f64).sqrt(),
+        p.step
     );
     for (d, e) in ctx.power {
         let _ = writeln!(s, "| {} | {} |", d.describe(), effect_text(*e));
