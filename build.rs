@@ -4,7 +4,10 @@
 use std::process::Command;
 
 fn git(args: &[&str]) -> Option<String> {
-    let out = Command::new("git").args(args).output().ok()?;
+    // Without optional locks `git status` leaves the index file as it is:
+    // a refreshed index is a changed file under `rerun-if-changed` below,
+    // so the next cargo command would rebuild the crate for nothing.
+    let out = Command::new("git").env("GIT_OPTIONAL_LOCKS", "0").args(args).output().ok()?;
     out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
