@@ -24,5 +24,10 @@ fn main() {
             println!("cargo:rerun-if-changed={path}");
         }
     }
-    println!("cargo:rerun-if-changed=build.rs");
+    // Once a build script names what it watches, cargo reruns it for
+    // nothing else: without these, an edit to the crate's code in a clean
+    // tree was compiled in while the commit stayed recorded as clean.
+    for p in ["build.rs", "src", "Cargo.toml", "Cargo.lock"] {
+        println!("cargo:rerun-if-changed={p}");
+    }
 }
