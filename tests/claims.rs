@@ -344,7 +344,11 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
     // The error names the line of the test's id.
     let c12_line = claims[..claims.find("id: \"C1.2\"").unwrap()].matches('\n').count() + 1;
     let c12 = format!("claims.ron:{c12_line}:1: field `claims[0].tests[1].measure.column`: test C1.2: \"final_abs_e_pih\" is not a training-curve column");
-    let cases = [
+    // Layout errors name their entry's line.
+    let line = |needle: &str| claims[..claims.find(needle).unwrap()].matches('\n').count() + 1;
+    let (summary_line, printed_col, feasible_col) = (line("summary: ["), line("(heading: \"printed (a)\""), line("(heading: \"feasible (b)\""));
+    let at = |l: &usize, rest: &str| format!("claims.ron:{l}:1: field `{rest}");
+    let cases: Vec<(String, String)> = [
         (claims.replacen("block: 50,", "block: 50, blok: 1,", 1), "blok"),
         (claims.replacen("block: 50,", "block: 0,", 1), "block"),
         (claims.replacen(", against: Some(Group(\"sim1_no_priority-base\"))", "", 1), "need `against`"),
@@ -362,13 +366,24 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
         (claims.replacen("group: \"sim1_no_priority-base\"", "group: \"sim1_no_priority-bsae\"", 1), "field `claims[0].tests[0].rows[0].group`: test C1.1: the study has no group \"sim1_no_priority-bsae\""),
         (claims.replacen("Some(Group(\"sim1_no_priority-base\"))", "Some(Group(\"sim1-base\"))", 1), "rows[0].against`: test C2.1: the study has no group \"sim1-base\""),
         (claims.replacen("labels: [\"circle\", \"figure_eight\"]", "labels: [\"circel\", \"figure_eight\"]", 1), "measure.labels[0]`: test C3.6: group \"sim2_moving-base\" has no evaluation \"circel\""),
-        // The summary's columns and the variants name the rows' readings.
-        (claims.replacen("(reading: \"Sim II, printed\", label", "(reading: \"Sim 2, printed\", label", 1), "field `summary[0].readings[2].reading`: no verdict row has the reading \"Sim 2, printed\""),
-        (claims.replacen("(reading: \"Sim II, feasible\", label: \"Sim II\"), ", "", 1), "field `summary`: reading \"Sim II, feasible\" is in no column"),
-        (claims.replacen("(reading: \"Sim II, feasible\", label", "(reading: \"Sim II, printed\", label", 1), "reading \"Sim II, printed\" is already in the column \"printed (a)\""),
-        (claims.replacen("of: \"printed\")", "of: \"printd\")", 1), "field `variants[0].of`: no verdict row has the reading \"printd\""),
-    ];
+    ]
+    .into_iter()
+    .map(|(t, e)| (t, e.to_string()))
+    .chain([
+        // The summary's columns and the variants name the rows' readings,
+        // and the error names the line of the entry.
+        (claims.replacen("(reading: \"Sim II, printed\", label", "(reading: \"Sim 2, printed\", label", 1), at(&printed_col, "summary[0].readings[2].reading`: no verdict row has the reading \"Sim 2, printed\"")),
+        (claims.replacen("(reading: \"Sim II, feasible\", label: \"Sim II\"), ", "", 1), at(&summary_line, "summary`: reading \"Sim II, feasible\" is in no column")),
+        (claims.replacen("(reading: \"Sim II, feasible\", label", "(reading: \"Sim II, printed\", label", 1), at(&feasible_col, "summary[1].readings[2].reading`: reading \"Sim II, printed\" is already in the column \"printed (a)\"")),
+        (claims.replacen("(heading: \"feasible (b)\"", "(heading: \"printed (a)\"", 1), at(&feasible_col, "summary[1].heading`: the heading \"printed (a)\" is used twice")),
+        (claims.replacen("of: \"printed\")", "of: \"printd\")", 1), "field `variants[0].of`: no verdict row has the reading \"printd\"".to_string()),
+        (claims.replacen("of: \"printed\")", "of: \"printed, steep slopes\")", 1), "field `variants[0].of`: reading \"printed, steep slopes\" cannot vary itself".to_string()),
+        (claims.replacen("(reading: \"printed, episode gate\", of:", "(reading: \"printed, steep slopes\", of:", 1), "field `variants[1].reading`: reading \"printed, steep slopes\" is a variant twice".to_string()),
+        (claims.replacen("(reading: \"printed, episode gate\", of: \"printed\")", "(reading: \"printed, episode gate\", of: \"Sim I, printed\")", 1), "field `variants[1]`: no test has rows of both".to_string()),
+    ])
+    .collect();
     for (text, expect) in cases {
+        let expect = expect.as_str();
         assert_ne!(text, claims, "the edit for {expect:?} must apply");
         let file = dir.join("claims.ron");
         std::fs::write(&file, text).unwrap();

@@ -42,14 +42,18 @@ pub(crate) fn bad(msg: String) -> PlotError {
 /// The frame delay in hundredths of a second: `100 / fps` rounded, or real
 /// time (`stride` steps of `dt`) by default. GIF delays are whole hundredths
 /// and viewers slow anything below 2 down to 10, so 2 is the shortest
-/// accepted: an fps above 50 is refused, not rounded down to 50.
+/// accepted: an fps above 50 or below 100/65535 is refused, not rounded
+/// into range.
 pub fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
     if stride == 0 {
         return Err(bad("--stride 0: a frame must advance at least 1 step".into()));
     }
     let cs = match fps {
         Some(f) if !(f.is_finite() && f > 0.0) => return Err(bad(format!("--fps {f}: must be a positive number"))),
-        Some(f) if f > 50.0 => 0.0, // a frame shorter than 2 hundredths: refused below
+        // Outside [100 / 65535, 50] before rounding: refused below, not
+        // rounded into range.
+        Some(f) if f > 50.0 => 0.0,
+        Some(f) if f < 100.0 / 65535.0 => f64::INFINITY,
         Some(f) => (100.0 / f).round(),
         None => (100.0 * dt * stride as f64).round().max(2.0),
     };
@@ -58,7 +62,7 @@ pub fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
             Some(f) => format!("--fps {f}"),
             None => format!("--stride {stride} (x world.dt {dt} s)"),
         };
-        return Err(bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.0016 to 50")));
+        return Err(bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.00153 (100/65535) to 50")));
     }
     Ok(cs as u16)
 }
@@ -351,7 +355,8 @@ mod tests {
         assert_eq!(frame_delay(0.1, 3, None).unwrap(), 30);
         assert_eq!(frame_delay(0.1, 1, Some(25.0)).unwrap(), 4);
         assert_eq!(frame_delay(0.1, 1, Some(50.0)).unwrap(), 2);
-        for bad in [Some(0.0), Some(-1.0), Some(f64::NAN), Some(100.0), Some(50.5), Some(66.0), Some(0.0015)] {
+        assert_eq!(frame_delay(0.1, 1, Some(100.0 / 65535.0)).unwrap(), 65535);
+        for bad in [Some(0.0), Some(-1.0), Some(f64::NAN), Some(100.0), Some(50.5), Some(66.0), Some(0.0015), Some(0.001525)] {
             assert!(matches!(frame_delay(0.1, 1, bad).unwrap_err(), PlotError::BadArgument(_)), "{bad:?}");
         }
         assert!(matches!(frame_delay(0.1, 0, None).unwrap_err(), PlotError::BadArgument(_)));

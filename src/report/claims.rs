@@ -517,45 +517,99 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
             }
         }
     }
-    check_layout(&claims).map_err(|(field, message, needle)| fail(&field, message).at(line_of(&text, &format!("{needle:?}")).map(|l| (l, 1))))?;
+    check_layout(&claims).map_err(|(field, message, section, string)| fail(&field, message).at(layout_line(&text, section, &string).map(|l| (l, 1))))?;
     let study = path.parent().unwrap_or(Path::new(".")).join(&claims.study);
     Ok((claims, study))
 }
 
+/// A layout error: the field, the message, and where its text is (the
+/// section, `summary` or `variants`, and which occurrence of which string
+/// in it; no string: the section's own line).
+type LayoutError = (String, String, &'static str, Option<(String, usize)>);
+
 /// The summary's columns and the variants name readings the rows use:
 /// a misspelled one would drop a verdict from the README's table, or a
-/// sensitivity row from REPORT.md's. Errors are (field, message, the
-/// string to find the line by).
-fn check_layout(claims: &ClaimsFile) -> Result<(), (String, String, String)> {
+/// sensitivity row from REPORT.md's.
+fn check_layout(claims: &ClaimsFile) -> Result<(), LayoutError> {
     let readings = claims.verdict_readings();
-    let known = |r: &str, field: String| {
-        if readings.contains(&r) {
-            Ok(())
-        } else {
-            Err((field, format!("no verdict row has the reading {r:?} (the readings: {})", readings.join(", ")), r.to_string()))
-        }
+    let listed = readings.iter().map(|r| format!("{r:?}")).collect::<Vec<_>>().join(", ");
+    // `nth`: how many times the same string came earlier in the section.
+    let unknown = |r: &str, field: String, section, nth| -> LayoutError {
+        (field, format!("no verdict row has the reading {r:?} (by-design rows are not shown; the readings: {listed})"), section, Some((r.to_string(), nth)))
     };
     let mut placed: Vec<(&str, &str)> = Vec::new();
+    let mut headings: Vec<&str> = Vec::new();
     for (i, c) in claims.summary.iter().enumerate() {
+        if headings.contains(&c.heading.as_str()) {
+            return Err((format!("summary[{i}].heading"), format!("the heading {:?} is used twice", c.heading), "summary", Some((c.heading.clone(), 1))));
+        }
+        headings.push(&c.heading);
+        if c.readings.is_empty() {
+            return Err((format!("summary[{i}].readings"), format!("the column {:?} shows no reading", c.heading), "summary", Some((c.heading.clone(), 0))));
+        }
         for (j, r) in c.readings.iter().enumerate() {
             let field = format!("summary[{i}].readings[{j}].reading");
-            known(&r.reading, field.clone())?;
+            let earlier = placed.iter().filter(|(p, _)| *p == r.reading).count();
+            if !readings.contains(&r.reading.as_str()) {
+                return Err(unknown(&r.reading, field, "summary", earlier));
+            }
             if let Some((_, other)) = placed.iter().find(|(p, _)| *p == r.reading) {
-                return Err((field, format!("reading {:?} is already in the column {other:?}", r.reading), r.reading.clone()));
+                return Err((field, format!("reading {:?} is already in the column {other:?}", r.reading), "summary", Some((r.reading.clone(), earlier))));
             }
             placed.push((&r.reading, &c.heading));
         }
     }
     if !claims.summary.is_empty() {
         if let Some(r) = readings.iter().find(|r| !placed.iter().any(|(p, _)| p == *r)) {
-            return Err(("summary".into(), format!("reading {r:?} is in no column, so its verdicts would be missing from summary.md"), "summary".into()));
+            return Err(("summary".into(), format!("reading {r:?} is in no column, so its verdicts would be missing from summary.md"), "summary", None));
         }
     }
+    let mut named: Vec<&str> = Vec::new();
     for (i, v) in claims.variants.iter().enumerate() {
-        known(&v.reading, format!("variants[{i}].reading"))?;
-        known(&v.of, format!("variants[{i}].of"))?;
+        let earlier = |s: &str, named: &[&str]| named.iter().filter(|n| **n == s).count();
+        for (field, r) in [("reading", &v.reading), ("of", &v.of)] {
+            if !readings.contains(&r.as_str()) {
+                return Err(unknown(r, format!("variants[{i}].{field}"), "variants", earlier(r, &named)));
+            }
+        }
+        let at = Some((v.reading.clone(), earlier(&v.reading, &named)));
+        if v.of == v.reading {
+            return Err((format!("variants[{i}].of"), format!("reading {:?} cannot vary itself", v.reading), "variants", at));
+        }
+        if claims.variants[..i].iter().any(|w| w.reading == v.reading) {
+            return Err((format!("variants[{i}].reading"), format!("reading {:?} is a variant twice", v.reading), "variants", at));
+        }
+        let together = claims.claims.iter().flat_map(|c| &c.tests).any(|t| t.rows.iter().any(|r| r.reading == v.reading) && t.rows.iter().any(|r| r.reading == v.of));
+        if !together {
+            return Err((format!("variants[{i}]"), format!("no test has rows of both {:?} and {:?}, so REPORT.md could set none side by side", v.reading, v.of), "variants", at));
+        }
+        named.push(&v.reading);
+        named.push(&v.of);
     }
     Ok(())
+}
+
+/// The line of a layout error's text: the `nth` (from 0) quoted `string`
+/// after the line that opens `section` (`section: [`), or that line itself.
+fn layout_line(text: &str, section: &str, string: &Option<(String, usize)>) -> Option<usize> {
+    let opens = format!("{section}:");
+    let mut at = 0;
+    for line in text.split_inclusive('\n') {
+        if line.trim_start().starts_with(&opens) {
+            break;
+        }
+        at += line.len();
+    }
+    if at >= text.len() {
+        return None;
+    }
+    if let Some((s, nth)) = string {
+        let quoted = format!("{s:?}");
+        for _ in 0..=*nth {
+            at += text[at..].find(&quoted)? + quoted.len();
+        }
+    }
+    Some(text[..at].matches('\n').count() + 1)
 }
 
 #[cfg(test)]
@@ -597,7 +651,7 @@ mod tests {
         bare.claims.truncate(1);
         bare.claims[0].tests.truncate(1);
         assert_eq!(bare.verdict_readings(), ["remedied", "feasible", "printed, steep slopes"], "the by-design row's reading is not a verdict reading");
-        let (field, message, _) = check_layout(&bare).unwrap_err();
+        let (field, message, ..) = check_layout(&bare).unwrap_err();
         assert_eq!(field, "variants[0].of", "{message}: \"printed\" now reads by design only");
         bare.variants.clear();
         assert!(check_layout(&bare).is_ok(), "no layout and no variants: nothing to check");

@@ -116,8 +116,8 @@ impl RowResult {
 /// 0.05 sd up to 5 sd, 1,000 resamples each (the report's intervals use
 /// the claims file's count; at 1,000 their bounds move in the second digit).
 /// At 200 studies the share's standard error (2.8 points) moved a figure by
-/// up to 0.2 sd between two draws of the studies (the paired 10-seed design:
-/// 1.25 and 1.45 sd); at 1,000 it is 1.3 points.
+/// up to 0.2 sd between draws of the studies (the paired 10-seed design:
+/// 1.25, 1.35 and 1.45 sd in three draws); at 1,000 it is 1.3 points.
 pub const POWER: PowerConfig = PowerConfig {
     studies: 1000,
     power: 0.8,
@@ -143,7 +143,8 @@ fn decidable_effects(claims: &ClaimsFile, rows: &[RowResult]) -> Result<Decidabl
 
 /// The bootstrap stream of a design's power simulation, named by the
 /// design (as the report describes it), not by its place among the
-/// report's designs: the same design gets the same figure in every report.
+/// report's designs: the same design gets the same figure in every report
+/// with the same bootstrap seed and confidence.
 fn power_stream(d: Design) -> u32 {
     crate::rng::keyed_index(&format!("power\u{1f}{}", d.describe()))
 }
@@ -602,13 +603,19 @@ mod tests {
     use super::*;
     use crate::stats::Interval;
 
-    /// Every interval of the committed claims report draws its own stream:
+    /// Every interval of the committed claims reports draws its own stream:
     /// rows and their healthy-seeds rows by test and reading, power
     /// simulations by design, figure bands by group; none shares a stream.
     #[test]
     fn every_stream_of_the_claims_report_is_its_own() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let (claims, _) = claims::load_claims(&root.join("reproductions/claims.ron")).unwrap();
+        for file in ["reproductions/claims.ron", "examples/python/sb3_td3_claims.ron"] {
+            streams_are_distinct(&claims::load_claims(&root.join(file)).unwrap().0);
+        }
+        assert_eq!(power_stream(Design::Paired { seeds: 10 }), power_stream(Design::Paired { seeds: 10 }));
+    }
+
+    fn streams_are_distinct(claims: &ClaimsFile) {
         let mut all = Vec::new();
         let mut groups = std::collections::BTreeSet::new();
         for t in claims.claims.iter().flat_map(|c| &c.tests) {
@@ -627,8 +634,7 @@ mod tests {
         let n = all.len();
         all.sort_unstable();
         all.dedup();
-        assert_eq!(all.len(), n, "two intervals would share a stream");
-        assert_eq!(power_stream(Design::Paired { seeds: 10 }), power_stream(Design::Paired { seeds: 10 }));
+        assert_eq!(all.len(), n, "two intervals of {:?} would share a stream", claims.title);
     }
 
     #[test]

@@ -462,7 +462,7 @@ fn summary_md(ctx: &Context<'_>) -> String {
     let columns = summary_columns(ctx.claims);
     let mut s = String::from("| test | statement |");
     for c in &columns {
-        let _ = write!(s, " {} |", c.heading);
+        let _ = write!(s, " {} |", md_escape(&c.heading));
     }
     let _ = writeln!(s, "\n|---|---|{}", "---|".repeat(columns.len()));
     let mut tests: Vec<&str> = Vec::new();
@@ -487,7 +487,7 @@ fn summary_md(ctx: &Context<'_>) -> String {
             let cell: Vec<String> = rows
                 .iter()
                 .filter_map(|r| c.readings.iter().find(|cr| cr.reading == r.reading).map(|cr| (cr, r)))
-                .map(|(cr, r)| if cr.label.is_empty() { short(r) } else { format!("{}: {}", cr.label, short(r)) })
+                .map(|(cr, r)| if cr.label.is_empty() { short(r) } else { format!("{}: {}", md_escape(&cr.label), short(r)) })
                 .collect();
             let _ = write!(s, " {} |", cell.join("; "));
         }
@@ -622,4 +622,26 @@ pub fn write_all(ctx: &Context<'_>, figures: &[String]) -> Result<Vec<PathBuf>> 
     let compute = ctx.write_to.join("compute.md");
     write_atomic(&compute, compute_md(ctx).as_bytes())?;
     Ok(vec![report, summary, verdicts, compute])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The claims file's layout is the table's; without one, each verdict
+    /// reading is a column of its own, headed by its name.
+    #[test]
+    fn without_a_layout_each_verdict_reading_is_a_column_of_its_own() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/claims.ron");
+        let (mut claims, _) = super::super::claims::load_claims(&path).unwrap();
+        assert_eq!(summary_columns(&claims), claims.summary);
+        claims.summary.clear();
+        let columns = summary_columns(&claims);
+        let readings = claims.verdict_readings();
+        assert_eq!(columns.len(), readings.len());
+        for (c, r) in columns.iter().zip(&readings) {
+            assert_eq!(c.heading, *r);
+            assert_eq!(c.readings, [ColumnReading { reading: r.to_string(), label: String::new() }]);
+        }
+    }
 }
