@@ -37,6 +37,11 @@ pub struct Learners {
 }
 
 impl Learners {
+    /// Whether the target is learner `n` (Sim III).
+    pub fn has_learned_target(&self) -> bool {
+        self.learned_target
+    }
+
     /// Fresh learners for `spec`, initialised from the spec seed.
     pub fn for_spec(spec: &Spec, threads: usize) -> Self {
         let streams = crate::rng::training_streams(spec.seed, spec.learner_count());

@@ -156,7 +156,6 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     staged.keep("episodes.csv")?;
     staged.keep(DIAGNOSTICS_FILE)?;
     let snapshots = staged.keep(POLICY_SNAPSHOTS)?;
-    let learned_target = spec.target_motion.is_learned();
     let streams = crate::rng::training_streams(spec.seed, spec.learner_count());
     let mut env = Env::training(spec, streams.env);
     let mut learners = Learners::with_dims(spec, &env.observation_dims(), streams.learners, opts.threads);
@@ -217,7 +216,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
             }
         };
         progress.env_steps += s.steps as u64;
-        training_log::write_rows(&mut csv, ep, &s, &learners, learned_target)?;
+        training_log::write_rows(&mut csv, ep, &s, &learners)?;
         if diagnostics::is_due(ep + 1, episodes) {
             diagnostics::write_rows(&mut diagnostics, ep + 1, &learners)?;
         }

@@ -28,7 +28,7 @@ struct TrainRow {
 }
 
 /// Appends episode `ep`'s rows (`s`; the learned target's from `learners`).
-pub fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learners, learned_target: bool) -> Result<()> {
+pub fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &Learners) -> Result<()> {
     let row = |learner: String, collisions: u32, reward: f64| TrainRow {
         episode: ep,
         learner,
@@ -57,7 +57,7 @@ pub fn write_rows(csv: &mut CsvSink, ep: usize, s: &EpisodeSummary, learners: &L
             ..row(i.to_string(), r.collisions, r.cumulative_reward)
         })?;
     }
-    if learned_target {
+    if learners.has_learned_target() {
         csv.record(&row("target".into(), learners.target_collisions, learners.target_reward))?;
     }
     Ok(())

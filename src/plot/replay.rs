@@ -48,21 +48,16 @@ pub fn frame_delay(dt: f64, stride: usize, fps: Option<f64>) -> Result<u16> {
     if stride == 0 {
         return Err(bad("--stride 0: a frame must advance at least 1 step".into()));
     }
+    let out_of_range = |asked: String| bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.00153 (100/65535) to 50"));
     let cs = match fps {
         Some(f) if !(f.is_finite() && f > 0.0) => return Err(bad(format!("--fps {f}: must be a positive number"))),
-        // Outside [100 / 65535, 50] before rounding: refused below, not
-        // rounded into range.
-        Some(f) if f > 50.0 => 0.0,
-        Some(f) if f < 100.0 / 65535.0 => f64::INFINITY,
+        // The fps itself is checked, so that none is rounded into range.
+        Some(f) if !(100.0 / 65535.0..=50.0).contains(&f) => return Err(out_of_range(format!("--fps {f}"))),
         Some(f) => (100.0 / f).round(),
         None => (100.0 * dt * stride as f64).round().max(2.0),
     };
-    if !(2.0..=65535.0).contains(&cs) {
-        let asked = match fps {
-            Some(f) => format!("--fps {f}"),
-            None => format!("--stride {stride} (x world.dt {dt} s)"),
-        };
-        return Err(bad(format!("{asked}: GIF frames last 2 to 65535 hundredths of a second, so fps must be within 0.00153 (100/65535) to 50")));
+    if cs > 65535.0 {
+        return Err(out_of_range(format!("--stride {stride} (x world.dt {dt} s)")));
     }
     Ok(cs as u16)
 }

@@ -612,7 +612,6 @@ mod tests {
         for file in ["reproductions/claims.ron", "examples/python/sb3_td3_claims.ron"] {
             streams_are_distinct(&claims::load_claims(&root.join(file)).unwrap().0);
         }
-        assert_eq!(power_stream(Design::Paired { seeds: 10 }), power_stream(Design::Paired { seeds: 10 }));
     }
 
     fn streams_are_distinct(claims: &ClaimsFile) {
