@@ -8,7 +8,11 @@
 //! * [`bootstrap`]: stratified-bootstrap percentile intervals of these, from
 //!   one seeded stream ([`crate::rng::bootstrap_stream`]), byte-reproducible;
 //! * [`verdict`]: `Holds` / `Fails` / `Inconclusive` for an interval against
-//!   a threshold.
+//!   a threshold;
+//! * [`exact`]: exact p-values for small samples by complete enumeration
+//!   (sign flips, the sign test, two-sample permutations, Mann-Whitney);
+//! * [`coverage`]: how often the bootstrap interval contains the truth, by
+//!   simulation.
 //!
 //! Conventions (each matches the reference implementation named, and is
 //! checked against values that implementation computed, in
@@ -22,22 +26,35 @@
 //! | [`percentile`] | `quantile(x, p / 100)` | `numpy.percentile(x, p)` |
 //! | [`probability_of_improvement`] | fraction of pairs `(x_i, y_j)` with `x_i > y_j`, ties counting 1/2 | `scipy.stats.mannwhitneyu(x, y).statistic / (n m)`, rliable's `probability_of_improvement` |
 //! | [`paired_probability_of_improvement`] | fraction of positions `i` with `x_i > y_i`, ties counting 1/2 (the two sides measured on the same seeds) | `numpy.mean((x > y) + 0.5 (x == y))` |
+//! | [`sign_flip_p`] | fraction of the 2^n sign assignments of the differences whose mean is `>=` (`<=`) the observed one, ties counting, compared exactly (integer sums); zeros dropped; at most 20 nonzero differences | `scipy.stats.permutation_test((d,), np.mean, permutation_type="samples", n_resamples=np.inf)` |
+//! | [`sign_test_p`] | P(Binomial(wins + losses, 1/2) >= wins), ties dropped; exact integer tail, one division | `scipy.stats.binomtest(wins, wins + losses, 0.5, alternative="greater")` |
+//! | [`permutation_p`] | fraction of the `C(n + m, n)` splits of the pooled values whose `mean(x) - mean(y)` is `>=` (`<=`) the observed one, ties counting, compared exactly; at most 24 values; two-sided `min(1, 2 min(p_greater, p_less))` | `scipy.stats.permutation_test((x, y), ..., permutation_type="independent", n_resamples=np.inf)` |
+//! | [`mann_whitney_exact_p`] | [`permutation_p`] on the pooled mid-ranks (the exact distribution of U; with ties, exact given the ties) | `scipy.stats.mannwhitneyu(x, y, method="exact")`; with ties `method=PermutationMethod(n_resamples=np.inf)` |
+//! | [`bootstrap_coverage`] | share of simulated standard-normal samples whose [`stratified_bootstrap`] interval (one stratum) contains the population value 0 | by simulation (no reference; pinned) |
 //!
 //! Every function is deterministic: sorting uses `f64::total_cmp`, sums run
-//! in a fixed order, no transcendental function is called, and the only
+//! in a fixed order (the exact tests sum in integers, where order does not
+//! matter), no transcendental function is called but through `libm` (the
+//! simulations' normal draws, [`crate::rng::normal`]), and the only
 //! randomness is the [`crate::rng::Stream`] the caller passes to
-//! [`bootstrap`]. Inputs must be finite; empty inputs are an error
-//! ([`StatsError`]), never a panic.
+//! [`bootstrap`], [`power`] or [`coverage`]. Inputs must be finite; empty
+//! inputs are an error ([`StatsError`]), never a panic.
 
 pub mod bootstrap;
+pub mod coverage;
+pub mod exact;
 pub mod power;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_exact;
 
 pub use bootstrap::{
     BootstrapConfig, Statistic, paired_poi_bootstrap, poi_bootstrap, stratified_bootstrap,
     stratified_poi,
 };
+pub use coverage::bootstrap_coverage;
+pub use exact::{Alternative, mann_whitney_exact_p, permutation_p, sign_flip_p, sign_test_p};
 
 use serde::{Deserialize, Serialize};
 
@@ -68,6 +85,10 @@ pub enum StatsError {
     /// A paired comparison whose two sides differ in length (in this stratum).
     #[error("stratum {stratum}: x has {x} values but y has {y}, so they cannot be paired")]
     PairMismatch { stratum: usize, x: usize, y: usize },
+    /// An exact test asked to enumerate more values than it does (nonzero
+    /// differences, values of both groups, or wins and losses).
+    #[error("{n} values are more than the {max} this exact test enumerates")]
+    TooMany { n: usize, max: usize },
 }
 
 /// A closed interval `[lo, hi]`.

@@ -38,27 +38,32 @@ struct PoiCase {
     poi_bits: u64,
 }
 
-fn floats(bits: &[u64]) -> Vec<f64> {
+pub(super) fn floats(bits: &[u64]) -> Vec<f64> {
     bits.iter().map(|&b| f64::from_bits(b)).collect()
 }
 
 /// The committed output of `tests/fixtures/stats/compute_fixtures.py`.
 fn fixtures() -> Fixtures {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/stats/fixtures.json");
-    let text = std::fs::read_to_string(path).expect("read stats fixtures");
-    serde_json::from_str(&text).expect("parse stats fixtures")
+    fixture_file("fixtures.json")
 }
 
-const TOL: f64 = 1e-12;
+/// The JSON file `name` of `tests/fixtures/stats/`.
+pub(super) fn fixture_file<T: serde::de::DeserializeOwned>(name: &str) -> T {
+    let path = format!("{}/tests/fixtures/stats/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {path}: {e}"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("parse {path}: {e}"))
+}
 
-fn close(what: &str, got: f64, want_bits: u64) {
+pub(super) const TOL: f64 = 1e-12;
+
+pub(super) fn close(what: &str, got: f64, want_bits: u64) {
     let want = f64::from_bits(want_bits);
     assert!((got - want).abs() <= TOL, "{what}: got {got:?}, numpy/scipy {want:?}");
 }
 
 /// Same bits: for the functions that replicate the reference's arithmetic
 /// step by step (numpy's `_lerp`; one division of an exact pair count).
-fn exact(what: &str, got: f64, want_bits: u64) {
+pub(super) fn exact(what: &str, got: f64, want_bits: u64) {
     close(what, got, want_bits);
     assert_eq!(got.to_bits(), want_bits, "{what}: {got:?} vs {:?}", f64::from_bits(want_bits));
 }
