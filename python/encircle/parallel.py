@@ -10,6 +10,13 @@ own formation errors, the ``m`` obstacles nearest first), the learned target
 ``4 + 4 n + 3 m``; see ``OBSERVATION_LAYOUT``. Positions are scaled by half
 the arena side, velocities by the robot's top speed.
 
+``state()`` is the global state a centralised critic needs (float32, inside
+``state_space``): every body's position and velocity, the obstacles, the
+episode's progress and the target's motion phase; see ``STATE_LAYOUT``.
+
+Environments pickle and ``copy.deepcopy`` at any point: a copy goes on bit
+for bit as the original (the world, the seeded streams, the episode).
+
 Rewards are the paper's: eq. 20 per robot (plus eq. 22 in Sim III), eq. 16 +
 eq. 21 for the target. An episode *terminates* for every agent when the
 formation is complete (if the spec enables early termination) and is
@@ -17,6 +24,8 @@ formation is complete (if the spec enables early termination) and is
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from gymnasium import logger, spaces
@@ -43,6 +52,16 @@ OBSERVATION_LAYOUT = {
     ],
 }
 
+STATE_LAYOUT = [
+    ("4i..4i+3", "robot i: position / (arena / 2), velocity / robot max speed"),
+    ("4n..4n+3", "target: position / (arena / 2), velocity / robot max speed"),
+    ("4n+4+3k..4n+6+3k", "obstacle k: position / (arena / 2), radius / (arena / 2)"),
+    ("4n+4+3m", "steps taken / steps of the episode, in [0, 1]"),
+    ("then", "Circle, FigureEight: cos, sin of 2 pi t / period; RandomVelocity: the velocity "
+     "the target tracks / robot max speed, steps before its next draw / resample_every; "
+     "nothing for Stationary and Learned targets"),
+]
+
 RENDER_MODES = ["rgb_array"]
 
 
@@ -58,7 +77,7 @@ class EncircleParallelEnv(ParallelEnv):
         if render_mode == "human":
             logger.warn("encircle draws no window: render_mode='human' renders nothing; use 'rgb_array'")
         self.render_mode = render_mode
-        self._raw = _encircle.RawEnv(str(spec), list(overrides), path, seed, render_mode == "rgb_array")
+        self._raw = _encircle.RawEnv(os.fspath(spec), list(overrides), path, seed, render_mode == "rgb_array")
         n = self._raw.robots
         self.possible_agents = [f"robot_{i}" for i in range(n)] + (["target"] if self._raw.learned_target else [])
         self.agents = []
@@ -66,6 +85,8 @@ class EncircleParallelEnv(ParallelEnv):
         bounds = [np.asarray(b, dtype=np.float32) for b in self._raw.obs_bounds()]
         self._obs_spaces = {a: spaces.Box(-b, b, dtype=np.float32) for a, b in zip(self.possible_agents, bounds)}
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
+        low, high = self._raw.state_bounds()
+        self.state_space = spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
 
     # -- spaces ---------------------------------------------------------
     def observation_space(self, agent):
@@ -124,10 +145,10 @@ class EncircleParallelEnv(ParallelEnv):
         pass
 
     def state(self):
-        """Positions and velocities of every body, float64: robots' (n, 2)
-        positions and velocities, then the target's position and velocity."""
-        rp, rv, tp, tv = self._raw.state()
-        return np.concatenate([rp.ravel(), rv.ravel(), tp, tv])
+        """The global state (float32, inside ``state_space``; the layout of
+        ``STATE_LAYOUT``). The exact float64 positions and velocities are
+        ``raw.state()``."""
+        return self._raw.global_state()
 
     # -- the rest of the task -------------------------------------------
     @property
@@ -151,8 +172,9 @@ class EncircleParallelEnv(ParallelEnv):
 
 
 def parallel_env(spec, seed=None, overrides=(), render_mode=None, path=None) -> EncircleParallelEnv:
-    """The task of ``spec`` (a spec file of ``reproductions/`` or a run
-    directory) as a ``ParallelEnv``. ``overrides``: ``--set``-style
+    """The task of ``spec`` (a packaged task's name such as
+    ``"sim1_priority"`` or ``"sim1_priority_v0"``, see :func:`encircle.tasks`;
+    a spec file; or a run directory) as a ``ParallelEnv``. ``overrides``: ``--set``-style
     ``"field.path=value"`` strings. ``seed``: replaces the spec's seed.
     ``path``: an evaluation path of the spec (e.g. ``"circle"``), default the
     training motion."""

@@ -17,7 +17,11 @@ class SingleAgentEnv(gym.Env):
     ``{agent: obs}`` to ``{agent: action}`` (e.g. :func:`encircle.load_policy`).
     A learned target that is not the learning agent takes its action from a
     callable ``others``, else stands still (zero acceleration). The reward is
-    the learning agent's own."""
+    the learning agent's own. Pickles and deep-copies as the parallel
+    environment does (a callable ``others`` is copied with it; pickling
+    needs it picklable). Gymnasium ids ``encircle/<Task>-v0`` (e.g.
+    ``gymnasium.make("encircle/Sim1Priority-v0")``) build this view of each
+    packaged task."""
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 10}
 

@@ -7,6 +7,8 @@ episode's first, ``infos["final_obs"]`` the old one's last)."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from . import _encircle
@@ -23,10 +25,12 @@ class VectorEnv:
     (Sim III) its observations are ``infos["target_obs"]``, ``(num_envs,
     target_obs_dim)``, and its action is row ``robots`` of ``actions``.
     ``threads`` steps blocks of at least 256 sub-environments in parallel
-    (fewer are not worth a thread; the bits do not depend on it)."""
+    (fewer are not worth a thread; the bits do not depend on it). A vector
+    environment pickles and deep-copies at any point, every sub-environment
+    going on bit for bit."""
 
     def __init__(self, spec, num_envs, seed=None, overrides=(), path=None, threads=1):
-        self._raw = _encircle.RawVectorEnv(str(spec), int(num_envs), list(overrides), path, seed, int(threads))
+        self._raw = _encircle.RawVectorEnv(os.fspath(spec), int(num_envs), list(overrides), path, seed, int(threads))
         self.num_envs = self._raw.num_envs
         self.robots = self._raw.robots
         n = self.robots

@@ -13,6 +13,9 @@
 mod evaluate;
 mod policy;
 mod raw_env;
+mod snapshot;
+mod state;
+mod tasks;
 mod vector;
 
 use pyo3::prelude::*;
@@ -27,6 +30,7 @@ fn _encircle(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate_cell, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::study_cells, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::packaged_tasks, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

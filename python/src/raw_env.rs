@@ -7,12 +7,14 @@ use encircle::env::{observation_dims, Env, StepOutcome};
 use encircle::experiment::{eval_steps, Driver, StepRecorder};
 use encircle::math::Vec2;
 use encircle::rng::{env_stream, eval_stream};
-use encircle::spec::{load_file_with, Override, Spec, TargetMotion};
+use encircle::spec::{load_file_with, parse_with_overrides, Override, Spec, TargetMotion};
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
 use pyo3::intern;
 use encircle::error::Chain;
+use crate::snapshot::{self, EpisodeLog};
+use encircle::codec::{Reader, Writer};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::{Path, PathBuf};
@@ -28,23 +30,36 @@ pub struct Task {
 }
 
 impl Task {
-    /// Loads `spec` (a file, or a run directory holding `spec.ron`),
-    /// applies `overrides` (`field.path=value`) and `seed`, and picks the
-    /// target path `path` (`None` or `"train"`: the training motion).
+    /// Loads `spec` (a file, a run directory holding `spec.ron`, or the
+    /// name of a packaged task: `sim1_priority`, `sim1_priority_v0`, see
+    /// [`crate::tasks`]), applies `overrides` (`field.path=value`) and
+    /// `seed`, and picks the target path `path` (`None` or `"train"`: the
+    /// training motion).
     pub fn load(spec: &Path, overrides: &[String], path: Option<&str>, seed: Option<u64>) -> PyResult<Task> {
         let file = if spec.is_dir() { spec.join("spec.ron") } else { spec.to_path_buf() };
-        if !file.is_file() {
-            return Err(PyFileNotFoundError::new_err(format!("{}: no such spec file", file.display())));
-        }
         let parsed: Vec<Override> = overrides.iter().map(|o| Override::parse_set(o)).collect::<Result<_, _>>().map_err(|e| PyValueError::new_err(format!("overrides: {e}")))?;
-        let mut spec = load_file_with(&file, &parsed).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (mut spec, file) = if file.is_file() {
+            (load_file_with(&file, &parsed).map_err(|e| PyValueError::new_err(e.to_string()))?, file.display().to_string())
+        } else {
+            let Some(task) = crate::tasks::find(&spec.to_string_lossy())? else {
+                return Err(PyFileNotFoundError::new_err(format!("{}: no such spec file, nor a packaged task (encircle.tasks() lists them)", file.display())));
+            };
+            let file = format!("{} (packaged as {})", task.file, task.versioned());
+            (parse_with_overrides(task.text, &file, &parsed).map_err(|e| PyValueError::new_err(e.to_string()))?, file)
+        };
         if let Some(seed) = seed {
             spec.seed = seed;
         }
+        Task::with_path(spec, path, &file)
+    }
+
+    /// `spec` on the target path `path` (`None` or `"train"`: its training
+    /// motion); `file` names the spec in errors.
+    pub fn with_path(spec: Spec, path: Option<&str>, file: &str) -> PyResult<Task> {
         let (motion, label) = match path {
             None | Some("train") => (spec.target_motion.clone(), "train".to_string()),
             Some(name) => {
-                let m = spec.eval.path_motion(name).map_err(|why| PyValueError::new_err(format!("{}: {why} (or \"train\")", file.display())))?;
+                let m = spec.eval.path_motion(name).map_err(|why| PyValueError::new_err(format!("{file}: {why} (or \"train\")")))?;
                 (m.clone(), name.to_string())
             }
         };
@@ -88,33 +103,41 @@ pub fn check_pairs(what: &str, shape: &[usize], rows: usize) -> PyResult<()> {
 /// controller gives them) if given, else from their actions; a learned
 /// target always from its action (row `robots`). Non-finite actions are
 /// refused here, by agent name; non-finite accelerations by `Env::step`,
-/// both before the world moves.
-pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Option<ArrayView2<'_, f64>>, buf: &mut Vec<Vec2>) -> Result<StepOutcome, String> {
+/// both before the world moves. The step's accelerations (robots, then the
+/// target) are appended to `log`, the episode's commands.
+pub fn step_env(env: &mut Env<'static>, actions: ArrayView2<'_, f32>, accels: Option<ArrayView2<'_, f64>>, log: &mut Vec<Vec2>) -> Result<StepOutcome, String> {
     let n = env.spec().world.robots;
-    buf.clear();
+    let base = log.len();
+    // The accelerations go into the episode's log (crate::snapshot); a
+    // refused action takes its step's back out.
+    let refuse = |log: &mut Vec<Vec2>, why: String| {
+        log.truncate(base);
+        Err(why)
+    };
     for i in 0..n {
         let a = match &accels {
             Some(acc) => Vec2::new(acc[[i, 0]], acc[[i, 1]]),
             None => {
                 let (x, y) = (actions[[i, 0]], actions[[i, 1]]);
                 if !(x.is_finite() && y.is_finite()) {
-                    return Err(format!("the action of robot_{i} is not finite ({x}, {y})"));
+                    return refuse(log, format!("the action of robot_{i} is not finite ({x}, {y})"));
                 }
                 env.accel(i, &[x, y])
             }
         };
-        buf.push(a);
+        log.push(a);
     }
     let target = if env.agents() > n {
         let (x, y) = (actions[[n, 0]], actions[[n, 1]]);
         if !(x.is_finite() && y.is_finite()) {
-            return Err(format!("the action of target is not finite ({x}, {y})"));
+            return refuse(log, format!("the action of target is not finite ({x}, {y})"));
         }
         env.accel(n, &[x, y])
     } else {
         Vec2::zeros()
     };
-    env.step(buf, target).map_err(|e| format!("{}", Chain(&e)))
+    log.push(target);
+    env.step(&log[base..base + n], target).map_err(|e| format!("{}", Chain(&e)))
 }
 
 /// Every agent's observation into row `agent` of `out` (robots first).
@@ -157,7 +180,8 @@ pub struct RawEnv {
     env: Env<'static>,
     seed: u64,
     phase: Phase,
-    accels: Vec<Vec2>,
+    /// The episode's reset and commands: what a copy replays.
+    log: EpisodeLog,
     last: StepOutcome,
     /// The episode so far, for `render` (only with `record=True`).
     recorder: Option<StepRecorder>,
@@ -207,11 +231,80 @@ impl RawEnv {
     fn new(py: Python<'_>, spec: PathBuf, overrides: Vec<String>, path: Option<String>, seed: Option<u64>, record: bool) -> PyResult<Self> {
         let task = Task::load(&spec, &overrides, path.as_deref(), seed)?;
         let seed = task.spec.seed;
-        let env = task.train_env(seed);
-        let names = agent_names(&task).into_iter().map(|n| PyString::intern(py, &n).unbind()).collect();
-        let obs_buf = observation_dims(&task.spec).into_iter().map(|d| vec![0.0; d]).collect();
-        let act_buf = Array2::zeros((task.agents(), 2));
-        Ok(RawEnv { env, seed, phase: Phase::Fresh, accels: Vec::new(), last: StepOutcome::default(), recorder: None, record, eval_episode: None, names, obs_buf, act_buf, bound: None, task })
+        Ok(RawEnv::from_task(py, task, seed, record, None))
+    }
+
+    /// The whole environment as bytes (see `crate::snapshot`): the task,
+    /// the seed, the episode's reset and commands. `from_snapshot` gives
+    /// an environment that goes on bit for bit as this one; arrays given to
+    /// `bind()` are not part of it (bind them to the copy again).
+    fn snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+        let mut w = Writer::default();
+        snapshot::write_task(&mut w, b"RENV", &self.task);
+        w.u64(self.seed);
+        w.u64(self.record as u64);
+        w.u64(match self.phase {
+            Phase::Fresh => 0,
+            Phase::Running => 1,
+            Phase::Ended => 2,
+        });
+        w.u64(self.eval_episode.map_or(0, |k| k as u64 + 1));
+        self.log.write(&mut w, &self.env);
+        pyo3::types::PyBytes::new(py, &w.bytes)
+    }
+
+    /// The environment `snapshot()` saved.
+    #[classmethod]
+    fn from_snapshot(_cls: &Bound<'_, pyo3::types::PyType>, py: Python<'_>, bytes: &[u8]) -> PyResult<Self> {
+        let mut r = Reader::new(bytes);
+        let task = snapshot::read_task(&mut r, b"RENV")?;
+        let head = (|| -> Result<_, encircle::codec::DecodeError> {
+            let seed = r.u64("the seed")?;
+            let record = r.u64("the record flag")? == 1;
+            let phase = match r.u64("the phase")? {
+                0 => Phase::Fresh,
+                1 => Phase::Running,
+                2 => Phase::Ended,
+                x => return r.fail(format!("phase {x}, expected 0, 1 or 2")),
+            };
+            let k = r.u64("the evaluation episode")?;
+            let eval_episode = if k == 0 { None } else { Some(u32::try_from(k - 1).or_else(|_| r.fail(format!("evaluation episode {}", k - 1)))?) };
+            Ok((seed, record, phase, eval_episode))
+        })();
+        let (seed, record, phase, eval_episode) = head.map_err(snapshot::decode_error)?;
+        let mut raw = RawEnv::from_task(py, task, seed, record, eval_episode);
+        let (recorder, last) = (&mut raw.recorder, &mut raw.last);
+        raw.log = EpisodeLog::restore(&mut r, &mut raw.env, |env, outcome| match outcome {
+            None => *recorder = record.then(|| start_recorder(env, eval_episode)),
+            Some(o) => {
+                *last = o;
+                record_step(recorder, env);
+            }
+        })
+        .map_err(snapshot::decode_error)?;
+        snapshot::finish(&r)?;
+        raw.phase = phase;
+        Ok(raw)
+    }
+
+    /// Pickling and `copy.deepcopy`: `from_snapshot(snapshot())`.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let restore = slf.get_type().getattr(intern!(slf.py(), "from_snapshot"))?;
+        Ok((restore, (slf.borrow().snapshot(slf.py()),)))
+    }
+
+    /// The global state (float32, `state_dim` entries; the layout of
+    /// `encircle.EncircleParallelEnv.state`).
+    fn global_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        self.require_started("state()")?;
+        let mut out = Vec::with_capacity(crate::state::state_dim(&self.task.spec, &self.task.motion));
+        crate::state::global_state(&self.env, &self.task.motion, &mut out);
+        Ok(out.into_pyarray(py))
+    }
+
+    /// `(low, high)` of `global_state()`, entry by entry (float32).
+    fn state_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        crate::state::state_bounds(&self.task.spec, &self.task.motion)
     }
 
     /// Starts an episode. `eval_episode=k`: evaluation episode `k` of the
@@ -228,15 +321,11 @@ impl RawEnv {
             None if seed.is_some() || self.eval_episode.is_some() => self.env = self.task.train_env(self.seed),
             None => {}
         }
-        self.env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
+        self.log.reset(&mut self.env).map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
         self.phase = Phase::Running;
         self.eval_episode = eval_episode;
         self.last = StepOutcome::default();
-        self.recorder = self.record.then(|| {
-            let mut r = StepRecorder::new(eval_episode.unwrap_or(0) as usize, Driver::Learned);
-            encircle::experiment::EpisodeRecorder::start(&mut r, self.env.world(), self.env.formation());
-            r
-        });
+        self.recorder = self.record.then(|| start_recorder(&self.env, eval_episode));
         Ok(())
     }
 
@@ -253,7 +342,7 @@ impl RawEnv {
             check_pairs("accelerations", a.shape(), self.task.robots())?;
         }
         let acc = accelerations.as_ref().map(|a| a.as_array());
-        let outcome = step_env(&mut self.env, actions.as_array(), acc, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        let outcome = step_env(&mut self.env, actions.as_array(), acc, &mut self.log.commands).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
         self.after_step(outcome);
         let mut r = vec![0.0; self.task.agents()];
         rewards(&self.env, &outcome, &mut r);
@@ -330,7 +419,7 @@ impl RawEnv {
             Some(t) => Some(unsafe { t.as_slice_mut() }.map_err(|_| PyValueError::new_err("target_obs: expected a C-contiguous array"))?),
             None => None,
         };
-        let outcome = step_env(&mut self.env, a, None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        let outcome = step_env(&mut self.env, a, None, &mut self.log.commands).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
         self.after_step(outcome);
         observe_rows(&self.env, obs, t);
         crate::raw_env::rewards(&self.env, &outcome, r);
@@ -369,7 +458,7 @@ impl RawEnv {
         }
         self.read_actions(py, actions, accelerations.is_some())?;
         let acc = accelerations.as_ref().map(|a| a.as_array());
-        let outcome = step_env(&mut self.env, self.act_buf.view(), acc, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        let outcome = step_env(&mut self.env, self.act_buf.view(), acc, &mut self.log.commands).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
         self.after_step(outcome);
         let mut r = vec![0.0; self.task.agents()];
         rewards(&self.env, &outcome, &mut r);
@@ -533,6 +622,20 @@ impl RawEnv {
 }
 
 impl RawEnv {
+    /// A fresh environment of `task` (the one that reset next draws from:
+    /// evaluation episode `eval_episode` of `seed`, else the training
+    /// stream of `seed`).
+    fn from_task(py: Python<'_>, task: Task, seed: u64, record: bool, eval_episode: Option<u32>) -> RawEnv {
+        let env = match eval_episode {
+            Some(k) => task.eval_env(seed, k),
+            None => task.train_env(seed),
+        };
+        let names = agent_names(&task).into_iter().map(|n| PyString::intern(py, &n).unbind()).collect();
+        let obs_buf = observation_dims(&task.spec).into_iter().map(|d| vec![0.0; d]).collect();
+        let act_buf = Array2::zeros((task.agents(), 2));
+        RawEnv { env, seed, phase: Phase::Fresh, log: EpisodeLog::default(), last: StepOutcome::default(), recorder: None, record, eval_episode, names, obs_buf, act_buf, bound: None, task }
+    }
+
     /// The output arrays of `step_into`, checked before the world moves:
     /// shapes, and C order (`as_slice_mut` would also take an F-ordered
     /// array, whose rows are not the memory order written here).
@@ -573,7 +676,7 @@ impl RawEnv {
             None => None,
         };
         let r = rewards.as_slice_mut().map_err(|_| PyValueError::new_err("rewards: expected a C-contiguous array"))?;
-        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.accels).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
+        let outcome = step_env(&mut self.env, actions.as_array(), None, &mut self.log.commands).map_err(|e| PyValueError::new_err(format!("step {}: {e}", self.env.steps_taken() + 1)))?;
         self.after_step(outcome);
         observe_rows(&self.env, obs, t);
         crate::raw_env::rewards(&self.env, &outcome, r);
@@ -593,9 +696,7 @@ impl RawEnv {
             self.phase = Phase::Ended;
         }
         self.last = outcome;
-        if let Some(r) = &mut self.recorder {
-            encircle::experiment::EpisodeRecorder::step(r, self.env.steps_taken() - 1, self.env.world(), self.env.formation(), self.env.metrics());
-        }
+        record_step(&mut self.recorder, &self.env);
     }
 
     /// Fills `act_buf` from `{agent: action}`, naming whatever is wrong.
@@ -672,6 +773,19 @@ impl RawEnv {
             return Err(PyRuntimeError::new_err(format!("{what} before reset(): call reset() first")));
         }
         Ok(())
+    }
+}
+
+/// A recorder of the episode `env` has just started (`render`'s frames).
+fn start_recorder(env: &Env<'static>, eval_episode: Option<u32>) -> StepRecorder {
+    let mut r = StepRecorder::new(eval_episode.unwrap_or(0) as usize, Driver::Learned);
+    encircle::experiment::EpisodeRecorder::start(&mut r, env.world(), env.formation());
+    r
+}
+
+fn record_step(recorder: &mut Option<StepRecorder>, env: &Env<'static>) {
+    if let Some(r) = recorder {
+        encircle::experiment::EpisodeRecorder::step(r, env.steps_taken() - 1, env.world(), env.formation(), env.metrics());
     }
 }
 

@@ -7,7 +7,8 @@
 
 use crate::raw_env::{observe_rows, rewards, shape_tuple, step_env, Task};
 use encircle::env::{observation_dims, Env};
-use encircle::math::Vec2;
+use crate::snapshot::{self, EpisodeLog};
+use encircle::codec::{Reader, Writer};
 use numpy::ndarray::ArrayView2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -87,16 +88,17 @@ impl Batch {
 /// Steps one sub-environment, writes its rows, and resets it if the
 /// episode ended (the rows then hold the new episode's first observation;
 /// `final_*` the last one of the old).
-fn step_one(env: &mut Env<'static>, actions: &[f32], accels: &mut Vec<Vec2>, out: Rows<'_>) -> Result<(), String> {
+fn step_one(sub: &mut Sub, actions: &[f32], out: Rows<'_>) -> Result<(), String> {
     let agents = actions.len() / 2;
     let view = ArrayView2::from_shape((agents, 2), actions).map_err(|e| e.to_string())?;
-    let outcome = step_env(env, view, None, accels)?;
+    let Sub { env, log } = sub;
+    let outcome = step_env(env, view, None, &mut log.commands)?;
     rewards(env, &outcome, out.rewards);
     observe_rows(env, out.final_robot_obs, (!out.final_target_obs.is_empty()).then_some(&mut *out.final_target_obs));
     *out.terminated = outcome.terminated;
     *out.truncated = outcome.truncated;
     if outcome.terminated || outcome.truncated {
-        env.reset().map_err(|e| format!("auto-reset: {}", Chain(&e)))?;
+        log.reset(env).map_err(|e| format!("auto-reset: {}", Chain(&e)))?;
         observe_rows(env, out.robot_obs, (!out.target_obs.is_empty()).then_some(&mut *out.target_obs));
     } else {
         out.robot_obs.copy_from_slice(out.final_robot_obs);
@@ -105,11 +107,23 @@ fn step_one(env: &mut Env<'static>, actions: &[f32], accels: &mut Vec<Vec2>, out
     Ok(())
 }
 
+/// One sub-environment and its episode's log (what a copy replays).
+struct Sub {
+    env: Env<'static>,
+    log: EpisodeLog,
+}
+
+impl Sub {
+    fn new(task: &Task, seed: u64) -> Sub {
+        Sub { env: task.train_env(seed), log: EpisodeLog::default() }
+    }
+}
+
 /// `num_envs` copies of one task (see the module doc).
 #[pyclass(unsendable, module = "encircle._encircle")]
 pub struct RawVectorEnv {
     task: Task,
-    envs: Vec<Env<'static>>,
+    envs: Vec<Sub>,
     seeds: Vec<u64>,
     layout: Layout,
     threads: usize,
@@ -130,9 +144,8 @@ impl RawVectorEnv {
         let task = Task::load(&spec, &overrides, path.as_deref(), seed)?;
         let base = task.spec.seed;
         let seeds: Vec<u64> = (0..num_envs as u64).map(|i| base.wrapping_add(i)).collect();
-        let envs = seeds.iter().map(|&s| task.train_env(s)).collect();
-        let dims = observation_dims(&task.spec);
-        let layout = Layout { robots: task.robots(), agents: task.agents(), robot_dim: dims[0], target_dim: if task.learned_target() { dims[task.robots()] } else { 0 } };
+        let envs = seeds.iter().map(|&s| Sub::new(&task, s)).collect();
+        let layout = layout(&task);
         Ok(RawVectorEnv { task, envs, seeds, layout, threads, started: false })
     }
 
@@ -144,13 +157,13 @@ impl RawVectorEnv {
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray3<f32>>, Option<Bound<'py, PyArray2<f32>>>)> {
         if let Some(s) = seed {
             self.seeds = (0..self.envs.len() as u64).map(|i| s.wrapping_add(i)).collect();
-            self.envs = self.seeds.iter().map(|&s| self.task.train_env(s)).collect();
+            self.envs = self.seeds.iter().map(|&s| Sub::new(&self.task, s)).collect();
         }
         let l = self.layout;
         let mut b = Batch::new(self.envs.len(), l);
-        for (env, r) in self.envs.iter_mut().zip(b.rows(l)) {
-            env.reset().map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
-            observe_rows(env, r.robot_obs, (l.target_dim > 0).then_some(r.target_obs));
+        for (sub, r) in self.envs.iter_mut().zip(b.rows(l)) {
+            sub.log.reset(&mut sub.env).map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
+            observe_rows(&sub.env, r.robot_obs, (l.target_dim > 0).then_some(r.target_obs));
         }
         self.started = true;
         let e = self.envs.len();
@@ -204,6 +217,56 @@ impl RawVectorEnv {
         pyo3::types::PyTuple::new(py, items)
     }
 
+    /// Every sub-environment as bytes (see `crate::snapshot`);
+    /// `from_snapshot` gives a vector environment that goes on bit for bit
+    /// as this one.
+    fn snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+        let mut w = Writer::default();
+        snapshot::write_task(&mut w, b"VENV", &self.task);
+        w.usize(self.threads);
+        w.u64(self.started as u64);
+        w.usize(self.envs.len());
+        for (sub, &seed) in self.envs.iter().zip(&self.seeds) {
+            w.u64(seed);
+            sub.log.write(&mut w, &sub.env);
+        }
+        pyo3::types::PyBytes::new(py, &w.bytes)
+    }
+
+    /// The vector environment `snapshot()` saved.
+    #[classmethod]
+    fn from_snapshot(_cls: &Bound<'_, pyo3::types::PyType>, bytes: &[u8]) -> PyResult<Self> {
+        let mut r = Reader::new(bytes);
+        let task = snapshot::read_task(&mut r, b"VENV")?;
+        let body = (|| -> Result<_, encircle::codec::DecodeError> {
+            let threads = r.usize("the thread count")?.max(1);
+            let started = r.u64("the started flag")? == 1;
+            let e = r.usize("the number of sub-environments")?;
+            let (mut envs, mut seeds) = (Vec::new(), Vec::new());
+            for _ in 0..e {
+                let seed = r.u64("a seed")?;
+                let mut sub = Sub::new(&task, seed);
+                sub.log = EpisodeLog::restore(&mut r, &mut sub.env, |_, _| {})?;
+                envs.push(sub);
+                seeds.push(seed);
+            }
+            Ok((threads, started, envs, seeds))
+        })();
+        let (threads, started, envs, seeds) = body.map_err(snapshot::decode_error)?;
+        snapshot::finish(&r)?;
+        if envs.is_empty() {
+            return Err(snapshot::decode_error(encircle::codec::DecodeError { offset: 0, what: "no sub-environment".into() }));
+        }
+        let layout = layout(&task);
+        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started })
+    }
+
+    /// Pickling and `copy.deepcopy`: `from_snapshot(snapshot())`.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let restore = slf.get_type().getattr(pyo3::intern!(slf.py(), "from_snapshot"))?;
+        Ok((restore, (slf.borrow().snapshot(slf.py()),)))
+    }
+
     #[getter]
     fn num_envs(&self) -> usize {
         self.envs.len()
@@ -230,17 +293,21 @@ impl RawVectorEnv {
     }
 }
 
+fn layout(task: &Task) -> Layout {
+    let dims = observation_dims(&task.spec);
+    Layout { robots: task.robots(), agents: task.agents(), robot_dim: dims[0], target_dim: if task.learned_target() { dims[task.robots()] } else { 0 } }
+}
+
 /// Steps every environment, `threads` contiguous blocks at a time; the
 /// first failure (lowest index) is returned with its index.
-fn step_all(envs: &mut [Env<'static>], actions: &[f32], b: &mut Batch, l: Layout, threads: usize) -> Result<(), (usize, String)> {
+fn step_all(envs: &mut [Sub], actions: &[f32], b: &mut Batch, l: Layout, threads: usize) -> Result<(), (usize, String)> {
     let per = 2 * l.agents;
     let rows = b.rows(l);
     let block = envs.len().div_ceil(threads);
-    let run = |start: usize, envs: &mut [Env<'static>], rows: Vec<Rows<'_>>| -> Result<(), (usize, String)> {
-        let mut accels = Vec::with_capacity(l.robots);
-        for (k, (env, r)) in envs.iter_mut().zip(rows).enumerate() {
+    let run = |start: usize, envs: &mut [Sub], rows: Vec<Rows<'_>>| -> Result<(), (usize, String)> {
+        for (k, (sub, r)) in envs.iter_mut().zip(rows).enumerate() {
             let i = start + k;
-            step_one(env, &actions[i * per..(i + 1) * per], &mut accels, r).map_err(|m| (i, m))?;
+            step_one(sub, &actions[i * per..(i + 1) * per], r).map_err(|m| (i, m))?;
         }
         Ok(())
     };

@@ -5,6 +5,7 @@ failures: the PettingZoo tests report most problems as warnings."""
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gymnasium
@@ -89,3 +90,50 @@ def test_spaces_and_agents_are_documented():
         if learned:
             assert env.observation_space("target").shape == (4 + 4 * n + 3 * m,)
         assert set(infos["robot_0"]) >= {"e_rho", "e_phi", "e_omega", "contacts", "enclosed", "within", "step", "time", "reward_rho", "reward_collision"}
+
+
+@pytest.mark.parametrize("name", ALL_SPECS + ["sim2_moving.ron:circle"])
+def test_state_is_the_whole_world_inside_state_space(name):
+    name, _, path = name.partition(":")
+    from pettingzoo.test import state_test
+
+    make = lambda: encircle.env(SPECS / name, overrides=["episode.steps=80"], path=path or None)  # noqa: E731
+    # Sim III's target is `target` and sees more than a robot (as above).
+    warnings.filterwarnings("ignore", message="We recommend agents to be named")
+    state_test(make(), short(name, path=path or None), num_cycles=60)
+    env = short(name, path=path or None)
+    env.reset(seed=2)
+    n, m = env.raw.robots, env.raw.layout()[2].shape[0]
+    motion = {"sim1": 0, "sim2": 2 if path else 3, "sim3": 0}[name[:4]]
+    assert env.state_space.shape == (4 * n + 4 + 3 * m + 1 + motion,) and env.state_space.dtype == np.float32
+    spec = env.spec_ron()
+    half = float(re.search(r"arena_size: ([0-9.]+)", spec).group(1)) / 2
+    v = float(re.search(r"robot: \(.*?max_speed: ([0-9.]+)", spec, re.S).group(1))
+    rng = np.random.default_rng(0)
+    while env.agents:
+        s = env.state()
+        assert s.dtype == np.float32 and env.state_space.contains(s)
+        rp, rv, tp, tv = env.raw.state()
+        # Every body's position and velocity, the obstacles, the progress.
+        want = np.concatenate([np.hstack([rp / half, rv / v]).ravel(), tp / half, tv / v]).astype(np.float32)
+        assert np.array_equal(s[: 4 * n + 4], want)
+        _, _, obstacles = env.raw.layout()
+        assert np.array_equal(s[4 * n + 4 : 4 * n + 4 + 3 * m], (obstacles / half).astype(np.float32).ravel())
+        assert s[4 * n + 4 + 3 * m] == np.float32(env.raw.steps_taken / env.max_steps)
+        if path:
+            t = env.raw.steps_taken * env.raw.dt
+            assert np.allclose(s[-2:], [np.cos(2 * np.pi * t / 30.0), np.sin(2 * np.pi * t / 30.0)], atol=1e-5)
+        env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+
+
+def test_a_random_velocity_target_s_state_holds_what_it_tracks():
+    # Two environments in the same world, one with the target's driver
+    # phase shifted: the bodies agree at the start, the state does not.
+    env = short("sim2_moving.ron")
+    env.reset(seed=4)
+    first = env.state()
+    assert first[-1] == 0.0 and not first[-3:-1].any(), "before the first draw: nothing tracked"
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    s = env.state()
+    assert 0 < s[-1] < 1 and np.linalg.norm(s[-3:-1]) > 0, "a desired velocity drawn, steps left before the next"
+    assert np.linalg.norm(s[-3:-1]) <= env.state_space.high[-2] * np.sqrt(2)

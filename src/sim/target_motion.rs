@@ -66,6 +66,17 @@ impl RandomVelocityDriver {
         self.steps_left = 0;
     }
 
+    /// The velocity the target tracks now, m/s (a state's motion phase).
+    pub fn desired(&self) -> Vec2 {
+        self.desired
+    }
+
+    /// Steps before the next draw of [`desired`](Self::desired) (0: the
+    /// next step draws).
+    pub fn steps_left(&self) -> usize {
+        self.steps_left
+    }
+
     /// The acceleration command for this step.
     pub fn accel(&mut self, pos: Pos2, vel: Vec2, body: &BodySpec, half: f64, dt: f64, rng: &mut Stream) -> Vec2 {
         if self.steps_left == 0 {

@@ -73,6 +73,12 @@ impl World {
         &self.motion
     }
 
+    /// The driver of a `RandomVelocity` target (what it tracks, for how
+    /// long); `None` for other motions.
+    pub fn driver(&self) -> Option<&RandomVelocityDriver> {
+        self.driver.as_ref()
+    }
+
     /// Integration sub-steps per time step.
     pub fn substeps(&self) -> usize {
         self.substeps
