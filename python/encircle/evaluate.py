@@ -7,7 +7,7 @@ import os
 from . import _encircle
 
 
-def evaluate(policy, spec_or_run, out, episodes=None, path=None, overrides=()):
+def evaluate(policy, spec_or_run, out, episodes=None, path=None, overrides=(), agent=None, others="baseline"):
     """Runs ``policy`` (a callable ``{agent: obs} -> {agent: action}``) on the
     seeded evaluation episodes of ``spec_or_run`` (a spec file, or a run
     directory whose learners then drive a learned target, as in ``encircle
@@ -19,8 +19,15 @@ def evaluate(policy, spec_or_run, out, episodes=None, path=None, overrides=()):
     ``spec.ron`` and a ``manifest.json``. ``episodes`` defaults to the
     spec's ``eval.episodes``, ``path`` to the training motion. Returns each
     controller's aggregate row as a dict. An exception in ``policy`` is
-    raised as it was, and leaves no evaluation files."""
-    return _encircle.evaluate(policy, os.fspath(spec_or_run), os.fspath(out), episodes, path, list(overrides))
+    raised as it was, and leaves no evaluation files.
+
+    ``agent`` (e.g. ``"robot_0"``) scores a single-agent policy, as
+    :class:`encircle.SingleAgentEnv` trains one: ``policy(obs) -> action``
+    on that agent's observation array drives it alone, and ``others``
+    (``"baseline"`` or ``"do_nothing"``) drives every other robot; a learned
+    target that is not the agent follows a run's learners, else stands
+    still."""
+    return _encircle.evaluate(policy, os.fspath(spec_or_run), os.fspath(out), episodes, path, list(overrides), agent, others)
 
 
 def study_cells(study, paper_scale=False):

@@ -64,20 +64,48 @@ STATE_LAYOUT = [
 
 RENDER_MODES = ["rgb_array"]
 
+# What ``reset(options=...)`` takes.
+RESET_OPTIONS = ("eval_episode",)
+
+
+def check_seed(seed, what="seed"):
+    """``seed`` as an int in [0, 2**64), or None; anything else is a
+    ``ValueError`` naming it."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{what}: expected an integer in [0, 2**64) or None, got {seed!r}")
+    return int(seed)
+
+
+def check_options(options):
+    """Refuses ``reset`` options this environment does not know, by name."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options: expected a dict or None, got {type(options).__name__}")
+    unknown = [k for k in options if k not in RESET_OPTIONS]
+    if unknown:
+        raise ValueError(f"options: unknown keys {unknown}; the keys are {list(RESET_OPTIONS)}")
+    return options
+
 
 class EncircleParallelEnv(ParallelEnv):
     """One encirclement task (see the module doc). Build it with
     :func:`encircle.parallel_env`."""
 
-    metadata = {"render_modes": RENDER_MODES, "name": "encircle_v0", "is_parallelizable": True}
+    metadata = {"render_modes": RENDER_MODES, "name": "encircle_v0", "is_parallelizable": True, "render_fps": 10}
 
     def __init__(self, spec, seed=None, overrides=(), render_mode=None, path=None):
+        seed = check_seed(seed)
         if render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         if render_mode == "human":
             logger.warn("encircle draws no window: render_mode='human' renders nothing; use 'rgb_array'")
         self.render_mode = render_mode
         self._raw = _encircle.RawEnv(os.fspath(spec), list(overrides), path, seed, render_mode == "rgb_array")
+        # One frame per step, in simulated time.
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self._raw.dt))}
         n = self._raw.robots
         self.possible_agents = [f"robot_{i}" for i in range(n)] + (["target"] if self._raw.learned_target else [])
         self.agents = []
@@ -101,15 +129,13 @@ class EncircleParallelEnv(ParallelEnv):
         (``encircle train`` draws the same spawns in the same order; ``seed``
         restarts that stream). ``options={"eval_episode": k}``: evaluation
         episode ``k`` of the run seeded ``seed`` (default the spec's), the
-        one ``encircle eval`` scores as number ``k``."""
-        k = None
-        if options:
-            k = options.get("eval_episode")
-            if k is not None and (not isinstance(k, (int, np.integer)) or k < 0):
-                raise ValueError(f"options['eval_episode']: expected a non-negative int, got {k!r}")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected a non-negative int, got {seed!r}")
-        self._raw.reset(None if seed is None else int(seed), None if k is None else int(k))
+        one ``encircle eval`` scores as number ``k``. Other option keys are
+        refused."""
+        k = check_options(options).get("eval_episode")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < 2**32):
+            raise ValueError(f"options['eval_episode']: expected an integer in [0, 2**32), got {k!r}")
+        seed = check_seed(seed)
+        self._raw.reset(seed, None if k is None else int(k))
         self.agents = list(self.possible_agents)
         return self._raw.reset_dicts()
 

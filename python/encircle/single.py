@@ -7,7 +7,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .parallel import RENDER_MODES, EncircleParallelEnv
+from .parallel import RENDER_MODES, EncircleParallelEnv, check_seed
 
 
 class SingleAgentEnv(gym.Env):
@@ -45,12 +45,15 @@ class SingleAgentEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._dt))}
 
     def reset(self, *, seed=None, options=None):
+        seed = check_seed(seed)
         super().reset(seed=seed)
         obs, infos = self._par.reset(seed=seed, options=options)
         self._obs = obs
         return obs[self.agent], infos[self.agent]
 
     def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("step() before reset(): call reset() before step()")
         raw = self._par.raw
         a = np.asarray(action, dtype=np.float32)
         if a.shape != (2,):

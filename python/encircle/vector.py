@@ -12,6 +12,7 @@ import os
 import numpy as np
 
 from . import _encircle
+from .parallel import check_seed
 
 
 class VectorEnv:
@@ -30,6 +31,7 @@ class VectorEnv:
     going on bit for bit."""
 
     def __init__(self, spec, num_envs, seed=None, overrides=(), path=None, threads=1):
+        seed = check_seed(seed)
         self._raw = _encircle.RawVectorEnv(os.fspath(spec), int(num_envs), list(overrides), path, seed, int(threads))
         self.num_envs = self._raw.num_envs
         self.robots = self._raw.robots
@@ -42,12 +44,18 @@ class VectorEnv:
         return self._raw.seeds
 
     def reset(self, seed=None):
-        robots, target = self._raw.reset(seed)
+        robots, target = self._raw.reset(check_seed(seed))
         infos = {} if target is None else {"target_obs": target}
         return robots, infos
 
     def step(self, actions):
-        a = np.ascontiguousarray(actions, dtype=np.float32)
+        a = np.asarray(actions)
+        shape = (self.num_envs, len(self.agents), 2)
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"actions: expected real numbers (float32, or any integer or float dtype, converted), got dtype {a.dtype}")
+        if a.shape != shape:
+            raise ValueError(f"actions: expected shape {shape} (num_envs, agents, 2), got {a.shape}")
+        a = np.ascontiguousarray(a, dtype=np.float32)
         robots, target, rewards, terminated, truncated, final_robots, final_target = self._raw.step(a)
         infos = {"final_obs": final_robots}
         if target is not None:

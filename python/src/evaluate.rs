@@ -4,6 +4,7 @@
 //! episodes in the `learned` rows.
 
 use crate::raw_env::{agent_names, Task};
+use encircle::baseline::{baseline_accels, BaselineGains};
 use encircle::env::{Env, StepOutcome};
 use encircle::experiment::{evaluate_with, Controller, ExperimentError, Learners};
 use encircle::math::Vec2;
@@ -23,13 +24,66 @@ struct PythonPolicy<'py> {
     py: Python<'py>,
     callable: Bound<'py, PyAny>,
     learners: Option<Learners>,
+    /// A single-agent policy: it drives this agent alone, the others
+    /// follow [`Solo::others`].
+    solo: Option<Solo>,
     names: Vec<Bound<'py, PyString>>,
     obs: Vec<Vec<f32>>,
     error: Option<PyErr>,
 }
 
+/// `agent=`: the agent a single-agent policy drives, and what drives the
+/// other robots (`SingleAgentEnv`'s `others`).
+#[derive(Clone, Copy)]
+pub struct Solo {
+    agent: usize,
+    baseline: bool,
+}
+
+impl Solo {
+    /// `agent` (an agent name of `task`) and `others` (`"baseline"` or
+    /// `"do_nothing"`).
+    pub fn parse(task: &Task, agent: &str, others: &str) -> PyResult<Solo> {
+        let names = agent_names(task);
+        let Some(index) = names.iter().position(|n| n == agent) else {
+            return Err(PyValueError::new_err(format!("agent: {agent:?} is not one of {names:?}")));
+        };
+        let baseline = match others {
+            "baseline" => true,
+            "do_nothing" => false,
+            _ => return Err(PyValueError::new_err(format!("others: expected \"baseline\" or \"do_nothing\", got {others:?}"))),
+        };
+        Ok(Solo { agent: index, baseline })
+    }
+}
+
 impl PythonPolicy<'_> {
+    /// A single-agent policy's step: the other robots from the baseline
+    /// (or zero), a learned target from the run's learners (or zero) unless
+    /// it is the agent, and the agent from `policy(obs) -> action`.
+    fn solo_actions(&mut self, solo: Solo, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) -> PyResult<()> {
+        if solo.baseline {
+            baseline_accels(&env.world().state, env.formation(), env.spec(), &BaselineGains::default(), robots);
+        } else {
+            robots.iter_mut().for_each(|a| *a = Vec2::zeros());
+        }
+        if self.learners.is_none() {
+            *target = Vec2::zeros();
+        }
+        let i = solo.agent;
+        env.observe(i, &mut self.obs[i]);
+        let out = self.callable.call1((PyArray1::from_slice(self.py, &self.obs[i]),))?;
+        let name = &self.names[i];
+        let a = crate::raw_env::action_pair(&out).map_err(|why| PyValueError::new_err(format!("policy: action of '{name}': {why}")))?;
+        let acc = env.accel(i, &a);
+        if i < robots.len() { robots[i] = acc } else { *target = acc }
+        Ok(())
+    }
+
     fn actions(&mut self, env: &Env<'_>, robots: &mut [Vec2], target: &mut Vec2) -> PyResult<()> {
+        if let Some(solo) = self.solo {
+            return self.solo_actions(solo, env, robots, target);
+        }
         let n = robots.len();
         let drives_target = self.learners.is_none() && self.names.len() > n;
         let agents = if drives_target { self.names.len() } else { n };
@@ -89,10 +143,12 @@ impl Controller for PythonPolicy<'_> {
 /// `spec.ron` and a manifest). Returns the three controllers' aggregate
 /// rows as dicts.
 #[pyfunction]
-#[pyo3(signature = (policy, spec, out, episodes = None, path = None, overrides = Vec::new()))]
-pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, out: PathBuf, episodes: Option<usize>, path: Option<&str>, overrides: Vec<String>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+#[pyo3(signature = (policy, spec, out, episodes = None, path = None, overrides = Vec::new(), agent = None, others = "baseline"))]
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, out: PathBuf, episodes: Option<usize>, path: Option<&str>, overrides: Vec<String>, agent: Option<&str>, others: &str) -> PyResult<Vec<Bound<'py, PyDict>>> {
     check_callable(&policy)?;
     let task = Task::load(&spec, &overrides, path, None)?;
+    let solo = agent.map(|a| Solo::parse(&task, a, others)).transpose()?;
     let learners = if spec.join("policies").is_dir() {
         let mut l = Learners::for_spec(&task.spec, 1);
         l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", spec.display(), Chain(&e))))?;
@@ -103,7 +159,7 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     };
     write_spec(&out, &task)?;
     let episodes = episodes.unwrap_or(task.spec.eval.episodes);
-    score(py, policy, &task, learners, &out, episodes)
+    score(py, policy, &task, learners, solo, &out, episodes)
 }
 
 fn check_callable(policy: &Bound<'_, PyAny>) -> PyResult<()> {
@@ -115,10 +171,10 @@ fn check_callable(policy: &Bound<'_, PyAny>) -> PyResult<()> {
 
 /// Runs `policy` on `task`'s evaluation episodes into `out` and returns the
 /// controllers' aggregate rows as dicts.
-fn score<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, task: &Task, learners: Option<Learners>, out: &Path, episodes: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
+fn score<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, task: &Task, learners: Option<Learners>, solo: Option<Solo>, out: &Path, episodes: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let dims = encircle::env::observation_dims(&task.spec);
     let names = agent_names(task).iter().map(|n| PyString::intern(py, n)).collect();
-    let mut ctl = PythonPolicy { py, callable: policy, learners, names, obs: dims.iter().map(|&d| vec![0.0; d]).collect(), error: None };
+    let mut ctl = PythonPolicy { py, callable: policy, learners, solo, names, obs: dims.iter().map(|&d| vec![0.0; d]).collect(), error: None };
     let result = evaluate_with(out, &task.spec, &task.motion, &task.label, episodes, &mut ctl);
     if let Some(e) = ctl.error.take() {
         return Err(e);
@@ -205,7 +261,7 @@ pub fn evaluate_cell<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, study: Pat
         let motion = motion.clone();
         let task = Task { spec: c.spec.clone(), motion, label };
         write_spec(&dir, &task)?;
-        rows.extend(score(py, policy.clone(), &task, None, &dir, episodes)?);
+        rows.extend(score(py, policy.clone(), &task, None, None, &dir, episodes)?);
     }
     Ok(rows)
 }

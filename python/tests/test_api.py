@@ -27,6 +27,15 @@ def warnings_fail():
         yield
 
 
+@pytest.fixture
+def pettingzoo_probe(monkeypatch):
+    """PettingZoo's API tests check that reset takes options by passing a
+    key of their own, options={"options": 1}, which encircle refuses as it
+    refuses any key it does not know: here that one key is known."""
+    monkeypatch.setattr(encircle.parallel, "RESET_OPTIONS", (*encircle.parallel.RESET_OPTIONS, "options"))
+
+
+@pytest.mark.usefixtures("pettingzoo_probe")
 @pytest.mark.parametrize("name", ALL_SPECS)
 def test_parallel_api(name):
     parallel_api_test(short(name), num_cycles=200)
@@ -37,6 +46,7 @@ def test_parallel_seed(name):
     parallel_seed_test(lambda: short(name), num_cycles=100)
 
 
+@pytest.mark.usefixtures("pettingzoo_probe")
 @pytest.mark.parametrize("name", ["sim1_priority.ron", "sim3_escaping.ron"])
 def test_aec_api_and_seed(name):
     # The Sim III target is `target` (one of its kind), not `<name>_<number>`,

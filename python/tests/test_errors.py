@@ -92,3 +92,64 @@ def test_policy_errors(tmp_path):
     (tmp_path / "spec.ron").write_text((SPECS / "sim1_priority.ron").read_text())
     with pytest.raises(FileNotFoundError, match="cannot load the policies"):
         encircle.load_policy(tmp_path)
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 2**70, 1.5, "3", True])
+def test_bad_seeds_are_a_value_error_naming_the_seed(seed):
+    want = r"seed: expected an integer in \[0, 2\*\*64\) or None, got "
+    for make in (
+        lambda: encircle.parallel_env("sim1_priority", seed=seed),
+        lambda: encircle.env("sim1_priority", seed=seed),
+        lambda: encircle.SingleAgentEnv("sim1_priority", seed=seed),
+        lambda: encircle.vector_env("sim1_priority", 2, seed=seed),
+        lambda: fresh().reset(seed=seed),
+        lambda: encircle.SingleAgentEnv("sim1_priority").reset(seed=seed),
+        lambda: encircle.vector_env("sim1_priority", 2).reset(seed=seed),
+    ):
+        with pytest.raises(ValueError, match=want) as e:
+            make()
+        assert repr(seed) in str(e.value)
+    # The largest seed is taken.
+    encircle.parallel_env("sim1_priority", seed=2**64 - 1).reset(seed=2**64 - 1)
+
+
+def test_unknown_reset_options_are_refused_by_name():
+    env = fresh()
+    with pytest.raises(ValueError, match=r"options: unknown keys \['bogus'\]; the keys are \['eval_episode'\]"):
+        env.reset(options={"bogus": 1})
+    with pytest.raises(ValueError, match=r"unknown keys \['bogus'\]"):
+        encircle.SingleAgentEnv("sim1_priority").reset(options={"bogus": 1, "eval_episode": 0})
+    with pytest.raises(ValueError, match=r"eval_episode"):
+        env.reset(options={"eval_episode": 2**32})
+    env.reset(options={"eval_episode": 1})
+    env.reset(options={})
+
+
+def test_single_agent_step_before_reset_says_to_reset():
+    env = encircle.SingleAgentEnv("sim1_priority")
+    with pytest.raises(RuntimeError, match=r"step\(\) before reset\(\): call reset\(\) before step\(\)"):
+        env.step([0.0, 0.0])
+
+
+def test_vector_actions_of_any_real_dtype_are_taken_and_a_wrong_shape_is_named():
+    a = encircle.vector_env("sim1_priority", 2, seed=1)
+    b = encircle.vector_env("sim1_priority", 2, seed=1)
+    a.reset()
+    b.reset()
+    act = np.random.default_rng(0).uniform(-1, 1, (2, 3, 2))
+    out_a = a.step(act)  # float64
+    out_b = b.step(act.astype(np.float32))
+    assert all(np.array_equal(x, y) for x, y in zip(out_a[:4], out_b[:4]))
+    a.step(act.tolist())
+    a.step(np.zeros((2, 3, 2), np.int64))
+    with pytest.raises(ValueError, match=r"actions: expected shape \(2, 3, 2\) \(num_envs, agents, 2\), got \(6, 2\)"):
+        a.step(np.zeros((6, 2), np.float32))
+    with pytest.raises(TypeError, match=r"actions: expected real numbers .* got dtype <U1"):
+        a.step(np.full((2, 3, 2), "x"))
+
+
+def test_metadata_states_the_frame_rate():
+    for make in (lambda: encircle.parallel_env("sim1_priority"), lambda: encircle.SingleAgentEnv("sim1_priority")):
+        env = make()
+        assert env.metadata["render_fps"] == 10  # dt = 0.1 s: one frame a step, in simulated time
+    assert encircle.parallel_env("sim1_priority", overrides=["world.dt=0.05"]).metadata["render_fps"] == 20

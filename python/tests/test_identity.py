@@ -159,3 +159,36 @@ def test_evaluate_raises_the_policy_s_own_exception_and_writes_nothing(tiny_runs
     encircle.evaluate(encircle.load_policy(run), run, other, episodes=1)
     with pytest.raises(FileExistsError, match="holds another spec"):
         encircle.evaluate(encircle.load_policy(run), run, other, episodes=1, overrides=["seed=99"])
+
+
+@pytest.mark.parametrize("agent,others", [("robot_1", "baseline"), ("robot_0", "do_nothing"), ("target", "baseline")])
+def test_evaluate_scores_a_single_agent_policy_as_the_single_agent_view_plays_it(agent, others, tmp_path):
+    # `agent=`: the policy drives one agent on its observation array, the
+    # baseline (or nothing) the other robots: the learned rows' trajectory
+    # is the one SingleAgentEnv gives on the same evaluation episodes.
+    name = "sim3_escaping" if agent == "target" else "sim2_moving"
+    over = ["eval.steps=Some(30)"]
+
+    def policy(obs):
+        return np.clip(obs[:2] * 4.0, -1, 1).astype(np.float32)
+
+    rows = encircle.evaluate(policy, name, tmp_path, episodes=3, overrides=over, agent=agent, others=others)
+    assert [r["controller"] for r in rows] == ["learned", "baseline", "do_nothing"]
+    view = encircle.SingleAgentEnv(name, agent=agent, others=others, overrides=over)
+    env = view.parallel_env
+    want = []
+    for episode in range(3):
+        obs, info = view.reset(options={"eval_episode": episode})
+        steps, times = [env.raw.state()], [info["time"]]
+        done = False
+        while not done:
+            obs, _, term, trunc, info = view.step(policy(obs))
+            steps.append(env.raw.state())
+            times.append(info["time"])
+            done = term or trunc
+        want += trajectory_rows(env, episode, steps, times)
+    assert (tmp_path / "trajectory_train.csv").read_text() == csv_text(["episode", "step", "time", "body", "x", "y", "radius"], want)
+    with pytest.raises(ValueError, match=r'agent: "robot_9" is not one of'):
+        encircle.evaluate(policy, name, tmp_path / "x", episodes=1, agent="robot_9")
+    with pytest.raises(ValueError, match=r"others: expected \"baseline\" or \"do_nothing\""):
+        encircle.evaluate(policy, name, tmp_path / "y", episodes=1, agent=agent, others="nobody")
