@@ -155,3 +155,63 @@ def test_step_bound_is_step_into_on_bound_arrays(name):
     with pytest.raises(ValueError, match="robot_obs: expected shape"):
         a.step_bound()
     assert a.steps_taken == 0, "a refused step leaves the world as it was"
+
+
+@pytest.mark.parametrize("name", ["sim1_priority", "sim3_escaping"])
+def test_the_vector_env_follows_gymnasium_s_vector_conventions(name):
+    import gymnasium
+    from gymnasium.vector import AutoresetMode
+    from gymnasium.vector.utils import batch_space
+
+    e = 3
+    vec = encircle.vector_env(name, e, seed=2, overrides=["episode.steps=25"])
+    lone = encircle.parallel_env(name)
+    n, agents = vec.robots, len(vec.agents)
+    assert isinstance(vec, gymnasium.vector.VectorEnv) and vec.unwrapped is vec
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert vec.single_observation_space == gymnasium.spaces.Box(
+        np.tile(lone.observation_space("robot_0").low, (n, 1)), np.tile(lone.observation_space("robot_0").high, (n, 1)), dtype=np.float32
+    )
+    assert vec.single_action_space == gymnasium.spaces.Box(-1, 1, (agents, 2), np.float32)
+    assert vec.observation_space == batch_space(vec.single_observation_space, e)
+    assert vec.action_space == batch_space(vec.single_action_space, e)
+    learned = "target" in vec.agents
+    if learned:
+        assert vec.single_target_observation_space == lone.observation_space("target")
+    obs, infos = vec.reset(seed=[7, 8, 9])
+    twin = encircle.vector_env(name, e, seed=7, overrides=["episode.steps=25"])
+    assert np.array_equal(obs, twin.reset()[0]), "seeds [s, s + 1, ...] are seed s"
+    assert vec.observation_space.contains(obs)
+    vec.action_space.seed(0)
+    ended = 0
+    for _ in range(60):
+        a = vec.action_space.sample()
+        obs, rew, term, trunc, infos = vec.step(a)
+        assert np.array_equal(obs, twin.step(a)[0])
+        assert vec.observation_space.contains(obs) and rew.shape == (e, agents)
+        assert term.shape == trunc.shape == (e,) and term.dtype == trunc.dtype == bool
+        mask = infos["_final_obs"]
+        assert np.array_equal(mask, term | trunc)
+        assert vec.observation_space.contains(infos["final_obs"])
+        assert np.array_equal(infos["final_obs"][~mask], obs[~mask]), "the sub-environments that did not end did not reset"
+        if learned:
+            assert vec.target_observation_space.contains(infos["target_obs"]) and np.array_equal(infos["_final_target_obs"], mask)
+        ended += mask.sum()
+    assert ended >= e
+    # Gymnasium's vector wrappers take it and read its autoreset mode: the
+    # episode statistics count every step of a same-step reset episode
+    # (the team's reward, summed over the agents, as the return).
+    V = gymnasium.wrappers.vector
+    wrapped = V.RecordEpisodeStatistics(V.TransformReward(V.ClipAction(vec), lambda r: r.sum(axis=1)))
+    wrapped.reset(seed=1)
+    returns = np.zeros(e)
+    for t in range(25):
+        _, r, _, trunc, infos = wrapped.step(np.full((e, agents, 2), 3.0))
+        returns += r
+    assert trunc.all() and np.array_equal(infos["episode"]["l"], [25] * e) and np.allclose(infos["episode"]["r"], returns)
+    with pytest.raises(ValueError, match=r"seed: sub-environment i is seeded seed \+ i"):
+        vec.reset(seed=[1, 5, 9])
+    with pytest.raises(ValueError, match=r"options: unknown keys \['eval_episode'\]"):
+        vec.reset(options={"eval_episode": 0})
+    vec.close()
+    assert vec.closed
