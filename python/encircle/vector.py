@@ -67,6 +67,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (len(self.agents), 2), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._action_shape = self.action_space.shape
         self.single_target_observation_space = None
         self.target_observation_space = None
         if len(self.agents) > n:
@@ -95,21 +96,30 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         return robots, infos
 
     def step(self, actions):
-        a = np.asarray(actions)
-        shape = (self.num_envs, len(self.agents), 2)
-        if a.dtype.kind not in "fiu":
-            raise TypeError(f"actions: expected real numbers (float32, or any integer or float dtype, converted), got dtype {a.dtype}")
-        if a.shape != shape:
-            raise ValueError(f"actions: expected shape {shape} (num_envs, agents, 2), got {a.shape}")
-        a = np.ascontiguousarray(a, dtype=np.float32)
-        robots, target, rewards, terminated, truncated, final_robots, final_target = self._raw.step(a)
-        ended = terminated | truncated
+        a = actions
+        # The common case, a C-ordered float32 array of the right shape,
+        # goes straight through: this wrapper's cost is per call.
+        if not (type(a) is np.ndarray and a.dtype is _F32 and a.shape == self._action_shape and a.flags.c_contiguous):
+            a = self._actions(actions)
+        robots, target, rewards, terminated, truncated, final_robots, final_target, ended = self._raw.step(a)
         infos = {"final_obs": final_robots, "_final_obs": ended}
         if target is not None:
             infos["target_obs"] = target
             infos["final_target_obs"] = final_target
             infos["_final_target_obs"] = ended
         return robots, rewards, terminated, truncated, infos
+
+    def _actions(self, actions):
+        """`actions` as a C-ordered float32 array, or a clear error."""
+        a = np.asarray(actions)
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"actions: expected real numbers (float32, or any integer or float dtype, converted), got dtype {a.dtype}")
+        if a.shape != self._action_shape:
+            raise ValueError(f"actions: expected shape {self._action_shape} (num_envs, agents, 2), got {a.shape}")
+        return np.ascontiguousarray(a, dtype=np.float32)
+
+
+_F32 = np.dtype(np.float32)
 
 
 def vector_env(spec, num_envs, seed=None, overrides=(), path=None, threads=1) -> VectorEnv:

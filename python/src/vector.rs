@@ -176,8 +176,10 @@ impl RawVectorEnv {
     /// (num_envs, agents, 2)); ended ones reset at once. Returns a tuple:
     /// robot observations (num_envs, robots, d), target observations
     /// (num_envs, d_t) or None, rewards (num_envs, agents) float64,
-    /// terminated and truncated (num_envs,) bool, and the observations
-    /// before any reset (`final_*`, same shapes).
+    /// terminated and truncated (num_envs,) bool, the observations
+    /// before any reset (`final_*`, same shapes), and which sub-environments
+    /// ended (terminated or truncated, (num_envs,) bool: Gymnasium's
+    /// `_final_obs` mask, made here for less than a numpy `|` costs).
     #[allow(clippy::type_complexity)]
     fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray3<'py, f32>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         if !self.started {
@@ -203,6 +205,7 @@ impl RawVectorEnv {
         let robots = |v: Vec<f32>| v.into_pyarray(py).reshape([e, l.robots, l.robot_dim]);
         let target = |v: Vec<f32>| -> PyResult<Option<Bound<'py, PyArray2<f32>>>> { if l.target_dim > 0 { Ok(Some(v.into_pyarray(py).reshape([e, l.target_dim])?)) } else { Ok(None) } };
         let rewards = b.rewards.into_pyarray(py).reshape([e, l.agents])?;
+        let ended: Vec<bool> = b.terminated.iter().zip(&b.truncated).map(|(t, u)| *t || *u).collect();
         let terminated: Bound<'py, PyArray1<bool>> = b.terminated.into_pyarray(py);
         let truncated: Bound<'py, PyArray1<bool>> = b.truncated.into_pyarray(py);
         let items: Vec<Bound<'py, PyAny>> = vec![
@@ -213,6 +216,7 @@ impl RawVectorEnv {
             truncated.into_any(),
             robots(b.final_robot_obs)?.into_any(),
             target(b.final_target_obs)?.into_pyobject(py)?.into_any(),
+            ended.into_pyarray(py).into_any(),
         ];
         pyo3::types::PyTuple::new(py, items)
     }
