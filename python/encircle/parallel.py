@@ -10,6 +10,13 @@ own formation errors, the ``m`` obstacles nearest first), the learned target
 ``4 + 4 n + 3 m``; see ``OBSERVATION_LAYOUT``. Positions are scaled by half
 the arena side, velocities by the robot's top speed.
 
+``state()`` is the global state a centralised critic needs (float32, inside
+``state_space``): every body's position and velocity, the obstacles, the
+episode's progress and the target's motion phase; see ``STATE_LAYOUT``.
+
+Environments pickle and ``copy.deepcopy`` at any point: a copy goes on bit
+for bit as the original (the world, the seeded streams, the episode).
+
 Rewards are the paper's: eq. 20 per robot (plus eq. 22 in Sim III), eq. 16 +
 eq. 21 for the target. An episode *terminates* for every agent when the
 formation is complete (if the spec enables early termination) and is
@@ -17,6 +24,8 @@ formation is complete (if the spec enables early termination) and is
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from gymnasium import logger, spaces
@@ -43,22 +52,60 @@ OBSERVATION_LAYOUT = {
     ],
 }
 
+STATE_LAYOUT = [
+    ("4i..4i+3", "robot i: position / (arena / 2), velocity / robot max speed"),
+    ("4n..4n+3", "target: position / (arena / 2), velocity / robot max speed"),
+    ("4n+4+3k..4n+6+3k", "obstacle k: position / (arena / 2), radius / (arena / 2)"),
+    ("4n+4+3m", "steps taken / steps of the episode, in [0, 1]"),
+    ("then", "Circle, FigureEight: cos, sin of 2 pi t / period; RandomVelocity: the velocity "
+     "the target tracks / robot max speed, steps before its next draw / resample_every; "
+     "nothing for Stationary and Learned targets"),
+]
+
 RENDER_MODES = ["rgb_array"]
+
+# What ``reset(options=...)`` takes.
+RESET_OPTIONS = ("eval_episode",)
+
+
+def check_seed(seed, what="seed"):
+    """``seed`` as an int in [0, 2**64), or None; anything else is a
+    ``ValueError`` naming it."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{what}: expected an integer in [0, 2**64) or None, got {seed!r}")
+    return int(seed)
+
+
+def check_options(options):
+    """Refuses ``reset`` options this environment does not know, by name."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options: expected a dict or None, got {type(options).__name__}")
+    unknown = [k for k in options if k not in RESET_OPTIONS]
+    if unknown:
+        raise ValueError(f"options: unknown keys {unknown}; the keys are {list(RESET_OPTIONS)}")
+    return options
 
 
 class EncircleParallelEnv(ParallelEnv):
     """One encirclement task (see the module doc). Build it with
     :func:`encircle.parallel_env`."""
 
-    metadata = {"render_modes": RENDER_MODES, "name": "encircle_v0", "is_parallelizable": True}
+    metadata = {"render_modes": RENDER_MODES, "name": "encircle_v0", "is_parallelizable": True, "render_fps": 10}
 
     def __init__(self, spec, seed=None, overrides=(), render_mode=None, path=None):
+        seed = check_seed(seed)
         if render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         if render_mode == "human":
             logger.warn("encircle draws no window: render_mode='human' renders nothing; use 'rgb_array'")
         self.render_mode = render_mode
-        self._raw = _encircle.RawEnv(str(spec), list(overrides), path, seed, render_mode == "rgb_array")
+        self._raw = _encircle.RawEnv(os.fspath(spec), list(overrides), path, seed, render_mode == "rgb_array")
+        # One frame per step, in simulated time.
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self._raw.dt))}
         n = self._raw.robots
         self.possible_agents = [f"robot_{i}" for i in range(n)] + (["target"] if self._raw.learned_target else [])
         self.agents = []
@@ -66,6 +113,8 @@ class EncircleParallelEnv(ParallelEnv):
         bounds = [np.asarray(b, dtype=np.float32) for b in self._raw.obs_bounds()]
         self._obs_spaces = {a: spaces.Box(-b, b, dtype=np.float32) for a, b in zip(self.possible_agents, bounds)}
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
+        low, high = self._raw.state_bounds()
+        self.state_space = spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
 
     # -- spaces ---------------------------------------------------------
     def observation_space(self, agent):
@@ -80,15 +129,13 @@ class EncircleParallelEnv(ParallelEnv):
         (``encircle train`` draws the same spawns in the same order; ``seed``
         restarts that stream). ``options={"eval_episode": k}``: evaluation
         episode ``k`` of the run seeded ``seed`` (default the spec's), the
-        one ``encircle eval`` scores as number ``k``."""
-        k = None
-        if options:
-            k = options.get("eval_episode")
-            if k is not None and (not isinstance(k, (int, np.integer)) or k < 0):
-                raise ValueError(f"options['eval_episode']: expected a non-negative int, got {k!r}")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected a non-negative int, got {seed!r}")
-        self._raw.reset(None if seed is None else int(seed), None if k is None else int(k))
+        one ``encircle eval`` scores as number ``k``. Other option keys are
+        refused."""
+        k = check_options(options).get("eval_episode")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < 2**32):
+            raise ValueError(f"options['eval_episode']: expected an integer in [0, 2**32), got {k!r}")
+        seed = check_seed(seed)
+        self._raw.reset(seed, None if k is None else int(k))
         self.agents = list(self.possible_agents)
         return self._raw.reset_dicts()
 
@@ -124,10 +171,10 @@ class EncircleParallelEnv(ParallelEnv):
         pass
 
     def state(self):
-        """Positions and velocities of every body, float64: robots' (n, 2)
-        positions and velocities, then the target's position and velocity."""
-        rp, rv, tp, tv = self._raw.state()
-        return np.concatenate([rp.ravel(), rv.ravel(), tp, tv])
+        """The global state (float32, inside ``state_space``; the layout of
+        ``STATE_LAYOUT``). The exact float64 positions and velocities are
+        ``raw.state()``."""
+        return self._raw.global_state()
 
     # -- the rest of the task -------------------------------------------
     @property
@@ -151,8 +198,9 @@ class EncircleParallelEnv(ParallelEnv):
 
 
 def parallel_env(spec, seed=None, overrides=(), render_mode=None, path=None) -> EncircleParallelEnv:
-    """The task of ``spec`` (a spec file of ``reproductions/`` or a run
-    directory) as a ``ParallelEnv``. ``overrides``: ``--set``-style
+    """The task of ``spec`` (a packaged task's name such as
+    ``"sim1_priority"`` or ``"sim1_priority_v0"``, see :func:`encircle.tasks`;
+    a spec file; or a run directory) as a ``ParallelEnv``. ``overrides``: ``--set``-style
     ``"field.path=value"`` strings. ``seed``: replaces the spec's seed.
     ``path``: an evaluation path of the spec (e.g. ``"circle"``), default the
     training motion."""

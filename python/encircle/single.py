@@ -7,7 +7,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .parallel import RENDER_MODES, EncircleParallelEnv
+from .parallel import RENDER_MODES, EncircleParallelEnv, check_seed
 
 
 class SingleAgentEnv(gym.Env):
@@ -17,7 +17,11 @@ class SingleAgentEnv(gym.Env):
     ``{agent: obs}`` to ``{agent: action}`` (e.g. :func:`encircle.load_policy`).
     A learned target that is not the learning agent takes its action from a
     callable ``others``, else stands still (zero acceleration). The reward is
-    the learning agent's own."""
+    the learning agent's own. Pickles and deep-copies as the parallel
+    environment does (a callable ``others`` is copied with it; pickling
+    needs it picklable). Gymnasium ids ``encircle/<Task>-v0`` (e.g.
+    ``gymnasium.make("encircle/Sim1Priority-v0")``) build this view of each
+    packaged task."""
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 10}
 
@@ -41,12 +45,15 @@ class SingleAgentEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._dt))}
 
     def reset(self, *, seed=None, options=None):
+        seed = check_seed(seed)
         super().reset(seed=seed)
         obs, infos = self._par.reset(seed=seed, options=options)
         self._obs = obs
         return obs[self.agent], infos[self.agent]
 
     def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("step() before reset(): call reset() before step()")
         raw = self._par.raw
         a = np.asarray(action, dtype=np.float32)
         if a.shape != (2,):
