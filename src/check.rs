@@ -106,6 +106,21 @@ pub fn reach(spec: &Spec, steps: usize) -> f64 {
     x
 }
 
+/// The fastest a robot on the rho* ring can orbit, rad/s, with the target
+/// moving at up to `target_speed` m/s: the speed limit left over by the
+/// target's motion, and the centripetal acceleration the robot can give.
+pub fn fastest_orbit(spec: &Spec, target_speed: f64) -> f64 {
+    let r = &spec.world.robot;
+    let rho = spec.formation.rho_star;
+    (((r.max_speed - target_speed).max(0.0)) / rho).min((r.max_accel / rho).sqrt())
+}
+
+/// The smallest |e_omega| = |omega - omega*| a robot held on the ring can
+/// keep, rad/s (0 when omega* is within [`fastest_orbit`]).
+pub fn omega_error_floor(spec: &Spec, target_speed: f64) -> f64 {
+    (spec.formation.omega_star - fastest_orbit(spec, target_speed)).max(0.0)
+}
+
 /// Every feasibility finding for `spec`.
 pub fn feasibility(spec: &Spec) -> Vec<Finding> {
     let mut out = vec![robot_count(spec), arena_size(spec)];
@@ -166,17 +181,17 @@ pub fn feasibility(spec: &Spec) -> Vec<Finding> {
         ));
     }
 
-    let best_omega = (((r.max_speed - vt).max(0.0)) / rho).min((r.max_accel / rho).sqrt());
     let t = &spec.episode.terminate;
     if t.enabled {
-        let can = w - best_omega <= t.omega;
+        let floor = omega_error_floor(spec, vt);
+        let can = floor <= t.omega;
         out.push(Finding::warn_unless(
             can,
             "early termination",
             if can {
                 format!("|e_omega| < {} rad/s is reachable", t.omega)
             } else {
-                format!("|e_omega| >= {:.3} rad/s at best, above the threshold {} rad/s: episodes never end early", w - best_omega, t.omega)
+                format!("|e_omega| >= {floor:.3} rad/s at best, above the threshold {} rad/s: episodes never end early", t.omega)
             },
         ));
     }

@@ -278,6 +278,11 @@ pub enum Command {
         /// The cells ran with `encircle study --paper-scale`.
         #[arg(long)]
         paper_scale: bool,
+        /// The output directory of the claims file's paper-scale study
+        /// (`paper_scale.study`): its finished cells are compacted into
+        /// `paper_scale.cells` before the report reads them.
+        #[arg(long, value_name = "DIR")]
+        paper_runs: Option<PathBuf>,
     },
     /// Count learner collapses over a study's cells (PAPER.md, "Learner
     /// collapse"): compacts every finished cell of STUDY_DIR into
@@ -382,7 +387,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Collapse { study_dir, study, out, factor, window } => {
             collapse(encircle::report::collapse::CollapseOptions { study_dir, study, out, rule: encircle::report::collapse::CollapseRule { factor, window } })
         }
-        Command::Report { study_dir, claims, study, out, paper_scale } => report(encircle::report::ReportOptions { study_dir, claims, study, out, paper_scale }),
+        Command::Report { study_dir, claims, study, out, paper_scale, paper_runs } => report(encircle::report::ReportOptions { study_dir, claims, study, out, paper_scale, paper_runs }),
         Command::Study { study, list, out, cell, jobs, aggregate, emit_slurm, max_parallel, rates_from, sbatch, sbatch_aggregate, exe, time, signal_before, with_report, paper_scale, allow_dirty } => {
             let action = match (list, cell, jobs, aggregate, emit_slurm) {
                 (true, ..) => StudyAction::List,

@@ -181,7 +181,7 @@ fn compact_cells_of_another_spec_are_refused_and_the_report_is_kept() {
     std::fs::write(&curves, nan).unwrap();
     let out = run(&[]);
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
-    assert!(stderr(&out).contains("sim1_no_priority-base-s1/curves.csv: line 4, column final_abs_e_rho: \"NaN\" is not a finite number"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cell sim1_no_priority-base-s1:") && stderr(&out).contains("curves.csv differs from the sha256 its compaction recorded"), "{}", stderr(&out));
     std::fs::write(&curves, lines).unwrap();
     let manifest = copy.join("cells/sim3_escaping-base-s1/manifest.json");
     std::fs::rename(&manifest, dir.join("manifest.json")).unwrap();
@@ -269,12 +269,27 @@ fn edit_line(text: &str, k: usize, edit: impl Fn(&str) -> Option<String>) -> Str
     text.lines().enumerate().filter_map(|(i, l)| if i == k { edit(l) } else { Some(l.to_string()) }).map(|l| l + "\n").collect()
 }
 
+/// The manifest of compact cell `cell` with the digest its compaction
+/// recorded for `name` replaced by that of the file as it is now (a
+/// forger's edit); returns the manifest's text before.
+fn forge_derived(cell: &Path, name: &str) -> String {
+    let manifest = cell.join("manifest.json");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let now = encircle::experiment::digest::sha256_hex(&std::fs::read(cell.join(name)).unwrap());
+    m["derived"][name] = serde_json::Value::String(now);
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    text
+}
+
 #[test]
-fn derived_curves_no_compaction_writes_are_refused_and_a_failed_report_keeps_the_last() {
+fn derived_curves_edited_or_forged_are_refused_and_a_failed_report_keeps_the_last() {
     let (_dir, copy, study) = quick_copy("claims-derived");
     let run = || report_output(&copy, &study, &copy, &[]);
-    // The derived curves have no digest; what a compaction cannot have
-    // written is refused, naming the cell, the file and the line.
+    // Each edit of a derived curve is refused by the digest its compaction
+    // recorded, naming the cell and the file; with the digest forged to
+    // match, what a compaction cannot have written is refused too, naming
+    // the cell, the file and the line.
     let curves = copy.join("cells/sim1_priority-base-s2/curves.csv");
     let robots = copy.join("cells/sim1_priority-base-s2/robot_curves.csv");
     let (text, robot_text) = (std::fs::read_to_string(&curves).unwrap(), std::fs::read_to_string(&robots).unwrap());
@@ -297,10 +312,28 @@ fn derived_curves_no_compaction_writes_are_refused_and_a_failed_report_keeps_the
         assert_ne!(&original, edited, "the edit for {expect:?} must apply");
         std::fs::write(file, edited).unwrap();
         let out = run();
+        let name = file.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(out.status.code(), Some(1), "{expect}: {}", stderr(&out));
+        assert!(stderr(&out).contains("cell sim1_priority-base-s2:") && stderr(&out).contains(&format!("{name} differs from the sha256 its compaction recorded")), "{name}: {}", stderr(&out));
+        let cell = file.parent().unwrap();
+        let manifest = forge_derived(cell, &name);
+        let out = run();
         assert_eq!(out.status.code(), Some(1), "{expect}: {}", stderr(&out));
         assert!(stderr(&out).contains(expect), "expected {expect:?} in: {}", stderr(&out));
         std::fs::write(file, original).unwrap();
+        std::fs::write(cell.join("manifest.json"), manifest).unwrap();
     }
+    // A compact cell whose manifest records no digest of its curves (one
+    // compacted before they had digests) is refused, saying how to mend it.
+    let cell = copy.join("cells/sim1_priority-base-s2");
+    let text = std::fs::read_to_string(cell.join("manifest.json")).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    m.as_object_mut().unwrap().remove("derived");
+    std::fs::write(cell.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let out = run();
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("records no sha256 of curves.csv"), "{}", stderr(&out));
+    std::fs::write(cell.join("manifest.json"), text).unwrap();
     assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "refused reports leave the old one intact");
     // A report that fails between its text files and its figures (a full
     // disk) leaves the last report whole and no staging directory.

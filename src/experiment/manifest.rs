@@ -78,6 +78,13 @@ pub struct Manifest {
     pub stages: BTreeMap<String, Stage>,
     /// sha256 of every other file in the run, by path relative to the run.
     pub files: BTreeMap<String, String>,
+    /// sha256 of the files a compaction derived from the run's log
+    /// (`curves.csv`, `robot_curves.csv`), recorded by the compaction in the
+    /// compact cell's copy of the manifest: the report reads them, so an
+    /// edit to them must be refused like an edit to a copied file. Empty
+    /// (and left out) in a full run's manifest.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub derived: BTreeMap<String, String>,
 }
 
 fn sha256_file(path: &Path) -> Result<String> {
@@ -157,11 +164,17 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
         git_commit: first_commit,
         stages,
         files,
+        derived: BTreeMap::new(),
     };
-    let mut json = serde_json::to_string_pretty(&m).expect("manifest serialises");
-    json.push('\n');
-    write_atomic(&path, json.as_bytes())?;
+    write_manifest(run, &m)?;
     Ok(m)
+}
+
+/// Writes `m` as `dir/manifest.json` (pretty JSON and a newline, atomically).
+pub fn write_manifest(dir: &Path, m: &Manifest) -> Result<()> {
+    let mut json = serde_json::to_string_pretty(m).expect("manifest serialises");
+    json.push('\n');
+    write_atomic(&dir.join(MANIFEST), json.as_bytes())
 }
 
 /// `names` with every folder replaced by the files under it, as `files`

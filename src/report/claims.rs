@@ -35,7 +35,48 @@ pub struct ClaimsFile {
     /// of their rows beside the base reading's row of the same test.
     #[serde(default)]
     pub variants: Vec<Variant>,
+    /// Fewest usable seeds a row is decided on (default 5): below it the
+    /// row reads "too few seeds", whatever its interval says, because a
+    /// percentile bootstrap over so few seeds covers far less than it
+    /// claims (REPORT.md quotes the simulated coverage).
+    #[serde(default = "default_min_seeds")]
+    pub min_seeds: usize,
+    /// What the remedy costs: each remedied group against the printed group
+    /// it remedies, on the seeds of both that did not collapse (REPORT.md,
+    /// "What the remedy costs").
+    #[serde(default)]
+    pub costs: Vec<Cost>,
+    /// The rows of some claims decided again at the paper's scale, on the
+    /// cells of a second study (REPORT.md, "At the paper's scale").
+    #[serde(default)]
+    pub paper_scale: Option<PaperScale>,
     pub claims: Vec<Claim>,
+}
+
+/// A second study that trains as long as the paper, for some claims.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperScale {
+    /// The study file, relative to the claims file.
+    pub study: String,
+    /// The directory holding its compact cells (in `cells/`), relative to
+    /// the claims file.
+    pub cells: String,
+    /// The ids of the claims whose rows it decides.
+    pub claims: Vec<String>,
+}
+
+/// A remedied group (`group`) and the printed group it changes (`of`),
+/// compared on their healthy seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cost {
+    pub group: String,
+    pub of: String,
+}
+
+fn default_min_seeds() -> usize {
+    5
 }
 
 /// One column of `summary.md`.
@@ -120,7 +161,26 @@ pub struct Test {
     pub why: String,
     pub measure: Measure,
     pub decide: Decide,
+    /// A rule that finds, per row, whether the row's spec or reward fixes
+    /// the outcome (see [`FixedIf`]); such a row moves to the by-design
+    /// section with the reason the rule computes.
+    #[serde(default)]
+    pub fixed_if: Option<FixedIf>,
     pub rows: Vec<Row>,
+}
+
+/// When a row's outcome is fixed before any robot learns, computed from
+/// the row's group (its spec, its training curves), never typed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FixedIf {
+    /// The dynamics cannot reach the |e_omega| threshold: with omega* rho*
+    /// above what a robot on the ring can fly (`encircle check`'s orbit
+    /// speed and acceleration), the smallest |e_omega| is above it.
+    OmegaOutOfReach,
+    /// Eq. 19's gate keeps r_omega closed: most of the group's robots end
+    /// the test's window with |e_phi| above the gate, so the priority
+    /// reward pays nothing for |e_omega| there.
+    OmegaGateClosed,
 }
 
 /// A reading: the group of cells (`<spec file stem>-<variant>`, all its
@@ -162,6 +222,12 @@ pub enum Against {
     /// The same training measure over another window `[from, to)` of
     /// training on the same cells (e.g. the reward late against early).
     Window { from: f64, to: f64 },
+    /// The same training measure over `length` of training from the block
+    /// in which the learners' first update falls (the first probe of
+    /// `learner_diagnostics.csv` with updates > 0), on the same cells: a
+    /// rise measured against the first trained policies, not against the
+    /// untrained ones of the warm-up, at any scale.
+    FromFirstUpdate { length: f64 },
 }
 
 impl Against {
@@ -372,10 +438,18 @@ fn no_labels(labels: &[String]) -> Result<(), (String, String)> {
 /// compared with) must be one of the study's: a misspelt group would only
 /// show up as a row noted "the study has no group".
 pub fn check_groups(claims: &ClaimsFile, claims_path: &Path, groups: &[String]) -> Result<(), ClaimsError> {
-    match named_groups(claims).find(|n| !groups.contains(n.group)) {
-        Some(n) => Err(n.refuse(claims_path, &format!("the study has no group {:?} (its groups: {})", n.group, groups.join(", ")))),
-        None => Ok(()),
+    if let Some(n) = named_groups(claims).find(|n| !groups.contains(n.group)) {
+        return Err(n.refuse(claims_path, &format!("the study has no group {:?} (its groups: {})", n.group, groups.join(", "))));
     }
+    for (i, c) in claims.costs.iter().enumerate() {
+        if let Some((field, g)) = [("group", &c.group), ("of", &c.of)].into_iter().find(|(_, g)| !groups.contains(g)) {
+            let text = std::fs::read_to_string(claims_path).unwrap_or_default();
+            return Err(ClaimsError::invalid(&format!("costs[{i}].{field}"), format!("the study has no group {g:?} (its groups: {})", groups.join(", ")))
+                .in_file(&claims_path.display().to_string())
+                .at(line_of(&text, &format!("{g:?}")).map(|l| (l, 1))));
+        }
+    }
+    Ok(())
 }
 
 /// A group named by a row of a test: its `group`, or the group it is
@@ -474,6 +548,9 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
     if b.resamples == 0 || !(b.confidence_pct > 0.0 && b.confidence_pct < 100.0) {
         return Err(fail("bootstrap", "needs resamples >= 1 and 0 < confidence_pct < 100".into()));
     }
+    if claims.min_seeds == 0 {
+        return Err(fail("min_seeds", "must be at least 1 seed".into()));
+    }
     let mut ids: Vec<&str> = Vec::new();
     for (i, c) in claims.claims.iter().enumerate() {
         for (j, t) in c.tests.iter().enumerate() {
@@ -508,6 +585,12 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
                 }
             }
             for (k, r) in t.rows.iter().enumerate() {
+                if let Some(Against::FromFirstUpdate { length }) = r.against {
+                    if !matches!(t.measure, Measure::Training { .. }) {
+                        return Err(fail(&format!("{field}.rows[{k}].against"), "FromFirstUpdate compares two windows of a Training measure only".into()));
+                    }
+                    check_window(0.0, length).map_err(|m| fail(&format!("{field}.rows[{k}].against.length"), m))?;
+                }
                 if let Some(Against::Window { from, to }) = r.against {
                     if !matches!(t.measure, Measure::Training { .. }) {
                         return Err(fail(&format!("{field}.rows[{k}].against"), "Window compares two windows of a Training measure only".into()));
@@ -638,7 +721,7 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("reproductions/claims.ron");
         let (claims, _) = load_claims(&path).unwrap();
         let readings = claims.verdict_readings();
-        assert_eq!(&readings[..3], ["printed", "remedied", "feasible"], "in the order the rows first name them");
+        assert_eq!(&readings[..4], ["printed", "remedied", "remedied, screening seeds", "feasible"], "in the order the rows first name them");
         for r in &readings {
             let columns = claims.summary.iter().filter(|c| c.readings.iter().any(|cr| cr.reading == *r)).count();
             assert_eq!(columns, 1, "{r}");
@@ -650,7 +733,7 @@ mod tests {
         bare.claims[0].tests[0].rows[0].by_design = Some("why".into());
         bare.claims.truncate(1);
         bare.claims[0].tests.truncate(1);
-        assert_eq!(bare.verdict_readings(), ["remedied", "feasible", "printed, steep slopes"], "the by-design row's reading is not a verdict reading");
+        assert_eq!(bare.verdict_readings(), ["remedied", "remedied, screening seeds", "feasible", "printed, steep slopes"], "the by-design row's reading is not a verdict reading");
         let (field, message, ..) = check_layout(&bare).unwrap_err();
         assert_eq!(field, "variants[0].of", "{message}: \"printed\" now reads by design only");
         bare.variants.clear();

@@ -526,6 +526,9 @@ pub fn check_compact(dir: &Path, cell: &str, curves: bool) -> Result<()> {
     if let Some(missing) = derived.into_iter().chain(recorded).find(|n| !dir.join(n).is_file()) {
         return Err(ReportError::Data(format!("cell {cell}: {} is missing (its manifest records it, or the compaction writes it)", dir.join(missing).display())));
     }
+    if curves {
+        check_derived(dir, cell, &manifest)?;
+    }
     for name in copied_files(dir)?.into_iter().filter(|n| n != "manifest.json") {
         let want = digests.get(&name).and_then(|d| d.as_str()).ok_or_else(|| ReportError::Data(format!("cell {cell}: {name} is not recorded in its manifest")))?;
         let bytes = std::fs::read(dir.join(&name)).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read {name}: {e}")))?;
@@ -538,6 +541,22 @@ pub fn check_compact(dir: &Path, cell: &str, curves: bool) -> Result<()> {
     }
     if !dir.join("spec.ron").is_file() {
         return Err(ReportError::Data(format!("cell {cell}: {} is missing", dir.join("spec.ron").display())));
+    }
+    Ok(())
+}
+
+/// The derived curves of a compact cell match the sha256 its compaction
+/// recorded ([`DERIVED`]): a changed digit in them would move a verdict.
+fn check_derived(dir: &Path, cell: &str, manifest: &serde_json::Value) -> Result<()> {
+    let recorded = manifest.get("derived").and_then(|d| d.as_object());
+    for name in DERIVED {
+        let want = recorded.and_then(|d| d.get(name)).and_then(|d| d.as_str()).ok_or_else(|| {
+            ReportError::Data(format!("cell {cell}: its manifest records no sha256 of {name} (compacted before the curves had digests: compact it again from its full run)"))
+        })?;
+        let bytes = std::fs::read(dir.join(name)).map_err(|e| ReportError::Data(format!("cell {cell}: cannot read {name}: {e}")))?;
+        if crate::experiment::digest::sha256_hex(&bytes) != want {
+            return Err(ReportError::Data(format!("cell {cell}: {} differs from the sha256 its compaction recorded: it was changed after the cell was compacted", dir.join(name).display())));
+        }
     }
     Ok(())
 }
@@ -578,6 +597,7 @@ pub fn copy_recorded(from: &Path, to: &Path) -> Result<()> {
 
 /// Writes the compact outputs of the finished run `run` into `out`.
 pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
+    check_full_run(run)?;
     std::fs::create_dir_all(out).map_err(ReportError::io("create", out))?;
     let curves = curves_from_log(&run.join("episodes.csv"), block)?;
     write_curves(&curves, &out.join("curves.csv"))?;
@@ -585,6 +605,40 @@ pub fn compact_cell(run: &Path, out: &Path, block: usize) -> Result<()> {
     for name in copied_files(run)? {
         let bytes = std::fs::read(run.join(&name)).map_err(ReportError::io("read", run.join(&name)))?;
         write_atomic(&out.join(&name), &bytes)?;
+    }
+    record_derived(out)
+}
+
+/// The files a compaction derives from the log, whose digests the compact
+/// manifest records ([`crate::experiment::manifest::Manifest::derived`]).
+pub const DERIVED: [&str; 2] = ["curves.csv", ROBOT_CURVES];
+
+/// Records the sha256 of the derived curves in the compact cell's manifest.
+fn record_derived(out: &Path) -> Result<()> {
+    use crate::experiment::manifest::{read_manifest, write_manifest};
+    let mut m = read_manifest(out).map_err(|e| ReportError::Data(format!("{}: {}", out.display(), crate::error::Chain(&e))))?.ok_or_else(|| ReportError::Data(format!("{} has no manifest.json", out.display())))?;
+    for name in DERIVED {
+        let bytes = std::fs::read(out.join(name)).map_err(ReportError::io("read", out.join(name)))?;
+        m.derived.insert(name.to_string(), crate::experiment::digest::sha256_hex(&bytes));
+    }
+    write_manifest(out, &m).map_err(|e| ReportError::Data(format!("{}: {}", out.display(), crate::error::Chain(&e))))
+}
+
+/// Checks a full run before it is compacted: its log and every file the
+/// compaction copies match the sha256 its manifest recorded, so that an
+/// edited log is refused instead of entering the compact cell under the
+/// original digest.
+fn check_full_run(run: &Path) -> Result<()> {
+    let path = run.join("manifest.json");
+    let m = crate::experiment::manifest::read_manifest(run)
+        .map_err(|e| ReportError::Data(format!("{}: {}", path.display(), crate::error::Chain(&e))))?
+        .ok_or_else(|| ReportError::Data(format!("{} is missing", path.display())))?;
+    for name in std::iter::once("episodes.csv".to_string()).chain(copied_files(run)?.into_iter().filter(|n| n != "manifest.json")) {
+        let want = m.files.get(&name).ok_or_else(|| ReportError::Data(format!("{}: {name} is not recorded in its manifest", run.display())))?;
+        let bytes = std::fs::read(run.join(&name)).map_err(ReportError::io("read", run.join(&name)))?;
+        if &crate::experiment::digest::sha256_hex(&bytes) != want {
+            return Err(ReportError::Data(format!("{} differs from the sha256 its manifest recorded: it was changed after the run", run.join(&name).display())));
+        }
     }
     Ok(())
 }

@@ -197,12 +197,13 @@ pub fn measure(m: &Measure, cell: &mut CellData, against: Option<&Against>) -> R
     match m {
         Measure::Training { column, from, to, per } => {
             let (from, to) = match against {
-                Some(Against::Window { from, to }) => (from, to),
-                _ => (from, to),
+                Some(Against::Window { from, to }) => (*from, *to),
+                Some(Against::FromFirstUpdate { length }) => first_update_window(cell, *length)?,
+                _ => (*from, *to),
             };
             let div = per.of(&cell.spec);
             let c = cell.curves()?;
-            Ok(vec![window_mean(c, column, *from, *to)? / div])
+            Ok(vec![window_mean(c, column, from, to)? / div])
         }
         Measure::Drift { column, from } => Ok(vec![drift(cell.curves()?, column, *from)?]),
         Measure::Settling { column, level, per } => {
@@ -294,6 +295,41 @@ fn enclosed_within(cell: &mut CellData, label: &str, controller: &str, bound: f6
 pub fn window_mean(c: &Curves, column: &str, from: f64, to: f64) -> Result<f64> {
     let values = c.column(column)?;
     window_mean_by(c, from, to, |i| Ok(values[i]))
+}
+
+/// The episode at which the block holding the learners' first update
+/// starts: the probe of `learner_diagnostics.csv` before the first one that
+/// counts updates (0 if that is the first probe). Probes come every
+/// [`crate::experiment::diagnostics::DIAGNOSTICS_EVERY`] episodes, the
+/// report's block, so the start is a block boundary.
+pub fn first_update_episode(cell: &mut CellData) -> Result<usize> {
+    let t = cell.diagnostics()?.ok_or_else(|| ReportError::Data(format!("the cell has no {}: the first update cannot be dated", crate::experiment::diagnostics::DIAGNOSTICS_FILE)))?;
+    let mut probes: Vec<(usize, bool)> = Vec::with_capacity(t.rows.len());
+    for row in 0..t.rows.len() {
+        probes.push((t.count(row, "episode")?, t.number(row, "updates")? > 0.0));
+    }
+    let first = probes.iter().filter(|p| p.1).map(|p| p.0).min().ok_or_else(|| ReportError::Data(format!("{}: no learner ever updated", t.file)))?;
+    Ok(probes.iter().map(|p| p.0).filter(|&e| e < first).max().unwrap_or(0))
+}
+
+/// The window `[from, to)` (fractions of training) of `length` of training
+/// from the block in which the first update falls ([`first_update_episode`]).
+pub fn first_update_window(cell: &mut CellData, length: f64) -> Result<(f64, f64)> {
+    let start = first_update_episode(cell)? as f64;
+    let n = cell.curves()?.total() as f64;
+    let from = start / n;
+    if from + length > 1.0 {
+        return Err(ReportError::Data(format!("the first update falls at episode {start} of {n}: {length} of training from there runs past the end")));
+    }
+    Ok((from, from + length))
+}
+
+/// The episodes `[first, end)` of the blocks whose middle lies in `[from,
+/// to)` of training (what a window's mean averages), `None` if none does.
+pub fn window_episodes(c: &Curves, from: f64, to: f64) -> Option<(usize, usize)> {
+    let n = c.total() as f64;
+    let inside: Vec<usize> = (0..c.block_start.len()).filter(|&i| (from * n..to * n).contains(&(c.block_start[i] as f64 + c.episodes[i] as f64 / 2.0))).collect();
+    Some((c.block_start[*inside.first()?], c.block_start[*inside.last()?] + c.episodes[*inside.last()?]))
 }
 
 /// Episode-weighted mean of `value(block)` over the blocks whose middle
@@ -532,6 +568,23 @@ mod tests {
         assert_eq!(measure(&m, &mut cell, None).unwrap(), [0.1]);
         assert_eq!(measure(&m, &mut cell, Some(&Against::Window { from: 0.0, to: 0.2 })).unwrap(), [4.0]);
         assert_eq!(measure(&m, &mut cell, Some(&Against::Group("other".into()))).unwrap(), [0.1], "a group is measured as written");
+        // Probes every 10 episodes; the learners first count updates at
+        // the probe after episode 30, so the first update falls in the
+        // block of episodes 20-29, and a window of 20 % from there holds
+        // episodes 20-39 (the rise is measured from the first trained
+        // policies, not from the warm-up's).
+        let probes = "episode,learner,updates\n10,0,0\n10,1,0\n20,0,0\n20,1,0\n30,0,12\n30,1,12\n40,0,50\n40,1,50\n";
+        std::fs::write(dir.join(crate::experiment::diagnostics::DIAGNOSTICS_FILE), probes).unwrap();
+        let mut cell = CellData::new(&dir, &spec);
+        assert_eq!(first_update_episode(&mut cell).unwrap(), 20);
+        let from_update = Against::FromFirstUpdate { length: 0.2 };
+        assert_eq!(measure(&m, &mut cell, Some(&from_update)).unwrap(), [0.75]);
+        let (from, to) = first_update_window(&mut cell, 0.2).unwrap();
+        assert_eq!(window_episodes(cell.curves().unwrap(), from, to), Some((20, 40)));
+        assert!(first_update_window(&mut cell, 0.9).is_err(), "a window past the end of training is an error");
+        std::fs::write(dir.join(crate::experiment::diagnostics::DIAGNOSTICS_FILE), "episode,learner,updates\n10,0,0\n").unwrap();
+        let mut cell = CellData::new(&dir, &spec);
+        assert!(first_update_episode(&mut cell).unwrap_err().to_string().contains("no learner ever updated"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

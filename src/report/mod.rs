@@ -17,13 +17,17 @@
 //!    Wall times go to `compute.md`, which a re-run changes.
 
 pub mod aggregate;
+mod by_design;
 pub mod claims;
 pub mod collapse;
 pub mod compact;
+mod costs;
 mod error;
+mod exact;
 mod figure_data;
 mod figures;
 pub mod measure;
+mod paper_scale;
 mod render;
 
 pub use aggregate::{aggregate, AggregateReport};
@@ -52,6 +56,9 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// The cells ran at the paper's scale (the study's `scale` dropped).
     pub paper_scale: bool,
+    /// The output directory of the claims file's paper-scale study, whose
+    /// finished cells are compacted beside the report's first.
+    pub paper_runs: Option<PathBuf>,
 }
 
 /// The outcome of one test on one reading.
@@ -86,8 +93,18 @@ pub struct RowResult {
     /// The same test over the seeds that did not collapse: a labelled
     /// secondary row beside this one, never in its place.
     pub healthy: Option<Box<RowResult>>,
-    /// Why the row holds or fails by construction (see [`claims::Row`]).
+    /// Why the row holds or fails by construction: the row's own words
+    /// (see [`claims::Row`]) or the reason its test's rule computed
+    /// ([`claims::FixedIf`]).
     pub by_design: Option<String>,
+    /// Per seed, the episodes `[first, end)` the compared window averages
+    /// ([`Against::FromFirstUpdate`] rows).
+    pub windows: Vec<(usize, usize)>,
+    /// The exact test's one-sided p of the claim (small: evidence that it
+    /// holds) and of its opposite (small: evidence that it fails); see
+    /// [`exact`].
+    pub p_exact: Option<f64>,
+    pub p_exact_against: Option<f64>,
 }
 
 impl RowResult {
@@ -107,7 +124,12 @@ impl RowResult {
     /// Whether the collapsed seeds decide this row: its verdict over the
     /// healthy seeds differs.
     pub fn decided_by_collapse(&self) -> bool {
-        self.healthy.as_ref().is_some_and(|h| h.verdict != self.verdict)
+        self.healthy.as_ref().is_some_and(|h| h.verdict.is_some() && h.verdict != self.verdict)
+    }
+
+    /// Whether the row was left undecided for its seed count.
+    pub fn too_few_seeds(&self) -> bool {
+        self.note.as_deref().is_some_and(|n| n.starts_with(exact::TOO_FEW))
     }
 }
 
@@ -383,6 +405,11 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
             for row in &test.rows {
                 let index = row_stream(&test.id, &row.reading, false);
                 let mut r = decide_row(&claims, claim.id.as_str(), test, row, &groups, &mut data, index);
+                if let (Some(rule), Some(group)) = (test.fixed_if, groups.get(&row.group)) {
+                    if let Some(why) = by_design::fixed_reason(rule, test, group, &mut data).map_err(ReportError::within(format!("test {} on group {}", test.id, row.group)))? {
+                        r.by_design = Some(why);
+                    }
+                }
                 r.collapsed = row_cells(row, &groups).into_iter().filter(|c| data.contains_key(&c.name) && is_collapsed(c)).map(|c| c.name.clone()).collect();
                 if !r.collapsed.is_empty() {
                     r.healthy = Some(Box::new(decide_row(&claims, claim.id.as_str(), test, row, &healthy_groups, &mut data, row_stream(&test.id, &row.reading, true))));
@@ -391,8 +418,15 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
             }
         }
     }
+    let healthy_with_data: BTreeMap<String, Vec<&Cell>> = healthy_groups.iter().map(|(g, cs)| (g.clone(), cs.iter().copied().filter(|c| data.contains_key(&c.name)).collect())).collect();
+    let costs = costs::cost_rows(&claims.costs, &healthy_with_data, &mut data)?;
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
+    let paper = match &claims.paper_scale {
+        Some(p) => Some(paper_scale::decide(claims, &opts.claims, p, &rows, opts.paper_runs.as_deref())?),
+        None => None,
+    };
     let power = decidable_effects(&claims, &rows)?;
+    let coverage = exact::interval_coverage(claims.bootstrap.seed, claims.bootstrap.confidence_pct)?;
     let contacts = measure::contact_rows(&groups, &mut data)?;
     let figure_inputs = figure_data::Inputs { groups: &groups, rows: &rows, by_cell: &collapses, seed: claims.bootstrap.seed };
     let figures = figure_data::figure_data(&figure_inputs, &mut data)?;
@@ -411,6 +445,9 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
         collapse: &collapse_groups,
         power: &power,
         contacts: &contacts,
+        costs: &costs,
+        paper: paper.as_ref(),
+        coverage: &coverage,
         runs: &runs,
         with_data: &with_data,
         write_to: &staging,
@@ -495,6 +532,19 @@ pub(crate) fn seed_means(values: &[Vec<f64>]) -> Vec<f64> {
     values.iter().map(|v| v.iter().sum::<f64>() / v.len() as f64).collect()
 }
 
+/// Per cell with data, the episodes the window of `length` from the first
+/// update averages.
+fn first_update_windows(group: &[&Cell], data: &mut BTreeMap<String, CellData>, length: f64) -> Result<Vec<(usize, usize)>> {
+    let mut out = Vec::new();
+    for c in group {
+        let Some(d) = data.get_mut(&c.name) else { continue };
+        let (from, to) = measure::first_update_window(d, length)?;
+        let held = measure::window_episodes(d.curves()?, from, to).ok_or_else(|| ReportError::Data(format!("cell {}: no training block lies in the window from the first update", c.name)))?;
+        out.push(held);
+    }
+    Ok(out)
+}
+
 fn decide_row(
     claims: &ClaimsFile,
     claim: &str,
@@ -530,6 +580,9 @@ fn decide_row(
         collapsed: Vec::new(),
         healthy: None,
         by_design: row.by_design.clone(),
+        windows: Vec::new(),
+        p_exact: None,
+        p_exact_against: None,
     };
     if group.is_empty() {
         r.note = Some(format!("the study has no group {:?}", row.group));
@@ -566,7 +619,7 @@ fn fill_row(
     r.mean = Some(stats::stratified_bootstrap(&this, Statistic::Mean, &cfg, &mut rng)?);
     let iqm = stats::stratified_bootstrap(&this, Statistic::Iqm, &cfg, &mut rng)?;
     r.iqm = Some(iqm);
-    r.verdict = Some(match test.decide {
+    let interval_verdict = match test.decide {
         Decide::AtMost(x) => stats::verdict(iqm.ci, x, Direction::AtMost),
         Decide::AtLeast(x) => stats::verdict(iqm.ci, x, Direction::AtLeast),
         Decide::Lower | Decide::Higher => {
@@ -576,7 +629,7 @@ fn fill_row(
                     let cells = groups.get(g).ok_or_else(|| ReportError::Data(format!("the study has no group {g:?} to compare with")))?;
                     group_values(test, cells, data, None)?
                 }
-                Against::Controller(_) | Against::Window { .. } => group_values(test, group, data, Some(against))?,
+                Against::Controller(_) | Against::Window { .. } | Against::FromFirstUpdate { .. } => group_values(test, group, data, Some(against))?,
             };
             // Another controller or window on the same cells: seed j of one
             // side is seed j of the other, so the comparison is paired.
@@ -586,15 +639,30 @@ fn fill_row(
                 return Ok(());
             }
             r.other_seeds = other.len();
+            if let Against::FromFirstUpdate { length } = against {
+                r.windows = first_update_windows(group, data, *length)?;
+            }
             let other = seed_stratum(&other);
             r.other_iqm = Some(stats::stratified_bootstrap(&other, Statistic::Iqm, &cfg, &mut rng)?.point);
             // P(X > Y): X is the side the claim says is larger.
             let (x, y) = if test.decide == Decide::Lower { (&other, &this) } else { (&this, &other) };
             let poi = if paired { stats::paired_poi_bootstrap(x, y, &cfg, &mut rng)? } else { stats::poi_bootstrap(x, y, &cfg, &mut rng)? };
             r.poi = Some(poi);
+            let (p, q) = if paired { exact::paired(&x[0], &y[0])? } else { exact::groups(&x[0], &y[0])? };
+            (r.p_exact, r.p_exact_against) = (Some(p), Some(q));
             stats::poi_verdict(poi)
         }
-    });
+    };
+    if let Decide::AtMost(x) | Decide::AtLeast(x) = test.decide {
+        let (p, q) = exact::threshold(&this[0], x, test.decide == Decide::AtMost(x));
+        (r.p_exact, r.p_exact_against) = (Some(p), Some(q));
+    }
+    let fewest = if test.decide.is_comparison() { r.seeds.0.min(r.other_seeds) } else { r.seeds.0 };
+    if fewest < claims.min_seeds {
+        r.note = Some(format!("{}: {fewest} usable, the report decides on at least {}", exact::TOO_FEW, claims.min_seeds));
+        return Ok(());
+    }
+    r.verdict = Some(exact::confirmed(interval_verdict, r.p_exact, r.p_exact_against, exact::alpha(b.confidence_pct)));
     Ok(())
 }
 

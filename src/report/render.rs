@@ -30,10 +30,22 @@ pub struct Context<'a> {
     pub power: &'a super::Decidable,
     /// The contact table's rows (C6), by group and controller.
     pub contacts: &'a [super::measure::ContactRow],
+    /// What the remedy costs, per remedied group and measure.
+    pub costs: &'a [super::costs::CostRow],
+    /// The rows decided again at the paper's scale.
+    pub paper: Option<&'a super::paper_scale::PaperRows>,
+    /// The IQM interval's simulated coverage, by seed count.
+    pub coverage: &'a [(usize, f64)],
     /// Each cell's commits and compute, from its manifest.
     pub runs: &'a BTreeMap<String, super::measure::RunFacts>,
     /// The cells with compact outputs in the report directory.
     pub with_data: &'a std::collections::BTreeSet<String>,
+}
+
+/// A fraction of training as a percentage, e.g. `5`, `2.5`.
+pub fn percent(fraction: f64) -> String {
+    let p = format!("{:.2}", fraction * 100.0);
+    p.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// A number with as many digits as its size needs.
@@ -53,6 +65,7 @@ pub fn verdict_word(r: &RowResult) -> String {
         Some(Verdict::Holds) => "holds".into(),
         Some(Verdict::Fails) => "fails".into(),
         Some(Verdict::Inconclusive) => "inconclusive".into(),
+        None if r.too_few_seeds() => "too few seeds".into(),
         None if r.note.as_deref().is_some_and(|n| !n.starts_with("pending")) => "undecided".into(),
         None => "pending".into(),
     }
@@ -74,7 +87,16 @@ fn against_name(a: &Against) -> String {
         Against::Group(g) => format!("`{g}`"),
         Against::Controller(c) => format!("the {c} controller"),
         Against::Window { from, to } => format!("the same seeds over {}-{} % of training", num(from * 100.0), num(to * 100.0)),
+        Against::FromFirstUpdate { length } => format!("the same seeds over {} % of training from the block of their first update", percent(*length)),
     }
+}
+
+/// The episodes a first-update window held, e.g. "episodes 150-249 on
+/// every seed" or "episodes 150-249 to 200-299, by seed".
+fn window_text(windows: &[(usize, usize)]) -> Option<String> {
+    let (lo, hi) = (windows.iter().min()?, windows.iter().max()?);
+    let span = |w: &(usize, usize)| format!("{}-{}", w.0, w.1 - 1);
+    Some(if lo == hi { format!("episodes {} on every seed", span(lo)) } else { format!("episodes {} to {}, by seed", span(lo), span(hi)) })
 }
 
 fn criterion(r: &RowResult) -> String {
@@ -84,7 +106,8 @@ fn criterion(r: &RowResult) -> String {
         (Decide::Lower, Some(a)) | (Decide::Higher, Some(a)) => {
             let word = if r.decide == Decide::Lower { "lower" } else { "higher" };
             let other = r.other_iqm.map(|v| format!(" (IQM {})", num(v))).unwrap_or_default();
-            format!("{word} than {}{other}", against_name(a))
+            let held = window_text(&r.windows).map(|w| format!(": {w}")).unwrap_or_default();
+            format!("{word} than {}{held}{other}", against_name(a))
         }
         _ => String::new(),
     }
@@ -94,7 +117,13 @@ fn value_cells(r: &RowResult) -> (String, String) {
     let mean = r.mean.map(|m| format!("{} [{}, {}]", num(m.point), num(m.ci.lo), num(m.ci.hi))).unwrap_or_else(|| "-".into());
     let iqm = r.iqm.map(|e| format!("{} [{}, {}]", num(e.point), num(e.ci.lo), num(e.ci.hi))).unwrap_or_else(|| "-".into());
     let poi = r.poi.map(|p| format!("; P = {:.2} [{:.2}, {:.2}]", p.point, p.ci.lo, p.ci.hi)).unwrap_or_default();
-    (mean, format!("{iqm}{poi}"))
+    let exact = r.p_exact.map(|p| format!("; {}", p_text(p))).unwrap_or_default();
+    (mean, format!("{iqm}{poi}{exact}"))
+}
+
+/// An exact p-value: `p = 0.031`, or `p < 0.001`.
+fn p_text(p: f64) -> String {
+    if p >= 0.001 { format!("p = {p:.3}") } else { "p < 0.001".into() }
 }
 
 /// Per-seed values, strata separated by `/`.
@@ -102,7 +131,7 @@ fn per_seed(r: &RowResult) -> String {
     r.values.iter().map(|v| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(" / ")).collect::<Vec<_>>().join(", ")
 }
 
-fn md_escape(s: &str) -> String {
+pub fn md_escape(s: &str) -> String {
     s.replace('|', "\\|")
 }
 
@@ -379,12 +408,19 @@ fn report_md(ctx: &Context<'_>, figures: &[String]) -> Result<String> {
     }
     let _ = writeln!(s, "{}\n", scale_text(ctx));
     let _ = writeln!(s, "{}\n", statistics_text(ctx));
+    let _ = writeln!(s, "{}\n", super::exact::paragraph(ctx.coverage, ctx.claims.bootstrap.confidence_pct, ctx.claims.min_seeds));
     let _ = writeln!(s, "## Verdicts\n\n{}", verdict_table(ctx));
+    if let Some(p) = ctx.paper {
+        let _ = writeln!(s, "## At the paper's scale\n\n{}", super::paper_scale::section(p, ctx.rows, ctx.groups));
+    }
     let _ = writeln!(s, "## What the seeds can decide\n\n{}", power_section(ctx));
     if ctx.rows.iter().any(|r| r.by_design.is_some()) {
         let _ = writeln!(s, "## Rows that hold or fail by design\n\n{}", by_design_section(ctx));
     }
     let _ = writeln!(s, "## Learner collapse\n\n{}", collapse_section(ctx));
+    if !ctx.costs.is_empty() {
+        let _ = writeln!(s, "## What the remedy costs\n\n{}", super::costs::section(ctx.costs));
+    }
     let sens = sensitivity_table(ctx);
     if !sens.is_empty() {
         let _ = writeln!(s, "## Sensitivity: does a verdict flip?\n\n{sens}");
@@ -523,6 +559,9 @@ struct VerdictRow<'a> {
     poi: Option<String>,
     poi_lo: Option<String>,
     poi_hi: Option<String>,
+    /// The exact test's one-sided p of the claim, and of its opposite.
+    p_exact: Option<String>,
+    p_exact_against: Option<String>,
     verdict: String,
     /// `all` (the primary row) or `healthy` (the secondary row over the
     /// seeds that did not collapse).
@@ -552,6 +591,8 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
                 poi: r.poi.map(|e| f(e.point)),
                 poi_lo: r.poi.map(|e| f(e.ci.lo)),
                 poi_hi: r.poi.map(|e| f(e.ci.hi)),
+                p_exact: r.p_exact.map(f),
+                p_exact_against: r.p_exact_against.map(f),
                 verdict: verdict_word(r),
                 seeds_used,
                 collapsed: primary.collapsed.join(";"),
