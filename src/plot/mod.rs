@@ -3,8 +3,10 @@
 //! `ab_glyph` route and the DejaVu Sans font embedded in the binary, so the
 //! PNG and GIF bytes are the same on every machine.
 
+pub(crate) mod axis;
 mod error;
 mod gif_writer;
+pub(crate) mod legend;
 mod replay;
 mod scene;
 mod series;
@@ -17,7 +19,7 @@ pub use replay::{frame_delay, render_frame, write_replay_gif, BadArgument};
 pub use scene::{plot_paths, plot_snapshots, read_trajectory_csv, SceneGeometry, Track};
 pub use series::{moving_average, read_training_csv, TrainingSeries};
 pub use training::{plot_comparison, plot_training};
-pub(crate) use training::{episode_panel, range};
+pub(crate) use training::{darker, episode_panel, range};
 
 /// The embedded font (DejaVu Sans, see assets/fonts/DejaVu-LICENSE).
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");

@@ -1,6 +1,7 @@
 use super::{err, moving_average, render_png, Canvas, TrainingSeries};
 use super::error::Result;
 use plotters::prelude::*;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use std::path::Path;
 
@@ -10,8 +11,9 @@ const H: u32 = 900;
 /// At most this many raw points per series.
 const RAW_POINTS: usize = 2500;
 
-/// The moving-average line's colour: the raw colour, darkened.
-fn darker(c: RGBColor) -> RGBColor {
+/// `c` darkened: a moving-average line's colour from its raw values', and
+/// (in the report's figures) a collapsed seed's from its group's.
+pub(crate) fn darker(c: RGBColor) -> RGBColor {
     RGBColor((c.0 as u16 * 3 / 5) as u8, (c.1 as u16 * 3 / 5) as u8, (c.2 as u16 * 3 / 5) as u8)
 }
 
@@ -34,22 +36,26 @@ const PANELS: [Panel<'static>; 5] = [
     Panel { label: "(e) cumulative reward per episode", y_desc: "reward", pick: |s| &s.reward },
 ];
 
-/// The y range of `series` with 5 % padding ((0, 1) when empty).
-/// A training-curve panel: episodes on x from 0 to `x_max`, `y` on y, its
-/// axes and light grid drawn; `caption` with its font size.
-pub(crate) fn episode_panel<'a, 'b>(
+/// A training-curve panel: episodes on x from 0 to `x_max`, `y` on y (a
+/// range, or a [`super::axis::YAxis`]), its axes and light grid drawn;
+/// `caption` with its font size.
+pub(crate) fn episode_panel<'a, 'b, Y>(
     area: &'a Canvas<'b>,
     caption: (&str, u32),
     unit: &str,
     x_max: f64,
-    y: (f64, f64),
-) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    y: Y,
+) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, Y::CoordDescType>>>
+where
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
     let mut chart = ChartBuilder::on(area)
         .caption(caption.0, ("sans-serif", caption.1))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..x_max, y.0..y.1)
+        .build_cartesian_2d(0.0..x_max, y)
         .map_err(err)?;
     chart
         .configure_mesh()
@@ -66,6 +72,7 @@ pub(crate) fn episode_panel<'a, 'b>(
     Ok(chart)
 }
 
+/// The y range of `series` with 5 % padding ((0, 1) when empty).
 pub(crate) fn range(series: &[&[f64]]) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
@@ -99,7 +106,7 @@ fn draw_on(root: &Canvas<'_>, runs: &[(&str, &TrainingSeries)], title: &str) -> 
         let all: Vec<&[f64]> = runs.iter().map(|(_, s)| (panel.pick)(s)).collect();
         let (lo, hi) = range(&all);
         let x_max = runs.iter().map(|(_, s)| s.episode.last().copied().unwrap_or(1.0)).fold(1.0, f64::max);
-        let mut chart = episode_panel(area, (panel.label, 20), panel.y_desc, x_max, (lo, hi))?;
+        let mut chart = episode_panel(area, (panel.label, 20), panel.y_desc, x_max, lo..hi)?;
         for (k, (_, s)) in runs.iter().enumerate() {
             // Raw values: every `stride`-th episode, faint, so that tens of
             // thousands of episodes do not paint the panel solid.

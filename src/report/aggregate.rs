@@ -25,7 +25,8 @@
 //!   interval, min and max;
 //! - `training_<spec>.png`: the report's training panels for every variant
 //!   of the spec, the IQM over seeds with its pointwise band, one colour a
-//!   variant, and every robot's |e_rho| with the collapsed ones bold.
+//!   variant, the seeds of collapsed cells dashed, and every robot's |e_rho|
+//!   with the collapsed ones bold.
 
 use super::claims::{BootstrapSpec, Measure, Per, Reduce};
 use super::compact::Curves;

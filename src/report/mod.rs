@@ -605,7 +605,8 @@ mod tests {
 
     /// Every interval of the committed claims reports draws its own stream:
     /// rows and their healthy-seeds rows by test and reading, power
-    /// simulations by design, figure bands by group; none shares a stream.
+    /// simulations by design, figure bands by figure and group; none shares a
+    /// stream.
     #[test]
     fn every_stream_of_the_claims_report_is_its_own() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -624,7 +625,8 @@ mod tests {
                 groups.insert(r.group.as_str());
             }
         }
-        all.extend(groups.into_iter().map(figure_data::band_stream));
+        all.extend(groups.iter().map(|g| figure_data::band_stream(g)));
+        all.extend(groups.iter().map(|g| figure_data::snapshot_band_stream(g)));
         for seeds in 1..=20 {
             all.push(power_stream(Design::Threshold { seeds }));
             all.push(power_stream(Design::Paired { seeds }));
