@@ -240,20 +240,23 @@ fn arena_size(spec: &Spec) -> Finding {
     )
 }
 
-/// Whether learning starts before training ends; the training length
+/// Whether learning starts before training ends, for the robots and for a
+/// learned target with a learner of its own; the training length
 /// `episodes x steps` must fit the u64 step counter.
 fn warm_up(spec: &Spec) -> Finding {
     let (episodes, steps) = (spec.episode.episodes, spec.episode.steps);
-    let warmup = spec.learner.warmup.unwrap_or(spec.learner.buffer_capacity);
+    let warmup_of = |i: usize| {
+        let l = spec.learner_of(i);
+        l.warmup.unwrap_or(l.buffer_capacity) as u64
+    };
+    let (robots, target) = (warmup_of(0), warmup_of(spec.learner_count() - 1));
     // Validation refuses a length that overflows; saturate rather than wrap
     // for a spec built in code.
     let total = (episodes as u64).saturating_mul(steps as u64);
-    let ok = (warmup as u64) < total;
-    Finding::warn_unless(
-        ok,
-        "learner warm-up",
-        format!("updates start after {warmup} transitions per learner; training collects at most {total}{}", if ok { "" } else { ": no update would ever run" }),
-    )
+    let ok = robots.max(target) < total;
+    let starts = if target == robots { format!("{robots} transitions per learner") } else { format!("{robots} transitions per robot, {target} for the target") };
+    let why = if ok { "" } else if robots >= total { ": no update would ever run" } else { ": the target would never update" };
+    Finding::warn_unless(ok, "learner warm-up", format!("updates start after {starts}; training collects at most {total}{why}"))
 }
 
 #[cfg(test)]
@@ -269,5 +272,18 @@ mod tests {
         assert!((ring_spacing(0.25, 4) - 0.5 * core::f64::consts::FRAC_1_SQRT_2).abs() < 1e-15);
         // Not even two robots fit on a ring smaller than their safe radius.
         assert_eq!(robots_on_ring(0.05, 0.1, 64), 0);
+    }
+
+    /// A target learner of its own is checked for its own warm-up, and
+    /// named where it alone would never update.
+    #[test]
+    fn the_warm_up_check_names_a_target_that_would_never_update() {
+        let mut s = Spec { target_motion: TargetMotion::Learned, ..Default::default() };
+        (s.episode.episodes, s.episode.steps, s.learner.warmup) = (10, 10, Some(64));
+        let shared = warm_up(&s);
+        assert!(shared.level == Level::Ok && shared.detail.contains("after 64 transitions per learner;"), "{shared}");
+        s.target_learner = Some(crate::spec::LearnerSpec { warmup: Some(200), ..s.learner.clone() });
+        let own = warm_up(&s);
+        assert!(own.level == Level::Warn && own.detail.contains("64 transitions per robot, 200 for the target") && own.detail.ends_with("the target would never update"), "{own}");
     }
 }

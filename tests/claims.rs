@@ -104,7 +104,8 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     let elsewhere = dir.join("elsewhere");
     let study = root().join("reproductions/studies/claims_rerun.ron");
     let log = report(&copy, &study, &elsewhere);
-    assert!(log.contains("90 of 90 cells have data (90 compacted or copied"), "{log}");
+    // The 25 cells of `remedied_unseen` and `remedied_robots` have not run.
+    assert!(log.contains("90 of 115 cells have data (90 compacted or copied"), "{log}");
     // The collapse table (COLLAPSE.md, collapse_cells.csv) comes from the
     // same committed cells, byte for byte.
     let collapse = ok(bin().current_dir(root()).args(["collapse", &copy.display().to_string(), "--study", &study.display().to_string(), "--out", &elsewhere.display().to_string()]).output().unwrap());

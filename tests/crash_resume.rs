@@ -139,6 +139,33 @@ fn a_killed_td3_run_resumes_to_identical_bytes() {
     common::assert_same_file(&reference.join("learner_diagnostics.csv"), &out.join("learner_diagnostics.csv"), "TD3 diagnostics");
 }
 
+/// A learned target with a learner of its own (TD3 on narrower networks
+/// beside the robots' DDPG): its state goes through a checkpoint like the
+/// robots', so a run killed on 2 threads and resumed on 1 ends with the
+/// bytes of an uninterrupted run, and its policies load for evaluation.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_killed_run_with_a_target_learner_of_its_own_resumes_to_identical_bytes() {
+    let d = tmp("target-learner");
+    let learner = "learner: (warmup: Some(64), batch_size: 32, buffer_capacity: 200)";
+    let own = format!("{learner}, target_learner: Some((algorithm: Td3(()), hidden: [16, 16], warmup: Some(96), batch_size: 16, buffer_capacity: 300))");
+    let episode = format!("episode: (episodes: 12, steps: 30, checkpoint_every: 2), {own}");
+    let spec = common::edited_spec("sim3_escaping.ron", &[("episode: (episodes: 60000, steps: 60)", episode.as_str())], &d, "own_target.ron");
+    let reference = d.join("reference");
+    let o = train(&spec, &reference, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(&std::fs::read(reference.join("policies/target.bin")).unwrap()[..8], b"ENCTD3_1", "the target's own algorithm");
+    assert_eq!(&std::fs::read(reference.join("policies/robot_0.bin")).unwrap()[..8], b"ENCDDPG1", "the robots' DDPG");
+    let out = d.join("killed");
+    assert!(!train(&spec, &out, Some("after-episode:5"), "2").status.success());
+    let o = resume(&out, None, "1");
+    assert!(o.status.success(), "resume failed: {}", stderr(&o));
+    assert_same_outputs(&reference, &out, "target learner of its own");
+    common::assert_same_file(&reference.join("learner_diagnostics.csv"), &out.join("learner_diagnostics.csv"), "diagnostics");
+    let o = bin().arg("eval").arg(&out).output().unwrap();
+    assert!(o.status.success(), "eval: {}", stderr(&o));
+}
+
 /// Sim I, 12 episodes of 30 steps with a checkpoint every 2, with
 /// `learner.critic_input: critic_input`.
 fn sim1_spec(dir: &Path, critic_input: &str) -> PathBuf {

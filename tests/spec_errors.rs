@@ -60,6 +60,36 @@ fn table_of_bad_specs_names_file_and_field() {
     }
 }
 
+/// `target_learner` is refused where the target does not learn (naming the
+/// field and why), and checked as `learner` is where it does, its errors
+/// naming `target_learner.<field>`.
+#[test]
+fn target_learner_is_checked_like_learner_and_only_for_a_learned_target() {
+    let repro = |name: &str| std::fs::read_to_string(format!("{}/reproductions/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let sim3 = repro("sim3_escaping");
+    let sim3_with = |learner: &str| sim3.replacen("seed: 3,", &format!("seed: 3, target_learner: Some({learner}),"), 1);
+    assert!(parse_str(&sim3_with("()"), "sim3.ron").is_ok(), "a learned target may have a learner of its own");
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        ("stationary target", with("seed: 1,", "seed: 1, target_learner: Some(()),"), "target_learner", "stationary"),
+        ("scripted target", with("target_motion: Stationary", "target_motion: Circle(centre: (0.0, 0.0), radius: 0.5, period: 30.0), target_learner: Some(())"), "target_learner", "scripted"),
+        ("random target", repro("sim2_moving").replacen("seed: 2,", "seed: 2, target_learner: Some(()),", 1), "target_learner", "RandomVelocity"),
+        ("gamma of 1", sim3_with("(gamma: 1.0)"), "target_learner.gamma", "[0, 1)"),
+        ("warm-up above the buffer", sim3_with("(buffer_capacity: 1000, warmup: Some(5000))"), "target_learner.warmup", "buffer_capacity"),
+        ("no hidden layers", sim3_with("(hidden: [])"), "target_learner.hidden", "layer widths"),
+        ("negative penalty", sim3_with("(actor_preact_l2: -0.01)"), "target_learner.actor_preact_l2", ">= 0"),
+        ("negative noise", sim3_with("(noise: Gaussian(sigma_start: -0.1, sigma_end: 0.1, decay_steps: 0))"), "target_learner.noise.sigma_start", ">= 0"),
+        ("TD3 delay 0", sim3_with("(algorithm: Td3((policy_delay: 0)))"), "target_learner.algorithm.policy_delay", "at least 1"),
+        ("unknown field", sim3_with("(bach_size: 3)"), "bach_size", "batch_size"),
+        ("a centralised target critic", sim3_with("(critic_input: AllActions)"), "target_learner.critic_input", "independent"),
+    ];
+    for (what, text, field, hint) in cases {
+        let msg = parse_str(&text, "sim.ron").expect_err(what).to_string();
+        assert!(msg.contains(field) && msg.contains(hint), "{what}: expected {field:?} and {hint:?} in: {msg}");
+    }
+    let both = sim3.replacen("seed: 3,", "seed: 3, learner: (critic_input: AllActions), target_learner: Some((critic_input: AllActions)),", 1);
+    assert!(parse_str(&both, "sim3.ron").is_ok(), "beside centralised robots it is what a copy of their learner carries");
+}
+
 #[test]
 fn parse_errors_carry_line_and_column() {
     let err = parse_str(&with("robots: 3,", "robots: \"three\","), "x.ron").unwrap_err();

@@ -1,5 +1,6 @@
 //! The learners of one experiment (DDPG, or TD3 as `learner.algorithm`
-//! says) as a [`Controller`]: robots act on their own local observation; in
+//! says; a learned target's as `target_learner`, if set, says) as a
+//! [`Controller`]: robots act on their own local observation; in
 //! training every learner stores its transition and is updated once per
 //! environment step (Section 4.1).
 
@@ -55,6 +56,7 @@ impl Learners {
         assert_eq!(obs_dims.len(), streams.len(), "one stream set per learner");
         let n = spec.world.robots;
         let learned_target = spec.target_motion.is_learned();
+        // The robots' learner decides: only robots read robots.
         let all_actions = spec.learner.critic_input == CriticInput::AllActions;
         let mut agents: Vec<Box<dyn Learner>> = Vec::with_capacity(obs_dims.len());
         for ((i, &obs_dim), streams) in obs_dims.iter().enumerate().zip(streams) {
@@ -64,7 +66,7 @@ impl Learners {
             let others_act_dim = if centralised { ACT * (n - 1) } else { 0 };
             let others_obs_dim = if centralised { (0..n).filter(|&j| j != i).map(|j| obs_dims[j]).sum() } else { 0 };
             let dims = AgentDims { obs_dim, act_dim: ACT, others_act_dim, others_obs_dim };
-            agents.push(build_learner(&spec.learner, spec.world.dt, streams, dims, i as u32));
+            agents.push(build_learner(spec.learner_of(i), spec.world.dt, streams, dims, i as u32));
         }
         let others_obs_len = agents.iter().map(|a| a.dims().others_obs_dim).max().unwrap_or(0);
         let obs: Vec<Vec<f32>> = agents.iter().map(|a| vec![0.0; a.dims().obs_dim]).collect();

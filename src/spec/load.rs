@@ -10,8 +10,9 @@ pub fn parse_str(text: &str, file: &str) -> Result<Spec, SpecError> {
     parse_with_overrides(text, file, &[])
 }
 
-/// Parses a spec (every default filled in) without validating it.
-pub(super) fn parse_unvalidated(text: &str, file: &str) -> Result<Spec, SpecError> {
+/// Parses a spec (every default filled in) without validating it: what a
+/// spec file says before overrides apply.
+pub fn parse_unvalidated(text: &str, file: &str) -> Result<Spec, SpecError> {
     ron::from_str(text).map_err(|e| parse_error(text, file, e))
 }
 

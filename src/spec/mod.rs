@@ -20,7 +20,7 @@ pub use error::{OfSpec, SpecError};
 pub use eval::{EvalPathSpec, EvalSpec};
 pub use formation::FormationSpec;
 pub use learner::{ActorOutput, Algorithm, CriticInput, LearnerSpec, NoiseBound, NoiseSpec, Td3Spec};
-pub use load::{load_file, load_file_with, parse_str, to_ron_string};
+pub use load::{load_file, load_file_with, parse_str, parse_unvalidated, to_ron_string};
 pub use overrides::{apply as apply_override, parse_with_overrides, Override};
 pub use reward::{CollisionGateScope, RewardSpec};
 pub use spec::Spec;

@@ -16,10 +16,20 @@
 //! into it is refused). A path that ends at a struct replaces it whole, as
 //! in a spec file: the fields VALUE leaves out take their defaults, not
 //! their current values.
+//!
+//! A path through an Option is refused (`learner.warmup.x`), with one
+//! exception: `target_learner`. A path into it goes into its learner when
+//! it is set, and, while it is `None`, into a copy of `learner` as it is at
+//! that moment (the learner the target learns with until then), so
+//! `target_learner.actor_preact_l2=0.0` changes that one field of the
+//! target's learner, and a later override of `learner` reaches the robots
+//! alone. The copy carries whatever earlier overrides (a study's seed and
+//! scale) put into `learner`. `target_learner=Some((...))` sets it whole.
 
 use super::load::parse_unvalidated;
 use super::splice::{splice, Refusal};
 use super::{to_ron_string, validate, Spec, SpecError};
+use std::borrow::Cow;
 
 /// One field replacement, with the words the user typed for it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -68,14 +78,28 @@ fn with_origin(file: &str, o: &Override) -> String {
     format!("{file} (with {})", o.origin)
 }
 
+/// The one Option a path may go through (see the module doc).
+const TARGET_LEARNER: &str = "target_learner";
+
 /// `spec` with the field at `o.path` replaced by `o.value` (not validated).
 pub fn apply(spec: &Spec, o: &Override) -> Result<Spec, SpecError> {
     let segments: Vec<&str> = o.path.split('.').collect();
-    splice(&to_ron_string(spec), &segments, &o.value).map_err(|refusal| match refusal {
+    let data = to_ron_string(&as_seen_from(spec, &segments));
+    splice(&data, &segments, &[TARGET_LEARNER], &o.value).map_err(|refusal| match refusal {
         Refusal::Path(message) => SpecError::invalid(&o.path, message),
         Refusal::Value { field, message } => SpecError::invalid(&field, format!("value {:?} does not fit: {message}", o.value)),
         Refusal::Data(message) => SpecError::invalid("", message),
     })
+}
+
+/// `spec` as an override at `path` finds it: with `target_learner` a copy
+/// of `learner` when the path goes into it while it is `None`.
+fn as_seen_from<'a>(spec: &'a Spec, path: &[&str]) -> Cow<'a, Spec> {
+    if path.len() > 1 && path[0] == TARGET_LEARNER && spec.target_learner.is_none() {
+        Cow::Owned(Spec { target_learner: Some(spec.learner.clone()), ..spec.clone() })
+    } else {
+        Cow::Borrowed(spec)
+    }
 }
 
 #[cfg(test)]
@@ -256,5 +280,65 @@ mod tests {
         let e = parse_with_overrides(&base(), "base.ron", &[Override::flag("--episodes", "episode.episodes", "0".into())]).unwrap_err();
         assert_eq!(e.field, "episode.episodes");
         assert!(e.to_string().contains("--episodes 0"), "{e}");
+    }
+
+    /// A Sim III spec: the target learns, with the robots' learner.
+    fn learned_base() -> String {
+        let target = super::super::BodySpec { max_speed: 0.6, ..Default::default() };
+        let world = super::super::WorldSpec { robots: 3, target, ..Default::default() };
+        to_ron_string(&Spec { world, target_motion: super::super::TargetMotion::Learned, ..Default::default() })
+    }
+
+    fn set_all(text: &str, args: &[&str]) -> Result<Spec, SpecError> {
+        let overrides: Vec<Override> = args.iter().map(|a| Override::parse_set(a).unwrap()).collect();
+        parse_with_overrides(text, "sim3.ron", &overrides)
+    }
+
+    /// The one Option a path goes through: into an unset `target_learner`
+    /// from a copy of `learner` as the earlier overrides left it, after
+    /// which `learner` and the target's learner move apart.
+    #[test]
+    fn a_path_into_an_unset_target_learner_starts_from_the_robots_learner() {
+        let s = set_all(&learned_base(), &["seed=7", "learner.warmup=Some(500)", "target_learner.actor_preact_l2=0.0", "learner.actor_preact_l2=0.01"]).unwrap();
+        assert_eq!((s.learner.warmup, s.learner.actor_preact_l2), (Some(500), 0.01));
+        let target = s.target_learner.clone().expect("materialised");
+        assert_eq!(target, crate::spec::LearnerSpec { warmup: Some(500), ..Default::default() }, "the copy carries the earlier warm-up, not the later penalty");
+        assert_eq!((s.learner_of(2).actor_preact_l2, s.learner_of(3).actor_preact_l2), (0.01, 0.0), "robots 0..3, then the target");
+        // Once set, a path goes into it and copies nothing again.
+        let again = set_all(&to_ron_string(&s), &["learner.batch_size=32", "target_learner.batch_size=16"]).unwrap();
+        assert_eq!((again.learner.batch_size, again.target_learner.as_ref().unwrap().batch_size, again.target_learner.as_ref().unwrap().warmup), (32, 16, Some(500)));
+        // A copy that changes nothing is the shared learner written out.
+        let same = set_all(&learned_base(), &["target_learner.actor_preact_l2=0.0"]).unwrap();
+        assert_eq!(same.target_learner.as_ref(), Some(&same.learner));
+        assert!(to_ron_string(&same).contains("target_learner: Some(("), "{}", to_ron_string(&same));
+    }
+
+    /// Set whole, `target_learner` is a normal override: the fields left out
+    /// take their defaults; `None` takes it away again.
+    #[test]
+    fn target_learner_is_set_whole_like_any_field() {
+        let s = set_all(&learned_base(), &["learner.actor_preact_l2=0.01", "target_learner=Some((batch_size: 32))"]).unwrap();
+        assert_eq!(s.target_learner, Some(crate::spec::LearnerSpec { batch_size: 32, ..Default::default() }));
+        let none = set_all(&to_ron_string(&s), &["target_learner=None"]).unwrap();
+        assert_eq!(none.target_learner, None);
+        assert_eq!(to_ron_string(&none), to_ron_string(&parse_with_overrides(&learned_base(), "b", &[Override::parse_set("learner.actor_preact_l2=0.01").unwrap()]).unwrap()));
+    }
+
+    /// Errors inside the target's learner name it as a spec file would;
+    /// every other Option is still a single value, inside it too.
+    #[test]
+    fn errors_in_the_target_learner_name_the_field_and_other_options_stay_closed() {
+        let e = set_all(&learned_base(), &["target_learner.bach_size=1"]).unwrap_err().to_string();
+        assert!(e.contains("`target_learner` has no field `bach_size`") && e.contains("batch_size"), "{e}");
+        let e = set_all(&learned_base(), &["target_learner.actor_preact_l2=abc"]).unwrap_err();
+        assert_eq!(e.field, "target_learner.actor_preact_l2", "{e}");
+        let e = set_all(&learned_base(), &["target_learner.batch_size=0"]).unwrap_err();
+        assert_eq!(e.field, "target_learner.batch_size", "validated as `learner` is: {e}");
+        let e = set_all(&learned_base(), &["target_learner.warmup.x=1"]).unwrap_err().to_string();
+        assert!(e.contains("`target_learner.warmup` is a single value"), "{e}");
+        let e = set_all(&learned_base(), &["eval.steps.x=1"]).unwrap_err().to_string();
+        assert!(e.contains("`eval.steps` is a single value"), "{e}");
+        let e = set("target_learner.actor_preact_l2=0.0").unwrap_err();
+        assert_eq!(e.field, "target_learner", "a stationary target learns nothing: {e}");
     }
 }

@@ -21,8 +21,25 @@ pub struct Spec {
     pub reward: RewardSpec,
     /// Episode count, length and early termination (Section 5).
     pub episode: EpisodeSpec,
-    /// The DDPG learners (Section 4.1).
+    /// The DDPG learners (Section 4.1): the robots', and the learned
+    /// target's too unless `target_learner` gives it its own.
     pub learner: LearnerSpec,
+    /// The learner of the learned target (Sim III, learner `n`), when it is
+    /// not `learner`. Not in the paper, whose target learns as its robots
+    /// do: it exists so that a remedy, or any other change of `learner`,
+    /// can be made on the robots alone while the adversary they are judged
+    /// against keeps the printed learner (PAPER.md, "Learner collapse").
+    /// `None` (the default): the target learns with `learner`. Only a
+    /// learned target (`target_motion: Learned`) may have one. It gets
+    /// `learner`'s checks on its own fields (its warm-up against its own
+    /// buffer) and nothing ties the two but the critic: the target's is
+    /// independent whatever either says (only robots read robots), so
+    /// `critic_input: AllActions` is refused here unless `learner` has it
+    /// too (as a copy of it does). Left out of the resolved spec while
+    /// `None`, so the `spec.ron` of every run made before this field
+    /// existed keeps its bytes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_learner: Option<LearnerSpec>,
     /// Evaluation of trained policies and the baseline.
     pub eval: EvalSpec,
 }
@@ -32,6 +49,16 @@ impl Spec {
     /// (learner indices `0..n`, then `n`).
     pub fn learner_count(&self) -> usize {
         self.world.robots + self.target_motion.is_learned() as usize
+    }
+
+    /// The learner spec of learner `index`: `learner` for the robots
+    /// (`0..n`); for the target (`n`) `target_learner`, or `learner` when
+    /// it has none. The one place that choice is made.
+    pub fn learner_of(&self, index: usize) -> &LearnerSpec {
+        match &self.target_learner {
+            Some(target) if index >= self.world.robots => target,
+            _ => &self.learner,
+        }
     }
 }
 
@@ -46,6 +73,7 @@ impl Default for Spec {
             reward: RewardSpec::default(),
             episode: EpisodeSpec::default(),
             learner: LearnerSpec::default(),
+            target_learner: None,
             eval: EvalSpec::default(),
         }
     }

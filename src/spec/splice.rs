@@ -22,10 +22,12 @@
 //! bit for bit, enums, options and tuples, as loading a spec does.
 //!
 //! A path may end at any field; it goes on only through a struct (or a
-//! struct or newtype variant's payload). A field the data leaves out is at
-//! its default and can be set whole; a path into it is refused as a path
-//! into a single value (the one such field, `learner.algorithm` left out
-//! while `Ddpg`, is a unit variant then, so that is what it is).
+//! struct or newtype variant's payload), and through `Some` of the Options
+//! the caller names (every other Option is a single value). A field the
+//! data leaves out is at its default and can be set whole; a path into it
+//! is refused as a path into a single value (`learner.algorithm` left out
+//! while `Ddpg` is a unit variant then, so that is what it is; a
+//! `target_learner` left out while `None` is the caller's to fill in first).
 
 use serde::de::value::StringDeserializer;
 use serde::de::{self, DeserializeSeed, Deserializer, EnumAccess, MapAccess, VariantAccess, Visitor};
@@ -47,12 +49,13 @@ pub(super) enum Refusal {
 }
 
 /// `T` deserialised from the RON text `data`, with the field at `path`
-/// (dotted, split) read from the RON text `value` instead.
-pub(super) fn splice<T: de::DeserializeOwned>(data: &str, path: &[&str], value: &str) -> Result<T, Refusal> {
+/// (dotted, split) read from the RON text `value` instead. The path may go
+/// through the Options at `options` (dotted paths) while they are `Some`.
+pub(super) fn splice<T: de::DeserializeOwned>(data: &str, path: &[&str], options: &[&str], value: &str) -> Result<T, Refusal> {
     if path.is_empty() {
         return Err(Refusal::Path("empty field path".into()));
     }
-    let edit = Edit { path, value, refusal: RefCell::new(None) };
+    let edit = Edit { path, options, value, refusal: RefCell::new(None) };
     let mut track = serde_path_to_error::Track::new();
     let result = read_data(data, At { edit: &edit, depth: 0 }, &mut track);
     let refused = edit.refusal.into_inner();
@@ -82,6 +85,8 @@ fn error_field(track: serde_path_to_error::Track, path: &[&str]) -> String {
 /// The replacement, and the first refusal met while making it.
 struct Edit<'de> {
     path: &'de [&'de str],
+    /// The Options the path may go through (dotted paths).
+    options: &'de [&'de str],
     value: &'de str,
     refusal: RefCell<Option<Refusal>>,
 }
@@ -119,6 +124,12 @@ impl<'de> At<'de> {
         let message = format!("{refusal:?}");
         self.edit.refusal.borrow_mut().get_or_insert(refusal);
         E::custom(message)
+    }
+
+    /// Whether the path may go on through the Option it stands at.
+    fn through_option(self) -> bool {
+        let here = self.here();
+        self.edit.options.iter().any(|o| *o == here)
     }
 
     /// The path goes on below a value that has no fields.
@@ -163,7 +174,16 @@ impl<'de, D: Deserializer<'de>> Deserializer<'de> for Splice<'de, D> {
     }
 
     fn deserialize_enum<V: Visitor<'de>>(self, name: &'static str, variants: &'static [&'static str], visitor: V) -> Result<V::Value, D::Error> {
-        self.de.deserialize_enum(name, variants, Variants { visitor, at: self.at })
+        self.de.deserialize_enum(name, variants, Through { visitor, at: self.at })
+    }
+
+    /// An Option the caller names: the path goes on into `Some`'s value
+    /// (at the same depth: `Some` is no segment of the path).
+    fn deserialize_option<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, D::Error> {
+        if !self.at.through_option() {
+            return Err(self.at.single_value());
+        }
+        self.de.deserialize_option(Through { visitor, at: self.at })
     }
 
     fn is_human_readable(&self) -> bool {
@@ -177,7 +197,7 @@ impl<'de, D: Deserializer<'de>> Deserializer<'de> for Splice<'de, D> {
 
     serde::forward_to_deserialize_any! {
         bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
-        bytes byte_buf option unit unit_struct newtype_struct seq tuple
+        bytes byte_buf unit unit_struct newtype_struct seq tuple
         tuple_struct map identifier ignored_any
     }
 }
@@ -276,13 +296,14 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for FieldMap<'de, A> {
     }
 }
 
-/// An enum's visitor, handed the variant through [`Variant`].
-struct Variants<'de, V> {
+/// The visitor of an enum or an Option the path goes through: handed the
+/// variant through [`Variant`], `Some`'s value through [`Splice`].
+struct Through<'de, V> {
     visitor: V,
     at: At<'de>,
 }
 
-impl<'de, V: Visitor<'de>> Visitor<'de> for Variants<'de, V> {
+impl<'de, V: Visitor<'de>> Visitor<'de> for Through<'de, V> {
     type Value = V::Value;
 
     fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
@@ -291,6 +312,16 @@ impl<'de, V: Visitor<'de>> Visitor<'de> for Variants<'de, V> {
 
     fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<V::Value, A::Error> {
         self.visitor.visit_enum(Variant { data, at: self.at })
+    }
+
+    fn visit_some<D: Deserializer<'de>>(self, de: D) -> Result<V::Value, D::Error> {
+        self.visitor.visit_some(Splice { de, at: self.at })
+    }
+
+    /// `None` has no fields to go on into.
+    fn visit_none<E: de::Error>(self) -> Result<V::Value, E> {
+        let here = self.at.here();
+        Err(self.at.refuse(Refusal::Path(format!("`{here}` is None, which has no fields: set it whole, e.g. --set {here}=Some(...)"))))
     }
 }
 

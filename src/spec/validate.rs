@@ -1,7 +1,7 @@
 //! Semantic checks of a parsed spec. No I/O; the first problem found is
 //! returned, naming the field and what would be valid.
 
-use super::{Algorithm, BodySpec, NoiseSpec, Spec, SpecError, TargetMotion};
+use super::{Algorithm, BodySpec, CriticInput, LearnerSpec, NoiseSpec, Spec, SpecError, TargetMotion};
 use crate::math::PI;
 
 type Check = Result<(), SpecError>;
@@ -207,42 +207,76 @@ fn validate_episode(s: &Spec) -> Check {
 }
 
 fn validate_learner(s: &Spec) -> Check {
-    let l = &s.learner;
-    ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| (1..=4096).contains(&h)), "learner.hidden", || {
+    validate_learner_spec(&s.learner, "learner")?;
+    let Some(t) = &s.target_learner else { return Ok(()) };
+    ensure(s.target_motion.is_learned(), "target_learner", || {
+        format!(
+            "is set, but the target does not learn: {}, so no learner would ever use it; leave it out, or set target_motion: Learned",
+            how_the_target_moves(&s.target_motion)
+        )
+    })?;
+    validate_learner_spec(t, "target_learner")?;
+    // Only robots read robots (PAPER.md, "The centralised critic"): the
+    // target's critic is independent whatever a learner's `critic_input`.
+    // `AllActions` on the target alone would promise otherwise and is
+    // refused; beside a centralised `learner` it is what a copy of that
+    // learner carries (an override into `target_learner` starts from one),
+    // and means what it means on a shared learner: the robots' critics.
+    ensure(t.critic_input == CriticInput::OwnAction || s.learner.critic_input == CriticInput::AllActions, "target_learner.critic_input", || {
+        "AllActions while learner.critic_input is OwnAction: the target's critic is independent (only the robots' critics see the robots' actions, PAPER.md, \"The centralised critic\"), so it would change nothing; use OwnAction".into()
+    })
+}
+
+/// How a target that does not learn moves, for messages.
+fn how_the_target_moves(m: &TargetMotion) -> &'static str {
+    match m {
+        TargetMotion::Stationary => "it is stationary (target_motion: Stationary)",
+        TargetMotion::RandomVelocity { .. } => "it moves by a rule, at random velocities (target_motion: RandomVelocity)",
+        TargetMotion::Circle { .. } | TargetMotion::FigureEight { .. } => "it is scripted, on a path (target_motion: Circle or FigureEight)",
+        TargetMotion::Learned => "it learns",
+    }
+}
+
+/// One learner's fields, named under `at` (`learner` or `target_learner`):
+/// every check is on the learner alone, so the target's learner gets the
+/// robots' checks and nothing relates the two.
+fn validate_learner_spec(l: &LearnerSpec, at: &str) -> Check {
+    let f = |name: &str| format!("{at}.{name}");
+    ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| (1..=4096).contains(&h)), &f("hidden"), || {
         format!("must list 1 or more layer widths in [1, 4096], got {:?}", l.hidden)
     })?;
-    in_unit(l.actor_lr, 1.0, "learner.actor_lr")?;
-    in_unit(l.critic_lr, 1.0, "learner.critic_lr")?;
-    ensure(l.gamma.is_finite() && (0.0..1.0).contains(&l.gamma), "learner.gamma", || {
+    in_unit(l.actor_lr, 1.0, &f("actor_lr"))?;
+    in_unit(l.critic_lr, 1.0, &f("critic_lr"))?;
+    ensure(l.gamma.is_finite() && (0.0..1.0).contains(&l.gamma), &f("gamma"), || {
         format!("must lie in [0, 1), got {}", l.gamma)
     })?;
-    in_unit(l.tau, 1.0, "learner.tau")?;
-    ensure(l.batch_size >= 1, "learner.batch_size", || "must be at least 1".into())?;
-    ensure(l.buffer_capacity >= l.batch_size, "learner.buffer_capacity", || {
+    in_unit(l.tau, 1.0, &f("tau"))?;
+    ensure(l.batch_size >= 1, &f("batch_size"), || "must be at least 1".into())?;
+    ensure(l.buffer_capacity >= l.batch_size, &f("buffer_capacity"), || {
         format!("must be >= batch_size ({}), got {}", l.batch_size, l.buffer_capacity)
     })?;
     if let Some(w) = l.warmup {
-        ensure(w >= l.batch_size && w <= l.buffer_capacity, "learner.warmup", || {
+        ensure(w >= l.batch_size && w <= l.buffer_capacity, &f("warmup"), || {
             format!("must lie in [batch_size, buffer_capacity] = [{}, {}], got {w}", l.batch_size, l.buffer_capacity)
         })?;
     }
-    non_negative(l.actor_preact_l2, "learner.actor_preact_l2")?;
+    non_negative(l.actor_preact_l2, &f("actor_preact_l2"))?;
     if let Algorithm::Td3(t) = l.algorithm {
-        non_negative(t.policy_noise, "learner.algorithm.policy_noise")?;
-        non_negative(t.noise_clip, "learner.algorithm.noise_clip")?;
-        ensure(t.policy_delay >= 1, "learner.algorithm.policy_delay", || {
+        non_negative(t.policy_noise, &f("algorithm.policy_noise"))?;
+        non_negative(t.noise_clip, &f("algorithm.noise_clip"))?;
+        ensure(t.policy_delay >= 1, &f("algorithm.policy_delay"), || {
             "must be at least 1 (critic updates per actor update; 1 updates the actor every step)".into()
         })?;
     }
     match l.noise {
         NoiseSpec::Gaussian { sigma_start, sigma_end, .. } => {
-            non_negative(sigma_start, "learner.noise.sigma_start")?;
-            non_negative(sigma_end, "learner.noise.sigma_end")
+            non_negative(sigma_start, &f("noise.sigma_start"))?;
+            non_negative(sigma_end, &f("noise.sigma_end"))
         }
         NoiseSpec::OrnsteinUhlenbeck { theta, sigma_start, sigma_end, .. } => {
-            positive(theta, "learner.noise.theta")?;
-            non_negative(sigma_start, "learner.noise.sigma_start")?;
-            non_negative(sigma_end, "learner.noise.sigma_end")
+            positive(theta, &f("noise.theta"))?;
+            non_negative(sigma_start, &f("noise.sigma_start"))?;
+            non_negative(sigma_end, &f("noise.sigma_end"))
         }
     }
 }

@@ -30,9 +30,15 @@
 //! is validated once, like a spec file, and errors name the cell and the
 //! override. Each cell evaluates the training motion and those of the
 //! plan's `eval.paths` its spec defines.
+//!
+//! The scale shortens every learner the spec file has: `learner`, and
+//! `target_learner` when the file sets it. A `target_learner` that a later
+//! override materialises (`target_learner.actor_preact_l2=0.0`) starts from
+//! `learner` as the scale left it, so it is scaled too; one set whole
+//! (`target_learner=Some((...))`) is, like `learner` set whole, as written.
 
 use super::error::{StudyError, StudyFileError};
-use crate::spec::{parse_with_overrides, Override, Spec};
+use crate::spec::{parse_unvalidated, parse_with_overrides, Override, Spec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -144,8 +150,9 @@ fn repeated_seed(seeds: &[u64]) -> Option<(usize, u64)> {
 }
 
 /// Scale overrides: `episode.episodes`, `learner.warmup` and the
-/// exploration noise's `decay_steps`: everything a shorter run shrinks, so
-/// that `--paper-scale` (which drops the scale) runs each spec as written.
+/// exploration noise's `decay_steps` (of `target_learner` too, when the
+/// spec file sets it): everything a shorter run shrinks, so that
+/// `--paper-scale` (which drops the scale) runs each spec as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scale {
@@ -295,11 +302,12 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
         let spec_file = base.join(spec_name);
         let spec_stem = stem(&spec_file);
         let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| fail("specs", format!("{}: cannot read the spec file: {e}", spec_file.display())))?;
+        let learners = learners_of(&parse_unvalidated(&spec_text, &spec_file.display().to_string())?);
         for variant in study.variants.iter().filter(|v| v.applies_to(&spec_stem)) {
             for &seed in study.seeds_for(&spec_stem, variant) {
                 let index = cells.len();
                 let name = format!("{spec_stem}-{}-s{seed}", variant.name);
-                let overrides = cell_overrides(&study, &spec_stem, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
+                let overrides = cell_overrides(&study, &spec_stem, learners, variant, seed).map_err(|m| fail(&format!("cell {index} ({name})"), m))?;
                 let spec = parse_with_overrides(&spec_text, &format!("{} (cell {index}, {name})", spec_file.display()), &overrides)?;
                 let overrides = overrides.iter().map(|o| format!("{}={}", o.path, o.value)).collect();
                 cells.push(Cell { index, name, spec_file: spec_file.clone(), variant: variant.name.clone(), seed, spec, overrides, trained_by: variant.trained_by.clone() });
@@ -314,20 +322,22 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
     Ok((study, cells))
 }
 
-/// A cell's overrides in the order they apply.
-fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
+/// The learner fields of a spec file that a scale shortens: `learner`, and
+/// `target_learner` if the file sets it.
+fn learners_of(file: &Spec) -> &'static [&'static str] {
+    if file.target_learner.is_some() { &["learner", "target_learner"] } else { &["learner"] }
+}
+
+/// A cell's overrides in the order they apply; the scale's warm-up and
+/// noise decay go to each of `learners` (see [`learners_of`]).
+fn cell_overrides(study: &Study, spec_stem: &str, learners: &[&str], variant: &VariantSpec, seed: u64) -> Result<Vec<Override>, String> {
     let mut v = vec![Override::flag("seed", "seed", seed.to_string())];
     if let Some(s) = study.scale_for(spec_stem) {
         if let Some(e) = s.episodes {
             v.push(Override::flag("scale.episodes", "episode.episodes", e.to_string()));
         }
-        if let Some(w) = s.warmup {
-            let mut o = Override::flag("scale.warmup", "learner.warmup", format!("Some({w})"));
-            o.origin = format!("scale.warmup {w}");
-            v.push(o);
-        }
-        if let Some(d) = s.noise_decay_steps {
-            v.push(Override::flag("scale.noise_decay_steps", "learner.noise.decay_steps", d.to_string()));
+        for learner in learners {
+            v.extend(scale_learner(s, learner));
         }
     }
     let spec_sets = study.spec_sets_of(spec_stem).flat_map(|s| &s.set);
@@ -335,6 +345,20 @@ fn cell_overrides(study: &Study, spec_stem: &str, variant: &VariantSpec, seed: u
         v.push(Override::parse_set(s)?);
     }
     Ok(v)
+}
+
+/// The scale's overrides of the learner at field `learner`.
+fn scale_learner(s: &Scale, learner: &str) -> Vec<Override> {
+    let mut v = Vec::new();
+    if let Some(w) = s.warmup {
+        let mut o = Override::flag("scale.warmup", &format!("{learner}.warmup"), format!("Some({w})"));
+        o.origin = format!("scale.warmup {w}");
+        v.push(o);
+    }
+    if let Some(d) = s.noise_decay_steps {
+        v.push(Override::flag("scale.noise_decay_steps", &format!("{learner}.noise.decay_steps"), d.to_string()));
+    }
+    v
 }
 
 #[cfg(test)]
@@ -403,9 +427,6 @@ mod tests {
         let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["a-x-s1", "a-x-s2", "a-x-s3", "a-y-s9", "b-x-s1", "b-x-s2"]);
         let (a, b) = (&cells[0].spec, &cells[4].spec);
-        let decay = |n: &crate::spec::NoiseSpec| match n {
-            crate::spec::NoiseSpec::Gaussian { decay_steps, .. } | crate::spec::NoiseSpec::OrnsteinUhlenbeck { decay_steps, .. } => *decay_steps,
-        };
         assert_eq!((a.episode.episodes, decay(&a.learner.noise)), (7, 99), "the spec set's scale replaces the study's");
         assert_ne!(a.learner.warmup, Some(100), "whole: the study's warm-up does not carry over");
         assert_eq!((b.episode.episodes, b.learner.warmup), (5, Some(100)));
@@ -414,6 +435,45 @@ mod tests {
         let twice = write(&d, "t.ron", r#"(name: "t", specs: ["a.ron"], seeds: [1], variants: [(name: "x", seeds: [4, 4])])"#);
         let Err(StudyError::File(e)) = load_study(&twice) else { panic!("a study-file error") };
         assert_eq!(e.field, "variants[0].seeds[1]", "{e}");
+    }
+
+    fn decay(n: &crate::spec::NoiseSpec) -> u64 {
+        match n {
+            crate::spec::NoiseSpec::Gaussian { decay_steps, .. } | crate::spec::NoiseSpec::OrnsteinUhlenbeck { decay_steps, .. } => *decay_steps,
+        }
+    }
+
+    /// The scale reaches a target learner the spec file sets, and one a
+    /// variant materialises after it (a copy of the scaled `learner`); the
+    /// cells' override lists still resolve the file to their specs, and
+    /// `--paper-scale` leaves the file's target learner as written.
+    #[test]
+    fn the_scale_shortens_a_target_learner_of_the_file_or_of_a_later_override() {
+        let d = scratch("target");
+        write(&d, "own.ron", "(name: \"own\", world: (robots: 3, target: ()), target_motion: Learned, target_learner: Some((batch_size: 32)))");
+        write(&d, "shared.ron", "(name: \"shared\", world: (robots: 3, target: ()), target_motion: Learned)");
+        let study = write(&d, "s.ron", r#"(name: "t", specs: ["own.ron", "shared.ron"], seeds: [1],
+            variants: [(name: "x"), (name: "robots", set: ["target_learner.actor_preact_l2=0.0", "learner.actor_preact_l2=0.01"])],
+            scale: Some((episodes: Some(30), warmup: Some(200), noise_decay_steps: Some(900))))"#);
+        let (_, cells) = load_study(&study).unwrap();
+        let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["own-x-s1", "own-robots-s1", "shared-x-s1", "shared-robots-s1"]);
+        for c in &cells {
+            for (who, l) in [("robots", &c.spec.learner), ("target", c.spec.learner_of(3))] {
+                assert_eq!((l.warmup, decay(&l.noise)), (Some(200), 900), "{}: the {who}' learner is scaled", c.name);
+            }
+            let sets: Vec<Override> = c.overrides.iter().map(|o| Override::parse_set(o).unwrap()).collect();
+            assert_eq!(crate::spec::load_file_with(&c.spec_file, &sets).unwrap(), c.spec, "{}", c.name);
+        }
+        assert_eq!(cells[0].overrides[4..], ["target_learner.warmup=Some(200)", "target_learner.noise.decay_steps=900"]);
+        assert_eq!(cells[0].spec.target_learner.as_ref().map(|t| t.batch_size), Some(32), "the file's target learner, scaled");
+        assert_eq!((cells[2].spec.target_learner.as_ref(), cells[2].overrides.len()), (None, 4), "no target learner: none made");
+        let copy = cells[3].spec.target_learner.as_ref().expect("materialised by the variant");
+        assert_eq!(*copy, crate::spec::LearnerSpec { actor_preact_l2: 0.0, ..cells[3].spec.learner.clone() }, "the scaled learner without the penalty");
+        assert_eq!(cells[3].spec.learner.actor_preact_l2, 0.01);
+        assert_eq!((cells[1].spec.target_learner.as_ref().map(|t| (t.batch_size, t.actor_preact_l2)), cells[1].spec.learner.actor_preact_l2), (Some((32, 0.0)), 0.01));
+        let (_, paper) = load_study_at(&study, true).unwrap();
+        assert_eq!(paper[0].spec.target_learner, Some(crate::spec::LearnerSpec { batch_size: 32, ..Default::default() }), "as written");
     }
 
     #[test]

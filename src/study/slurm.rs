@@ -223,7 +223,8 @@ fn replay_bytes(spec: &crate::spec::Spec) -> f64 {
     let (n, m) = (spec.world.robots, spec.world.obstacles.count);
     let obs = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m));
     let row = obs + 2 + 2 * n.saturating_sub(1);
-    spec.learner_count() as f64 * spec.learner.buffer_capacity as f64 * (8.0 * row as f64 + 6.0)
+    let capacity: usize = (0..spec.learner_count()).map(|i| spec.learner_of(i).buffer_capacity).sum();
+    capacity as f64 * (8.0 * row as f64 + 6.0)
 }
 
 /// `p` quoted for bash (single quotes).
@@ -519,7 +520,13 @@ mod tests {
         let (n, m) = (big.spec.world.robots, big.spec.world.obstacles.count);
         let row = crate::formation::robot_obs_dim(m).max(crate::formation::target_obs_dim(n, m)) + 2 + 2 * (n - 1);
         let bytes = n as f64 * 1e6 * (8.0 * row as f64 + 6.0);
-        assert_eq!(mem_mib(&[small, big]), (1.5 * (2.0 * bytes / 1048576.0 + 128.0)).ceil() as u64, "the largest cell decides");
+        assert_eq!(mem_mib(&[small.clone(), big]), (1.5 * (2.0 * bytes / 1048576.0 + 128.0)).ceil() as u64, "the largest cell decides");
+        // A learned target with a learner of its own counts its own buffer.
+        let mut sim3 = small;
+        sim3.spec.target_motion = crate::spec::TargetMotion::Learned;
+        sim3.spec.target_learner = Some(crate::spec::LearnerSpec { buffer_capacity: 1_000_000, ..sim3.spec.learner.clone() });
+        let bytes = (1e6 + n as f64) * (8.0 * row as f64 + 6.0);
+        assert_eq!(mem_mib(&[sim3]), (1.5 * (2.0 * bytes / 1048576.0 + 128.0)).ceil() as u64, "the target's buffer, not the robots'");
     }
 
     #[test]
