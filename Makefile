@@ -122,7 +122,7 @@ reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 # outputs against the sha256 digests of its committed compact cell, and the
 # report's deterministic files (REPORT.md, verdicts.csv, summary.md) against
 # results/claims/ (compute.md holds wall times and differs by design).
-# QUICK=1 runs the smoke study (2 seeds, tiny cells, under a minute) and
+# QUICK=1 runs the smoke study (5 seeds, tiny cells, under a minute) and
 # checks its REPORT.md against results/quick/claims/. To add finished cells
 # to the committed report instead, run `encircle report runs/claims`.
 ifeq ($(QUICK),1)

@@ -60,18 +60,18 @@ fn smoke_claims_study_reports_the_snapshot_and_the_committed_quick_report() {
         .unwrap());
     let out = dir.join("report");
     let log = report(&dir.join("study"), &study, &out);
-    assert!(log.contains("28 of 28 cells have data (28 compacted"), "{log}");
-    assert!(log.contains("178 rows:") && log.contains("0 pending, 0 undecided"), "every row is decided at smoke scale: {log}");
+    assert!(log.contains("85 of 85 cells have data (85 compacted"), "{log}");
+    assert!(log.contains("216 rows:") && log.contains("0 pending, 0 undecided"), "every row is decided at smoke scale: {log}");
     let text = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     // Per-robot evidence decides collapse: six-episode cells leave every
     // robot off the ring, so every cell collapses and every verdict row
     // carries its secondary row over the (here: no) healthy seeds.
-    assert!(text.contains("## Learner collapse") && text.contains("| sim1_priority-base | 2 of 2 | 2 | 100 % [34, 100] |"), "{text}");
-    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 178 - 25, "one secondary row per verdict row (the 25 by-design rows have their own section)");
+    assert!(text.contains("## Learner collapse") && text.contains("| sim1_priority-base | 5 of 5 | 5 | 100 % [57, 100] |"), "{text}");
+    assert_eq!(text.matches("(secondary) the same, healthy seeds only").count(), 216 - 49, "one secondary row per verdict row (the 49 by-design rows have their own section)");
     assert!(text.contains("## Rows that hold or fail by design"), "{text}");
-    assert!(text.contains("## Provenance") && text.contains("28 cells ran every stage on one clean commit"), "{text}");
+    assert!(text.contains("## Provenance") && text.contains("85 cells ran every stage on one clean commit"), "{text}");
     let verdicts = std::fs::read_to_string(out.join("verdicts.csv")).unwrap();
-    assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 178, "{verdicts}");
+    assert_eq!(verdicts.lines().filter(|l| l.contains(",healthy,")).count(), 216, "{verdicts}");
     insta::assert_snapshot!("claims_smoke_report", text);
     // `make reproduce-claims QUICK=1` checks against this committed copy.
     assert_reports_identical(&root().join("results/quick/claims"), &out, "smoke report vs results/quick/claims");
