@@ -389,7 +389,11 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
         (claims.replacen("id: \"C1.2\"", "id: \"C1.1\"", 1), "used twice"),
         (claims.replacen("from: 0.9, to: 1.0", "from: 0.9, to: 0.5", 1), "0 <= from < to <= 1"),
         (claims.replacen("against: Some(Group(\"sim1_priority-base\"))", "against: Some(Window(from: 0.0, to: 0.05))", 1), "Window compares two windows of a Training measure only"),
-        (claims.replacen("Window(from: 0.0, to: 0.05)", "Window(from: 0.5, to: 0.05)", 1), "rows[0].against"),
+        (claims.replacen("FromFirstUpdate(length: 0.05)", "Window(from: 0.5, to: 0.05)", 1), "rows[0].against"),
+        (claims.replacen("FromFirstUpdate(length: 0.05)", "FromFirstUpdate(length: 1.5)", 1), "rows[0].against.length`: needs 0 <= from < to <= 1"),
+        (claims.replacen("against: Some(Group(\"sim1_priority-base\"))", "against: Some(FromFirstUpdate(length: 0.05))", 1), "FromFirstUpdate compares two windows of a Training measure only"),
+        (claims.replacen("(group: \"sim2_moving-remedied\", of: \"sim2_moving-base\")", "(group: \"sim2_moving-remedid\", of: \"sim2_moving-base\")", 1), "field `costs[4].group`: the study has no group \"sim2_moving-remedid\""),
+        (claims.replacen("block: 50,", "block: 50, min_seeds: 0,", 1), "field `min_seeds`: must be at least 1 seed"),
         (claims.replacen("within: 0.5", "within: 0.0", 1), "within"),
         (claims.replacen("Drift(column: \"reward\", from: 0.8)", "Drift(column: \"reward\", from: 1.0)", 1), "0 <= from < to <= 1"),
         // Mistakes that used to surface only as undecided rows.
