@@ -115,8 +115,8 @@ reproduce-sim3: build
 reproduce-all: reproduce-sim1 reproduce-sim2 reproduce-sim3
 
 # The paper's claims decided over seeds (reproductions/claims.ron): every
-# cell of the claims study (90 cells: Sim I and II 2,500 episodes, Sim III
-# 5,000; about 3.5 hours on two cores here; a finished cell is skipped, an
+# cell of the claims study (115 cells: Sim I and II 2,500 episodes, Sim III
+# 5,000; about 4.5 hours on two cores here; a finished cell is skipped, an
 # interrupted one resumed), then the
 # report into a git-ignored $(CLAIMS_OUT). The check: every cell's full
 # outputs against the sha256 digests of its committed compact cell, and the
