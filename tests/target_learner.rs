@@ -36,7 +36,10 @@ fn every_committed_cell_spec_ron_resolves_to_its_own_bytes() {
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
         let spec = load_file(&f).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(spec.target_learner, None, "{}", f.display());
+        // Only a cell of the `remedied_robots` variant gives the target a
+        // learner of its own; every other keeps the robots' learner.
+        let own = f.to_string_lossy().contains("-remedied_robots-");
+        assert_eq!(spec.target_learner.is_some(), own, "{}", f.display());
         assert!(to_ron_string(&spec) == text, "{}: resolves to other bytes", f.display());
     }
 }

@@ -107,7 +107,9 @@ def test_evaluate_cell_writes_the_study_layout_and_the_report_decides_on_it(stud
     assert "4 of 4 cells have run" in text and "**Readings.** *python*: zero actions from Python." in text
     rows = [r for r in csv.DictReader((report / "verdicts.csv").open()) if r["group"] == "sim1_priority-python" and r["seeds_used"] == "all"]
     assert [r["reading"] for r in rows] == ["python vs base", "python vs baseline"], rows
-    assert all(r["seeds"] == "2" and r["verdict"] in ("holds", "fails", "inconclusive") for r in rows), rows
+    # Two seeds are fewer than the report decides on (the claims file's
+    # min_seeds, 5): the rows are measured, and read "too few seeds".
+    assert all(r["seeds"] == "2" and r["verdict"] == "too few seeds" and r["p_exact"] != "" for r in rows), rows
     assert not (report / "curves_sim1_priority-python.png").exists(), "no training curves of a cell trained elsewhere"
     assert (report / "curves_sim1_priority-base.png").is_file()
     # The report regenerates from its own cells, the Python ones included.

@@ -355,7 +355,9 @@ fn check_curves_cover_the_run(d: &mut CellData, c: &Cell) -> Result<()> {
 /// Runs the report (see the module doc).
 pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     let (claims, named_study) = claims::load_claims(&opts.claims)?;
-    let study_file = opts.study.clone().unwrap_or(named_study);
+    let study_file = opts.study.clone().unwrap_or(named_study.clone());
+    // Whether the cells are the claims file's own study's (not a smoke study).
+    let own_study = same_dir(&study_file, &named_study);
     let (study, cells) = load_study_at(&study_file, opts.paper_scale)?;
     // The input is checked before anything runs: a claims file naming a
     // group the study lacks is bad input (a ClaimsError, exit status 2).
@@ -365,7 +367,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
     claims::check_labels(&claims, &opts.claims, &group_labels(&study, &cells))?;
     let created = !opts.out.exists();
     std::fs::create_dir_all(&opts.out).map_err(ReportError::io("create", &opts.out))?;
-    let result = decide_and_write(opts, &claims, &study_file, &study, &cells);
+    let result = decide_and_write(opts, &claims, &study_file, &study, &cells, own_study);
     if result.is_err() && created {
         // A refused report leaves no empty directory behind (remove_dir
         // removes only empty ones: nothing written is lost).
@@ -376,7 +378,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
 }
 
 /// [`report`] once its input files are loaded and checked.
-fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path, study: &Study, cells: &[Cell]) -> Result<ReportSummary> {
+fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path, study: &Study, cells: &[Cell], own_study: bool) -> Result<ReportSummary> {
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     for c in cells {
@@ -421,9 +423,11 @@ fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path
     let healthy_with_data: BTreeMap<String, Vec<&Cell>> = healthy_groups.iter().map(|(g, cs)| (g.clone(), cs.iter().copied().filter(|c| data.contains_key(&c.name)).collect())).collect();
     let costs = costs::cost_rows(&claims.costs, &healthy_with_data, &mut data)?;
     let collapse_groups = collapse::collapse_groups(&cells, &opts.out, &claims.collapse, &collapses)?;
+    // The paper-scale rows stand beside the claims file's own study only:
+    // a report over another study (a smoke study) has none.
     let paper = match &claims.paper_scale {
-        Some(p) => Some(paper_scale::decide(claims, &opts.claims, p, &rows, opts.paper_runs.as_deref())?),
-        None => None,
+        Some(p) if own_study => Some(paper_scale::decide(claims, &opts.claims, p, &rows, opts.paper_runs.as_deref())?),
+        _ => None,
     };
     let power = decidable_effects(&claims, &rows)?;
     let coverage = exact::interval_coverage(claims.bootstrap.seed, claims.bootstrap.confidence_pct)?;
