@@ -104,12 +104,13 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     let elsewhere = dir.join("elsewhere");
     let study = root().join("reproductions/studies/claims_rerun.ron");
     let log = report(&copy, &study, &elsewhere);
-    // The 25 cells of `remedied_unseen` and `remedied_robots` have not run.
-    assert!(log.contains("90 of 115 cells have data (90 compacted or copied"), "{log}");
+    // 8 cells of `remedied_unseen` (sim1_no_priority seeds 18-20) and
+    // `remedied_robots` (all 5) have not run yet.
+    assert!(log.contains("107 of 115 cells have data (107 compacted or copied"), "{log}");
     // The collapse table (COLLAPSE.md, collapse_cells.csv) comes from the
     // same committed cells, byte for byte.
     let collapse = ok(bin().current_dir(root()).args(["collapse", &copy.display().to_string(), "--study", &study.display().to_string(), "--out", &elsewhere.display().to_string()]).output().unwrap());
-    assert!(collapse.contains("90 cells with data") && collapse.contains("15 collapsed"), "{collapse}");
+    assert!(collapse.contains("107 cells with data") && collapse.contains("15 collapsed"), "{collapse}");
     assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims (report and collapse table) reported into another directory");
 }
 
