@@ -31,6 +31,11 @@ pub fn exp(x: f64) -> f64 {
 pub fn ln(x: f64) -> f64 {
     libm::log(x)
 }
+
+/// Base-10 logarithm (libm: the same bits on every CPU).
+pub fn log10(x: f64) -> f64 {
+    libm::log10(x)
+}
 #[inline]
 pub fn tanhf(x: f32) -> f32 {
     libm::tanhf(x)

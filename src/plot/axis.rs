@@ -12,6 +12,7 @@
 //! holds 0; it says "log scale" in its description instead.
 
 use super::{err, Canvas};
+use crate::math::{exp, ln, log10};
 use super::error::Result;
 use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -50,7 +51,7 @@ impl YAxis {
 /// two ticks of {1, 2, 5}).
 pub fn log_ticks(lo: f64, hi: f64, max: usize) -> Vec<f64> {
     let ticks = |mantissas: &[f64]| -> Vec<f64> {
-        let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        let (first, last) = (log10(lo).floor() as i32, log10(hi).ceil() as i32);
         let mut v = Vec::new();
         for e in first..=last {
             for m in mantissas {
@@ -83,7 +84,7 @@ impl Ranged for YAxis {
     fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
         match *self {
             YAxis::Linear { lo, hi } => RangedCoordf64::from(lo..hi).map(v, limit),
-            YAxis::Log { lo, hi } => RangedCoordf64::from(lo.ln()..hi.ln()).map(&v.max(f64::MIN_POSITIVE).ln(), limit),
+            YAxis::Log { lo, hi } => RangedCoordf64::from(ln(lo)..ln(hi)).map(&ln(v.max(f64::MIN_POSITIVE)), limit),
         }
     }
 
@@ -147,8 +148,8 @@ pub fn log_range(lo: f64, hi: f64) -> (YAxis, f64) {
     let hi = if hi > 0.0 && hi.is_finite() { hi } else { 1.0 };
     let floor = hi * LOG_FLOOR;
     let lo = if lo.is_finite() { lo.max(floor) } else { floor };
-    let pad = ((hi / lo).ln() * 0.05).max(0.05);
-    (YAxis::Log { lo: lo * (-pad).exp(), hi: hi * pad.exp() }, floor)
+    let pad = (ln(hi / lo) * 0.05).max(0.05);
+    (YAxis::Log { lo: lo * exp(-pad), hi: hi * exp(pad) }, floor)
 }
 
 /// Draws the break mark on the y axis of the plotting area `plot` (its
@@ -195,7 +196,7 @@ mod tests {
         assert!(axis.is_log() && axis.holds(floor) && axis.holds(0.8) && !axis.holds(0.0));
         let (axis, _) = log_range(0.004, 0.8);
         let (lo, hi) = axis.bounds();
-        let pad = (0.8f64 / 0.004).ln() * 0.05;
-        assert!((lo - 0.004 * (-pad).exp()).abs() < 1e-12 && (hi - 0.8 * pad.exp()).abs() < 1e-12, "5 % of the decades either side: {axis:?}");
+        let pad = ln(0.8f64 / 0.004) * 0.05;
+        assert!((lo - 0.004 * exp(-pad)).abs() < 1e-12 && (hi - 0.8 * exp(pad)).abs() < 1e-12, "5 % of the decades either side: {axis:?}");
     }
 }
