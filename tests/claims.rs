@@ -338,19 +338,19 @@ fn derived_curves_edited_or_forged_are_refused_and_a_failed_report_keeps_the_las
     std::fs::write(cell.join("manifest.json"), text).unwrap();
     assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "refused reports leave the old one intact");
     // A report that fails between its text files and its figures (a full
-    // disk) leaves the last report whole and no staging directory.
-    let stale = |p: &Path| p.join(".report.partial").exists();
+    // disk) leaves the last report whole and none of its `.partial` files.
+    let stale = |p: &Path| std::fs::read_dir(p).unwrap().flatten().any(|e| e.file_name().to_string_lossy().ends_with(".partial"));
     let faulty = |fault: &str| report_command(&copy, &study, &copy).env("ENCIRCLE_FAULT", fault).output().unwrap();
     let failed = faulty("fail-report");
     assert_eq!(failed.status.code(), Some(1), "{}", stderr(&failed));
     assert!(stderr(&failed).contains("no space left on device"), "{}", stderr(&failed));
-    assert!(!stale(&copy), "a failed report removes its staging directory");
+    assert!(!stale(&copy), "a failed report removes its staged files");
     assert_reports_identical(&root().join("results/quick/claims"), &copy, "after a failed report");
     // One that crashes there leaves the last report whole too; the next
-    // report clears the stale staging directory and writes the same bytes.
+    // report clears the stale staged files and writes the same bytes.
     let crashed = faulty("in-report");
     assert!(!crashed.status.success(), "{}", stderr(&crashed));
-    assert!(stale(&copy), "the crash left its staging directory");
+    assert!(stale(&copy), "the crash left its staged files");
     assert_eq!(std::fs::read(copy.join("REPORT.md")).unwrap(), before, "a crashed report leaves the old one intact");
     ok(run());
     assert!(!stale(&copy));

@@ -45,6 +45,19 @@ impl Staging {
         s
     }
 
+    /// A stage that owns every `.partial` entry directly under `root` (a
+    /// report's directory, whose files are all its own): those a crashed
+    /// stage left there are removed first, so none outlives the next run.
+    pub fn sweeping(root: &Path) -> Result<Self> {
+        std::fs::create_dir_all(root).map_err(ExperimentError::io("create", root))?;
+        for e in std::fs::read_dir(root).map_err(ExperimentError::io("list", root))?.flatten() {
+            if e.file_name().to_string_lossy().ends_with(".partial") {
+                remove_entry(&e.path()).map_err(ExperimentError::io("remove the stale", e.path()))?;
+            }
+        }
+        Ok(Staging::new(root))
+    }
+
     fn final_path(&self, name: &str) -> PathBuf {
         self.root.join(name)
     }
@@ -64,6 +77,12 @@ impl Staging {
     pub fn table(&mut self, name: &str, header: &[&str]) -> Result<CsvSink> {
         self.register(name, false);
         CsvSink::create(&self.final_path(name), header)
+    }
+
+    /// An output that a writer of its own (a figure) writes whole at the
+    /// returned `.partial` path.
+    pub fn path(&mut self, name: &str) -> PathBuf {
+        self.register(name, false)
     }
 
     /// An output written whole from `bytes` (and synced to disk).

@@ -314,7 +314,7 @@ fn write_variants(staged: &mut Staging, study: &Study, cells: &[Cell], values: &
                 min: Fixed(s.min),
                 max: Fixed(s.max),
             })?;
-            md.push_str(&format!(" {} [{}, {}] |", super::render::num(s.iqm.point), super::render::num(s.iqm.ci.lo), super::render::num(s.iqm.ci.hi)));
+            md.push_str(&format!(" {} [{}, {}] |", super::format::num(s.iqm.point), super::format::num(s.iqm.ci.lo), super::format::num(s.iqm.ci.hi)));
         }
         md.push('\n');
     }

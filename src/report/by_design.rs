@@ -67,8 +67,8 @@ fn omega_gate_closed(test: &Test, group: &[&Cell], data: &mut BTreeMap<String, C
     Ok(Some(format!(
         "eq. 19 pays r_omega only while |e_phi| <= {gate:.3} rad: {above} of {} robots of this group end training ({}-{} % of it) above that, median |e_phi| {median:.3} rad, so the priority reward pays nothing for |e_omega| where the test measures it: the comparison shows the gate, not what priority teaches",
         ends.len(),
-        super::render::percent(from),
-        super::render::percent(to),
+        super::format::percent(from),
+        super::format::percent(to),
     )))
 }
 

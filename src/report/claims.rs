@@ -134,7 +134,8 @@ fn default_title() -> String {
 #[serde(deny_unknown_fields)]
 pub struct BootstrapSpec {
     /// Seed of the report's own streams (`rng::Purpose::Bootstrap`, index =
-    /// the row's position in the report).
+    /// a key of what the interval is of: the row's test and reading, a
+    /// design, a figure's group; see `report::streams`).
     pub seed: u64,
     pub resamples: usize,
     pub confidence_pct: f64,

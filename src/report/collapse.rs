@@ -21,6 +21,7 @@
 
 use super::compact::{read_robot_curves, Curves, RobotCurves, Table, ROBOT_CURVES};
 use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
+use crate::stats::{median, wilson_interval};
 use crate::study::Cell;
 use super::error::{ReportError, Result};
 use serde::{Deserialize, Serialize};
@@ -131,15 +132,6 @@ fn probes(t: &Table, robot: usize) -> Result<Vec<Probe>> {
         .collect()
 }
 
-fn median(mut xs: Vec<f64>) -> Option<f64> {
-    if xs.is_empty() {
-        return None;
-    }
-    xs.sort_by(f64::total_cmp);
-    let m = xs.len() / 2;
-    Some(if xs.len() % 2 == 1 { xs[m] } else { 0.5 * (xs[m - 1] + xs[m]) })
-}
-
 /// The collapse outcome of the compact cell in `dir` (its
 /// `robot_curves.csv` and, if present, `learner_diagnostics.csv`).
 pub fn cell_collapse(cell: &Cell, dir: &Path, rule: &CollapseRule) -> Result<CellCollapse> {
@@ -180,22 +172,8 @@ pub fn collapse_of(cell: &Cell, robots: &RobotCurves, diagnostics: Option<&Table
             healthy_saturation.push(p.saturated_share);
         }
     }
-    out.healthy_saturated_share = median(healthy_saturation);
+    out.healthy_saturated_share = median(&healthy_saturation);
     Ok(out)
-}
-
-/// Wilson score interval of `k` successes in `n` trials at z = 1.96.
-pub fn wilson_interval(k: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let (k, n, z) = (k as f64, n as f64, 1.959_963_984_540_054);
-    let p = k / n;
-    let z2 = z * z;
-    let denom = 1.0 + z2 / n;
-    let centre = (p + z2 / (2.0 * n)) / denom;
-    let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// The collapse outcome of one group (spec x variant) over its seeds.
@@ -294,7 +272,7 @@ fn f3(x: f64) -> String {
 /// `median [min, max]` of `xs`, or a dash.
 fn spread(xs: Vec<f64>) -> String {
     let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-    match median(xs) {
+    match median(&xs) {
         Some(m) => format!("{} [{}, {}]", f3(m), f3(lo), f3(hi)),
         None => "-".into(),
     }
@@ -417,16 +395,5 @@ mod tests {
         assert_eq!(onset(&c, "final_abs_e_rho", 0.25).unwrap(), 80, "from block 8 on, not the excursion at 30");
         let healthy = curves(&starts, &[0.05; 20]);
         assert_eq!(onset(&healthy, "final_abs_e_rho", 0.25).unwrap(), 190, "no trailing run: the last block");
-    }
-
-    #[test]
-    fn wilson_intervals_match_published_values() {
-        // Wilson (1927) score interval, z = 1.96: 0 of 10 -> [0, 0.2775];
-        // 2 of 10 -> [0.0567, 0.5098]; 10 of 10 -> [0.7225, 1].
-        let close = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 5e-5 && (a.1 - b.1).abs() < 5e-5;
-        assert!(close(wilson_interval(0, 10), (0.0, 0.2775)), "{:?}", wilson_interval(0, 10));
-        assert!(close(wilson_interval(2, 10), (0.0567, 0.5098)), "{:?}", wilson_interval(2, 10));
-        assert!(close(wilson_interval(10, 10), (0.7225, 1.0)), "{:?}", wilson_interval(10, 10));
-        assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
     }
 }

@@ -15,6 +15,7 @@
 
 use crate::experiment::diagnostics::DIAGNOSTICS_FILE;
 use crate::experiment::{write_atomic, CsvSink, F6, Fixed};
+use crate::stats::population_sd;
 use super::error::{ReportError, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -159,13 +160,6 @@ pub fn sd_column(column: &str) -> String {
     format!("{column}_sd")
 }
 
-/// Population sd of `xs` (two passes, in order).
-fn population_sd(xs: &[f64]) -> f64 {
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    (xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt()
-}
-
 /// Block means of a training log.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Curves {
@@ -269,7 +263,7 @@ impl BlockAcc {
         curves.episodes.push(self.episode_means[0].len());
         for (k, c) in CURVE_COLUMNS.iter().enumerate() {
             curves.columns.entry(c.to_string()).or_default().push(self.sums[k] / self.rows as f64);
-            curves.columns.entry(sd_column(c)).or_default().push(population_sd(&self.episode_means[k]));
+            curves.columns.entry(sd_column(c)).or_default().push(population_sd(&self.episode_means[k]).expect("a block holds at least one episode"));
         }
         *self = BlockAcc::default();
     }

@@ -8,7 +8,7 @@
 use super::claims::{Cost, Measure, Per, Reduce};
 use super::error::{ReportError, Result};
 use super::measure::{measure, CellData};
-use super::render::{md_escape, num};
+use super::format::{md_escape, num};
 use crate::stats::exact::{permutation_p, Alternative};
 use crate::study::Cell;
 use std::collections::BTreeMap;

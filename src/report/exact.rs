@@ -13,13 +13,9 @@
 //!   probability of improvement is.
 
 use super::error::Result;
-use super::render::num;
+use super::format::num;
 use crate::stats::exact::{mann_whitney_exact_p, sign_test_p, Alternative};
 use crate::stats::Verdict;
-
-/// The note of a row with fewer usable seeds than the claims file's
-/// `min_seeds`: it gets no verdict.
-pub const TOO_FEW: &str = "too few seeds";
 
 /// The one-sided level an exact test must reach: the share the interval
 /// leaves out, `1 - confidence` (0.05 at 95 %).
@@ -69,10 +65,10 @@ pub fn threshold(values: &[f64], x: f64, at_most: bool) -> (f64, f64) {
 
 /// (p of the claim, p of its opposite) for paired seeds, `x` the side the
 /// claim says is larger.
-pub fn paired(x: &[f64], y: &[f64]) -> Result<(f64, f64)> {
+pub fn paired(x: &[f64], y: &[f64]) -> (f64, f64) {
     let wins = x.iter().zip(y).filter(|(a, b)| a > b).count();
     let losses = x.iter().zip(y).filter(|(a, b)| a < b).count();
-    Ok((sign(wins, losses), sign(losses, wins)))
+    (sign(wins, losses), sign(losses, wins))
 }
 
 /// (p of the claim, p of its opposite) for two groups of seeds, `x` the
@@ -100,11 +96,11 @@ mod tests {
     /// interval that says "holds" is overruled to inconclusive.
     #[test]
     fn four_wins_and_a_tie_do_not_hold() {
-        let (p, q) = paired(&[2.0, 2.0, 2.0, 2.0, 1.0], &[1.0, 1.0, 1.0, 1.0, 1.0]).unwrap();
+        let (p, q) = paired(&[2.0, 2.0, 2.0, 2.0, 1.0], &[1.0, 1.0, 1.0, 1.0, 1.0]);
         assert_eq!(p, 0.0625);
         assert_eq!(q, 1.0);
         assert_eq!(confirmed(Verdict::Holds, Some(p), Some(q), alpha(95.0)), Verdict::Inconclusive);
-        let (p, _) = paired(&[2.0; 5], &[1.0; 5]).unwrap();
+        let (p, _) = paired(&[2.0; 5], &[1.0; 5]);
         assert_eq!(p, 1.0 / 32.0);
         assert_eq!(confirmed(Verdict::Holds, Some(p), None, alpha(95.0)), Verdict::Holds);
     }

@@ -31,13 +31,14 @@
 
 use super::figure_data::{FigureData, GroupCurves, Level, LevelKind, SnapshotSeries, PANELS};
 use super::error::Result;
+use crate::experiment::Staging;
 use crate::plot::axis::{self, YAxis};
 use crate::plot::legend::{self, Entry, Swatch};
 use crate::plot::{darker, episode_panel, err, render_png, Canvas, PlotError};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 const W: u32 = 1500;
 /// The title strip of a figure.
@@ -256,7 +257,7 @@ pub fn curves_panel(groups: &[&GroupCurves], p: usize, show_seeds: bool) -> Pane
         let value = if axis.is_log() { floor.at(l.value) } else { l.value };
         // A level off the scale gets its legend entry and value, no line.
         let on = axis.holds(value);
-        let label = if on { l.label.clone() } else { format!("{}: {} (off the scale)", l.label, super::render::num(l.value)) };
+        let label = if on { l.label.clone() } else { format!("{}: {} (off the scale)", l.label, super::format::num(l.value)) };
         if on {
             lines.push((value, colour));
         }
@@ -478,26 +479,23 @@ fn write_curves(path: &Path, groups: &[&GroupCurves], title: &str, show_seeds: b
 
 /// Draws every figure of `figures` into `dir`, in [`FigureData::names`]
 /// order; returns their paths.
-pub fn write_all(dir: &Path, figures: &FigureData) -> Result<Vec<PathBuf>> {
-    let mut files = Vec::new();
+pub fn write_all(staging: &mut Staging, figures: &FigureData) -> Result<()> {
     for gc in &figures.curves {
-        let out = dir.join(format!("curves_{}.png", gc.name));
+        let out = staging.path(&format!("curves_{}.png", gc.name));
         let (n, k, _) = seed_counts(&gc.collapsed);
         let collapsed = if k == 0 { "none collapsed".to_string() } else { format!("{k} collapsed, dashed") };
         let title = format!("{}: {n} seeds (thin; {collapsed}), IQM over seeds (bold) and its 95 % interval", gc.name);
         write_curves(&out, &[gc], &title, true)?;
-        files.push(out);
     }
     for (a, b) in &figures.comparisons {
-        let out = dir.join(format!("compare_{a}_vs_{b}.png"));
+        let out = staging.path(&format!("compare_{a}_vs_{b}.png"));
         let title = format!("{a} vs {b}: IQM over seeds and its 95 % interval, collapsed seeds dashed");
         write_curves(&out, &[figures.group(a), figures.group(b)], &title, false)?;
-        files.push(out);
     }
     for s in &figures.snapshots {
-        files.push(write_snapshots(dir, s)?);
+        write_snapshots(&staging.path(&format!("target_obstacles_{}.png", s.group)), s)?;
     }
-    Ok(files)
+    Ok(())
 }
 
 /// The groups' IQM curves and bands on one figure (of the single seeds the
@@ -507,13 +505,11 @@ pub fn write_groups(path: &Path, groups: &[&GroupCurves], title: &str) -> Result
     write_curves(path, groups, title, false)
 }
 
-fn write_snapshots(dir: &Path, s: &SnapshotSeries) -> Result<PathBuf> {
-    let out = dir.join(format!("target_obstacles_{}.png", s.group));
+fn write_snapshots(out: &Path, s: &SnapshotSeries) -> Result<()> {
     let title = format!("{}: does the escaping target learn to seek obstacles? ({} seeds)", s.group, s.per_seed.len());
     let plan = snapshot_panel(s);
     let strip = strip_height(&[&plan], SNAPSHOT.0 - 40)?;
-    render_png(&out, (SNAPSHOT.0, TITLE + SNAPSHOT.1 + strip), |root| draw_snapshots(root, s, &plan, &title, strip).map(|_| ()))?;
-    Ok(out)
+    Ok(render_png(out, (SNAPSHOT.0, TITLE + SNAPSHOT.1 + strip), |root| draw_snapshots(root, s, &plan, &title, strip).map(|_| ()))?)
 }
 
 #[cfg(test)]

@@ -251,15 +251,12 @@ pub fn drift(c: &Curves, column: &str, from: f64) -> Result<f64> {
         return Err(ReportError::Data(format!("{column}: fewer than 2 training blocks lie within [{from}, 1) of {n} episodes, no line to fit")));
     }
     let k = points.len() as f64;
-    let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
-    let my = points.iter().map(|p| p.1).sum::<f64>() / k;
-    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = points.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    let slope = crate::stats::least_squares_slope(&points).expect("at least 2 points");
     let level = points.iter().map(|p| p.1.abs()).sum::<f64>() / k;
     if !(level > 0.0) {
         return Err(ReportError::Data(format!("{column}: its mean magnitude over [{from}, 1) of training is {level}, a relative change is undefined")));
     }
-    Ok((sxy / sxx * n * (1.0 - from) / level).abs())
+    Ok((slope * n * (1.0 - from) / level).abs())
 }
 
 /// The fraction of `controller`'s evaluation episodes of `label` that end

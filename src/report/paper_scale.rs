@@ -12,8 +12,11 @@
 use super::claims::{ClaimsFile, Decide, PaperScale};
 use super::error::{ReportError, Result};
 use super::measure::CellData;
-use super::render::{num, verdict_word};
-use super::RowResult;
+use super::format::{num, verdict_word};
+use super::cells::check_curves_cover_the_run;
+use super::decide::{decide_row, row_cells, RowInputs};
+use super::row::RowResult;
+use super::streams::paper_scale_row_stream;
 use crate::stats::Verdict;
 use crate::study::{ensure_same_spec, load_study_at, Cell};
 use std::collections::BTreeMap;
@@ -58,7 +61,7 @@ pub fn decide(claims: &ClaimsFile, claims_path: &Path, paper: &PaperScale, rows:
             ensure_same_spec(c, &dir)?;
             super::compact::check_compact(&dir, &c.name, true)?;
             let mut d = CellData::new(&dir, &c.spec);
-            super::check_curves_cover_the_run(&mut d, c).map_err(ReportError::within(format!("paper-scale cell {}", c.name)))?;
+            check_curves_cover_the_run(&mut d, c).map_err(ReportError::within(format!("paper-scale cell {}", c.name)))?;
             data.insert(c.name.clone(), d);
         }
     }
@@ -74,9 +77,9 @@ pub fn decide(claims: &ClaimsFile, claims_path: &Path, paper: &PaperScale, rows:
                 if !against_present {
                     continue;
                 }
-                let stream = super::row_stream(&test.id, &format!("{}\u{1f}paper scale", row.reading), false);
-                let mut r = super::decide_row(claims, &claim.id, test, row, &groups, &mut data, stream);
-                r.collapsed = super::row_cells(row, &groups).into_iter().filter(|c| data.contains_key(&c.name) && is_collapsed(c)).map(|c| c.name.clone()).collect();
+                let inputs = RowInputs { claims, claim: &claim.id, test, row, groups: &groups, stream: paper_scale_row_stream(&test.id, &row.reading) };
+                let mut r = decide_row(&inputs, &mut data);
+                r.collapsed = row_cells(row, &groups).into_iter().filter(|c| data.contains_key(&c.name) && is_collapsed(c)).map(|c| c.name.clone()).collect();
                 out_rows.push((at, r));
             }
         }

@@ -2,14 +2,14 @@
 //! README's verdict table) and `compute.md` (wall times and core-hours).
 
 use super::claims::{Against, ClaimsFile, ColumnReading, Decide, SummaryColumn};
+use super::format::{md_escape, num, percent, verdict_word};
 use super::RowResult;
-use crate::experiment::{write_atomic, CsvSink};
-use crate::stats::Verdict;
+use crate::experiment::{CsvSink, Staging};
 use crate::study::{Cell, Study};
 use super::error::Result;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Everything the writers need.
 pub struct Context<'a> {
@@ -21,9 +21,6 @@ pub struct Context<'a> {
     pub cells: &'a [Cell],
     pub groups: &'a BTreeMap<String, Vec<&'a Cell>>,
     pub rows: &'a [RowResult],
-    /// Where the report's own files are written first (see
-    /// [`super::REPORT_STAGING`]); `out` holds the cells they are read from.
-    pub write_to: &'a Path,
     /// The collapse outcome of every group.
     pub collapse: &'a [super::collapse::GroupCollapse],
     /// The smallest effect each design decides.
@@ -40,35 +37,6 @@ pub struct Context<'a> {
     pub runs: &'a BTreeMap<String, super::measure::RunFacts>,
     /// The cells with compact outputs in the report directory.
     pub with_data: &'a std::collections::BTreeSet<String>,
-}
-
-/// A fraction of training as a percentage, e.g. `5`, `2.5`.
-pub fn percent(fraction: f64) -> String {
-    let p = format!("{:.2}", fraction * 100.0);
-    p.trim_end_matches('0').trim_end_matches('.').to_string()
-}
-
-/// A number with as many digits as its size needs.
-pub fn num(v: f64) -> String {
-    let a = v.abs();
-    if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 10.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.3}")
-    }
-}
-
-pub fn verdict_word(r: &RowResult) -> String {
-    match r.verdict {
-        Some(Verdict::Holds) => "holds".into(),
-        Some(Verdict::Fails) => "fails".into(),
-        Some(Verdict::Inconclusive) => "inconclusive".into(),
-        None if r.too_few_seeds() => "too few seeds".into(),
-        None if r.note.as_deref().is_some_and(|n| !n.starts_with("pending")) => "undecided".into(),
-        None => "pending".into(),
-    }
 }
 
 /// The verdict with the seed count when some seeds are missing.
@@ -129,10 +97,6 @@ fn p_text(p: f64) -> String {
 /// Per-seed values, strata separated by `/`.
 fn per_seed(r: &RowResult) -> String {
     r.values.iter().map(|v| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(" / ")).collect::<Vec<_>>().join(", ")
-}
-
-pub fn md_escape(s: &str) -> String {
-    s.replace('|', "\\|")
 }
 
 /// The seeds of the collapsed cells a row used, e.g. "s2, s4".
@@ -462,7 +426,7 @@ fn power_section(ctx: &Context<'_>) -> String {
         p.studies,
         p.bootstrap.resamples,
         p.studies,
-        100.0 * (p.power * (1.0 - p.power) / p.studies as f64).sqrt(),
+        100.0 * crate::stats::power::share_standard_error(p.power, p.studies),
         p.step
     );
     for (d, e) in ctx.power {
@@ -477,8 +441,7 @@ fn seed_sd(r: &RowResult) -> Option<f64> {
     if v.len() < 2 {
         return None;
     }
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    Some((v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt())
+    crate::stats::population_sd(&v)
 }
 
 /// "; decidable from 1.20 sd (here 0.35)" for a row with data.
@@ -572,9 +535,8 @@ struct VerdictRow<'a> {
     by_design: u8,
 }
 
-fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
+fn verdicts_csv(ctx: &Context<'_>, mut sink: CsvSink) -> Result<()> {
     let f = |v: f64| format!("{v:.6}");
-    let mut sink = CsvSink::for_rows(path)?;
     for primary in ctx.rows {
         let secondary = primary.healthy.as_deref().map(|h| (h, "healthy"));
         for (r, seeds_used) in std::iter::once((primary, "all")).chain(secondary) {
@@ -600,7 +562,7 @@ fn verdicts_csv(ctx: &Context<'_>, path: &Path) -> Result<()> {
             })?;
         }
     }
-    Ok(sink.finish()?)
+    Ok(sink.close()?)
 }
 
 /// Wall time and core-hours per simulation, from the cells' manifests.
@@ -653,16 +615,12 @@ fn compute_md(ctx: &Context<'_>) -> String {
 
 /// Writes the text files (REPORT.md lists `figures`, the file names the
 /// figures are written under); returns their paths.
-pub fn write_all(ctx: &Context<'_>, figures: &[String]) -> Result<Vec<PathBuf>> {
-    let report = ctx.write_to.join("REPORT.md");
-    write_atomic(&report, report_md(ctx, figures)?.as_bytes())?;
-    let summary = ctx.write_to.join("summary.md");
-    write_atomic(&summary, summary_md(ctx).as_bytes())?;
-    let verdicts = ctx.write_to.join("verdicts.csv");
-    verdicts_csv(ctx, &verdicts)?;
-    let compute = ctx.write_to.join("compute.md");
-    write_atomic(&compute, compute_md(ctx).as_bytes())?;
-    Ok(vec![report, summary, verdicts, compute])
+pub fn write_all(ctx: &Context<'_>, figures: &[String], staging: &mut Staging) -> Result<()> {
+    staging.write("REPORT.md", report_md(ctx, figures)?.as_bytes())?;
+    staging.write("summary.md", summary_md(ctx).as_bytes())?;
+    verdicts_csv(ctx, staging.rows("verdicts.csv")?)?;
+    staging.write("compute.md", compute_md(ctx).as_bytes())?;
+    Ok(())
 }
 
 #[cfg(test)]

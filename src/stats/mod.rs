@@ -12,7 +12,9 @@
 //! * [`exact`]: exact p-values for small samples by complete enumeration
 //!   (sign flips, the sign test, two-sample permutations, Mann-Whitney);
 //! * [`coverage`]: how often the bootstrap interval contains the truth, by
-//!   simulation.
+//!   simulation;
+//! * [`describe`]: the median, the population sd, a least-squares slope and
+//!   Wilson's interval of a rate, which the report prints beside its intervals.
 //!
 //! Conventions (each matches the reference implementation named, and is
 //! checked against values that implementation computed, in
@@ -30,6 +32,10 @@
 //! | [`sign_test_p`] | P(Binomial(wins + losses, 1/2) >= wins), ties dropped; exact integer tail, one division | `scipy.stats.binomtest(wins, wins + losses, 0.5, alternative="greater")` |
 //! | [`permutation_p`] | fraction of the `C(n + m, n)` splits of the pooled values whose `mean(x) - mean(y)` is `>=` (`<=`) the observed one, ties counting, compared exactly; at most 24 values; two-sided `min(1, 2 min(p_greater, p_less))` | `scipy.stats.permutation_test((x, y), ..., permutation_type="independent", n_resamples=np.inf)` |
 //! | [`mann_whitney_exact_p`] | [`permutation_p`] on the pooled mid-ranks (the exact distribution of U; with ties, exact given the ties) | `scipy.stats.mannwhitneyu(x, y, method="exact")`; with ties `method=PermutationMethod(n_resamples=np.inf)` |
+//! | [`median`] | middle of the sorted sample, mean of the two middle values for even `n` | `numpy.median` |
+//! | [`population_sd`] | `sqrt(mean((x - mean(x))^2))`, two passes in input order | `numpy.std(x, ddof=0)` |
+//! | [`least_squares_slope`] | `sxy / sxx` about the means, sums in input order | `scipy.stats.linregress(x, y).slope` |
+//! | [`wilson_interval`] | Wilson's score interval at z = 1.959963984540054, clipped to [0, 1] | `scipy.stats.binomtest(k, n).proportion_ci(0.95, method="wilson")` |
 //! | [`bootstrap_coverage`] | share of simulated standard-normal samples whose [`stratified_bootstrap`] interval (one stratum) contains the population value 0 | by simulation (no reference; pinned) |
 //!
 //! Every function is deterministic: sorting uses `f64::total_cmp`, sums run
@@ -42,10 +48,13 @@
 
 pub mod bootstrap;
 pub mod coverage;
+pub mod describe;
 pub mod exact;
 pub mod power;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_describe;
 #[cfg(test)]
 mod tests_exact;
 
@@ -54,6 +63,7 @@ pub use bootstrap::{
     stratified_poi,
 };
 pub use coverage::bootstrap_coverage;
+pub use describe::{least_squares_slope, median, population_sd, wilson_interval};
 pub use exact::{Alternative, mann_whitney_exact_p, permutation_p, sign_flip_p, sign_test_p};
 
 use serde::{Deserialize, Serialize};

@@ -125,6 +125,13 @@ impl Study {
     }
 }
 
+/// The standard error of a share `p` of `studies` simulated studies (a
+/// binomial proportion), sqrt(p (1 - p) / studies): how far a power figure
+/// moves between draws of its studies.
+pub fn share_standard_error(p: f64, studies: usize) -> f64 {
+    (p * (1.0 - p) / studies as f64).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
