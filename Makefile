@@ -59,7 +59,8 @@ test:
 # says into a virtual environment under target/, with the pinned versions of
 # python/constraints.txt (run from the top, so that the installed package is
 # the one imported); its tests hold Python-driven episodes against the
-# CLI binary built above.
+# CLI binary built above. Then the Rust unit tests of the binding crate
+# (its stepping thread pool).
 PYENV ?= target/pyenv
 PY := $(PYENV)/bin/python
 python-test:
@@ -68,6 +69,7 @@ python-test:
 	$(PY) -m pip install -q --disable-pip-version-check -c python/constraints.txt ./python
 	test -x target/release/encircle || $(CARGO) build --release --locked
 	ENCIRCLE_BIN=$(CURDIR)/target/release/encircle $(PY) -m pytest -q -p no:cacheprovider python/tests
+	$(CARGO) test --release --locked -p encircle-python --lib
 
 bench: build
 	$(BIN) bench --batch 64 --threads 2 --seconds 3

@@ -43,8 +43,11 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     (Sim III) its observations are ``infos["target_obs"]``, ``(num_envs,
     target_obs_dim)`` in ``target_observation_space``, and its action is row
     ``robots`` of ``actions``.
-    ``threads`` steps blocks of at least 256 sub-environments in parallel
-    (fewer are not worth a thread; the bits do not depend on it). A vector
+    ``threads`` shares a step's sub-environments out in chunks between the
+    calling thread and ``threads - 1`` helper threads started once (at
+    least 256 sub-environments a thread: fewer are not worth one; the bits
+    do not depend on it). An action that is not finite is refused before
+    any sub-environment moves. A vector
     environment pickles and deep-copies at any point, every sub-environment
     going on bit for bit."""
 

@@ -12,6 +12,7 @@
 
 mod evaluate;
 mod policy;
+mod pool;
 mod raw_env;
 mod snapshot;
 mod state;

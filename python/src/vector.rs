@@ -2,9 +2,10 @@
 //! Sub-environment `i` is a lone [`crate::raw_env::RawEnv`] seeded
 //! `seed + i`: its episodes are the training episodes of that seed, one
 //! after another, bit for bit. Sub-environments are independent, so
-//! stepping them on several threads (contiguous blocks, merged by index)
-//! changes no bit.
+//! stepping them on several threads (contiguous chunks claimed by the
+//! threads of a [`Pool`], written by index) changes no bit.
 
+use crate::pool::Pool;
 use crate::raw_env::{observe_rows, rewards, shape_tuple, step_env, Task};
 use encircle::env::{observation_dims, Env};
 use crate::snapshot::{self, EpisodeLog};
@@ -15,9 +16,15 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use encircle::error::Chain;
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::sync::Mutex;
 
 /// The fewest sub-environments worth a thread of their own.
 const MIN_ENVS_PER_THREAD: usize = 256;
+
+/// Chunks per thread a step is cut into: enough that a thread the
+/// scheduler runs late leaves its share to the others, few enough that a
+/// chunk (tens of sub-environments) costs far more than claiming it.
+const CHUNKS_PER_THREAD: usize = 8;
 
 /// What one step of every sub-environment wrote (flat, row-major).
 struct Batch {
@@ -128,6 +135,8 @@ pub struct RawVectorEnv {
     layout: Layout,
     threads: usize,
     started: bool,
+    /// The stepping threads, started at the first step that uses them.
+    pool: Option<Pool>,
 }
 
 #[pymethods]
@@ -146,7 +155,7 @@ impl RawVectorEnv {
         let seeds: Vec<u64> = (0..num_envs as u64).map(|i| base.wrapping_add(i)).collect();
         let envs = seeds.iter().map(|&s| Sub::new(&task, s)).collect();
         let layout = layout(&task);
-        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started: false })
+        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started: false, pool: None })
     }
 
     /// Resets every sub-environment (`seed`: sub-environment `i` restarts
@@ -195,12 +204,19 @@ impl RawVectorEnv {
         }
         let acts = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a C-contiguous float32 array"))?;
         let mut b = Batch::new(e, l);
-        // A thread is started per call: below about 256 environments a
-        // block costs more to start than it saves (measured here: 64
-        // environments on 2 threads ran at 0.7x of 1 thread).
+        // Below about 256 environments a thread costs more to wake than it
+        // saves (measured with a thread started per call: 64 environments
+        // on 2 threads ran at 0.7x of 1 thread).
         let threads = self.threads.min(e.div_ceil(MIN_ENVS_PER_THREAD));
+        if threads > 1 && self.pool.as_ref().is_none_or(|p| p.threads() != threads || !p.usable()) {
+            if let Some(old) = self.pool.take().filter(|p| !p.usable()) {
+                std::mem::forget(old); // a forked child's copy: its helpers are not here
+            }
+            self.pool = Some(Pool::new(threads - 1));
+        }
+        let pool = if threads > 1 { self.pool.as_ref() } else { None };
         let envs = &mut self.envs;
-        let result = py.detach(|| step_all(envs, acts, &mut b, l, threads));
+        let result = py.detach(|| step_all(envs, acts, &mut b, l, pool));
         result.map_err(|(i, msg)| PyValueError::new_err(format!("sub-environment {i}: {msg}")))?;
         let robots = |v: Vec<f32>| v.into_pyarray(py).reshape([e, l.robots, l.robot_dim]);
         let target = |v: Vec<f32>| -> PyResult<Option<Bound<'py, PyArray2<f32>>>> { if l.target_dim > 0 { Ok(Some(v.into_pyarray(py).reshape([e, l.target_dim])?)) } else { Ok(None) } };
@@ -262,7 +278,7 @@ impl RawVectorEnv {
             return Err(snapshot::decode_error(encircle::codec::DecodeError { offset: 0, what: "no sub-environment".into() }));
         }
         let layout = layout(&task);
-        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started })
+        Ok(RawVectorEnv { task, envs, seeds, layout, threads, started, pool: None })
     }
 
     /// Pickling and `copy.deepcopy`: `from_snapshot(snapshot())`.
@@ -302,12 +318,23 @@ fn layout(task: &Task) -> Layout {
     Layout { robots: task.robots(), agents: task.agents(), robot_dim: dims[0], target_dim: if task.learned_target() { dims[task.robots()] } else { 0 } }
 }
 
-/// Steps every environment, `threads` contiguous blocks at a time; the
-/// first failure (lowest index) is returned with its index.
-fn step_all(envs: &mut [Sub], actions: &[f32], b: &mut Batch, l: Layout, threads: usize) -> Result<(), (usize, String)> {
+/// The first non-finite action (lowest sub-environment, then agent), as
+/// [`step_env`] names it: checked before any sub-environment moves, so a
+/// refused step leaves them all as they were.
+fn check_actions(actions: &[f32], l: Layout) -> Result<(), (usize, String)> {
+    let Some(k) = actions.iter().position(|a| !a.is_finite()) else { return Ok(()) };
+    let (i, agent) = (k / (2 * l.agents), k / 2 % l.agents);
+    let name = if agent < l.robots { format!("robot_{agent}") } else { "target".to_string() };
+    let (x, y) = (actions[k - k % 2], actions[k - k % 2 + 1]);
+    Err((i, format!("the action of {name} is not finite ({x}, {y})")))
+}
+
+/// Steps every environment: on the calling thread alone, or in chunks
+/// shared out by `pool`. The first failure (lowest index) is returned with
+/// its index.
+fn step_all(envs: &mut [Sub], actions: &[f32], b: &mut Batch, l: Layout, pool: Option<&Pool>) -> Result<(), (usize, String)> {
+    check_actions(actions, l)?;
     let per = 2 * l.agents;
-    let rows = b.rows(l);
-    let block = envs.len().div_ceil(threads);
     let run = |start: usize, envs: &mut [Sub], rows: Vec<Rows<'_>>| -> Result<(), (usize, String)> {
         for (k, (sub, r)) in envs.iter_mut().zip(rows).enumerate() {
             let i = start + k;
@@ -315,21 +342,36 @@ fn step_all(envs: &mut [Sub], actions: &[f32], b: &mut Batch, l: Layout, threads
         }
         Ok(())
     };
-    if threads <= 1 {
-        return run(0, envs, rows);
-    }
-    let mut rows = rows;
-    let mut blocks = Vec::new();
-    for (k, chunk) in envs.chunks_mut(block).enumerate() {
-        let rest = rows.split_off(chunk.len().min(rows.len()));
-        blocks.push((k * block, chunk, std::mem::replace(&mut rows, rest)));
-    }
-    let run = &run;
-    let results: Vec<Result<(), (usize, String)>> = std::thread::scope(|s| {
-        let handles: Vec<_> = blocks.into_iter().map(|(start, chunk, r)| (start, s.spawn(move || run(start, chunk, r)))).collect();
-        handles.into_iter().map(|(start, h)| h.join().unwrap_or_else(|_| Err((start, "a stepping thread panicked".to_string())))).collect()
+    let rows = b.rows(l);
+    let Some(pool) = pool else { return run(0, envs, rows) };
+    // Each chunk's sub-environments and output rows, taken once by
+    // whichever thread claims it.
+    let size = envs.len().div_ceil(pool.threads() * CHUNKS_PER_THREAD).max(1);
+    let mut rows = rows.into_iter();
+    let chunks: Vec<Mutex<Option<(usize, &mut [Sub], Vec<Rows<'_>>)>>> =
+        envs.chunks_mut(size).enumerate().map(|(k, chunk)| {
+            let r = rows.by_ref().take(chunk.len()).collect();
+            Mutex::new(Some((k * size, chunk, r)))
+        }).collect();
+    let failed: Mutex<Option<(usize, String)>> = Mutex::new(None);
+    let ok = pool.run(chunks.len(), &|k| {
+        let Some((start, envs, rows)) = lock(&chunks[k]).take() else { return };
+        if let Err((i, msg)) = run(start, envs, rows) {
+            let mut f = lock(&failed);
+            if f.as_ref().is_none_or(|(j, _)| i < *j) {
+                *f = Some((i, msg));
+            }
+        }
     });
-    results.into_iter().collect::<Result<Vec<()>, _>>().map(|_| ())
+    if !ok {
+        return Err((0, "a stepping thread panicked".to_string()));
+    }
+    failed.into_inner().unwrap_or_else(|e| e.into_inner()).map_or(Ok(()), Err)
+}
+
+/// A lock whose holder never panics mid-update (a poisoned one is still whole).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Env-steps per second of the task of `spec` stepped from Rust alone for

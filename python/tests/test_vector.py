@@ -47,16 +47,18 @@ def test_sub_environments_are_lone_environments_across_resets(name):
 
 
 def test_threads_change_no_bit():
-    # 600 environments: three blocks of at least 256 on 3 threads.
+    # 600 environments: up to 3 threads (at least 256 environments each),
+    # sharing out chunks of the step.
     e = 600
     outs = []
-    for threads in (1, 3):
+    for threads in (1, 2, 3):
         vec = encircle.vector_env(SPECS / "sim2_moving.ron", e, seed=3, overrides=["episode.steps=10"], threads=threads)
         vec.reset()
         r = np.random.default_rng(1)
         outs.append([vec.step(random_actions(r, e, len(vec.agents))) for _ in range(25)])
-    for a, b in zip(*outs):
-        assert all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4])) and np.array_equal(a[4]["final_obs"], b[4]["final_obs"])
+    for other in outs[1:]:
+        for a, b in zip(outs[0], other):
+            assert all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4])) and np.array_equal(a[4]["final_obs"], b[4]["final_obs"])
 
 
 def test_vector_input_errors_name_the_problem():
@@ -72,6 +74,19 @@ def test_vector_input_errors_name_the_problem():
     bad[1, 2, 0] = np.nan
     with pytest.raises(ValueError, match="sub-environment 1: the action of robot_2 is not finite"):
         vec.step(bad)
+    # Checked before any sub-environment moves: the refused step left them
+    # all as they were, on one thread or on a pool's (600 environments).
+    for threads, e in ((1, 2), (2, 600)):
+        v = encircle.vector_env(SPECS / "sim1_priority.ron", e, seed=4, threads=threads)
+        twin = encircle.vector_env(SPECS / "sim1_priority.ron", e, seed=4)
+        v.reset()
+        twin.reset()
+        bad = np.full((e, 3, 2), 0.5, np.float32)
+        bad[e - 1, 0, 1] = np.inf
+        with pytest.raises(ValueError, match=rf"sub-environment {e - 1}: the action of robot_0 is not finite \(0.5, inf\)"):
+            v.step(bad)
+        good = np.full((e, 3, 2), 0.5, np.float32)
+        assert np.array_equal(v.step(good)[0], twin.step(good)[0])
     # The Rust layer takes no F-ordered actions (their memory order is not the rows').
     with pytest.raises(ValueError, match="C-contiguous"):
         vec._raw.step(np.asfortranarray(np.zeros((2, 3, 2), np.float32)))
@@ -215,3 +230,29 @@ def test_the_vector_env_follows_gymnasium_s_vector_conventions(name):
         vec.reset(options={"eval_episode": 0})
     vec.close()
     assert vec.closed
+
+
+def test_a_forked_child_steps_on_threads_of_its_own():
+    # The helper threads do not survive a fork: the child's copy starts its
+    # own and steps as the parent does.
+    import os
+    import pickle
+
+    e = 600
+    vec = encircle.vector_env(SPECS / "sim1_priority.ron", e, seed=6, threads=2)
+    vec.reset()
+    a = np.full((e, 3, 2), 0.3, np.float32)
+    vec.step(a)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        try:
+            out = vec.step(a)[0]
+            os.write(w, pickle.dumps(out))
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        child = pickle.loads(f.read())
+    os.waitpid(pid, 0)
+    assert np.array_equal(child, vec.step(a)[0])

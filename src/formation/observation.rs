@@ -103,16 +103,17 @@ fn clip5(x: f64) -> f32 {
 /// Writes the obstacles nearest to `me` first (ties by index).
 fn push_obstacles(s: &WorldState, me: Pos2, my_radius: f64, sc: ObsScale, out: &mut [f32], at: &mut usize) {
     let m = s.obstacles.len();
-    let mut order = [0usize; 64];
-    for k in 0..m {
-        order[k] = k;
+    // Each distance once (a square root), not once per comparison; the
+    // keys are distinct (ties go by index), so any sort gives this order.
+    let mut order = [(0.0f64, 0usize); 64];
+    for (k, o) in s.obstacles.iter().enumerate() {
+        order[k] = ((o.pos - me).norm(), k);
     }
-    let dist = |k: usize| (s.obstacles[k].pos - me).norm();
-    order[..m].sort_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)));
-    for &k in &order[..m] {
+    order[..m].sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for &(dist, k) in &order[..m] {
         let o = &s.obstacles[k];
         push2(out, at, o.pos - me, sc.pos);
-        out[*at] = ((dist(k) - o.radius - my_radius) / sc.pos) as f32;
+        out[*at] = ((dist - o.radius - my_radius) / sc.pos) as f32;
         *at += 1;
     }
 }
