@@ -12,7 +12,36 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::atomic::AtomicU64;
 use std::thread::{self, JoinHandle, Thread};
+use std::time::{Duration, Instant};
+
+/// How long a thread spins before it sleeps: a helper after its last
+/// chunk, waiting for the next step's job (a vector environment stepped in
+/// a loop posts one within this), and the caller waiting for the chunks
+/// helpers still run (one chunk at the most). Waking a sleeping thread
+/// costs tens of microseconds on a virtual machine, a good share of a step.
+fn spin_for() -> Duration {
+    static US: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    Duration::from_micros(*US.get_or_init(|| std::env::var("ENCIRCLE_SPIN_US").ok().and_then(|v| v.parse().ok()).unwrap_or(100)))
+}
+
+/// Spins until `ready()` or `spin_for()` has passed; whether it is ready.
+fn spin_until(ready: impl Fn() -> bool) -> bool {
+    let start = Instant::now();
+    let limit = spin_for();
+    loop {
+        for _ in 0..64 {
+            if ready() {
+                return true;
+            }
+            std::hint::spin_loop();
+        }
+        if start.elapsed() >= limit {
+            return ready();
+        }
+    }
+}
 
 /// The closure of one [`Pool::run`] call, its lifetime erased.
 type Task = dyn Fn(usize) + Sync + 'static;
@@ -68,6 +97,8 @@ struct Slot {
 struct Shared {
     slot: Mutex<Slot>,
     wake: Condvar,
+    /// `Slot::posted`, readable without the lock (what a helper spins on).
+    posted: AtomicU64,
 }
 
 impl Shared {
@@ -127,18 +158,16 @@ impl Pool {
             let mut slot = self.shared.slot();
             slot.job = Some(Arc::clone(&job));
             slot.posted += 1;
+            self.shared.posted.store(slot.posted, Ordering::Release);
             drop(slot);
             self.shared.wake.notify_all();
         }
         job.work();
         // Wait for the chunks helpers still run: a short spin (they are
         // usually about to finish), then sleep until the last one wakes us.
-        let mut spins = 0u32;
-        while job.done.load(Ordering::Acquire) < chunks {
-            if spins < 2_000 {
-                spins += 1;
-                std::hint::spin_loop();
-            } else {
+        let finished = || job.done.load(Ordering::Acquire) >= chunks;
+        if !spin_until(finished) {
+            while !finished() {
                 thread::park();
             }
         }
@@ -154,6 +183,7 @@ impl Pool {
 fn helper(shared: &Shared) {
     let mut seen = 0;
     loop {
+        spin_until(|| shared.posted.load(Ordering::Acquire) != seen);
         let job = {
             let mut slot = shared.slot();
             while slot.posted == seen && !slot.stop {

@@ -16,6 +16,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use encircle::error::Chain;
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::mem::MaybeUninit;
 use std::sync::Mutex;
 
 /// The fewest sub-environments worth a thread of their own.
@@ -24,7 +25,7 @@ const MIN_ENVS_PER_THREAD: usize = 256;
 /// Chunks per thread a step is cut into: enough that a thread the
 /// scheduler runs late leaves its share to the others, few enough that a
 /// chunk (tens of sub-environments) costs far more than claiming it.
-const CHUNKS_PER_THREAD: usize = 8;
+const CHUNKS_PER_THREAD: usize = 16;
 
 /// What one step of every sub-environment wrote (flat, row-major).
 struct Batch {
@@ -47,17 +48,58 @@ struct Layout {
 }
 
 impl Batch {
+    /// Room for every row, none written yet: [`Batch::block`] hands it
+    /// out, each thread zeroes the rows it is about to write
+    /// ([`RawBlock::init`]; zeroing the whole batch on the calling thread
+    /// was a tenth of its share of a step at 1,024 environments), and
+    /// [`Batch::written`] then gives the rows.
     fn new(e: usize, l: Layout) -> Self {
         let (r, t) = (e * l.robots * l.robot_dim, e * l.target_dim);
         Batch {
-            robot_obs: vec![0.0; r],
-            target_obs: vec![0.0; t],
-            final_robot_obs: vec![0.0; r],
-            final_target_obs: vec![0.0; t],
-            rewards: vec![0.0; e * l.agents],
-            terminated: vec![false; e],
-            truncated: vec![false; e],
+            robot_obs: Vec::with_capacity(r),
+            target_obs: Vec::with_capacity(t),
+            final_robot_obs: Vec::with_capacity(r),
+            final_target_obs: Vec::with_capacity(t),
+            rewards: Vec::with_capacity(e * l.agents),
+            terminated: Vec::with_capacity(e),
+            truncated: Vec::with_capacity(e),
         }
+    }
+
+    /// Every row, not yet written (the capacity [`Batch::new`] reserved).
+    fn block(&mut self, e: usize, l: Layout) -> RawBlock<'_> {
+        let (r, t) = (e * l.robots * l.robot_dim, e * l.target_dim);
+        RawBlock {
+            robot_obs: &mut self.robot_obs.spare_capacity_mut()[..r],
+            target_obs: &mut self.target_obs.spare_capacity_mut()[..t],
+            final_robot_obs: &mut self.final_robot_obs.spare_capacity_mut()[..r],
+            final_target_obs: &mut self.final_target_obs.spare_capacity_mut()[..t],
+            rewards: &mut self.rewards.spare_capacity_mut()[..e * l.agents],
+            terminated: &mut self.terminated.spare_capacity_mut()[..e],
+            truncated: &mut self.truncated.spare_capacity_mut()[..e],
+        }
+    }
+
+    /// The batch with its rows.
+    ///
+    /// # Safety
+    /// Every element of `block(e, l)` was initialised: the whole block, or
+    /// every piece [`RawBlock::split`] cut it into, went through
+    /// [`RawBlock::init`].
+    unsafe fn written(mut self, e: usize, l: Layout) -> Self {
+        let (r, t) = (e * l.robots * l.robot_dim, e * l.target_dim);
+        // SAFETY: `new` reserved the capacity and, by the caller's promise,
+        // the first `len` elements of each are initialised.
+        unsafe {
+            self.robot_obs.set_len(r);
+            self.target_obs.set_len(t);
+            self.final_robot_obs.set_len(r);
+            self.final_target_obs.set_len(t);
+            self.rewards.set_len(e * l.agents);
+            self.terminated.set_len(e);
+            self.truncated.set_len(e);
+        }
+        self
     }
 }
 
@@ -76,13 +118,76 @@ fn target_rows(v: &mut [f32], d: usize, e: usize) -> Vec<&mut [f32]> {
     if d == 0 { (0..e).map(|_| &mut [][..]).collect() } else { v.chunks_mut(d).collect() }
 }
 
-impl Batch {
-    fn rows(&mut self, l: Layout) -> Vec<Rows<'_>> {
+/// The output rows of consecutive sub-environments, written: all of a
+/// [`Batch`], or a chunk of it.
+struct Block<'a> {
+    robot_obs: &'a mut [f32],
+    target_obs: &'a mut [f32],
+    final_robot_obs: &'a mut [f32],
+    final_target_obs: &'a mut [f32],
+    rewards: &'a mut [f64],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+}
+
+/// A [`Block`] before it is written: cut on the calling thread, zeroed and
+/// split into [`Rows`] by the thread that steps it.
+struct RawBlock<'a> {
+    robot_obs: &'a mut [MaybeUninit<f32>],
+    target_obs: &'a mut [MaybeUninit<f32>],
+    final_robot_obs: &'a mut [MaybeUninit<f32>],
+    final_target_obs: &'a mut [MaybeUninit<f32>],
+    rewards: &'a mut [MaybeUninit<f64>],
+    terminated: &'a mut [MaybeUninit<bool>],
+    truncated: &'a mut [MaybeUninit<bool>],
+}
+
+/// `s` zeroed, as initialised values.
+fn zeroed<T: Copy>(s: &mut [MaybeUninit<T>], zero: T) -> &mut [T] {
+    s.fill(MaybeUninit::new(zero));
+    // SAFETY: every element was just written, and `MaybeUninit<T>` has the
+    // layout of `T`.
+    unsafe { &mut *(s as *mut [MaybeUninit<T>] as *mut [T]) }
+}
+
+impl<'a> RawBlock<'a> {
+    /// The first `n` sub-environments' rows, and the rest's.
+    fn split(self, n: usize, l: Layout) -> (RawBlock<'a>, RawBlock<'a>) {
+        let (r, t) = (n * l.robots * l.robot_dim, n * l.target_dim);
+        let (robot_obs, ro) = self.robot_obs.split_at_mut(r);
+        let (final_robot_obs, fro) = self.final_robot_obs.split_at_mut(r);
+        let (target_obs, to) = self.target_obs.split_at_mut(t);
+        let (final_target_obs, fto) = self.final_target_obs.split_at_mut(t);
+        let (rewards, rw) = self.rewards.split_at_mut(n * l.agents);
+        let (terminated, te) = self.terminated.split_at_mut(n);
+        let (truncated, tr) = self.truncated.split_at_mut(n);
+        (
+            RawBlock { robot_obs, target_obs, final_robot_obs, final_target_obs, rewards, terminated, truncated },
+            RawBlock { robot_obs: ro, target_obs: to, final_robot_obs: fro, final_target_obs: fto, rewards: rw, terminated: te, truncated: tr },
+        )
+    }
+
+    /// The rows, zeroed (then each sub-environment writes all of its own).
+    fn init(self) -> Block<'a> {
+        Block {
+            robot_obs: zeroed(self.robot_obs, 0.0),
+            target_obs: zeroed(self.target_obs, 0.0),
+            final_robot_obs: zeroed(self.final_robot_obs, 0.0),
+            final_target_obs: zeroed(self.final_target_obs, 0.0),
+            rewards: zeroed(self.rewards, 0.0),
+            terminated: zeroed(self.terminated, false),
+            truncated: zeroed(self.truncated, false),
+        }
+    }
+}
+
+impl<'a> Block<'a> {
+    fn rows(self, l: Layout) -> Vec<Rows<'a>> {
         let e = self.terminated.len();
         let ro = self.robot_obs.chunks_mut(l.robots * l.robot_dim);
         let fro = self.final_robot_obs.chunks_mut(l.robots * l.robot_dim);
-        let to = target_rows(&mut self.target_obs, l.target_dim, e);
-        let fto = target_rows(&mut self.final_target_obs, l.target_dim, e);
+        let to = target_rows(self.target_obs, l.target_dim, e);
+        let fto = target_rows(self.final_target_obs, l.target_dim, e);
         let rw = self.rewards.chunks_mut(l.agents);
         ro.zip(fro)
             .zip(to.into_iter().zip(fto))
@@ -169,13 +274,15 @@ impl RawVectorEnv {
             self.envs = self.seeds.iter().map(|&s| Sub::new(&self.task, s)).collect();
         }
         let l = self.layout;
-        let mut b = Batch::new(self.envs.len(), l);
-        for (sub, r) in self.envs.iter_mut().zip(b.rows(l)) {
+        let e = self.envs.len();
+        let mut b = Batch::new(e, l);
+        for (sub, r) in self.envs.iter_mut().zip(b.block(e, l).init().rows(l)) {
             sub.log.reset(&mut sub.env).map_err(|e| PyRuntimeError::new_err(format!("reset: {}", Chain(&e))))?;
             observe_rows(&sub.env, r.robot_obs, (l.target_dim > 0).then_some(r.target_obs));
         }
+        // SAFETY: the whole block went through `init`.
+        let b = unsafe { b.written(e, l) };
         self.started = true;
-        let e = self.envs.len();
         let robots = b.robot_obs.into_pyarray(py).reshape([e, l.robots, l.robot_dim])?;
         let target = if l.target_dim > 0 { Some(b.target_obs.into_pyarray(py).reshape([e, l.target_dim])?) } else { None };
         Ok((robots, target))
@@ -218,6 +325,8 @@ impl RawVectorEnv {
         let envs = &mut self.envs;
         let result = py.detach(|| step_all(envs, acts, &mut b, l, pool));
         result.map_err(|(i, msg)| PyValueError::new_err(format!("sub-environment {i}: {msg}")))?;
+        // SAFETY: `step_all` succeeded, so every chunk went through `init`.
+        let b = unsafe { b.written(e, l) };
         let robots = |v: Vec<f32>| v.into_pyarray(py).reshape([e, l.robots, l.robot_dim]);
         let target = |v: Vec<f32>| -> PyResult<Option<Bound<'py, PyArray2<f32>>>> { if l.target_dim > 0 { Ok(Some(v.into_pyarray(py).reshape([e, l.target_dim])?)) } else { Ok(None) } };
         let rewards = b.rewards.into_pyarray(py).reshape([e, l.agents])?;
@@ -335,28 +444,30 @@ fn check_actions(actions: &[f32], l: Layout) -> Result<(), (usize, String)> {
 fn step_all(envs: &mut [Sub], actions: &[f32], b: &mut Batch, l: Layout, pool: Option<&Pool>) -> Result<(), (usize, String)> {
     check_actions(actions, l)?;
     let per = 2 * l.agents;
-    let run = |start: usize, envs: &mut [Sub], rows: Vec<Rows<'_>>| -> Result<(), (usize, String)> {
-        for (k, (sub, r)) in envs.iter_mut().zip(rows).enumerate() {
+    // Ok only if every block went through `init` (`Batch::written`).
+    let run = |start: usize, envs: &mut [Sub], block: RawBlock<'_>| -> Result<(), (usize, String)> {
+        for (k, (sub, r)) in envs.iter_mut().zip(block.init().rows(l)).enumerate() {
             let i = start + k;
             step_one(sub, &actions[i * per..(i + 1) * per], r).map_err(|m| (i, m))?;
         }
         Ok(())
     };
-    let rows = b.rows(l);
-    let Some(pool) = pool else { return run(0, envs, rows) };
+    let e = envs.len();
+    let Some(pool) = pool else { return run(0, envs, b.block(e, l)) };
     // Each chunk's sub-environments and output rows, taken once by
     // whichever thread claims it.
     let size = envs.len().div_ceil(pool.threads() * CHUNKS_PER_THREAD).max(1);
-    let mut rows = rows.into_iter();
-    let chunks: Vec<Mutex<Option<(usize, &mut [Sub], Vec<Rows<'_>>)>>> =
-        envs.chunks_mut(size).enumerate().map(|(k, chunk)| {
-            let r = rows.by_ref().take(chunk.len()).collect();
-            Mutex::new(Some((k * size, chunk, r)))
-        }).collect();
+    let mut rest = b.block(e, l);
+    let mut chunks: Vec<Mutex<Option<(usize, &mut [Sub], RawBlock<'_>)>>> = Vec::new();
+    for (k, chunk) in envs.chunks_mut(size).enumerate() {
+        let (mine, others) = rest.split(chunk.len(), l);
+        rest = others;
+        chunks.push(Mutex::new(Some((k * size, chunk, mine))));
+    }
     let failed: Mutex<Option<(usize, String)>> = Mutex::new(None);
     let ok = pool.run(chunks.len(), &|k| {
-        let Some((start, envs, rows)) = lock(&chunks[k]).take() else { return };
-        if let Err((i, msg)) = run(start, envs, rows) {
+        let Some((start, envs, block)) = lock(&chunks[k]).take() else { return };
+        if let Err((i, msg)) = run(start, envs, block) {
             let mut f = lock(&failed);
             if f.as_ref().is_none_or(|(j, _)| i < *j) {
                 *f = Some((i, msg));
