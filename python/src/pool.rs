@@ -10,9 +10,8 @@
 //! thread), so the results do not depend on the thread count.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::sync::atomic::AtomicU64;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
@@ -21,15 +20,11 @@ use std::time::{Duration, Instant};
 /// a loop posts one within this), and the caller waiting for the chunks
 /// helpers still run (one chunk at the most). Waking a sleeping thread
 /// costs tens of microseconds on a virtual machine, a good share of a step.
-fn spin_for() -> Duration {
-    static US: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
-    Duration::from_micros(*US.get_or_init(|| std::env::var("ENCIRCLE_SPIN_US").ok().and_then(|v| v.parse().ok()).unwrap_or(100)))
-}
+const SPIN: Duration = Duration::from_micros(100);
 
-/// Spins until `ready()` or `spin_for()` has passed; whether it is ready.
+/// Spins until `ready()` or [`SPIN`] has passed; whether it is ready.
 fn spin_until(ready: impl Fn() -> bool) -> bool {
     let start = Instant::now();
-    let limit = spin_for();
     loop {
         for _ in 0..64 {
             if ready() {
@@ -37,7 +32,7 @@ fn spin_until(ready: impl Fn() -> bool) -> bool {
             }
             std::hint::spin_loop();
         }
-        if start.elapsed() >= limit {
+        if start.elapsed() >= SPIN {
             return ready();
         }
     }

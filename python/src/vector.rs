@@ -69,7 +69,7 @@ impl Batch {
     /// Every row, not yet written (the capacity [`Batch::new`] reserved).
     fn block(&mut self, e: usize, l: Layout) -> RawBlock<'_> {
         let (r, t) = (e * l.robots * l.robot_dim, e * l.target_dim);
-        RawBlock {
+        Cells {
             robot_obs: &mut self.robot_obs.spare_capacity_mut()[..r],
             target_obs: &mut self.target_obs.spare_capacity_mut()[..t],
             final_robot_obs: &mut self.final_robot_obs.spare_capacity_mut()[..r],
@@ -118,29 +118,24 @@ fn target_rows(v: &mut [f32], d: usize, e: usize) -> Vec<&mut [f32]> {
     if d == 0 { (0..e).map(|_| &mut [][..]).collect() } else { v.chunks_mut(d).collect() }
 }
 
-/// The output rows of consecutive sub-environments, written: all of a
-/// [`Batch`], or a chunk of it.
-struct Block<'a> {
-    robot_obs: &'a mut [f32],
-    target_obs: &'a mut [f32],
-    final_robot_obs: &'a mut [f32],
-    final_target_obs: &'a mut [f32],
-    rewards: &'a mut [f64],
-    terminated: &'a mut [bool],
-    truncated: &'a mut [bool],
+/// The output rows of consecutive sub-environments: all of a [`Batch`],
+/// or a chunk of it; `F`, `D`, `B` are its f32, f64 and bool cells.
+struct Cells<'a, F, D, B> {
+    robot_obs: &'a mut [F],
+    target_obs: &'a mut [F],
+    final_robot_obs: &'a mut [F],
+    final_target_obs: &'a mut [F],
+    rewards: &'a mut [D],
+    terminated: &'a mut [B],
+    truncated: &'a mut [B],
 }
 
-/// A [`Block`] before it is written: cut on the calling thread, zeroed and
-/// split into [`Rows`] by the thread that steps it.
-struct RawBlock<'a> {
-    robot_obs: &'a mut [MaybeUninit<f32>],
-    target_obs: &'a mut [MaybeUninit<f32>],
-    final_robot_obs: &'a mut [MaybeUninit<f32>],
-    final_target_obs: &'a mut [MaybeUninit<f32>],
-    rewards: &'a mut [MaybeUninit<f64>],
-    terminated: &'a mut [MaybeUninit<bool>],
-    truncated: &'a mut [MaybeUninit<bool>],
-}
+/// Rows written.
+type Block<'a> = Cells<'a, f32, f64, bool>;
+
+/// Rows before they are written: cut on the calling thread, zeroed and
+/// split into [`Rows`] by the thread that steps them.
+type RawBlock<'a> = Cells<'a, MaybeUninit<f32>, MaybeUninit<f64>, MaybeUninit<bool>>;
 
 /// `s` zeroed, as initialised values.
 fn zeroed<T: Copy>(s: &mut [MaybeUninit<T>], zero: T) -> &mut [T] {
@@ -150,9 +145,9 @@ fn zeroed<T: Copy>(s: &mut [MaybeUninit<T>], zero: T) -> &mut [T] {
     unsafe { &mut *(s as *mut [MaybeUninit<T>] as *mut [T]) }
 }
 
-impl<'a> RawBlock<'a> {
+impl<'a, F, D, B> Cells<'a, F, D, B> {
     /// The first `n` sub-environments' rows, and the rest's.
-    fn split(self, n: usize, l: Layout) -> (RawBlock<'a>, RawBlock<'a>) {
+    fn split(self, n: usize, l: Layout) -> (Self, Self) {
         let (r, t) = (n * l.robots * l.robot_dim, n * l.target_dim);
         let (robot_obs, ro) = self.robot_obs.split_at_mut(r);
         let (final_robot_obs, fro) = self.final_robot_obs.split_at_mut(r);
@@ -162,14 +157,16 @@ impl<'a> RawBlock<'a> {
         let (terminated, te) = self.terminated.split_at_mut(n);
         let (truncated, tr) = self.truncated.split_at_mut(n);
         (
-            RawBlock { robot_obs, target_obs, final_robot_obs, final_target_obs, rewards, terminated, truncated },
-            RawBlock { robot_obs: ro, target_obs: to, final_robot_obs: fro, final_target_obs: fto, rewards: rw, terminated: te, truncated: tr },
+            Cells { robot_obs, target_obs, final_robot_obs, final_target_obs, rewards, terminated, truncated },
+            Cells { robot_obs: ro, target_obs: to, final_robot_obs: fro, final_target_obs: fto, rewards: rw, terminated: te, truncated: tr },
         )
     }
+}
 
+impl<'a> RawBlock<'a> {
     /// The rows, zeroed (then each sub-environment writes all of its own).
     fn init(self) -> Block<'a> {
-        Block {
+        Cells {
             robot_obs: zeroed(self.robot_obs, 0.0),
             target_obs: zeroed(self.target_obs, 0.0),
             final_robot_obs: zeroed(self.final_robot_obs, 0.0),
