@@ -104,12 +104,11 @@ fn committed_claims_report_regenerates_byte_for_byte() {
     let elsewhere = dir.join("elsewhere");
     let study = root().join("reproductions/studies/claims_rerun.ron");
     let log = report(&copy, &study, &elsewhere);
-    // The 5 cells of `remedied_robots` have not run yet.
-    assert!(log.contains("110 of 115 cells have data (110 compacted or copied"), "{log}");
+    assert!(log.contains("115 of 115 cells have data (115 compacted or copied"), "{log}");
     // The collapse table (COLLAPSE.md, collapse_cells.csv) comes from the
     // same committed cells, byte for byte.
     let collapse = ok(bin().current_dir(root()).args(["collapse", &copy.display().to_string(), "--study", &study.display().to_string(), "--out", &elsewhere.display().to_string()]).output().unwrap());
-    assert!(collapse.contains("110 cells with data") && collapse.contains("15 collapsed"), "{collapse}");
+    assert!(collapse.contains("115 cells with data") && collapse.contains("15 collapsed"), "{collapse}");
     assert_reports_identical(&root().join("results/claims"), &elsewhere, "results/claims (report and collapse table) reported into another directory");
 }
 

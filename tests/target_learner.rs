@@ -63,7 +63,7 @@ fn committed_claims_cells_resolve_to_the_specs_their_manifests_record() {
         assert_eq!(sha256_hex(to_ron_string(&cell.spec).as_bytes()), m.spec_sha256, "{name}: the study resolves it to another spec");
         seen += 1;
     }
-    assert_eq!(seen, 110, "the 110 cells of the committed claims report");
+    assert_eq!(seen, 115, "the 115 cells of the committed claims report");
 }
 
 fn decay(n: &NoiseSpec) -> u64 {
