@@ -468,6 +468,9 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     }
     let motion = resolve_path(&spec, &spec_file, path)?;
     let label = path.unwrap_or("train");
+    if episodes == Some(0) {
+        return Err(usage("--episodes 0: an evaluation needs at least 1 episode per controller"));
+    }
     let rows = encircle::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
     for r in &rows {
         println!(
@@ -631,6 +634,9 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
     let opts = encircle::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
     let r = encircle::experiment::train(spec, &opts)?;
+    if let Some(w) = &r.warning {
+        eprintln!("warning: {w}");
+    }
     let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
         Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
         None => "; every episode had run before: this command wrote the final outputs".to_string(),

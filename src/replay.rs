@@ -79,13 +79,17 @@ pub fn replay(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, opts:
     let out = opts.out.clone().unwrap_or_else(|| run.join(default_name(label, opts.episode, opts.with_baseline)));
     // Writing into the run (and its manifest) takes the run's lock.
     let _lock = if in_dir(&out, run) { Some(crate::experiment::lock::lock_run(run, "encircle replay")?) } else { None };
+    if _lock.is_some() {
+        // The stage it records vouches for every file of the run.
+        crate::experiment::intact::check_all(run, &[])?;
+    }
     let drivers: &[Driver] = if opts.with_baseline { &[Driver::Learned, Driver::Baseline] } else { &[Driver::Learned] };
     let episodes = record_eval_episode(run, spec, motion, opts.episode, drivers)?;
     let (frames, size, bytes) = write_replay_gif(&episodes, spec, label, opts.stride, delay_cs, &out)?;
     if in_dir(&out, run) {
         let env_steps = episodes.iter().map(|e| e.summary.steps as u64).sum();
         let name = out.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-        manifest::record_stage(run, &name, manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)))?;
+        manifest::record_stage(run, &name, manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(vec![name.clone()]))?;
     }
     Ok(ReplayReport { out, frames, delay_cs, size, bytes, episodes })
 }

@@ -25,19 +25,30 @@ pub fn plot_run(run: &Path, spec: &crate::spec::Spec) -> Result<RunFigures, Plot
     if !run.join("episodes.csv").is_file() {
         return Err(PlotError::BadArgument(crate::plot::BadArgument(format!("{} has no episodes.csv yet (it is written when `encircle train` finishes)", run.display()))));
     }
+    // A run with a manifest is drawn only from the bytes it records, and
+    // the figures are recorded beside them; CSV files without one (copied
+    // out of a run) are drawn, but nothing vouches for them, so nothing is
+    // recorded.
+    let labels = trajectory_labels(run)?;
+    let recorded = crate::experiment::manifest::read_manifest(run)?.is_some();
+    if recorded {
+        let inputs: Vec<String> = ["spec.ron".to_string(), "episodes.csv".to_string()].into_iter().chain(labels.iter().map(|l| format!("trajectory_{l}.csv"))).collect();
+        crate::experiment::intact::check_all(run, &inputs.iter().map(String::as_str).collect::<Vec<_>>())?;
+    }
     let series = crate::plot::read_training_csv(&run.join("episodes.csv"), "0")?;
     let out = run.join("training.png");
     crate::plot::plot_training(&series, &format!("{}: training errors, collisions and reward of robot 1", spec.name), &out)?;
     let mut files = vec![out];
-    files.extend(plot_scenes(run, spec)?);
-    record_stage(run, "plot", stage(start.elapsed().as_secs_f64(), 1, None))?;
+    files.extend(plot_scenes(run, spec, &labels)?);
+    if recorded {
+        let names = files.iter().filter_map(|f| f.file_name()).map(|f| f.to_string_lossy().into_owned()).collect();
+        record_stage(run, "plot", stage(start.elapsed().as_secs_f64(), 1, None).with_files(names))?;
+    }
     Ok(RunFigures { name: spec.name.clone(), series, files })
 }
 
-/// For every `trajectory_<label>.csv` of the run: the snapshot sequence
-/// (`snapshots_<label>.png`) and whole paths (`paths_<label>.png`).
-fn plot_scenes(run: &Path, spec: &crate::spec::Spec) -> Result<Vec<PathBuf>, PlotError> {
-    let g = SceneGeometry { half: spec.world.arena_size / 2.0, rho_star: spec.formation.rho_star };
+/// The labels of the run's `trajectory_<label>.csv` files, sorted.
+fn trajectory_labels(run: &Path) -> Result<Vec<String>, PlotError> {
     let entries = std::fs::read_dir(run).map_err(crate::experiment::ExperimentError::io("list", run))?;
     let mut labels: Vec<String> = entries
         .filter_map(|e| e.ok())
@@ -47,6 +58,13 @@ fn plot_scenes(run: &Path, spec: &crate::spec::Spec) -> Result<Vec<PathBuf>, Plo
         })
         .collect();
     labels.sort();
+    Ok(labels)
+}
+
+/// For every `trajectory_<label>.csv` of the run: the snapshot sequence
+/// (`snapshots_<label>.png`) and whole paths (`paths_<label>.png`).
+fn plot_scenes(run: &Path, spec: &crate::spec::Spec, labels: &[String]) -> Result<Vec<PathBuf>, PlotError> {
+    let g = SceneGeometry { half: spec.world.arena_size / 2.0, rho_star: spec.formation.rho_star };
     let mut files = Vec::new();
     for label in labels {
         let tracks = crate::plot::read_trajectory_csv(&run.join(format!("trajectory_{label}.csv")))?;

@@ -5,7 +5,7 @@
 //! input refused with the file and field named.
 
 mod common;
-use common::{assert_same_file, bin, ok, stderr, tmp};
+use common::{assert_same_file, bin, copy_dir, ok, stderr, tmp};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -435,14 +435,3 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
     }
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}

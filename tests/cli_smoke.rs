@@ -129,6 +129,12 @@ fn td3_training_is_byte_identical_for_one_and_two_threads_and_evaluates() {
     train(1, &c);
     assert!(!std::fs::read_to_string(c.join("spec.ron")).unwrap().contains("algorithm"), "DDPG leaves the field out");
     std::fs::copy(a.join("policies/robot_0.bin"), c.join("policies/robot_0.bin")).unwrap();
+    // First refused as a file changed after the run; with the digest forged
+    // into the manifest too, by the loader.
+    let o = bin().arg("eval").arg(&c).args(["--episodes", "1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("robot_0.bin does not match the sha256 its manifest records"), "{}", stderr(&o));
+    forge_digest(&c, "policies/robot_0.bin");
     let o = bin().arg("eval").arg(&c).args(["--episodes", "1"]).output().unwrap();
     assert!(!o.status.success());
     let e = stderr(&o);
@@ -360,11 +366,87 @@ fn verify_refuses_a_reference_manifest_that_lists_no_files() {
     assert!(stderr(&o).contains(&format!("{} (the reference run's manifest) lists no files", reference.join("manifest.json").display())), "{}", stderr(&o));
 }
 
+/// Writes the sha256 of `run/file` as it is now into the run's manifest (a
+/// forgery, to reach the checks behind the digest).
+fn forge_digest(run: &Path, file: &str) {
+    let path = run.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    m["files"][file] = encircle::experiment::digest::sha256_hex(&std::fs::read(run.join(file)).unwrap()).into();
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}
+
+/// Verify before use: eval, replay, plot and verify check the run's files
+/// against its manifest before reading a number; an edited file is refused
+/// (exit 1) naming it, and nothing is written or re-recorded.
+#[test]
+fn every_command_refuses_a_file_changed_after_its_run_and_records_nothing() {
+    let d = tmp("intact");
+    train(1, &d);
+    ok(bin().arg("eval").arg(&d).args(["--episodes", "2"]).output().unwrap());
+    let reference = tmp("intact-reference");
+    common::copy_dir(&d, &reference);
+    let manifest = std::fs::read(d.join("manifest.json")).unwrap();
+    let eval_table = std::fs::read(d.join("eval_train.csv")).unwrap();
+    let elsewhere = tmp("intact-elsewhere").join("r.gif");
+    let refused = |args: &[&std::ffi::OsStr], file: &str| {
+        let o = bin().args(args).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        let want = format!("{} does not match the sha256 its manifest records", d.join(file).display());
+        assert!(stderr(&o).contains(&want), "{args:?}: expected {want:?} in {}", stderr(&o));
+        assert!(std::fs::read(d.join("manifest.json")).unwrap() == manifest, "{args:?}: the manifest was rewritten");
+        assert!(std::fs::read(d.join("eval_train.csv")).unwrap() == eval_table, "{args:?}: the evaluation was rewritten");
+        assert!(!d.join("training.png").exists() && !d.join("replay_train_0.gif").exists() && !elsewhere.exists(), "{args:?}: wrote a figure");
+    };
+    let commands = |file: &str| {
+        refused(&["eval".as_ref(), d.as_os_str(), "--episodes".as_ref(), "2".as_ref()], file);
+        refused(&["replay".as_ref(), d.as_os_str()], file);
+        refused(&["plot".as_ref(), d.as_os_str()], file);
+        refused(&["verify".as_ref(), d.as_os_str(), "--against".as_ref(), reference.as_os_str()], file);
+    };
+    // A flipped bit in a policy file.
+    let policy = d.join("policies/robot_0.bin");
+    let good = std::fs::read(&policy).unwrap();
+    let mut bad = good.clone();
+    let at = bad.len() / 2;
+    bad[at] ^= 1;
+    std::fs::write(&policy, &bad).unwrap();
+    commands("policies/robot_0.bin");
+    refused(&["replay".as_ref(), d.as_os_str(), "--out".as_ref(), elsewhere.as_os_str()], "policies/robot_0.bin");
+    std::fs::write(&policy, &good).unwrap();
+    // One digit changed in the training log.
+    let log = d.join("episodes.csv");
+    let good = std::fs::read(&log).unwrap();
+    let mut bad = good.clone();
+    let header = bad.iter().position(|&b| b == b'\n').unwrap();
+    let digit = header + bad[header..].iter().position(|b| b.is_ascii_digit()).unwrap();
+    bad[digit] = if bad[digit] == b'9' { b'8' } else { bad[digit] + 1 };
+    std::fs::write(&log, &bad).unwrap();
+    commands("episodes.csv");
+    std::fs::write(&log, &good).unwrap();
+    // Restored, every command runs again.
+    ok(bin().arg("plot").arg(&d).output().unwrap());
+    assert!(ok(bin().arg("verify").arg(&d).arg("--against").arg(&reference).output().unwrap()).contains("VERIFIED"));
+    // An evaluation of 0 episodes is bad input, refused before anything is written.
+    let o = bin().arg("eval").arg(&d).args(["--episodes", "0"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--episodes 0"), "{}", stderr(&o));
+    assert!(std::fs::read(d.join("eval_train.csv")).unwrap() == eval_table);
+    // A run without a manifest has nothing its files could be checked against.
+    std::fs::remove_file(d.join("manifest.json")).unwrap();
+    let o = bin().arg("eval").arg(&d).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("has no manifest.json"), "{}", stderr(&o));
+}
+
 #[test]
 fn eval_names_a_missing_policy_file_and_its_cause_once() {
     let d = tmp("eval-no-policy");
     std::fs::create_dir_all(d.join("policies")).unwrap();
     std::fs::copy(repro("sim1_priority.ron"), d.join("spec.ron")).unwrap();
+    // The manifest records a policy the run no longer holds.
+    let zeros = "0".repeat(64);
+    let manifest = format!(r#"{{"format": 1, "experiment": "sim1_priority", "seed": 1, "spec_sha256": "", "crate_version": "0.1.0", "git_commit": "", "stages": {{}}, "files": {{"policies/robot_0.bin": "{zeros}"}}}}"#);
+    std::fs::write(d.join("manifest.json"), manifest).unwrap();
     let o = bin().arg("eval").arg(&d).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(&o);

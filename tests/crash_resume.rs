@@ -490,3 +490,55 @@ fn a_resumed_training_records_every_kernel_path_it_ran_on() {
     assert!(kernels.starts_with("sse2+") || kernels == "sse2", "both processes: {kernels}");
     assert!(!out.join("checkpoints").exists());
 }
+
+/// Finished work is kept: when every episode ran but the final checkpoint
+/// cannot be written (a full disk), the outputs are written all the same and
+/// the run is finished, identical to one that never failed.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_finished_training_whose_final_checkpoint_fails_still_writes_its_outputs() {
+    let d = tmp("final-ckpt");
+    for every in [0, 5] {
+        let spec = spec_with(&d, 3, 12, every);
+        let reference = d.join(format!("reference-{every}"));
+        assert!(train(&spec, &reference, None, "1").status.success());
+        let out = d.join(format!("run-{every}"));
+        let o = train(&spec, &out, Some("fail-checkpoint:12"), "1");
+        assert!(o.status.success(), "every {every}: {}", stderr(&o));
+        assert!(stderr(&o).contains("warning") && stderr(&o).contains("no space left on device") && stderr(&o).contains("the outputs were written without it"), "{}", stderr(&o));
+        common::assert_identical(&reference, &out, &format!("final checkpoint failed, checkpoint_every {every}"));
+        assert!(!out.join("checkpoints").exists(), "the run is finished: no checkpoint is left");
+        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        assert_eq!(m["files"], serde_json::from_slice::<serde_json::Value>(&std::fs::read(reference.join("manifest.json")).unwrap()).unwrap()["files"]);
+    }
+}
+
+/// A failure after the last episode leaves a run `train --resume` finishes
+/// into its outputs without training again (the manifest cannot be
+/// written); if neither the final checkpoint nor the outputs can be
+/// written, both are named and the last good checkpoint stands.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_failure_after_the_last_episode_is_finished_by_a_resume() {
+    let d = tmp("after-last");
+    let spec = tiny_spec(&d, 3);
+    let reference = d.join("reference");
+    assert!(train(&spec, &reference, None, "1").status.success());
+
+    let out = d.join("fail-manifest");
+    let o = train(&spec, &out, Some("fail-manifest"), "1");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("ran every episode") && stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert!(!out.join("manifest.json").exists() && out.join("checkpoints/latest.ckpt").is_file());
+    resumes_into_the_final_stage(&reference, &out, "manifest failed");
+
+    let out = d.join("both");
+    let o = train(&spec, &out, Some("fail-checkpoint:12,fail-policies"), "1");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("neither its final checkpoint") && e.contains("FailCheckpoint(12)") && e.contains("the last good checkpoint is kept"), "{e}");
+    assert!(out.join("checkpoints/latest.ckpt").is_file(), "the checkpoint of episode 10 stands");
+    let o = resume(&out, None, "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    common::assert_identical(&reference, &out, "resumed after both failed");
+}

@@ -21,6 +21,9 @@ fn untrained_run(name: &str) -> (PathBuf, Spec) {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("spec.ron"), to_ron_string(&sp)).unwrap();
     Learners::for_spec(&sp, 1).save(&dir.join("policies")).unwrap();
+    // Recorded as training records a run: eval and replay read only what a
+    // manifest vouches for.
+    encircle::experiment::manifest::record_stage(&dir, "train", encircle::experiment::manifest::stage(0.0, 1, None)).unwrap();
     (dir, sp)
 }
 

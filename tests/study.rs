@@ -334,3 +334,50 @@ fn a_killed_jobs_parent_takes_its_cells_with_it_and_a_second_parent_is_refused()
     let err = stderr(&bin().args(["study", "--allow-dirty"]).arg(&file).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
     assert_eq!(err.matches("done in").count(), 2, "both cells resume and finish: {err}");
 }
+
+/// [`one_cell_study`] with the study's evaluation plan `eval` (a RON
+/// `EvalPlan`).
+fn one_cell_study_with_plan(dir: &Path, eval: &str) -> PathBuf {
+    let file = one_cell_study(dir, 32);
+    let text = std::fs::read_to_string(&file).unwrap().replace("scale: Some(", &format!("eval: {eval}, scale: Some("));
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+/// Evaluation plans are data: an empty plan is bad input before anything
+/// is written; a cell records the plan it was evaluated under, and a plan
+/// changed after the cell finished is refused by the aggregate, naming the
+/// cell, until running the cell again re-evaluates it.
+#[test]
+fn a_changed_evaluation_plan_is_refused_by_the_aggregate_and_re_evaluated_by_the_cell() {
+    let d = tmp("study-eval-plan");
+    let out = d.join("out");
+    let file = one_cell_study_with_plan(&d, "(episodes: Some(0))");
+    for action in [&["--cell", "0"][..], &["--jobs", "1"], &["--aggregate"]] {
+        let mut a: Vec<&std::ffi::OsStr> = vec![file.as_os_str(), "--out".as_ref(), out.as_os_str()];
+        a.extend(action.iter().map(|s| std::ffi::OsStr::new(*s)));
+        let o = study(&a);
+        assert_eq!(o.status.code(), Some(2), "{action:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("one.ron") && stderr(&o).contains("eval.episodes") && stderr(&o).contains("Some(0)"), "{action:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{action:?}: a refused plan writes nothing");
+    }
+    let file = one_cell_study_with_plan(&d, "(episodes: Some(2))");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
+    let cell = out.join("cells/sim1_priority-printed-s3");
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(cell.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["stages"]["eval_train"]["eval_episodes"], 2, "the manifest records the plan");
+    let log = std::fs::read(cell.join("episodes.csv")).unwrap();
+    // The plan edited after the cell ran: 2 -> 5 episodes.
+    let file = one_cell_study_with_plan(&d, "(episodes: Some(5))");
+    let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cell 0 (sim1_priority-printed-s3): eval_train ran 2 episodes, the study's plan is 5"), "{}", stderr(&o));
+    // Run again, the cell is re-evaluated (not retrained) under the new plan.
+    let again = ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--jobs".as_ref(), "1".as_ref()]));
+    assert!(!again.contains("already finished"), "{again}");
+    assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), log, "the training is kept");
+    let per_episode = std::fs::read_to_string(cell.join("eval_train_episodes.csv")).unwrap();
+    assert_eq!(per_episode.lines().count(), 1 + 3 * 5, "three controllers x 5 episodes");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
+}

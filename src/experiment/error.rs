@@ -46,6 +46,11 @@ pub enum ExperimentError {
     CheckpointFailed { name: String, episode: usize, kept: String, source: Box<ExperimentError> },
     #[error("training {name} ran every episode, but its final outputs could not be written; its log and checkpoint are kept: continue with `{resume}`")]
     FinalOutputs { name: String, resume: String, source: Box<ExperimentError> },
+    /// Every episode ran, but neither the final checkpoint (`checkpoint`)
+    /// nor the outputs (`source`) could be written; `kept` says what the run
+    /// can resume from.
+    #[error("training {name} ran every episode ({episode}), but neither its final checkpoint ({}) nor its outputs could be written{kept}", crate::error::Chain(checkpoint.as_ref()))]
+    FinalOutputsLost { name: String, episode: usize, kept: String, checkpoint: Box<ExperimentError>, source: Box<ExperimentError> },
     /// A fresh run would land on an existing one.
     #[error("{} already has {existing} — {hint} pass --force to delete it and start over", out.display())]
     RunExists { out: PathBuf, existing: String, hint: String },
@@ -67,6 +72,8 @@ pub enum ExperimentError {
     NotManifest { path: PathBuf, hint: &'static str, source: serde_json::Error },
     #[error("{} does not match the sha256 its manifest records: it changed after it was written", path.display())]
     Changed { path: PathBuf },
+    #[error("{} has no manifest.json: its files cannot be checked against the sha256 `encircle train` records, so none is read", run.display())]
+    NoManifest { run: PathBuf },
     #[error("{} is not recorded in {}", path.display(), manifest.display())]
     NotRecorded { path: PathBuf, manifest: PathBuf },
     #[error("cannot read {} (the reference run's manifest)", path.display())]
@@ -83,6 +90,9 @@ pub enum ExperimentError {
     Controller(String),
     #[error("{}: snapshots are evaluated for a learned target with episode.policy_snapshot_every > 0", run.display())]
     NoSnapshots { run: PathBuf },
+    /// An evaluation asked for 0 episodes (bad input, exit status 2).
+    #[error("an evaluation of 0 episodes evaluates nothing: give at least 1")]
+    NoEvalEpisodes,
     /// A crash test's injected failure (`ENCIRCLE_FAULT`).
     #[error("injected fault {0}: no space left on device")]
     InjectedFault(String),
@@ -121,7 +131,11 @@ impl ExitCode for ExperimentError {
     /// 3 for a resumable interruption; a failed run is 1 (bad specs are
     /// refused before a run starts, as [`SpecError`]s).
     fn exit_code(&self) -> i32 {
-        if self.is_interrupted() { INTERRUPTED } else { FAILED }
+        match self {
+            ExperimentError::NoEvalEpisodes => crate::error::BAD_INPUT,
+            e if e.is_interrupted() => INTERRUPTED,
+            _ => FAILED,
+        }
     }
 }
 

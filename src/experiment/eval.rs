@@ -272,8 +272,19 @@ pub fn eval_steps(spec: &Spec) -> usize {
     spec.eval.steps.unwrap_or(spec.episode.steps)
 }
 
-/// The run's trained policies, deterministic (no exploration noise).
+/// An evaluation of 0 episodes would write tables of NaN: bad input, refused
+/// before anything is written.
+fn some_episodes(episodes: usize) -> Result<()> {
+    if episodes == 0 {
+        return Err(ExperimentError::NoEvalEpisodes);
+    }
+    Ok(())
+}
+
+/// The run's trained policies, deterministic (no exploration noise), once
+/// its spec and policies are checked against its manifest.
 fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
+    super::intact::check_inputs(run, &["spec.ron", "policies"])?;
     let mut learners = Learners::for_spec(spec, 1);
     learners.load(&run.join("policies")).map_err(|source| ExperimentError::LoadPolicies { what: "the policies of", path: run.to_path_buf(), source })?;
     learners.set_training(false);
@@ -311,7 +322,10 @@ pub fn record_eval_episode(run: &Path, spec: &Spec, motion: &TargetMotion, episo
 /// `eval_<label>` in the manifest records them; a failed evaluation leaves
 /// nothing (the earlier evaluation, if any, stays as it was).
 pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize) -> Result<Vec<EvalRow>> {
+    some_episodes(episodes)?;
     let _lock = super::lock::lock_run(run, "encircle eval")?;
+    // The stage will vouch for every file of the run: all must be intact.
+    super::intact::check_all(run, &[])?;
     let mut learners = load_policies(run, spec)?;
     evaluate_locked(run, spec, motion, label, episodes, &mut learners)
 }
@@ -321,6 +335,7 @@ pub fn evaluate(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, epi
 /// every row. `run` needs only its `spec.ron`. The Python binding's
 /// `encircle.evaluate` scores a Python policy this way.
 pub fn evaluate_with(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, episodes: usize, policy: &mut dyn Controller) -> Result<Vec<EvalRow>> {
+    some_episodes(episodes)?;
     let _lock = super::lock::lock_run(run, "encircle eval")?;
     evaluate_locked(run, spec, motion, label, episodes, policy)
 }
@@ -372,7 +387,7 @@ fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, 
     contacts.close()?;
     write_tables(&mut staged, label, spec, steps, &rows)?;
     let files = staged.commit()?;
-    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files);
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files).with_eval_episodes(episodes);
     super::manifest::record_stage(run, &format!("eval_{label}"), stage)?;
     Ok(rows)
 }
@@ -396,11 +411,13 @@ struct SnapshotRow {
 /// the same point of training), and the final robots against the untrained
 /// target (snapshot 0). Writes `run/eval_snapshots_episodes.csv`.
 pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()> {
+    some_episodes(episodes)?;
     let _lock = super::lock::lock_run(run, "encircle eval")?;
     let every = spec.episode.policy_snapshot_every;
     if every == 0 || !spec.target_motion.is_learned() {
         return Err(ExperimentError::NoSnapshots { run: run.to_path_buf() });
     }
+    super::intact::check_all(run, &["spec.ron", super::snapshots::POLICY_SNAPSHOTS])?;
     let start = std::time::Instant::now();
     let total = spec.episode.episodes;
     let mut matchups: Vec<(usize, usize)> = (0..=total).step_by(every).map(|k| (k, k)).collect();
@@ -433,7 +450,7 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
     }
     sink.close()?;
     let files = staged.commit()?;
-    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files);
+    let stage = super::manifest::stage(start.elapsed().as_secs_f64(), 1, Some(env_steps)).with_files(files).with_eval_episodes(episodes);
     super::manifest::record_stage(run, "eval_snapshots", stage)?;
     Ok(())
 }

@@ -11,8 +11,10 @@
 //! episodes; `in-report` once a report's text files are written, before its
 //! figures. Errors (as a full disk gives them, so the command's own
 //! cleanup runs): `fail-checkpoint:N`, `fail-policies`, `fail-eval:N`,
-//! `fail-report` at the same points. `nan-weight:N` sets a weight of learner 0's actor to
+//! `fail-report` at the same points, and `fail-manifest` when training's
+//! outputs are in place, before its manifest. `nan-weight:N` sets a weight of learner 0's actor to
 //! NaN before episode N (0-based), which the run must catch and report.
+//! Several faults, separated by commas, strike each at its own point.
 
 use super::learners::Learners;
 use super::output::CsvSink;
@@ -30,6 +32,7 @@ enum Fault {
     FailEval(usize),
     InReport,
     FailReport,
+    FailManifest,
     NanWeight(usize),
 }
 
@@ -37,15 +40,14 @@ enum Fault {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Faults {
     #[cfg(feature = "fault-injection")]
-    fault: Option<Fault>,
+    faults: [Option<Fault>; 2],
 }
 
 #[cfg(feature = "fault-injection")]
 impl Faults {
     pub fn from_env() -> Self {
-        let parse = || {
-            let v = std::env::var("ENCIRCLE_FAULT").ok()?;
-            let (kind, n) = v.split_once(':').unwrap_or((v.as_str(), "0"));
+        let parse = |v: &str| {
+            let (kind, n) = v.split_once(':').unwrap_or((v, "0"));
             let n: usize = n.parse().ok()?;
             match kind {
                 "after-episode" => Some(Fault::AfterEpisode(n)),
@@ -57,34 +59,44 @@ impl Faults {
                 "fail-eval" => Some(Fault::FailEval(n)),
                 "in-report" => Some(Fault::InReport),
                 "fail-report" => Some(Fault::FailReport),
+                "fail-manifest" => Some(Fault::FailManifest),
                 "nan-weight" => Some(Fault::NanWeight(n)),
                 _ => None,
             }
         };
-        Faults { fault: parse() }
+        let v = std::env::var("ENCIRCLE_FAULT").unwrap_or_default();
+        let mut faults = [None; 2];
+        for (slot, f) in faults.iter_mut().zip(v.split(',').filter(|f| !f.is_empty())) {
+            *slot = parse(f);
+        }
+        Faults { faults }
     }
 
-    /// Aborts the process if the fault is `abort`, fails if it is `fail`.
+    fn has(&self, f: Fault) -> bool {
+        self.faults.contains(&Some(f))
+    }
+
+    /// Aborts the process if the fault `abort` is asked for, fails if `fail` is.
     fn strike(&self, abort: Option<Fault>, fail: Option<Fault>) -> Result<()> {
-        if self.fault.is_some() && self.fault == abort {
+        if abort.is_some_and(|f| self.has(f)) {
             std::process::abort();
         }
-        if self.fault.is_some() && self.fault == fail {
-            return Err(super::ExperimentError::InjectedFault(format!("{:?}", self.fault.expect("checked"))));
+        if let Some(f) = fail.filter(|f| self.has(*f)) {
+            return Err(super::ExperimentError::InjectedFault(format!("{f:?}")));
         }
         Ok(())
     }
 
     /// Before episode `ep` starts.
     pub fn before_episode(&self, ep: usize, learners: &mut Learners) {
-        if self.fault == Some(Fault::NanWeight(ep)) {
+        if self.has(Fault::NanWeight(ep)) {
             learners.poison_actor(0);
         }
     }
 
     /// After `done` episodes are logged.
     pub fn after_episode(&self, done: usize, csv: &mut CsvSink) {
-        if self.fault == Some(Fault::AfterEpisode(done)) {
+        if self.has(Fault::AfterEpisode(done)) {
             let _ = csv.sync();
             std::process::abort();
         }
@@ -114,6 +126,11 @@ impl Faults {
     pub fn in_report(&self) -> Result<()> {
         self.strike(Some(Fault::InReport), Some(Fault::FailReport))
     }
+
+    /// Training's outputs are in place; its manifest is next.
+    pub fn before_manifest(&self) -> Result<()> {
+        self.strike(None, Some(Fault::FailManifest))
+    }
 }
 
 #[cfg(not(feature = "fault-injection"))]
@@ -137,6 +154,10 @@ impl Faults {
     }
     #[inline(always)]
     pub fn in_report(&self) -> Result<()> {
+        Ok(())
+    }
+    #[inline(always)]
+    pub fn before_manifest(&self) -> Result<()> {
         Ok(())
     }
 }

@@ -53,6 +53,11 @@ pub struct Stage {
     /// written before stages listed their files.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub files: Vec<String>,
+    /// An evaluation stage's plan: the episodes per controller it ran.
+    /// Absent in other stages and in manifests written before evaluations
+    /// recorded it, which are taken to have run the plan their study says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_episodes: Option<usize>,
 }
 
 impl Stage {
@@ -60,6 +65,11 @@ impl Stage {
     /// every file under them (expanded when the stage is recorded).
     pub fn with_files(self, files: Vec<String>) -> Stage {
         Stage { files, ..self }
+    }
+
+    /// The evaluation stage with the plan it ran: `episodes` per controller.
+    pub fn with_eval_episodes(self, episodes: usize) -> Stage {
+        Stage { eval_episodes: Some(episodes), ..self }
     }
 }
 
@@ -141,19 +151,22 @@ pub fn record_stage(run: &Path, name: &str, stage: Stage) -> Result<Manifest> {
     let spec = crate::spec::parse_str(&String::from_utf8_lossy(&spec_bytes), &spec_path.display().to_string())
         .map_err(|source| ExperimentError::RunSpec { path: spec_path.clone(), source })?;
     let path = run.join(MANIFEST);
-    let (first_commit, mut stages) = match std::fs::read(&path) {
-        Ok(bytes) => {
-            let old = serde_json::from_slice::<Manifest>(&bytes)
-                .map_err(|source| ExperimentError::NotManifest { path: path.clone(), hint: "; move it away to record a new one", source })?;
-            (old.git_commit, old.stages)
-        }
-        Err(_) => (build_commit(), BTreeMap::new()),
+    let old = match std::fs::read(&path) {
+        Ok(bytes) => Some(
+            serde_json::from_slice::<Manifest>(&bytes)
+                .map_err(|source| ExperimentError::NotManifest { path: path.clone(), hint: "; move it away to record a new one", source })?,
+        ),
+        Err(_) => None,
     };
     let mut files = BTreeMap::new();
     for rel in run_files(run)? {
         files.insert(rel.to_string_lossy().replace('\\', "/"), sha256_file(&run.join(&rel))?);
     }
     let outputs = expand_outputs(&stage.files, &files);
+    if let Some(old) = &old {
+        super::intact::check_unchanged(run, old, &files, &outputs)?;
+    }
+    let (first_commit, mut stages) = old.map(|o| (o.git_commit, o.stages)).unwrap_or_else(|| (build_commit(), BTreeMap::new()));
     stages.insert(name.to_string(), stage.with_files(outputs));
     let m = Manifest {
         format: 1,
@@ -234,6 +247,7 @@ pub fn stage(wall_seconds: f64, threads: usize, env_steps: Option<u64>) -> Stage
         env_steps,
         git_commit: Some(build_commit()),
         files: Vec::new(),
+        eval_episodes: None,
     }
 }
 

@@ -11,6 +11,7 @@ pub mod digest;
 mod driver;
 mod eval;
 mod faults;
+pub mod intact;
 mod learners;
 pub mod probe;
 pub mod lock;

@@ -64,6 +64,9 @@ pub struct TrainReport {
     /// episode's, for quick reporting (none when this command only resumed
     /// the final stage, after every episode had run).
     pub last: Option<EpisodeSummary>,
+    /// What went wrong that did not stop the run (its final checkpoint
+    /// could not be written, but the outputs were), for the user.
+    pub warning: Option<String>,
 }
 
 /// Files and folders a training run writes into its directory.
@@ -237,24 +240,42 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     }
     // The whole log is in. A final checkpoint lets a failure from here on
     // (the policies cannot be written, a full disk) resume into this last
-    // stage without training again.
+    // stage without training again. The outputs do not need it: if it
+    // cannot be written, they are written all the same (finished work is
+    // kept), and only if they fail too is the run lost back to its last
+    // good checkpoint.
+    let mut warning = None;
     if progress.episodes_done > resumed_at {
-        checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
+        if let Err(e) = checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners) {
+            warning = Some(e);
+        }
     }
-    let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults)
-        .map_err(|e| ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) })?;
+    // A failure from here on: the run resumes into this stage from the
+    // final checkpoint, or, if that could not be written either, from the
+    // last good one (both said).
+    let lost = |warning: Option<ExperimentError>, e: ExperimentError| match warning {
+        Some(ExperimentError::CheckpointFailed { name, episode, kept, source }) => ExperimentError::FinalOutputsLost { name, episode, kept, checkpoint: source, source: Box::new(e) },
+        _ => ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) },
+    };
+    let mut files = match write_final_outputs(csv, diagnostics, staged, &learners, &faults) {
+        Ok(files) => files,
+        Err(e) => return Err(lost(warning, e)),
+    };
     files.insert(0, "spec.ron".to_string());
     let seconds = progress.seconds + start.elapsed().as_secs_f64();
     display.finish();
     // Recorded before the checkpoint goes: a crash in between resumes into
     // this stage again instead of leaving a run that is neither.
     let train_stage = super::manifest::Stage { kernels, ..stage(seconds, opts.threads, Some(progress.env_steps)) };
-    record_stage(out, "train", train_stage.with_files(files))?;
+    if let Err(e) = faults.before_manifest().and_then(|_| record_stage(out, "train", train_stage.with_files(files))) {
+        return Err(lost(warning, e));
+    }
     let ckpt_dir = out.join(super::checkpoint::CHECKPOINT_DIR);
     if ckpt_dir.exists() {
         std::fs::remove_dir_all(&ckpt_dir).map_err(ExperimentError::io("remove", &ckpt_dir))?;
     }
-    Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
+    let warning = warning.map(|e| format!("{}; the outputs were written without it, so the run is finished", crate::error::Chain(&e)));
+    Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last, warning })
 }
 
 /// The command that continues the run in `opts.out`.

@@ -3,7 +3,8 @@
 //! the same sha256. The one exception is `spec.ron`: a committed spec that
 //! predates a newly added default field differs in bytes but not in meaning,
 //! so it passes when both parse to the same resolved spec (and says so).
-//! A reference manifest that lists no files is an error, not a pass.
+//! A reference manifest that lists no files is an error, not a pass, and so
+//! is a run whose own files no longer match its own manifest.
 //! Files are checked in the order the pipeline writes them (spec, training
 //! log, policies, evaluation, figures), so the first difference named is the
 //! cause rather than a consequence.
@@ -65,6 +66,9 @@ pub fn verify(run: &Path, reference: &Path) -> Result<Verification> {
     if manifest.files.is_empty() {
         return Err(ExperimentError::EmptyReference { manifest: manifest_path });
     }
+    // The run's own files must still be what its manifest recorded: an edit
+    // after the run is refused, not compared.
+    super::intact::check_all(run, &[])?;
     let mut files: Vec<(&String, &String)> = manifest.files.iter().collect();
     files.sort_by_key(|(f, _)| (pipeline_rank(f), f.to_string()));
     let mut v = Verification { run: run.to_path_buf(), reference: reference.to_path_buf(), files: files.len(), first_difference: None, notes: Vec::new() };

@@ -629,17 +629,9 @@ fn record_derived(out: &Path) -> Result<()> {
 /// edited log is refused instead of entering the compact cell under the
 /// original digest.
 fn check_full_run(run: &Path) -> Result<()> {
-    let path = run.join("manifest.json");
-    let m = crate::experiment::manifest::read_manifest(run)
-        .map_err(|e| ReportError::Data(format!("{}: {}", path.display(), crate::error::Chain(&e))))?
-        .ok_or_else(|| ReportError::Data(format!("{} is missing", path.display())))?;
-    for name in std::iter::once("episodes.csv".to_string()).chain(copied_files(run)?.into_iter().filter(|n| n != "manifest.json")) {
-        let want = m.files.get(&name).ok_or_else(|| ReportError::Data(format!("{}: {name} is not recorded in its manifest", run.display())))?;
-        let bytes = std::fs::read(run.join(&name)).map_err(ReportError::io("read", run.join(&name)))?;
-        if &crate::experiment::digest::sha256_hex(&bytes) != want {
-            return Err(ReportError::Data(format!("{} differs from the sha256 its manifest recorded: it was changed after the run", run.join(&name).display())));
-        }
-    }
+    let copied: Vec<String> = copied_files(run)?.into_iter().filter(|n| n != "manifest.json").collect();
+    let inputs: Vec<&str> = std::iter::once("episodes.csv").chain(copied.iter().map(String::as_str)).collect();
+    crate::experiment::intact::check_inputs(run, &inputs).map_err(|e| ReportError::Data(crate::error::Chain(&e).to_string()))?;
     Ok(())
 }
 

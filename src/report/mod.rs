@@ -209,6 +209,22 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// Cells of `dir` evaluated under another plan than the study's `eval`
+/// (the study file changed after they ran) are refused, by name: counted,
+/// they would mix two plans; left out, they would read as not run.
+fn refuse_another_plan(study: &Study, cells: &[Cell], dir: &Path) -> Result<()> {
+    let stale = crate::study::cells_under_another_plan(&study.eval, cells, dir)?;
+    if stale.is_empty() {
+        return Ok(());
+    }
+    Err(ReportError::Data(format!(
+        "{} of the cells in {} were evaluated under another plan than the study's `eval` (run them again with `encircle study ... --cell K` or `--jobs`, which re-evaluates them, then report again): {}",
+        stale.len(),
+        dir.display(),
+        stale.join("; ")
+    )))
+}
+
 /// Compacts every finished cell of `study_dir` into `out/cells/`, and
 /// copies the cells `study_dir` already holds in compact form (a committed
 /// report used as the study directory); returns how many cells it wrote.
@@ -216,6 +232,7 @@ pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, 
     if same_dir(study_dir, out) {
         return Ok(0);
     }
+    refuse_another_plan(study, cells, study_dir)?;
     let mut n = 0;
     for c in cells {
         let (from, to) = (c.dir(study_dir), c.dir(out));
@@ -380,6 +397,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
 /// [`report`] once its input files are loaded and checked.
 fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path, study: &Study, cells: &[Cell], own_study: bool) -> Result<ReportSummary> {
     let compacted = compact_finished(&study, &cells, &opts.study_dir, &opts.out, claims.block)?;
+    refuse_another_plan(study, cells, &opts.out)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     for c in cells {
         let dir = c.dir(&opts.out);

@@ -16,7 +16,8 @@ pub enum CellState {
     Fresh,
     /// Interrupted with a checkpoint: resume.
     Interrupted,
-    /// Trained, some evaluation missing.
+    /// Trained, some evaluation missing or run under another plan than
+    /// the study's (see [`stale_evaluations`]).
     Trained,
     /// Trained and every evaluation of the plan written.
     Finished,
@@ -71,7 +72,48 @@ fn state_from(cell: &Cell, dir: &Path, plan: &EvalPlan, m: Option<&Manifest>) ->
     // A cell trained outside encircle has no train stage: its evaluations
     // are all there is.
     let Some(m) = m.filter(|m| !cell.trained_here() || finished(m, dir, "train")) else { return CellState::Fresh };
-    if eval_stages(plan, cell).iter().all(|s| finished(m, dir, s)) { CellState::Finished } else { CellState::Trained }
+    if eval_stages(plan, cell).iter().all(|s| evaluated(m, dir, s, plan, cell)) { CellState::Finished } else { CellState::Trained }
+}
+
+/// Episodes per controller the plan evaluates `cell` with.
+pub fn plan_episodes(plan: &EvalPlan, cell: &Cell) -> usize {
+    plan.episodes.unwrap_or(cell.spec.eval.episodes)
+}
+
+/// Whether evaluation stage `stage` is finished under `plan`: recorded with
+/// its files, and with the plan's episodes (a stage that does not record
+/// them predates the record, and ran the plan its study says).
+fn evaluated(m: &Manifest, dir: &Path, stage: &str, plan: &EvalPlan, cell: &Cell) -> bool {
+    finished(m, dir, stage) && m.stages[stage].eval_episodes.is_none_or(|n| n == plan_episodes(plan, cell))
+}
+
+/// The evaluations of the plan that `m` (the manifest of `cell`) records
+/// under another plan, each as "eval_train ran 2 episodes, the study's plan
+/// is 5": a study whose plan changed after its cells finished.
+pub fn stale_evaluations(plan: &EvalPlan, cell: &Cell, m: &Manifest) -> Vec<String> {
+    let want = plan_episodes(plan, cell);
+    eval_stages(plan, cell)
+        .into_iter()
+        .filter_map(|s| match m.stages.get(&s).and_then(|st| st.eval_episodes) {
+            Some(n) if n != want => Some(format!("{s} ran {n} episodes, the study's plan is {want}")),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The cells of `cells` whose directories under `out` hold evaluations run
+/// under another plan than `plan`, each named with what differs; empty when
+/// none does.
+pub fn cells_under_another_plan(plan: &EvalPlan, cells: &[Cell], out: &Path) -> Result<Vec<String>> {
+    let mut stale = Vec::new();
+    for c in cells {
+        let m = read_manifest(&c.dir(out)).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
+        let s = m.map(|m| stale_evaluations(plan, c, &m)).unwrap_or_default();
+        if !s.is_empty() {
+            stale.push(format!("cell {} ({}): {}", c.index, c.name, s.join("; ")));
+        }
+    }
+    Ok(stale)
 }
 
 /// [`stage_finished`], and for a stage recorded by an encircle that did not
@@ -120,7 +162,7 @@ pub fn missing_evaluations<'c>(cell: &'c Cell, out: &Path, plan: &EvalPlan) -> R
     let m = read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
     let mut missing = Vec::new();
     for label in eval_labels(plan, cell) {
-        if m.as_ref().is_some_and(|m| finished(m, &dir, &format!("eval_{label}"))) {
+        if m.as_ref().is_some_and(|m| evaluated(m, &dir, &format!("eval_{label}"), plan, cell)) {
             continue;
         }
         let motion = if label == "train" { &cell.spec.target_motion } else { cell.spec.eval.path_motion(&label).expect("checked when the study was loaded") };
@@ -155,10 +197,13 @@ pub fn run_cell(cell: &Cell, out: &Path, plan: &EvalPlan, threads: usize, resume
     let resumed = state == CellState::Interrupted;
     if matches!(state, CellState::Fresh | CellState::Interrupted) {
         let opts = TrainOptions { out: dir.clone(), threads, progress: true, resume: resumed, force: !resumed, resume_with: Some(resume_with.to_string()) };
-        train(&cell.spec, &opts).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
+        let r = train(&cell.spec, &opts).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?;
+        if let Some(w) = r.warning {
+            eprintln!("warning: cell {} ({}): {w}", cell.index, cell.name);
+        }
     }
-    let episodes = plan.episodes.unwrap_or(cell.spec.eval.episodes);
-    let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?.is_some_and(|m| finished(&m, &dir, stage))) };
+    let episodes = plan_episodes(plan, cell);
+    let done = |stage: &str| -> Result<bool> { Ok(read_manifest(&dir).map_err(StudyError::cell(cell.index, &cell.name, String::new()))?.is_some_and(|m| evaluated(&m, &dir, stage, plan, cell))) };
     for (label, motion) in missing_evaluations(cell, out, plan)? {
         evaluate(&dir, &cell.spec, motion, &label, episodes).map_err(StudyError::cell(cell.index, &cell.name, format!(": eval {label}")))?;
     }

@@ -4,10 +4,10 @@
 //! another spec than the study now resolves to, or holding a file that no
 //! longer matches the sha256 its manifest records.
 
-use super::cell::{cell_state, eval_labels, same_spec, CellState};
+use super::cell::{cell_state, cells_under_another_plan, eval_labels, same_spec, CellState};
 use super::error::{Result, StudyError};
 use super::plan::{Cell, Study};
-use crate::experiment::manifest::{read_manifest, read_recorded};
+use crate::experiment::intact::check_all;
 use std::path::Path;
 
 /// The cells a summary counts, and those it leaves out.
@@ -26,7 +26,13 @@ pub fn finished_cells(study: &Study, cells: &[Cell], out: &Path) -> Result<Finis
     let left_out: Vec<String> = cells.iter().filter(|c| !c.trained_here()).map(|c| c.name.clone()).collect();
     let own: Vec<Cell> = cells.iter().filter(|c| c.trained_here()).cloned().collect();
     let mut unfinished = Vec::new();
+    let stale = cells_under_another_plan(&study.eval, &own, out)?;
     for c in &own {
+        let prefix = format!("cell {} ({}): ", c.index, c.name);
+        if let Some(s) = stale.iter().find(|s| s.starts_with(&prefix)) {
+            unfinished.push(format!("{s} (the study's eval plan changed after it ran: run it again with --cell {} or --jobs to re-evaluate it)", c.index));
+            continue;
+        }
         if !same_spec(c, &c.dir(out))? {
             unfinished.push(format!(
                 "cell {} ({}): run under another spec than this study now resolves to (was the study file edited, or --paper-scale given or left out?)",
@@ -57,16 +63,12 @@ pub fn finished_cells(study: &Study, cells: &[Cell], out: &Path) -> Result<Finis
 /// the manifest lists (the policies, ...), which a summary does not read
 /// but vouches for by counting the cell.
 fn check_recorded(study: &Study, c: &Cell, out: &Path) -> Result<()> {
-    let dir = c.dir(out);
-    let m = read_manifest(&dir)?.ok_or_else(|| StudyError::NoManifest { index: c.index, name: c.name.clone() })?;
     let mut files = vec!["episodes.csv".to_string()];
     for l in eval_labels(&study.eval, c) {
         files.push(format!("eval_{l}.csv"));
         files.push(format!("eval_{l}_episodes.csv"));
     }
-    files.extend(m.files.keys().filter(|f| !files.contains(f)).cloned().collect::<Vec<_>>());
-    for f in files {
-        read_recorded(&m, &dir, &f).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
-    }
+    let inputs: Vec<&str> = files.iter().map(String::as_str).collect();
+    check_all(&c.dir(out), &inputs).map_err(StudyError::cell(c.index, &c.name, String::new()))?;
     Ok(())
 }

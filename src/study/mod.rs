@@ -12,7 +12,7 @@ mod plan;
 pub mod provenance;
 mod slurm;
 
-pub use cell::{cell_state, ensure_same_spec, eval_labels, eval_stages, has_snapshots, missing_evaluations, run_cell, same_spec, study_command_line, CellOutcome, CellState, SNAPSHOT_EVAL};
+pub use cell::{cell_state, cells_under_another_plan, ensure_same_spec, eval_labels, eval_stages, has_snapshots, missing_evaluations, run_cell, same_spec, study_command_line, CellOutcome, CellState, SNAPSHOT_EVAL};
 pub use error::{OfStudy, StudyError, StudyFileError};
 pub use finished::{finished_cells, FinishedCells};
 pub use local::{exit_description, run_all, StudyInterrupted};

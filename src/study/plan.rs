@@ -297,6 +297,9 @@ pub fn load_study_at(path: &Path, paper_scale: bool) -> Result<(Study, Vec<Cell>
     for (i, s) in study.spec_set.iter().enumerate() {
         unknown_stem(format!("spec_set[{i}].specs"), &s.specs)?;
     }
+    if study.eval.episodes == Some(0) {
+        return Err(fail("eval.episodes", "Some(0) evaluates nothing: give Some(N) with N >= 1, or None for each spec's eval.episodes".into()));
+    }
     let mut cells = Vec::new();
     for spec_name in &study.specs {
         let spec_file = base.join(spec_name);
