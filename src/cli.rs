@@ -337,6 +337,19 @@ pub enum Command {
     },
 }
 
+impl Command {
+    /// Whether the command has points to stop at on a signal (checkpoint,
+    /// or drop an unfinished evaluation, and exit 3): training, evaluation
+    /// and the cells of a study. The others die of the signal.
+    fn stops_cleanly(&self) -> bool {
+        match self {
+            Command::Train { .. } | Command::Eval { .. } => true,
+            Command::Study { cell, jobs, .. } => cell.is_some() || jobs.is_some(),
+            _ => false,
+        }
+    }
+}
+
 /// A count that must be at least 1 (`--threads 0` would run nothing).
 fn at_least_one(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
@@ -365,6 +378,9 @@ fn failed(error: anyhow::Error) -> Failure {
 }
 
 pub fn run(cli: Cli) -> Result<(), Failure> {
+    if !cli.command.stops_cleanly() {
+        encircle::stop::restore_default();
+    }
     match cli.command {
         Command::Check { spec, overrides } => check(&spec, &overrides.list(None, None)?),
         Command::Baseline { spec, out, episodes, path, overrides } => baseline(&spec, &overrides.list(None, None)?, &out, episodes, path.as_deref()),

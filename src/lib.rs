@@ -30,3 +30,4 @@ pub mod plot;
 pub mod replay;
 pub mod bench;
 pub mod run_figures;
+pub mod stop;

@@ -8,6 +8,10 @@ use clap::Parser;
 use std::io::Write;
 
 fn main() {
+    // First of all: a signal from here on (Ctrl-C, scancel, a Slurm
+    // time-limit warning) asks the command to stop at its next safe point,
+    // in whatever stage it arrives (see encircle::stop).
+    encircle::stop::install();
     // Rust starts every program with SIGPIPE ignored, so a write to a pipe
     // whose reader has gone (`encircle study S --list | head -2`) fails
     // with EPIPE, and `println!` panics on it (exit 101, a panic message).

@@ -416,6 +416,8 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
         (claims.replacen("(reading: \"Sim II, feasible\", label", "(reading: \"Sim II, printed\", label", 1), at(&feasible_col, "summary[1].readings[2].reading`: reading \"Sim II, printed\" is already in the column \"printed (a)\"")),
         (claims.replacen("(heading: \"feasible (b)\"", "(heading: \"printed (a)\"", 1), at(&feasible_col, "summary[1].heading`: the heading \"printed (a)\" is used twice")),
         (claims.replacen("of: \"printed\")", "of: \"printd\")", 1), "field `variants[0].of`: no verdict row has the reading \"printd\"".to_string()),
+        // A bootstrap that would not fit in memory (it aborted out of memory).
+        (claims.replacen("resamples: 10000,", "resamples: 1000000000000,", 1), "field `bootstrap.resamples`: 1000000000000 is more than 1000000".to_string()),
         (claims.replacen("of: \"printed\")", "of: \"printed, steep slopes\")", 1), "field `variants[0].of`: reading \"printed, steep slopes\" cannot vary itself".to_string()),
         (claims.replacen("(reading: \"printed, episode gate\", of:", "(reading: \"printed, steep slopes\", of:", 1), "field `variants[1].reading`: reading \"printed, steep slopes\" is a variant twice".to_string()),
         (claims.replacen("(reading: \"printed, episode gate\", of: \"printed\")", "(reading: \"printed, episode gate\", of: \"Sim I, printed\")", 1), "field `variants[1]`: no test has rows of both".to_string()),
@@ -435,3 +437,19 @@ fn bad_claims_input_is_refused_naming_the_file_and_field() {
     }
 }
 
+
+/// A cell evaluated under another plan than its study's `eval` (the study
+/// file edited after the cell ran) is refused by the report, naming it,
+/// rather than mixed in or counted as not run.
+#[test]
+fn a_cell_evaluated_under_another_plan_is_refused_by_the_report() {
+    let (_dir, copy, study) = quick_copy("claims-plan");
+    let manifest = copy.join("cells/sim1_priority-base-s2/manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    m["stages"]["eval_train"]["eval_episodes"] = 999.into();
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let o = report_output(&copy, &study, &copy, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("evaluated under another plan") && stderr(&o).contains("(sim1_priority-base-s2): eval_train ran 999 episodes, the study's plan is"), "{}", stderr(&o));
+    assert_reports_identical(&root().join("results/quick/claims"), &copy, "the report refused, the old one is kept");
+}

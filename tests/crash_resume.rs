@@ -280,6 +280,15 @@ fn refuses_to_overwrite_or_to_resume_nothing() {
     let o = bin().arg("train").arg(&spec).arg("--out").arg(&early).arg("--force").output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(std::fs::read(early.join("episodes.csv")).unwrap(), before);
+    // --force deletes what the old run wrote (its manifest records it), not
+    // the user's own figures and tables beside it.
+    assert!(bin().arg("eval").arg(&out).args(["--episodes", "1"]).output().unwrap().status.success());
+    std::fs::write(out.join("my_figure.png"), b"mine").unwrap();
+    std::fs::write(out.join("eval_mine.csv"), b"mine").unwrap();
+    let o = bin().arg("train").arg(&spec).arg("--out").arg(&out).arg("--force").output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("eval_train.csv").exists(), "the old run's evaluation goes with it");
+    assert_eq!((std::fs::read(out.join("my_figure.png")).unwrap(), std::fs::read(out.join("eval_mine.csv")).unwrap()), (b"mine".to_vec(), b"mine".to_vec()), "the user's files stay");
 }
 
 /// A run killed after episode 5 whose checkpoint is then damaged by `damage`.

@@ -8,13 +8,17 @@
 //!   `FILE.submit` again skips the 7 finished cells and evaluates the failed
 //!   one without training it again, and the aggregate is byte-identical to
 //!   the one `--jobs 2` writes on this machine;
-//! - a running task sent SIGTERM (`scancel --batch --signal=TERM`, as a
-//!   preempting scheduler does) checkpoints, exits 3 and requeues itself
-//!   (`scontrol requeue`); it resumes, the cell is byte-identical to an
-//!   uninterrupted one, and the aggregate job, which waited for it
-//!   (`afterany`), runs once the cell is finished;
-//! - a task under a one-minute `--time` gets Slurm's time-limit warning
-//!   (`#SBATCH --signal=B:TERM@S`) before the limit, checkpoints, exits 3,
+//! - a task warned (SIGUSR1 to its batch shell, `scancel --batch
+//!   --signal=USR1`, as Slurm's time-limit warning comes) at pseudo-random
+//!   moments of its start-up, its training and its evaluation, over 20 and
+//!   more allocations, checkpoints, exits 3 and requeues itself every time;
+//!   no allocation is lost, and the cell is byte-identical to an
+//!   uninterrupted one;
+//! - one plain `scancel` of a running array stops it in one call: every
+//!   running task checkpoints and ends, none requeues itself; running the
+//!   submit script again resumes the cells to the bytes of a local run;
+//! - a task under a one-minute `--time` gets Slurm's own time-limit warning
+//!   (`#SBATCH --signal=B:USR1@S`) before the limit, checkpoints, exits 3,
 //!   requeues itself and finishes in a later allocation, byte-identical to
 //!   an uninterrupted cell;
 //! - every output directory holds a space, which the `#SBATCH` lines quote.
@@ -246,25 +250,152 @@ fn wait_for_episodes(cluster: &Cluster, out: &Path) {
     cluster.wait_until(Duration::from_secs(120), "the task to log a few episodes", || std::fs::metadata(&log).ok().filter(|m| m.len() >= 2_000).map(|_| ()));
 }
 
-/// Preemption: SIGTERM to a running task's batch shell; it checkpoints,
-/// requeues itself and resumes. Returns the study output directory.
-fn a_preempted_task(cluster: &Cluster, d: &Path, long: &Path) -> PathBuf {
-    let pre = d.join("preempted dir");
-    emit(long, &pre, &d.join("long.sbatch"), &[]);
-    let jobs = cluster.submit(&d.join("long.sbatch.submit"));
-    let job = format!("{}_0", jobs.array);
-    wait_for_episodes(cluster, &pre);
-    let o = cluster.cmd("scancel").args(["--batch", "--signal=TERM", &job]).output().unwrap();
-    assert!(o.status.success(), "scancel: {}", stderr(&o));
-    // The task checkpoints, exits 3 and requeues itself.
-    cluster.wait_until(Duration::from_secs(60), "the signalled task to requeue itself", || (cluster.job_state(&job) == "PENDING").then_some(()));
-    assert!(pre.join(LONG_CELL).join("checkpoints/latest.ckpt").is_file(), "the task checkpointed on SIGTERM (state {})", cluster.job_state(&job));
-    cluster.release(&job);
+/// A one-cell study whose cell trains 150 short episodes and then
+/// evaluates long enough (150 episodes of 600 steps per controller) for a
+/// warning to land inside its evaluation.
+fn warned_study(dir: &Path) -> PathBuf {
+    let spec = common::repro("sim1_priority.ron");
+    let text = format!(
+        r#"(name: "warned", specs: [{spec:?}], seeds: [7], variants: [(name: "warned")],
+            set: ["episode.steps=30", "episode.checkpoint_every=0", "learner.batch_size=32", "learner.buffer_capacity=500", "eval.episodes=2", "eval.steps=Some(600)"],
+            eval: (episodes: Some(150)),
+            scale: Some((episodes: Some(150), warmup: Some(64))))"#,
+    );
+    let p = dir.join("warned.ron");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const WARNED_CELL: &str = "cells/sim1_priority-warned-s7";
+
+/// Warnings the test sends at the least (one per allocation but the last).
+const WARNINGS: usize = 20;
+
+/// Where in its cell an allocation is when the warning comes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Moment {
+    StartUp,
+    Training,
+    Evaluation,
+}
+
+/// Whether the cell in `cell` is evaluating (an evaluation output staged).
+fn evaluating(cell: &Path) -> bool {
+    std::fs::read_dir(cell).map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("eval_") && e.file_name().to_string_lossy().ends_with(".partial"))).unwrap_or(false)
+}
+
+/// The time-limit warning by hand (`scancel --batch --signal=USR1`) at
+/// pseudo-random moments of start-up, training and evaluation, one per
+/// allocation, at least [`WARNINGS`] of them: each allocation checkpoints
+/// and requeues itself, none is lost, and a last unwarned allocation
+/// finishes the cell. Returns the study output directory.
+fn a_warned_task(cluster: &Cluster, d: &Path) -> PathBuf {
+    let file = warned_study(d);
+    let out = d.join("warned dir");
+    emit(&file, &out, &d.join("warned.sbatch"), &[]);
+    let jobs = cluster.submit(&d.join("warned.sbatch.submit"));
+    let task = format!("{}_0", jobs.array);
+    let cell = out.join(WARNED_CELL);
+    let log = cell.join("episodes.csv.partial");
+    // xorshift64: the same moments on every run of the test.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut random_ms = |below: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        Duration::from_millis(state % below)
+    };
+    let mut hit: Vec<Moment> = Vec::new();
+    loop {
+        let pid = cluster.wait_until(Duration::from_secs(120), "the task's encircle to start", || {
+            let state = cluster.job_state(&task);
+            assert!(state == "RUNNING" || state == "PENDING" || state == "CONFIGURING", "task {task} is {state} after {} warnings", hit.len());
+            cell_pid(&out)
+        });
+        let trained = cell.join("policies").is_dir();
+        let evaluations = hit.iter().filter(|m| **m == Moment::Evaluation).count();
+        if hit.len() >= WARNINGS && trained && evaluations >= 2 {
+            break;
+        }
+        let moment = if hit.len() % 3 == 0 {
+            std::thread::sleep(random_ms(40));
+            Moment::StartUp
+        } else if !trained && !evaluating(&cell) {
+            let size = |p: &Path| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+            let before = size(&log);
+            cluster.wait_until(Duration::from_secs(60), "the cell to log an episode", || (size(&log) > before || evaluating(&cell) || cell_pid(&out) != Some(pid)).then_some(()));
+            std::thread::sleep(random_ms(300));
+            Moment::Training
+        } else {
+            cluster.wait_until(Duration::from_secs(60), "the cell to evaluate", || (evaluating(&cell) || cell_pid(&out) != Some(pid)).then_some(()));
+            std::thread::sleep(random_ms(300));
+            Moment::Evaluation
+        };
+        let o = cluster.cmd("scancel").args(["--batch", "--signal=USR1", &task]).output().unwrap();
+        assert!(o.status.success(), "scancel: {}", stderr(&o));
+        hit.push(moment);
+        let state = cluster.wait_until(Duration::from_secs(60), "the warned task to end its allocation", || Some(cluster.job_state(&task)).filter(|s| NOT_RUNNING.contains(&s.as_str())));
+        let logs: String = task_logs(&out, &jobs.array).into_iter().map(|(_, l)| l).collect();
+        assert_eq!(state, "PENDING", "warning {} ({moment:?}) did not requeue the task; its log:\n{logs}", hit.len());
+        cluster.release(&task);
+    }
     cluster.wait_done(&jobs, Duration::from_secs(300));
-    let logs: String = task_logs(&pre, &jobs.array).into_iter().map(|(_, l)| l).collect();
-    assert!(logs.contains("interrupted after episode") && logs.contains("requeueing") && logs.contains("resumed and finished"), "task logs:\n{logs}");
-    assert!(pre.join("aggregate/variants.csv").is_file(), "the aggregate ran after the requeued task finished: logs in {}", pre.join("logs").display());
-    pre
+    let logs: String = task_logs(&out, &jobs.array).into_iter().map(|(_, l)| l).collect();
+    assert_eq!(cluster.job_state(&task), "COMPLETED", "task log:\n{logs}");
+    assert_eq!(cluster.job_field(&task, "Restarts"), hit.len().to_string(), "one allocation per warning, none lost");
+    assert_eq!(logs.matches("requeueing").count(), hit.len(), "every warning requeued the task:\n{logs}");
+    assert!(logs.contains("interrupted after episode") && logs.contains("evaluation train of") && logs.contains("finished in"), "task log:\n{logs}");
+    assert!(!logs.contains("FAILED") && !logs.contains("panicked"), "task log:\n{logs}");
+    assert!(out.join("aggregate/variants.csv").is_file(), "the aggregate ran once the cell was finished: logs in {}", out.join("logs").display());
+    eprintln!("warned cell finished after {} warnings: {hit:?}", hit.len());
+    out
+}
+
+/// Two cells, 400 episodes each: long enough to be running when cancelled.
+fn two_cells(dir: &Path) -> PathBuf {
+    let file = common::long_study(dir);
+    let text = std::fs::read_to_string(&file).unwrap().replace("seeds: [4]", "seeds: [4, 5]").replace("episodes: Some(150)", "episodes: Some(400)");
+    let p = dir.join("two.ron");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const TWO_CELLS: [&str; 2] = ["cells/sim1_priority-printed-s4", "cells/sim1_priority-printed-s5"];
+
+/// One plain `scancel` of the running array stops it: both tasks
+/// checkpoint and end, neither requeues itself. The submit script run again
+/// resumes both to the bytes of a local run. Returns the study directory.
+fn a_cancelled_array(cluster: &Cluster, d: &Path) -> PathBuf {
+    let file = two_cells(d);
+    let out = d.join("cancelled dir");
+    emit(&file, &out, &d.join("two.sbatch"), &["--max-parallel", "2"]);
+    let submit = d.join("two.sbatch.submit");
+    let jobs = cluster.submit(&submit);
+    for c in TWO_CELLS {
+        let log = out.join(c).join("episodes.csv.partial");
+        cluster.wait_until(Duration::from_secs(120), "both tasks to log a few episodes", || std::fs::metadata(&log).ok().filter(|m| m.len() >= 2_000).map(|_| ()));
+    }
+    let o = cluster.cmd("scancel").arg(&jobs.array).output().unwrap();
+    assert!(o.status.success(), "scancel: {}", stderr(&o));
+    let t0 = Instant::now();
+    cluster.wait_done(&jobs, Duration::from_secs(120));
+    let logs: String = task_logs(&out, &jobs.array).into_iter().map(|(_, l)| l).collect();
+    for k in 0..2 {
+        let t = format!("{}_{k}", jobs.array);
+        assert_eq!((cluster.job_state(&t).as_str(), cluster.job_field(&t, "Restarts").as_str()), ("CANCELLED", "0"), "task {t} after one scancel; logs:\n{logs}");
+    }
+    assert!(!logs.contains("requeueing") && logs.matches("not requeued").count() == 2, "task logs:\n{logs}");
+    for c in TWO_CELLS {
+        assert!(out.join(c).join("checkpoints/latest.ckpt").is_file(), "{c} checkpointed on scancel; logs:\n{logs}");
+    }
+    assert!(!out.join("aggregate").exists(), "the aggregate found the cells unfinished");
+    eprintln!("one scancel stopped the array in {:.1} s", t0.elapsed().as_secs_f64());
+    let again = cluster.submit(&submit);
+    cluster.wait_done(&again, Duration::from_secs(300));
+    assert_eq!(cluster.job_state(&again.aggregate), "COMPLETED");
+    let logs: String = task_logs(&out, &again.array).into_iter().map(|(_, l)| l).collect();
+    assert_eq!(logs.matches("resumed and finished").count(), 2, "task logs:\n{logs}");
+    out
 }
 
 /// The PID of the encircle process running a cell into study directory
@@ -278,10 +409,11 @@ fn cell_pid(out: &Path) -> Option<u32> {
     })
 }
 
-/// Whether SIGTERM waits, undelivered, for process `pid` (which is stopped).
-fn sigterm_pending(pid: u32) -> bool {
+/// Whether SIGUSR1 (the time-limit warning, passed on by the batch shell)
+/// waits, undelivered, for process `pid` (which is stopped).
+fn warning_pending(pid: u32) -> bool {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    status.lines().filter_map(|l| l.strip_prefix("ShdPnd:").or_else(|| l.strip_prefix("SigPnd:"))).any(|m| u64::from_str_radix(m.trim(), 16).is_ok_and(|m| m & (1 << (libc::SIGTERM - 1)) != 0))
+    status.lines().filter_map(|l| l.strip_prefix("ShdPnd:").or_else(|| l.strip_prefix("SigPnd:"))).any(|m| u64::from_str_radix(m.trim(), 16).is_ok_and(|m| m & (1 << (libc::SIGUSR1 - 1)) != 0))
 }
 
 /// Seconds in Slurm's `[D-]HH:MM:SS` (as `RunTime=` shows it).
@@ -328,12 +460,12 @@ fn a_time_limited_task(cluster: &Cluster, d: &Path, long: &Path) -> PathBuf {
     let script = d.join("limited.sbatch");
     emit(long, &out, &script, &["--time", "0-00:01:00", "--signal-before", "20"]);
     let text = std::fs::read_to_string(&script).unwrap();
-    assert!(text.contains("#SBATCH --time=0-00:01:00\n") && text.contains("#SBATCH --signal=B:TERM@20\n"), "{text}");
+    assert!(text.contains("#SBATCH --time=0-00:01:00\n") && text.contains("#SBATCH --signal=B:USR1@20\n"), "{text}");
     let jobs = cluster.submit(&d.join("limited.sbatch.submit"));
     let task = format!("{}_0", jobs.array);
     wait_for_episodes(cluster, &out);
     let stopped = Stopped::new(cell_pid(&out).expect("the task's encircle process"));
-    cluster.wait_until(Duration::from_secs(90), "Slurm's time-limit warning to reach the cell", || sigterm_pending(stopped.0).then_some(()));
+    cluster.wait_until(Duration::from_secs(90), "Slurm's time-limit warning to reach the cell", || warning_pending(stopped.0).then_some(()));
     let ran = cluster.job_field(&task, "RunTime");
     assert!(slurm_seconds(&ran) < 60, "the warning came {ran} into the allocation, not before its 1-minute limit");
     drop(stopped);
@@ -358,7 +490,7 @@ fn a_time_limited_task(cluster: &Cluster, d: &Path, long: &Path) -> PathBuf {
 }
 
 #[test]
-fn a_slurm_array_runs_the_study_to_the_local_bytes_through_failures_preemption_and_time_limits() {
+fn a_slurm_array_runs_the_study_to_the_local_bytes_through_failures_warnings_cancels_and_time_limits() {
     if !require_tool("Slurm array test (tests/slurm.rs)", "slurmctld", "apt-get install --no-install-recommends slurm-wlm", "ENCIRCLE_SKIP_SLURM") {
         return;
     }
@@ -367,22 +499,31 @@ fn a_slurm_array_runs_the_study_to_the_local_bytes_through_failures_preemption_a
     let cluster = Cluster::start(&d.join("cluster"));
     eprintln!("slurm up after {:.1} s", started.elapsed().as_secs_f64());
     let long = common::long_study(&d);
-    let reference = d.join("uninterrupted");
     // The cases run side by side (the node has 4 CPUs): the time-limited
     // task spends most of a minute waiting for Slurm's warning.
-    let (limited, preempted) = std::thread::scope(|s| {
+    let (limited, warned, cancelled) = std::thread::scope(|s| {
         let limited = s.spawn(|| a_time_limited_task(&cluster, &d, &long));
-        let preempted = s.spawn(|| a_preempted_task(&cluster, &d, &long));
+        let warned = s.spawn(|| a_warned_task(&cluster, &d));
         an_array_with_a_failed_task(&cluster, &d);
         eprintln!("array, failed task and aggregate done after {:.1} s", started.elapsed().as_secs_f64());
-        ok(bin().args(["study", "--allow-dirty"]).arg(&long).arg("--out").arg(&reference).args(["--cell", "0"]).output().unwrap());
-        let preempted = preempted.join().unwrap();
-        eprintln!("preempted task done after {:.1} s", started.elapsed().as_secs_f64());
-        (limited.join().unwrap(), preempted)
+        let cancelled = a_cancelled_array(&cluster, &d);
+        eprintln!("cancelled array done after {:.1} s", started.elapsed().as_secs_f64());
+        let warned = warned.join().unwrap();
+        eprintln!("warned task done after {:.1} s", started.elapsed().as_secs_f64());
+        (limited.join().unwrap(), warned, cancelled)
     });
     eprintln!("time-limited task done after {:.1} s", started.elapsed().as_secs_f64());
-    for (dir, what) in [(&preempted, "cell preempted under Slurm and requeued"), (&limited, "cell cut by a Slurm time limit and requeued")] {
-        common::assert_identical(&reference.join(LONG_CELL), &dir.join(LONG_CELL), what);
+    // The uninterrupted references, run here.
+    let reference = |name: &str| {
+        let out = d.join("uninterrupted").join(name);
+        ok(bin().args(["study", "--allow-dirty"]).arg(d.join(format!("{name}.ron"))).arg("--out").arg(&out).args(["--jobs", "2"]).output().unwrap());
+        out
+    };
+    common::assert_identical(&reference("long").join(LONG_CELL), &limited.join(LONG_CELL), "cell cut by a Slurm time limit and requeued");
+    common::assert_identical(&reference("warned").join(WARNED_CELL), &warned.join(WARNED_CELL), "cell warned at random moments and requeued every time");
+    let two = reference("two");
+    for c in TWO_CELLS {
+        common::assert_identical(&two.join(c), &cancelled.join(c), "cell of a cancelled array, resubmitted");
     }
     drop(cluster);
     let _ = Stdio::null();
@@ -451,15 +592,15 @@ fn the_aggregate_job_with_report_decides_the_claims_as_the_local_report_does() {
 /// A stand-in for encircle and `scontrol` under `dir/bin`, recording into
 /// `$FAKE_DIR` (`dir/record`): the fake encircle answers `--version` as
 /// encircle does (which `--exe` checks), records its arguments and
-/// exits `$FAKE_EXIT`, or with `FAKE_MODE=wait` waits for SIGTERM and exits
-/// 3, as a checkpointing cell does; the fake `scontrol` records its arguments.
+/// exits `$FAKE_EXIT`, or with `FAKE_MODE=wait` waits for SIGTERM or SIGUSR1
+/// and exits 3, as a checkpointing cell does; the fake `scontrol` records its arguments.
 fn fakes(dir: &Path) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
     let bin_dir = dir.join("bin");
     std::fs::create_dir_all(&bin_dir).unwrap();
     std::fs::create_dir_all(dir.join("record")).unwrap();
     let scripts = [
-        ("fake-encircle", "#!/bin/bash\nif [ \"$1\" = --version ]; then echo 'encircle 0.0.0 (a stand-in)'; exit 0; fi\nprintf '%s\\n' \"$@\" > \"$FAKE_DIR/args\"\nif [ \"$FAKE_MODE\" = wait ]; then\n  sleep 60 & s=$!\n  trap 'kill $s; exit 3' TERM\n  touch \"$FAKE_DIR/started\"\n  wait $s\nfi\nexit \"${FAKE_EXIT:-0}\"\n"),
+        ("fake-encircle", "#!/bin/bash\nif [ \"$1\" = --version ]; then echo 'encircle 0.0.0 (a stand-in)'; exit 0; fi\nprintf '%s\\n' \"$@\" > \"$FAKE_DIR/args\"\nif [ \"$FAKE_MODE\" = wait ]; then\n  sleep 60 & s=$!\n  trap 'kill $s; exit 3' TERM USR1\n  touch \"$FAKE_DIR/started\"\n  wait $s\nfi\nexit \"${FAKE_EXIT:-0}\"\n"),
         ("scontrol", "#!/bin/bash\necho \"$@\" >> \"$FAKE_DIR/scontrol\"\n"),
     ];
     for (name, text) in scripts {
@@ -495,7 +636,7 @@ fn an_emitted_task_passes_signals_on_and_requeues_itself_when_its_cell_stopped()
     let aggregate = std::fs::read_to_string(d.join("s.sbatch.aggregate")).unwrap();
     let submit = std::fs::read_to_string(d.join("s.sbatch.submit")).unwrap();
     let quoted = format!("#SBATCH --output=\"{}/logs/slurm-%A_%a.log\"", out.display());
-    for line in [quoted.as_str(), "#SBATCH --signal=B:TERM@120", "#SBATCH --requeue", "#SBATCH --partition=debug", "env-steps/s, half of "] {
+    for line in [quoted.as_str(), "#SBATCH --signal=B:USR1@120", "#SBATCH --requeue", "#SBATCH --partition=debug", "env-steps/s, half of "] {
         assert!(text.contains(line), "array script lacks {line:?}:\n{text}");
     }
     let mem: u64 = text.lines().find_map(|l| l.strip_prefix("#SBATCH --mem=")).and_then(|m| m.strip_suffix('M')).unwrap().parse().unwrap();
@@ -503,31 +644,41 @@ fn an_emitted_task_passes_signals_on_and_requeues_itself_when_its_cell_stopped()
     assert!(!aggregate.contains("--partition=debug") && aggregate.contains("#SBATCH --time=01:00:00") && aggregate.contains("--output=\""), "{aggregate}");
     assert!(submit.contains("--dependency=afterany:"), "{submit}");
 
-    // A cell that stopped with a checkpoint (exit 3) requeues its own task.
+    // A cell that stopped with a checkpoint (exit 3) without a warning to
+    // the task (a signal to encircle alone) is not requeued; the cell's
+    // arguments hold the path with a space as one argument.
     let o = run_task(&script, &fakes, &[("FAKE_EXIT", "3")]).wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(3));
-    assert_eq!(std::fs::read_to_string(record.join("scontrol")).unwrap(), "requeue 77_5\n");
+    assert!(!record.join("scontrol").exists(), "no warning: no requeue");
     let args = std::fs::read_to_string(record.join("args")).unwrap();
     let args: Vec<&str> = args.lines().collect();
     assert!(args.contains(&out.display().to_string().as_str()) && args.ends_with(&["--cell", "5"]), "the path with a space is one argument: {args:?}");
-    // A finished or failed cell does not.
+    // A finished or failed cell is not requeued either.
     for code in ["0", "1"] {
-        std::fs::remove_file(record.join("scontrol")).unwrap_or(());
         let o = run_task(&script, &fakes, &[("FAKE_EXIT", code)]).wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(code.parse().unwrap()));
         assert!(!record.join("scontrol").exists(), "exit {code}: no requeue");
     }
-    // SIGTERM to the batch shell (--signal=B:TERM, scancel --batch) reaches the cell.
-    let child = run_task(&script, &fakes, &[("FAKE_MODE", "wait")]);
-    let t0 = Instant::now();
-    std::fs::remove_file(record.join("scontrol")).unwrap_or(());
-    while !record.join("started").exists() && t0.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(20));
+    // The time-limit warning (SIGUSR1 to the batch shell) reaches the cell,
+    // which checkpoints, and the task requeues itself; SIGTERM (scancel)
+    // reaches it too, and the task ends without a requeue.
+    for (signal, requeued) in [("-USR1", true), ("-TERM", false)] {
+        std::fs::remove_file(record.join("scontrol")).unwrap_or(());
+        std::fs::remove_file(record.join("started")).unwrap_or(());
+        let child = run_task(&script, &fakes, &[("FAKE_MODE", "wait")]);
+        let t0 = Instant::now();
+        while !record.join("started").exists() && t0.elapsed() < Duration::from_secs(30) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap().success());
+        let o = child.wait_with_output().unwrap();
+        let said = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert_eq!(o.status.code(), Some(3), "{signal}: {said}");
+        assert_eq!(std::fs::read_to_string(record.join("scontrol")).ok(), requeued.then(|| "requeue 77_5\n".to_string()), "{signal}: {said}");
+        assert!(said.contains(if requeued { "requeueing 77_5" } else { "not requeued" }), "{signal}: {said}");
     }
-    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stdout));
-    assert_eq!(std::fs::read_to_string(record.join("scontrol")).unwrap(), "requeue 77_5\n");
+    // The submit script says how to stop the whole study in one call.
+    assert!(submit.contains("scancel ${array%%;*} ${aggregate%%;*}"), "{submit}");
 }
 
 #[test]

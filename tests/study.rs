@@ -73,6 +73,9 @@ fn interrupt_and_resume(file: &Path, reference: &Path, out: &Path, signal: &str)
     while std::fs::metadata(&log).map(|m| m.len() < 2_000).unwrap_or(true) && t0.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }
+    // The aggregate calls a running cell running, not interrupted.
+    let o = study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]);
+    assert!(stderr(&o).contains("cell 0 (sim1_priority-printed-s4): running now"), "{}", stderr(&o));
     assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
@@ -379,5 +382,38 @@ fn a_changed_evaluation_plan_is_refused_by_the_aggregate_and_re_evaluated_by_the
     assert_eq!(std::fs::read(cell.join("episodes.csv")).unwrap(), log, "the training is kept");
     let per_episode = std::fs::read_to_string(cell.join("eval_train_episodes.csv")).unwrap();
     assert_eq!(per_episode.lines().count(), 1 + 3 * 5, "three controllers x 5 episodes");
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
+}
+
+/// Signals are handled from the first line of `main`: a SIGTERM early in a
+/// cell's run (its start-up, or an allocation that only evaluates) stops it
+/// at a safe point with exit 3, never by the signal (exit 143), and the
+/// same command finishes the cell.
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_signal_early_in_a_cell_or_during_its_evaluation_stops_it_with_exit_3() {
+    let d = tmp("study-early-signal");
+    let out = d.join("out");
+    // A long evaluation: 1000 episodes per controller.
+    let file = one_cell_study_with_plan(&d, "(episodes: Some(1000))");
+    let signalled = |after: Duration| {
+        let child = bin().args(["study", "--allow-dirty"]).arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        std::thread::sleep(after);
+        assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+        child.wait_with_output().unwrap()
+    };
+    let o = signalled(Duration::from_millis(100));
+    assert_eq!(o.status.code(), Some(3), "SIGTERM 0.1 s into a fresh cell: {:?} {}", o.status, stderr(&o));
+    // Trained (its evaluation failed once), evaluating only: the signal
+    // drops the unfinished evaluation.
+    let cell = out.join("cells/sim1_priority-printed-s3");
+    let o = bin().env("ENCIRCLE_FAULT", "fail-eval:1").args(["study", "--allow-dirty"]).arg(&file).arg("--out").arg(&out).args(["--cell", "0"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(cell.join("policies").is_dir());
+    let o = signalled(Duration::from_millis(100));
+    assert_eq!(o.status.code(), Some(3), "SIGTERM 0.1 s into an evaluation-only run: {:?} {}", o.status, stderr(&o));
+    assert!(stderr(&o).contains("interrupted by a signal"), "{}", stderr(&o));
+    assert!(common::outputs(&cell).iter().all(|f| !f.contains(".partial")), "the unfinished evaluation is dropped: {:?}", common::outputs(&cell));
+    ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--cell".as_ref(), "0".as_ref()]));
     ok(study(&[file.as_os_str(), "--out".as_ref(), out.as_os_str(), "--aggregate".as_ref()]));
 }

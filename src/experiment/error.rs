@@ -90,6 +90,10 @@ pub enum ExperimentError {
     Controller(String),
     #[error("{}: snapshots are evaluated for a learned target with episode.policy_snapshot_every > 0", run.display())]
     NoSnapshots { run: PathBuf },
+    /// A signal stopped an evaluation between episodes (exit status 3):
+    /// nothing of it was kept, running it again evaluates from the start.
+    #[error("evaluation {label} of {} interrupted by a signal; nothing of it was kept: the same command evaluates it again", run.display())]
+    EvalInterrupted { run: PathBuf, label: String },
     /// An evaluation asked for 0 episodes (bad input, exit status 2).
     #[error("an evaluation of 0 episodes evaluates nothing: give at least 1")]
     NoEvalEpisodes,
@@ -120,7 +124,7 @@ impl ExperimentError {
     /// Whether a signal stopped the run (possibly under other errors' context).
     pub fn is_interrupted(&self) -> bool {
         match self {
-            ExperimentError::Interrupted(_) => true,
+            ExperimentError::Interrupted(_) | ExperimentError::EvalInterrupted { .. } => true,
             ExperimentError::Step { source, .. } | ExperimentError::TrainingStopped { source, .. } | ExperimentError::FinalOutputs { source, .. } => source.is_interrupted(),
             _ => false,
         }

@@ -281,6 +281,16 @@ fn some_episodes(episodes: usize) -> Result<()> {
     Ok(())
 }
 
+/// A stop request (a signal) ends an evaluation between episodes: its
+/// staged outputs go with it, nothing is recorded, and the same command
+/// evaluates again from the start (exit status 3).
+fn stop_if_requested(run: &Path, label: &str) -> Result<()> {
+    if crate::stop::requested() {
+        return Err(ExperimentError::EvalInterrupted { run: run.to_path_buf(), label: label.to_string() });
+    }
+    Ok(())
+}
+
 /// The run's trained policies, deterministic (no exploration noise), once
 /// its spec and policies are checked against its manifest.
 fn load_policies(run: &Path, spec: &Spec) -> Result<Learners> {
@@ -357,6 +367,7 @@ fn evaluate_locked(run: &Path, spec: &Spec, motion: &TargetMotion, label: &str, 
         let mut eps = Vec::with_capacity(episodes);
         let mut probes = Vec::with_capacity(episodes);
         for ep in 0..episodes {
+            stop_if_requested(run, label)?;
             let mut probe = EpisodeProbe::default();
             let summary = if driver == Driver::Learned && ep < TRAJECTORY_EPISODES {
                 let mut rec = TrajectoryRows { sink: &mut trajectories, episode: ep, err: None };
@@ -434,6 +445,7 @@ pub fn evaluate_snapshots(run: &Path, spec: &Spec, episodes: usize) -> Result<()
         learners.set_training(false);
         let mut ctl = EvalController { driver: Driver::Learned, policy: &mut learners, spec, gains: BaselineGains::default() };
         for ep in 0..episodes {
+            stop_if_requested(run, "snapshots")?;
             let mut probe = EpisodeProbe::default();
             let s = eval_episode(spec, &spec.target_motion, ep, &mut ctl, &mut probe)?;
             env_steps += s.steps as u64;

@@ -31,6 +31,14 @@ pub fn lock_study(out: &Path, command: &str) -> Result<RunLock, ExperimentError>
     lock_dir(out, command, "an `encircle study --jobs` running its cells")
 }
 
+/// Whether another process holds the lock of `dir` now (a command is
+/// writing it); a directory without a lock file is not in use. Creates
+/// nothing.
+pub fn in_use(dir: &Path) -> bool {
+    let Ok(file) = File::options().write(true).open(dir.join(LOCK_FILE)) else { return false };
+    matches!(file.try_lock(), Err(std::fs::TryLockError::WouldBlock))
+}
+
 fn lock_dir(dir: &Path, command: &str, holder: &str) -> Result<RunLock, ExperimentError> {
     std::fs::create_dir_all(dir).map_err(ExperimentError::io("create", dir))?;
     let path = dir.join(LOCK_FILE);
@@ -53,7 +61,9 @@ mod tests {
         let first = lock_run(&dir, "train").unwrap();
         let e = lock_run(&dir, "eval").unwrap_err().to_string();
         assert!(e.contains("in use by another encircle process") && e.contains(&dir.display().to_string()), "{e}");
+        assert!(in_use(&dir));
         drop(first);
+        assert!(!in_use(&dir));
         lock_run(&dir, "eval").unwrap();
         let study = lock_study(&dir, "encircle study --jobs").unwrap();
         let e = lock_study(&dir, "encircle study --jobs").unwrap_err().to_string();

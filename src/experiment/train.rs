@@ -16,7 +16,6 @@ use super::checkpoint::Progress;
 use super::faults::Faults;
 use super::error::{ExperimentError, Result};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// How to run a training job (not part of the experiment: no effect on results).
@@ -91,7 +90,10 @@ fn is_derived_output(name: &str) -> bool {
 }
 
 /// A fresh run must not land on an existing one: refuse unless `force`,
-/// and with `force` remove every file an earlier run wrote there.
+/// and with `force` remove every file an earlier run wrote there: its own
+/// outputs, and the evaluations and figures its manifest records (a file
+/// of the same kind that the manifest does not record is the user's, and
+/// stays).
 fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
     let existing: Vec<&str> = RUN_OUTPUTS.iter().copied().filter(|f| out.join(f).exists()).collect();
     if existing.is_empty() {
@@ -105,6 +107,7 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
         };
         return Err(ExperimentError::RunExists { out: out.to_path_buf(), existing: existing.join(", "), hint });
     }
+    let recorded: std::collections::BTreeSet<String> = super::manifest::read_manifest(out).ok().flatten().map(|m| m.files.into_keys().collect()).unwrap_or_default();
     for f in existing {
         let p = out.join(f);
         let r = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
@@ -112,25 +115,11 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
     }
     for e in std::fs::read_dir(out).map_err(ExperimentError::io("list", out))?.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if is_derived_output(&name) {
+        if is_derived_output(&name) && recorded.contains(&name) {
             std::fs::remove_file(e.path()).map_err(ExperimentError::io("remove", e.path()))?;
         }
     }
     Ok(())
-}
-
-/// Set by the signal handler (Ctrl-C = SIGINT, and SIGTERM and SIGHUP, as a
-/// cluster scheduler sends them before preempting or cancelling a job); the
-/// loop checkpoints and stops after the current episode.
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-fn install_ctrl_c_handler() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // Fails only if another handler is installed; then a signal just
-        // kills the run, and the last periodic checkpoint still stands.
-        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
-    });
 }
 
 /// Trains every learner of `spec` and writes `out/spec.ron`,
@@ -171,7 +160,8 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let p = Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0, diagnostics_len: 0 };
         (p, CsvSink::for_rows(&csv_path)?, CsvSink::for_rows(&diagnostics_path)?)
     };
-    install_ctrl_c_handler();
+    // The binary installs it first thing; a library caller gets it here.
+    crate::stop::install();
     let faults = Faults::from_env();
     let episodes = spec.episode.episodes;
     let every = spec.episode.checkpoint_every;
@@ -229,7 +219,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         display.episode_done(ep, progress.env_steps, s.robots[0].cumulative_reward);
         last = Some(s);
         let done = ep + 1 == episodes;
-        if INTERRUPTED.load(Ordering::SeqCst) && !done {
+        if crate::stop::requested() && !done {
             checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
             display.abandon();
             return Err(Interrupted { episodes_done: ep + 1, run: out.clone(), resume: resume_hint(opts) }.into());

@@ -129,6 +129,9 @@ fn default_title() -> String {
     "The paper's claims, decided over seeds".into()
 }
 
+/// The most resamples a bootstrap may ask for (8 MB of f64 per interval).
+pub const MAX_RESAMPLES: usize = 1_000_000;
+
 /// The bootstrap of every interval in the report.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -547,6 +550,9 @@ pub fn load_claims(path: &Path) -> Result<(ClaimsFile, PathBuf), ClaimsError> {
     let b = &claims.bootstrap;
     if b.resamples == 0 || !(b.confidence_pct > 0.0 && b.confidence_pct < 100.0) {
         return Err(fail("bootstrap", "needs resamples >= 1 and 0 < confidence_pct < 100".into()));
+    }
+    if b.resamples > MAX_RESAMPLES {
+        return Err(fail("bootstrap.resamples", format!("{} is more than {MAX_RESAMPLES}: each interval keeps every resample in memory, and its 95 % bounds settle long before (the committed reports use 10000)", b.resamples)));
     }
     if claims.min_seeds == 0 {
         return Err(fail("min_seeds", "must be at least 1 seed".into()));

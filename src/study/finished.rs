@@ -42,6 +42,7 @@ pub fn finished_cells(study: &Study, cells: &[Cell], out: &Path) -> Result<Finis
         }
         let why = match cell_state(c, out, &study.eval)? {
             CellState::Finished => continue,
+            _ if crate::experiment::lock::in_use(&c.dir(out)) => "running now (an encircle process is writing it): aggregate once it has finished",
             CellState::Fresh if !c.dir(out).exists() => "not started",
             CellState::Fresh => "started, no checkpoint yet",
             CellState::Interrupted => "interrupted (resume it: it has a checkpoint)",

@@ -17,7 +17,6 @@ use crate::experiment::{clock, Interrupted};
 use super::error::{Result, StudyError};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// A study stopped by a signal after every running cell wrote its
@@ -66,15 +65,6 @@ fn signal_name(sig: i32) -> Option<&'static str> {
         libc::SIGTERM => "SIGTERM",
         _ => return None,
     })
-}
-
-/// Set by the parent's handler of SIGINT, SIGTERM and SIGHUP.
-static STOP: AtomicBool = AtomicBool::new(false);
-
-fn install_stop_handler() {
-    // Fails only if a handler is installed already; the parent then dies
-    // of the signal and its children get SIGTERM from the kernel instead.
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
 }
 
 /// Sends SIGTERM to every running cell: each checkpoints after its
@@ -126,7 +116,7 @@ struct Running {
 pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: usize, paper_scale: bool, allow_dirty: bool) -> Result<()> {
     let exe = std::env::current_exe().map_err(|source| StudyError::NoExecutable { what: " to run cells", source })?;
     let _lock = crate::experiment::lock::lock_study(out, "encircle study --jobs")?;
-    install_stop_handler();
+    crate::stop::install();
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(StudyError::io("create", &logs))?;
     let start = Instant::now();
@@ -157,7 +147,7 @@ pub fn run_all(study: &Path, cells: &[Cell], out: &Path, plan: &EvalPlan, jobs: 
     let mut running: Vec<Running> = Vec::new();
     let (mut failed, mut stopped, mut forwarded) = (Vec::new(), Vec::new(), false);
     while !queue.is_empty() || !running.is_empty() {
-        if STOP.load(Ordering::SeqCst) && !forwarded {
+        if crate::stop::requested() && !forwarded {
             note!("stopping: every running cell writes a checkpoint and exits; no new cell starts");
             forward_stop(&running);
             queue.clear();

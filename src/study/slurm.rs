@@ -4,13 +4,17 @@
 //! and the aggregate, are the same bytes either way.
 //!
 //! A study finishes without anyone watching it: a task ends with its cell
-//! complete, or requeues itself. Slurm sends the batch shell SIGTERM some
-//! time before the time limit (`--signal=B:TERM@S`) and on preemption; the
-//! shell passes it on, encircle checkpoints and exits 3, and the shell runs
+//! complete, or requeues itself. Slurm sends the batch shell SIGUSR1 some
+//! time before the time limit (`--signal=B:USR1@S`), a signal of its own;
+//! the shell passes it on, encircle checkpoints and exits 3 (in whatever
+//! stage it was: start-up, training or evaluation), and the shell runs
 //! `scontrol requeue` on its own array task, whose next allocation resumes
-//! the cell. The aggregate job waits for every task to end (`afterany`,
-//! which a requeued task does not satisfy) and checks that every cell is
-//! finished itself, listing the missing ones otherwise.
+//! the cell. SIGTERM (`scancel`) also reaches encircle, which checkpoints
+//! and exits 3 the same way, but the task then ends without a requeue: one
+//! `scancel` stops the study, and running the submit script again resumes
+//! it. The aggregate job waits for every task to end (`afterany`, which a
+//! requeued task does not satisfy) and checks that every cell is finished
+//! itself, listing the missing ones otherwise.
 
 use super::plan::Cell;
 use crate::experiment::clock;
@@ -28,11 +32,11 @@ pub const DEFAULT_ENV_STEPS_PER_SEC: f64 = 500.0;
 pub const CONSERVATIVE_SHARE: f64 = 0.5;
 
 /// Seconds before the time limit Slurm signals a task to checkpoint
-/// (`--signal=B:TERM@S`) unless `--signal-before` says otherwise: a
+/// (`--signal=B:USR1@S`) unless `--signal-before` says otherwise: a
 /// checkpoint of the largest spec's replay buffers takes seconds.
 pub const DEFAULT_SIGNAL_BEFORE: u64 = 300;
 
-/// The largest `sig_time` of `--signal=B:TERM@S` Slurm takes (sbatch(1):
+/// The largest `sig_time` of `--signal=B:USR1@S` Slurm takes (sbatch(1):
 /// "an integer value between 0 and 65535").
 pub const MAX_SIGNAL_BEFORE: u64 = 65535;
 
@@ -59,7 +63,7 @@ pub struct SlurmOptions {
     pub exe: Option<PathBuf>,
     /// The array's time limit in Slurm's format, instead of the estimate.
     pub time: Option<String>,
-    /// Seconds before the time limit Slurm sends the task SIGTERM.
+    /// Seconds before the time limit Slurm sends the task SIGUSR1.
     pub signal_before: u64,
     /// A claims file: the aggregate job then also runs `encircle report`
     /// into `OUT/report/`.
@@ -388,25 +392,36 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
          #SBATCH --time={time}\n\
          #SBATCH --mem={mem}M\n\
          #SBATCH --requeue\n\
-         #SBATCH --signal=B:TERM@{signal}\n\
+         #SBATCH --signal=B:USR1@{signal}\n\
          #SBATCH --open-mode=append\n\
          #SBATCH --output={array_log}\n\
          {extra}\
-         # encircle runs in the background so that this shell can pass on the SIGTERM\n\
-         # Slurm sends it {signal} s before the time limit or on preemption (by hand:\n\
-         # scancel --batch --signal=TERM JOB_TASK). encircle then checkpoints and exits 3,\n\
-         # and the task requeues itself: its next allocation resumes the cell.\n\
+         # encircle runs in the background so that this shell can pass signals on.\n\
+         # SIGUSR1, Slurm's warning {signal} s before the time limit (by hand: scancel\n\
+         # --batch --signal=USR1 JOB_TASK): encircle checkpoints and exits 3, and the\n\
+         # task requeues itself, so its next allocation resumes the cell.\n\
+         # SIGTERM (scancel JOB, or a preemption that cancels): encircle checkpoints and\n\
+         # exits 3, and the task ends without a requeue; the submit script resumes it.\n\
+         signalled=0; warned=0; cancelled=0; pid=\n\
+         trap 'signalled=1; warned=1; [ -n \"$pid\" ] && kill -USR1 \"$pid\" 2>/dev/null' USR1\n\
+         trap 'signalled=1; cancelled=1; [ -n \"$pid\" ] && kill -TERM \"$pid\" 2>/dev/null' TERM INT HUP\n\
          {exe} study {study}{scale} --out {out}{dirty} --cell \"$SLURM_ARRAY_TASK_ID\" &\n\
          pid=$!\n\
-         signalled=0\n\
-         trap 'signalled=1; kill -TERM \"$pid\" 2>/dev/null' TERM INT HUP\n\
+         # A signal that came before encircle had a pid is passed on now.\n\
+         if [ \"$cancelled\" = 1 ]; then kill -TERM \"$pid\"; elif [ \"$warned\" = 1 ]; then kill -USR1 \"$pid\"; fi\n\
          wait \"$pid\"; status=$?\n\
          # A trapped signal ends a wait early: wait again for encircle's own status.\n\
          while [ \"$signalled\" = 1 ]; do signalled=0; wait \"$pid\"; status=$?; done\n\
-         if [ \"$status\" = 3 ]; then\n\
-         \x20 task=\"${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}\"\n\
-         \x20 echo \"cell $SLURM_ARRAY_TASK_ID checkpointed (exit 3): requeueing $task\"\n\
+         task=\"${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}\"\n\
+         # encircle handles signals from the first line of its main; one that came in\n\
+         # the instant before (exit 128 + its number) found nothing started, and counts\n\
+         # as a checkpoint too.\n\
+         case \"$status\" in $((128 + $(kill -l USR1))) | $((128 + $(kill -l TERM)))) status=3 ;; esac\n\
+         if [ \"$status\" = 3 ] && [ \"$warned\" = 1 ] && [ \"$cancelled\" = 0 ]; then\n\
+         \x20 echo \"cell $SLURM_ARRAY_TASK_ID checkpointed (exit 3) on the time-limit warning: requeueing $task\"\n\
          \x20 scontrol requeue \"$task\"\n\
+         elif [ \"$status\" = 3 ]; then\n\
+         \x20 echo \"cell $SLURM_ARRAY_TASK_ID checkpointed (exit 3) and stopped: not requeued; run the submit script again to resume the study\"\n\
          fi\n\
          exit \"$status\"\n",
         n = cells.iter().filter(|c| c.trained_here()).count(),
@@ -447,7 +462,7 @@ pub fn emit_slurm(study: &Path, study_name: &str, cells: &[Cell], out: &Path, fi
     let agg_file = with_suffix(file, ".aggregate");
     let submit_file = with_suffix(file, ".submit");
     let submit = format!(
-        "#!/bin/bash\n# Submits the study's array, then its aggregate once every task has ended.\n# Safe to run again: finished cells are skipped, interrupted ones resume.\nset -euo pipefail\narray=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterany:\"${{array%%;*}}\" {}\necho \"array job $array\"\n",
+        "#!/bin/bash\n# Submits the study's array, then its aggregate once every task has ended.\n# Safe to run again: finished cells are skipped, interrupted ones resume.\nset -euo pipefail\narray=$(sbatch --parsable {})\naggregate=$(sbatch --parsable --dependency=afterany:\"${{array%%;*}}\" {})\necho \"$aggregate\"\necho \"array job $array\"\necho \"stop the study (every running cell checkpoints; run this script again to resume): scancel ${{array%%;*}} ${{aggregate%%;*}}\"\n",
         q(&absolute(file)?),
         q(&absolute(&agg_file)?)
     );
