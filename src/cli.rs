@@ -337,6 +337,19 @@ pub enum Command {
     },
 }
 
+impl Command {
+    /// Whether the command has points to stop at on a signal (checkpoint,
+    /// or drop an unfinished evaluation, and exit 3): training, evaluation
+    /// and the cells of a study. The others die of the signal.
+    fn stops_cleanly(&self) -> bool {
+        match self {
+            Command::Train { .. } | Command::Eval { .. } => true,
+            Command::Study { cell, jobs, .. } => cell.is_some() || jobs.is_some(),
+            _ => false,
+        }
+    }
+}
+
 /// A count that must be at least 1 (`--threads 0` would run nothing).
 fn at_least_one(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
@@ -365,6 +378,9 @@ fn failed(error: anyhow::Error) -> Failure {
 }
 
 pub fn run(cli: Cli) -> Result<(), Failure> {
+    if !cli.command.stops_cleanly() {
+        encircle::stop::restore_default();
+    }
     match cli.command {
         Command::Check { spec, overrides } => check(&spec, &overrides.list(None, None)?),
         Command::Baseline { spec, out, episodes, path, overrides } => baseline(&spec, &overrides.list(None, None)?, &out, episodes, path.as_deref()),
@@ -468,6 +484,9 @@ fn eval(run: &Path, path: Option<&str>, episodes: Option<usize>) -> Result<(), F
     }
     let motion = resolve_path(&spec, &spec_file, path)?;
     let label = path.unwrap_or("train");
+    if episodes == Some(0) {
+        return Err(usage("--episodes 0: an evaluation needs at least 1 episode per controller"));
+    }
     let rows = encircle::experiment::evaluate(run, &spec, motion, label, episodes.unwrap_or(spec.eval.episodes))?;
     for r in &rows {
         println!(
@@ -631,6 +650,9 @@ fn plot(runs: &[PathBuf], compare: Option<&Path>) -> Result<(), Failure> {
 fn train(spec: &Spec, out: &Path, threads: usize, resume: bool, force: bool) -> Result<(), Failure> {
     let opts = encircle::experiment::TrainOptions { out: out.to_path_buf(), threads, progress: true, resume, force, resume_with: None };
     let r = encircle::experiment::train(spec, &opts)?;
+    if let Some(w) = &r.warning {
+        eprintln!("warning: {w}");
+    }
     let last = match r.last.as_ref().and_then(|s| s.robots.first()) {
         Some(l) => format!("; last episode robot 0: |e_rho| {:.4} m, |e_phi| {:.4} rad, |e_omega| {:.4} rad/s, reward {:.1}", l.final_abs_e_rho, l.final_abs_e_phi, l.final_abs_e_omega, l.cumulative_reward),
         None => "; every episode had run before: this command wrote the final outputs".to_string(),

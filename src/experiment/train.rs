@@ -16,7 +16,6 @@ use super::checkpoint::Progress;
 use super::faults::Faults;
 use super::error::{ExperimentError, Result};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// How to run a training job (not part of the experiment: no effect on results).
@@ -64,6 +63,9 @@ pub struct TrainReport {
     /// episode's, for quick reporting (none when this command only resumed
     /// the final stage, after every episode had run).
     pub last: Option<EpisodeSummary>,
+    /// What went wrong that did not stop the run (its final checkpoint
+    /// could not be written, but the outputs were), for the user.
+    pub warning: Option<String>,
 }
 
 /// Files and folders a training run writes into its directory.
@@ -88,7 +90,10 @@ fn is_derived_output(name: &str) -> bool {
 }
 
 /// A fresh run must not land on an existing one: refuse unless `force`,
-/// and with `force` remove every file an earlier run wrote there.
+/// and with `force` remove every file an earlier run wrote there: its own
+/// outputs, and the evaluations and figures its manifest records (a file
+/// of the same kind that the manifest does not record is the user's, and
+/// stays).
 fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
     let existing: Vec<&str> = RUN_OUTPUTS.iter().copied().filter(|f| out.join(f).exists()).collect();
     if existing.is_empty() {
@@ -102,6 +107,7 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
         };
         return Err(ExperimentError::RunExists { out: out.to_path_buf(), existing: existing.join(", "), hint });
     }
+    let recorded: std::collections::BTreeSet<String> = super::manifest::read_manifest(out).ok().flatten().map(|m| m.files.into_keys().collect()).unwrap_or_default();
     for f in existing {
         let p = out.join(f);
         let r = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
@@ -109,25 +115,11 @@ fn prepare_fresh_dir(out: &Path, force: bool) -> Result<()> {
     }
     for e in std::fs::read_dir(out).map_err(ExperimentError::io("list", out))?.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if is_derived_output(&name) {
+        if is_derived_output(&name) && recorded.contains(&name) {
             std::fs::remove_file(e.path()).map_err(ExperimentError::io("remove", e.path()))?;
         }
     }
     Ok(())
-}
-
-/// Set by the signal handler (Ctrl-C = SIGINT, and SIGTERM and SIGHUP, as a
-/// cluster scheduler sends them before preempting or cancelling a job); the
-/// loop checkpoints and stops after the current episode.
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-fn install_ctrl_c_handler() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // Fails only if another handler is installed; then a signal just
-        // kills the run, and the last periodic checkpoint still stands.
-        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
-    });
 }
 
 /// Trains every learner of `spec` and writes `out/spec.ron`,
@@ -168,7 +160,8 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         let p = Progress { episodes_done: 0, env_steps: 0, seconds: 0.0, csv_len: 0, diagnostics_len: 0 };
         (p, CsvSink::for_rows(&csv_path)?, CsvSink::for_rows(&diagnostics_path)?)
     };
-    install_ctrl_c_handler();
+    // The binary installs it first thing; a library caller gets it here.
+    crate::stop::install();
     let faults = Faults::from_env();
     let episodes = spec.episode.episodes;
     let every = spec.episode.checkpoint_every;
@@ -226,7 +219,7 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
         display.episode_done(ep, progress.env_steps, s.robots[0].cumulative_reward);
         last = Some(s);
         let done = ep + 1 == episodes;
-        if INTERRUPTED.load(Ordering::SeqCst) && !done {
+        if crate::stop::requested() && !done {
             checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
             display.abandon();
             return Err(Interrupted { episodes_done: ep + 1, run: out.clone(), resume: resume_hint(opts) }.into());
@@ -237,24 +230,42 @@ pub fn train(spec: &Spec, opts: &TrainOptions) -> Result<TrainReport> {
     }
     // The whole log is in. A final checkpoint lets a failure from here on
     // (the policies cannot be written, a full disk) resume into this last
-    // stage without training again.
+    // stage without training again. The outputs do not need it: if it
+    // cannot be written, they are written all the same (finished work is
+    // kept), and only if they fail too is the run lost back to its last
+    // good checkpoint.
+    let mut warning = None;
     if progress.episodes_done > resumed_at {
-        checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners)?;
+        if let Err(e) = checkpoint(&mut progress, &mut csv, &mut diagnostics, env.world(), &learners) {
+            warning = Some(e);
+        }
     }
-    let mut files = write_final_outputs(csv, diagnostics, staged, &learners, &faults)
-        .map_err(|e| ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) })?;
+    // A failure from here on: the run resumes into this stage from the
+    // final checkpoint, or, if that could not be written either, from the
+    // last good one (both said).
+    let lost = |warning: Option<ExperimentError>, e: ExperimentError| match warning {
+        Some(ExperimentError::CheckpointFailed { name, episode, kept, source }) => ExperimentError::FinalOutputsLost { name, episode, kept, checkpoint: source, source: Box::new(e) },
+        _ => ExperimentError::FinalOutputs { name: spec.name.clone(), resume: resume_hint(opts), source: Box::new(e) },
+    };
+    let mut files = match write_final_outputs(csv, diagnostics, staged, &learners, &faults) {
+        Ok(files) => files,
+        Err(e) => return Err(lost(warning, e)),
+    };
     files.insert(0, "spec.ron".to_string());
     let seconds = progress.seconds + start.elapsed().as_secs_f64();
     display.finish();
     // Recorded before the checkpoint goes: a crash in between resumes into
     // this stage again instead of leaving a run that is neither.
     let train_stage = super::manifest::Stage { kernels, ..stage(seconds, opts.threads, Some(progress.env_steps)) };
-    record_stage(out, "train", train_stage.with_files(files))?;
+    if let Err(e) = faults.before_manifest().and_then(|_| record_stage(out, "train", train_stage.with_files(files))) {
+        return Err(lost(warning, e));
+    }
     let ckpt_dir = out.join(super::checkpoint::CHECKPOINT_DIR);
     if ckpt_dir.exists() {
         std::fs::remove_dir_all(&ckpt_dir).map_err(ExperimentError::io("remove", &ckpt_dir))?;
     }
-    Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last })
+    let warning = warning.map(|e| format!("{}; the outputs were written without it, so the run is finished", crate::error::Chain(&e)));
+    Ok(TrainReport { episodes, env_steps: progress.env_steps, seconds, last, warning })
 }
 
 /// The command that continues the run in `opts.out`.

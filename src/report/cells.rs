@@ -31,6 +31,22 @@ pub(crate) fn same_place(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// Cells of `dir` evaluated under another plan than the study's `eval`
+/// (the study file changed after they ran) are refused, by name: counted,
+/// they would mix two plans; left out, they would read as not run.
+pub(crate) fn refuse_another_plan(study: &Study, cells: &[Cell], dir: &Path) -> Result<()> {
+    let stale = crate::study::cells_under_another_plan(&study.eval, cells, dir)?;
+    if stale.is_empty() {
+        return Ok(());
+    }
+    Err(ReportError::Data(format!(
+        "{} of the cells in {} were evaluated under another plan than the study's `eval` (run them again with `encircle study ... --cell K` or `--jobs`, which re-evaluates them, then report again): {}",
+        stale.len(),
+        dir.display(),
+        stale.join("; ")
+    )))
+}
+
 /// Compacts every finished cell of `study_dir` into `out/cells/`, and
 /// copies the cells `study_dir` already holds in compact form (a committed
 /// report used as the study directory); returns how many cells it wrote.
@@ -38,6 +54,7 @@ pub(crate) fn compact_finished(study: &Study, cells: &[Cell], study_dir: &Path, 
     if same_place(study_dir, out) {
         return Ok(0);
     }
+    refuse_another_plan(study, cells, study_dir)?;
     let mut n = 0;
     for c in cells {
         let (from, to) = (c.dir(study_dir), c.dir(out));

@@ -2,7 +2,7 @@
 //! checked, the finished cells compacted ([`super::cells`]), every row
 //! decided ([`super::decide`]) and the report's files written together.
 
-use super::cells::{check_curves_cover_the_run, compact_finished, group_labels, groups, has_data, same_place};
+use super::cells::{check_curves_cover_the_run, compact_finished, group_labels, groups, has_data, refuse_another_plan, same_place};
 use super::claims::{self, ClaimsFile};
 use super::compact;
 use super::decide::{decidable_effects, decide_row, row_cells, RowInputs};
@@ -72,6 +72,7 @@ pub fn report(opts: &ReportOptions) -> Result<ReportSummary> {
 /// [`report`] once its input files are loaded and checked.
 fn decide_and_write(opts: &ReportOptions, claims: &ClaimsFile, study_file: &Path, study: &Study, cells: &[Cell], own_study: bool) -> Result<ReportSummary> {
     let compacted = compact_finished(study, cells, &opts.study_dir, &opts.out, claims.block)?;
+    refuse_another_plan(study, cells, &opts.out)?;
     let mut data: BTreeMap<String, CellData> = BTreeMap::new();
     for c in cells {
         let dir = c.dir(&opts.out);
