@@ -450,4 +450,10 @@ fn a_cell_evaluated_under_another_plan_is_refused_by_the_report() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("evaluated under another plan") && stderr(&o).contains("(sim1_priority-base-s2): eval_train ran 999 episodes, the study's plan is"), "{}", stderr(&o));
     assert_reports_identical(&root().join("results/quick/claims"), &copy, "the report refused, the old one is kept");
+    // The collapse table refuses it too, and writes nothing.
+    assert!(!copy.join("COLLAPSE.md").exists());
+    let o = bin().current_dir(root()).args(["collapse", &copy.display().to_string(), "--study", &study.display().to_string(), "--out", &copy.display().to_string()]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("evaluated under another plan") && stderr(&o).contains("sim1_priority-base-s2"), "{}", stderr(&o));
+    assert!(!copy.join("COLLAPSE.md").exists() && !copy.join("collapse_cells.csv").exists(), "the collapse table refused writes no table");
 }

@@ -345,13 +345,16 @@ pub fn collapse_report(opts: &CollapseOptions) -> Result<(usize, Vec<GroupCollap
     let (study, cells) = crate::study::load_study(&opts.study)?;
     let block = super::block_for(super::DEFAULT_BLOCK, cells.iter().map(|c| c.spec.episode.episodes).min().unwrap_or(1));
     let compacted = super::compact_finished(&study, &cells, &opts.study_dir, &opts.out, block)?;
+    // Cells re-evaluated under another plan are refused here too, not
+    // counted under the study's name.
+    super::refuse_another_plan(&study, &cells, &opts.out)?;
     let by_cell = cell_collapses(&cells, &opts.out, &opts.rule, false)?;
     let groups = collapse_groups(&cells, &opts.out, &opts.rule, &by_cell)?;
     let md = format!("# Learner collapse: {}\n\n{}\n\n{}", study.name, study.note, render_collapse(&groups, &opts.rule));
-    let md_path = opts.out.join("COLLAPSE.md");
-    crate::experiment::write_atomic(&md_path, md.as_bytes())?;
-    let csv_path = opts.out.join("collapse_cells.csv");
-    let mut sink = crate::experiment::CsvSink::for_rows(&csv_path)?;
+    // Both tables are renamed into place together, once both are written.
+    let mut staging = crate::experiment::Staging::new(&opts.out);
+    staging.write("COLLAPSE.md", md.as_bytes())?;
+    let mut sink = staging.rows("collapse_cells.csv")?;
     for g in &groups {
         for c in &g.cells {
             for (robot, &level) in c.robot_final_abs_e_rho.iter().enumerate() {
@@ -368,8 +371,9 @@ pub fn collapse_report(opts: &CollapseOptions) -> Result<(usize, Vec<GroupCollap
             }
         }
     }
-    sink.finish()?;
-    Ok((compacted, groups, vec![md_path, csv_path]))
+    sink.close()?;
+    let files = staging.commit()?.into_iter().map(|name| opts.out.join(name)).collect();
+    Ok((compacted, groups, files))
 }
 
 #[cfg(test)]

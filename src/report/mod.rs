@@ -46,5 +46,5 @@ pub use format::verdict_word;
 pub use row::RowResult;
 pub use run::{report, ReportOptions, ReportSummary};
 
-pub(crate) use cells::{compact_finished, groups, has_data};
+pub(crate) use cells::{compact_finished, groups, has_data, refuse_another_plan};
 pub(crate) use decide::seed_means;
