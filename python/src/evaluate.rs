@@ -150,6 +150,8 @@ pub fn evaluate<'py>(py: Python<'py>, policy: Bound<'py, PyAny>, spec: PathBuf, 
     let task = Task::load(&spec, &overrides, path, None)?;
     let solo = agent.map(|a| Solo::parse(&task, a, others)).transpose()?;
     let learners = if spec.join("policies").is_dir() {
+        // A run's learners drive the target: verified before they are read.
+        encircle::experiment::intact::check_inputs(&spec, &["spec.ron", "policies"]).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", spec.display(), Chain(&e))))?;
         let mut l = Learners::for_spec(&task.spec, 1);
         l.load(&spec.join("policies")).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", spec.display(), Chain(&e))))?;
         l.set_training(false);

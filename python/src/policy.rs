@@ -31,6 +31,9 @@ impl Policy {
         if !file.is_file() {
             return Err(PyFileNotFoundError::new_err(format!("{}: no spec.ron: not a run directory", run.display())));
         }
+        // As `encircle eval` does: nothing is read from a file that changed
+        // after its run recorded it.
+        encircle::experiment::intact::check_inputs(&run, &["spec.ron", "policies"]).map_err(|e| PyValueError::new_err(format!("cannot load the policies of {}: {}", run.display(), Chain(&e))))?;
         let spec = load_file(&file).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let mut learners = Learners::for_spec(&spec, 1);
         learners.load(&run.join("policies")).map_err(|e| PyFileNotFoundError::new_err(format!("cannot load the policies of {}: {}", run.display(), Chain(&e))))?;

@@ -3,6 +3,8 @@ panics, and a refused step leaves the episode as it was."""
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -90,8 +92,23 @@ def test_policy_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="not a run directory"):
         encircle.load_policy(tmp_path)
     (tmp_path / "spec.ron").write_text((SPECS / "sim1_priority.ron").read_text())
-    with pytest.raises(FileNotFoundError, match="cannot load the policies"):
+    with pytest.raises(ValueError, match="cannot load the policies"):
         encircle.load_policy(tmp_path)
+
+
+def test_a_policy_file_changed_after_its_run_is_refused(tiny_runs, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_runs["sim3_escaping.ron"], run)
+    encircle.load_policy(run)
+    actor = run / "policies" / "robot_0.bin"
+    data = bytearray(actor.read_bytes())
+    data[-1] ^= 1
+    actor.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="robot_0.bin"):
+        encircle.load_policy(run)
+    with pytest.raises(ValueError, match="robot_0.bin"):
+        encircle.evaluate(lambda obs: {a: np.zeros(2, dtype=np.float32) for a in obs}, run, tmp_path / "out", episodes=1)
+    assert not (tmp_path / "out").exists(), "a refused evaluation writes nothing"
 
 
 @pytest.mark.parametrize("seed", [-1, 2**64, 2**70, 1.5, "3", True])
