@@ -12,7 +12,7 @@
 //! holds 0; it says "log scale" in its description instead.
 
 use super::{err, Canvas};
-use crate::math::{exp, ln, log10};
+use crate::math;
 use super::error::Result;
 use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -51,7 +51,7 @@ impl YAxis {
 /// two ticks of {1, 2, 5}).
 pub fn log_ticks(lo: f64, hi: f64, max: usize) -> Vec<f64> {
     let ticks = |mantissas: &[f64]| -> Vec<f64> {
-        let (first, last) = (log10(lo).floor() as i32, log10(hi).ceil() as i32);
+        let (first, last) = (math::log10(lo).floor() as i32, math::log10(hi).ceil() as i32);
         let mut v = Vec::new();
         for e in first..=last {
             for m in mantissas {
@@ -84,7 +84,7 @@ impl Ranged for YAxis {
     fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
         match *self {
             YAxis::Linear { lo, hi } => RangedCoordf64::from(lo..hi).map(v, limit),
-            YAxis::Log { lo, hi } => RangedCoordf64::from(ln(lo)..ln(hi)).map(&ln(v.max(f64::MIN_POSITIVE)), limit),
+            YAxis::Log { lo, hi } => RangedCoordf64::from(math::ln(lo)..math::ln(hi)).map(&math::ln(v.max(f64::MIN_POSITIVE)), limit),
         }
     }
 
@@ -148,8 +148,8 @@ pub fn log_range(lo: f64, hi: f64) -> (YAxis, f64) {
     let hi = if hi > 0.0 && hi.is_finite() { hi } else { 1.0 };
     let floor = hi * LOG_FLOOR;
     let lo = if lo.is_finite() { lo.max(floor) } else { floor };
-    let pad = (ln(hi / lo) * 0.05).max(0.05);
-    (YAxis::Log { lo: lo * exp(-pad), hi: hi * exp(pad) }, floor)
+    let pad = (math::ln(hi / lo) * 0.05).max(0.05);
+    (YAxis::Log { lo: lo * math::exp(-pad), hi: hi * math::exp(pad) }, floor)
 }
 
 /// Draws the break mark on the y axis of the plotting area `plot` (its
@@ -196,7 +196,7 @@ mod tests {
         assert!(axis.is_log() && axis.holds(floor) && axis.holds(0.8) && !axis.holds(0.0));
         let (axis, _) = log_range(0.004, 0.8);
         let (lo, hi) = axis.bounds();
-        let pad = ln(0.8f64 / 0.004) * 0.05;
-        assert!((lo - 0.004 * exp(-pad)).abs() < 1e-12 && (hi - 0.8 * exp(pad)).abs() < 1e-12, "5 % of the decades either side: {axis:?}");
+        let pad = math::ln(0.8f64 / 0.004) * 0.05;
+        assert!((lo - 0.004 * math::exp(-pad)).abs() < 1e-12 && (hi - 0.8 * math::exp(pad)).abs() < 1e-12, "5 % of the decades either side: {axis:?}");
     }
 }
